@@ -1,0 +1,34 @@
+cmake_minimum_required(VERSION 3.20)
+project(hil_emulator C CXX)
+
+# Executables land in build/bin, libraries in build/lib.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(CMAKE_C_STANDARD 11)
+set(CMAKE_C_STANDARD_REQUIRED ON)
+set(CMAKE_C_EXTENSIONS OFF)
+set(CMAKE_CXX_STANDARD 17)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo)
+endif()
+
+# HIL_SANITIZE=ON: ASan + UBSan build of firmware and plant (used by the HIL tests).
+option(HIL_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+if(HIL_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# The project's warning set; every C target gets it.
+set(HIL_C_WARNINGS -Wall -Wextra -Werror -Wconversion -Wshadow -Wstrict-prototypes)
+
+enable_testing()
+find_package(PkgConfig REQUIRED)
+
+# Subtrees add themselves when present.
+foreach(dir firmware/proto firmware/core firmware/hal/sim firmware/joint_ctrl
+            firmware/flight_ctrl plant tools tests/unit)
+  if(EXISTS ${CMAKE_SOURCE_DIR}/${dir}/CMakeLists.txt)
+    add_subdirectory(${dir})
+  endif()
+endforeach()

@@ -1,0 +1,58 @@
+/*
+ * hcan.h - host CAN library: one API over SocketCAN and python-can's
+ * udp_multicast wire format. Used by the firmware sim HAL, the plant's bus
+ * hub and the tools. Linux only (lives under firmware/hal/).
+ *
+ * Channel strings use python-can's words, "interface:channel[?port=N]":
+ *   udp_multicast:239.74.163.2            (port 43113, python-can's default)
+ *   udp_multicast:239.74.163.2?port=43120
+ *   socketcan:vcan0
+ */
+#ifndef HCAN_H
+#define HCAN_H
+
+#include <stdint.h>
+#include "hal.h"
+
+typedef struct hcan hcan_t;
+
+typedef struct hcan_stats {
+    uint64_t rx_frames;
+    uint64_t tx_frames;
+    uint64_t rx_invalid;   /* datagrams that were not a valid frame: skipped */
+    uint64_t rx_filtered;  /* valid frames dropped by the software filter */
+} hcan_stats_t;
+
+typedef struct hcan_filter {
+    uint32_t id;   /* with HAL_CAN_EFF_FLAG for extended ids */
+    uint32_t mask; /* match when (rx_id & mask) == (id & mask) */
+} hcan_filter_t;
+
+/** Open a bus from a channel string. Returns 0 or a negative errno; on
+ *  error *err_msg (if non-NULL) points to a static one-line reason naming
+ *  the problem (unknown interface, malformed channel, no such interface...). */
+int hcan_open(hcan_t **out, const char *channel_string, const char **err_msg);
+void hcan_close(hcan_t *bus);
+
+/** Send one frame. 0 or negative errno. */
+int hcan_send(hcan_t *bus, const hal_can_frame_t *frame);
+/** Send several frames at once (sendmmsg where possible). Returns the
+ *  number sent or a negative errno. */
+int hcan_send_many(hcan_t *bus, const hal_can_frame_t *frames, int n);
+/** Receive one frame, waiting up to timeout_us (0: poll, <0: forever).
+ *  Returns 1 with a frame, 0 on timeout, negative errno on error. Invalid
+ *  datagrams are counted in stats.rx_invalid and skipped. */
+int hcan_recv(hcan_t *bus, hal_can_frame_t *frame, int64_t timeout_us);
+/** Set acceptance filters (kernel filters on socketcan, software on
+ *  udp_multicast). n = 0 accepts everything. */
+int hcan_set_filters(hcan_t *bus, const hcan_filter_t *filters, int n);
+/** The file descriptor to poll()/epoll on for readability. */
+int hcan_fd(const hcan_t *bus);
+void hcan_get_stats(const hcan_t *bus, hcan_stats_t *stats);
+
+/** Derive channel k of a run from a base channel string (see
+ *  docs/architecture.md, "Channels"). Writes into out (size out_len).
+ *  0 or -EINVAL / -ENAMETOOLONG. */
+int hcan_derive_channel(const char *base, int k, char *out, int out_len);
+
+#endif /* HCAN_H */
