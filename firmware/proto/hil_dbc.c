@@ -57,6 +57,14 @@ static inline uint8_t pack_left_shift_u32(
     return (uint8_t)((uint8_t)(value << shift) & mask);
 }
 
+static inline uint8_t pack_left_shift_u64(
+    uint64_t value,
+    uint8_t shift,
+    uint8_t mask)
+{
+    return (uint8_t)((uint8_t)(value << shift) & mask);
+}
+
 static inline uint8_t pack_right_shift_u16(
     uint16_t value,
     uint8_t shift,
@@ -67,6 +75,14 @@ static inline uint8_t pack_right_shift_u16(
 
 static inline uint8_t pack_right_shift_u32(
     uint32_t value,
+    uint8_t shift,
+    uint8_t mask)
+{
+    return (uint8_t)((uint8_t)(value >> shift) & mask);
+}
+
+static inline uint8_t pack_right_shift_u64(
+    uint64_t value,
     uint8_t shift,
     uint8_t mask)
 {
@@ -87,6 +103,14 @@ static inline uint32_t unpack_left_shift_u32(
     uint8_t mask)
 {
     return (uint32_t)((uint32_t)(value & mask) << shift);
+}
+
+static inline uint64_t unpack_left_shift_u64(
+    uint8_t value,
+    uint8_t shift,
+    uint8_t mask)
+{
+    return (uint64_t)((uint64_t)(value & mask) << shift);
 }
 
 static inline uint8_t unpack_right_shift_u8(
@@ -111,6 +135,14 @@ static inline uint32_t unpack_right_shift_u32(
     uint8_t mask)
 {
     return (uint32_t)((uint32_t)(value & mask) >> shift);
+}
+
+static inline uint64_t unpack_right_shift_u64(
+    uint8_t value,
+    uint8_t shift,
+    uint8_t mask)
+{
+    return (uint64_t)((uint64_t)(value & mask) >> shift);
 }
 
 int hil_dbc_sim_tick_pack(
@@ -3467,6 +3499,1029 @@ bool hil_dbc_heartbeat_host_nmt_state_is_in_range(uint8_t value)
 }
 
 bool hil_dbc_heartbeat_host_nmt_state_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 127.0));
+}
+
+int hil_dbc_heli_pos_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_heli_pos_t *src_p,
+    size_t size)
+{
+    uint32_t x;
+    uint32_t y;
+    uint32_t z;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    x = (uint32_t)src_p->x;
+    dst_p[0] |= pack_left_shift_u32(x, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u32(x, 8u, 0xffu);
+    dst_p[2] |= pack_right_shift_u32(x, 16u, 0x0fu);
+    y = (uint32_t)src_p->y;
+    dst_p[2] |= pack_left_shift_u32(y, 4u, 0xf0u);
+    dst_p[3] |= pack_right_shift_u32(y, 4u, 0xffu);
+    dst_p[4] |= pack_right_shift_u32(y, 12u, 0xffu);
+    z = (uint32_t)src_p->z;
+    dst_p[5] |= pack_left_shift_u32(z, 0u, 0xffu);
+    dst_p[6] |= pack_right_shift_u32(z, 8u, 0xffu);
+    dst_p[7] |= pack_right_shift_u32(z, 16u, 0x0fu);
+    dst_p[7] |= pack_left_shift_u8(src_p->valid, 4u, 0x10u);
+
+    return (8);
+}
+
+int hil_dbc_heli_pos_unpack(
+    struct hil_dbc_heli_pos_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint32_t x;
+    uint32_t y;
+    uint32_t z;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    x = unpack_right_shift_u32(src_p[0], 0u, 0xffu);
+    x |= unpack_left_shift_u32(src_p[1], 8u, 0xffu);
+    x |= unpack_left_shift_u32(src_p[2], 16u, 0x0fu);
+
+    if ((x & (1u << 19)) != 0u) {
+        x |= 0xfff00000u;
+    }
+
+    dst_p->x = (int32_t)x;
+    y = unpack_right_shift_u32(src_p[2], 4u, 0xf0u);
+    y |= unpack_left_shift_u32(src_p[3], 4u, 0xffu);
+    y |= unpack_left_shift_u32(src_p[4], 12u, 0xffu);
+
+    if ((y & (1u << 19)) != 0u) {
+        y |= 0xfff00000u;
+    }
+
+    dst_p->y = (int32_t)y;
+    z = unpack_right_shift_u32(src_p[5], 0u, 0xffu);
+    z |= unpack_left_shift_u32(src_p[6], 8u, 0xffu);
+    z |= unpack_left_shift_u32(src_p[7], 16u, 0x0fu);
+
+    if ((z & (1u << 19)) != 0u) {
+        z |= 0xfff00000u;
+    }
+
+    dst_p->z = (int32_t)z;
+    dst_p->valid = unpack_right_shift_u8(src_p[7], 4u, 0x10u);
+
+    return (0);
+}
+
+int hil_dbc_heli_pos_init(struct hil_dbc_heli_pos_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_heli_pos_t));
+
+    return 0;
+}
+
+bool hil_dbc_heli_pos_x_is_in_range(int32_t value)
+{
+    return ((value >= -524288) && (value <= 524287));
+}
+
+bool hil_dbc_heli_pos_x_is_in_phys_range(double value)
+{
+    return ((value >= -5242.88) && (value <= 5242.87));
+}
+
+bool hil_dbc_heli_pos_y_is_in_range(int32_t value)
+{
+    return ((value >= -524288) && (value <= 524287));
+}
+
+bool hil_dbc_heli_pos_y_is_in_phys_range(double value)
+{
+    return ((value >= -5242.88) && (value <= 5242.87));
+}
+
+bool hil_dbc_heli_pos_z_is_in_range(int32_t value)
+{
+    return ((value >= -524288) && (value <= 524287));
+}
+
+bool hil_dbc_heli_pos_z_is_in_phys_range(double value)
+{
+    return ((value >= -5242.88) && (value <= 5242.87));
+}
+
+bool hil_dbc_heli_pos_valid_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool hil_dbc_heli_pos_valid_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
+}
+
+int hil_dbc_heli_vel_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_heli_vel_t *src_p,
+    size_t size)
+{
+    uint16_t vx;
+    uint16_t vy;
+    uint16_t vz;
+
+    if (size < 7u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 7);
+
+    vx = (uint16_t)src_p->vx;
+    dst_p[0] |= pack_left_shift_u16(vx, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u16(vx, 8u, 0xffu);
+    vy = (uint16_t)src_p->vy;
+    dst_p[2] |= pack_left_shift_u16(vy, 0u, 0xffu);
+    dst_p[3] |= pack_right_shift_u16(vy, 8u, 0xffu);
+    vz = (uint16_t)src_p->vz;
+    dst_p[4] |= pack_left_shift_u16(vz, 0u, 0xffu);
+    dst_p[5] |= pack_right_shift_u16(vz, 8u, 0xffu);
+    dst_p[6] |= pack_left_shift_u8(src_p->valid, 0u, 0x01u);
+
+    return (7);
+}
+
+int hil_dbc_heli_vel_unpack(
+    struct hil_dbc_heli_vel_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint16_t vx;
+    uint16_t vy;
+    uint16_t vz;
+
+    if (size < 7u) {
+        return (-EINVAL);
+    }
+
+    vx = unpack_right_shift_u16(src_p[0], 0u, 0xffu);
+    vx |= unpack_left_shift_u16(src_p[1], 8u, 0xffu);
+    dst_p->vx = (int16_t)vx;
+    vy = unpack_right_shift_u16(src_p[2], 0u, 0xffu);
+    vy |= unpack_left_shift_u16(src_p[3], 8u, 0xffu);
+    dst_p->vy = (int16_t)vy;
+    vz = unpack_right_shift_u16(src_p[4], 0u, 0xffu);
+    vz |= unpack_left_shift_u16(src_p[5], 8u, 0xffu);
+    dst_p->vz = (int16_t)vz;
+    dst_p->valid = unpack_right_shift_u8(src_p[6], 0u, 0x01u);
+
+    return (0);
+}
+
+int hil_dbc_heli_vel_init(struct hil_dbc_heli_vel_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_heli_vel_t));
+
+    return 0;
+}
+
+bool hil_dbc_heli_vel_vx_is_in_range(int16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_heli_vel_vx_is_in_phys_range(double value)
+{
+    return ((value >= -32.768) && (value <= 32.767));
+}
+
+bool hil_dbc_heli_vel_vy_is_in_range(int16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_heli_vel_vy_is_in_phys_range(double value)
+{
+    return ((value >= -32.768) && (value <= 32.767));
+}
+
+bool hil_dbc_heli_vel_vz_is_in_range(int16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_heli_vel_vz_is_in_phys_range(double value)
+{
+    return ((value >= -32.768) && (value <= 32.767));
+}
+
+bool hil_dbc_heli_vel_valid_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool hil_dbc_heli_vel_valid_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
+}
+
+int hil_dbc_heli_att_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_heli_att_t *src_p,
+    size_t size)
+{
+    uint16_t pitch;
+    uint16_t roll;
+    uint16_t yaw;
+
+    if (size < 7u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 7);
+
+    roll = (uint16_t)src_p->roll;
+    dst_p[0] |= pack_left_shift_u16(roll, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u16(roll, 8u, 0xffu);
+    pitch = (uint16_t)src_p->pitch;
+    dst_p[2] |= pack_left_shift_u16(pitch, 0u, 0xffu);
+    dst_p[3] |= pack_right_shift_u16(pitch, 8u, 0xffu);
+    yaw = (uint16_t)src_p->yaw;
+    dst_p[4] |= pack_left_shift_u16(yaw, 0u, 0xffu);
+    dst_p[5] |= pack_right_shift_u16(yaw, 8u, 0xffu);
+    dst_p[6] |= pack_left_shift_u8(src_p->valid, 0u, 0x01u);
+
+    return (7);
+}
+
+int hil_dbc_heli_att_unpack(
+    struct hil_dbc_heli_att_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint16_t pitch;
+    uint16_t roll;
+    uint16_t yaw;
+
+    if (size < 7u) {
+        return (-EINVAL);
+    }
+
+    roll = unpack_right_shift_u16(src_p[0], 0u, 0xffu);
+    roll |= unpack_left_shift_u16(src_p[1], 8u, 0xffu);
+    dst_p->roll = (int16_t)roll;
+    pitch = unpack_right_shift_u16(src_p[2], 0u, 0xffu);
+    pitch |= unpack_left_shift_u16(src_p[3], 8u, 0xffu);
+    dst_p->pitch = (int16_t)pitch;
+    yaw = unpack_right_shift_u16(src_p[4], 0u, 0xffu);
+    yaw |= unpack_left_shift_u16(src_p[5], 8u, 0xffu);
+    dst_p->yaw = (int16_t)yaw;
+    dst_p->valid = unpack_right_shift_u8(src_p[6], 0u, 0x01u);
+
+    return (0);
+}
+
+int hil_dbc_heli_att_init(struct hil_dbc_heli_att_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_heli_att_t));
+
+    return 0;
+}
+
+bool hil_dbc_heli_att_roll_is_in_range(int16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_heli_att_roll_is_in_phys_range(double value)
+{
+    return ((value >= -3.2768) && (value <= 3.2767));
+}
+
+bool hil_dbc_heli_att_pitch_is_in_range(int16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_heli_att_pitch_is_in_phys_range(double value)
+{
+    return ((value >= -3.2768) && (value <= 3.2767));
+}
+
+bool hil_dbc_heli_att_yaw_is_in_range(int16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_heli_att_yaw_is_in_phys_range(double value)
+{
+    return ((value >= -3.2768) && (value <= 3.2767));
+}
+
+bool hil_dbc_heli_att_valid_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool hil_dbc_heli_att_valid_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
+}
+
+int hil_dbc_heli_rate_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_heli_rate_t *src_p,
+    size_t size)
+{
+    uint16_t p;
+    uint16_t q;
+    uint16_t r;
+
+    if (size < 7u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 7);
+
+    p = (uint16_t)src_p->p;
+    dst_p[0] |= pack_left_shift_u16(p, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u16(p, 8u, 0xffu);
+    q = (uint16_t)src_p->q;
+    dst_p[2] |= pack_left_shift_u16(q, 0u, 0xffu);
+    dst_p[3] |= pack_right_shift_u16(q, 8u, 0xffu);
+    r = (uint16_t)src_p->r;
+    dst_p[4] |= pack_left_shift_u16(r, 0u, 0xffu);
+    dst_p[5] |= pack_right_shift_u16(r, 8u, 0xffu);
+    dst_p[6] |= pack_left_shift_u8(src_p->valid, 0u, 0x01u);
+    dst_p[6] |= pack_left_shift_u8(src_p->gear_contact, 1u, 0x02u);
+
+    return (7);
+}
+
+int hil_dbc_heli_rate_unpack(
+    struct hil_dbc_heli_rate_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint16_t p;
+    uint16_t q;
+    uint16_t r;
+
+    if (size < 7u) {
+        return (-EINVAL);
+    }
+
+    p = unpack_right_shift_u16(src_p[0], 0u, 0xffu);
+    p |= unpack_left_shift_u16(src_p[1], 8u, 0xffu);
+    dst_p->p = (int16_t)p;
+    q = unpack_right_shift_u16(src_p[2], 0u, 0xffu);
+    q |= unpack_left_shift_u16(src_p[3], 8u, 0xffu);
+    dst_p->q = (int16_t)q;
+    r = unpack_right_shift_u16(src_p[4], 0u, 0xffu);
+    r |= unpack_left_shift_u16(src_p[5], 8u, 0xffu);
+    dst_p->r = (int16_t)r;
+    dst_p->valid = unpack_right_shift_u8(src_p[6], 0u, 0x01u);
+    dst_p->gear_contact = unpack_right_shift_u8(src_p[6], 1u, 0x02u);
+
+    return (0);
+}
+
+int hil_dbc_heli_rate_init(struct hil_dbc_heli_rate_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_heli_rate_t));
+
+    return 0;
+}
+
+bool hil_dbc_heli_rate_p_is_in_range(int16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_heli_rate_p_is_in_phys_range(double value)
+{
+    return ((value >= -32.768) && (value <= 32.767));
+}
+
+bool hil_dbc_heli_rate_q_is_in_range(int16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_heli_rate_q_is_in_phys_range(double value)
+{
+    return ((value >= -32.768) && (value <= 32.767));
+}
+
+bool hil_dbc_heli_rate_r_is_in_range(int16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_heli_rate_r_is_in_phys_range(double value)
+{
+    return ((value >= -32.768) && (value <= 32.767));
+}
+
+bool hil_dbc_heli_rate_valid_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool hil_dbc_heli_rate_valid_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
+}
+
+bool hil_dbc_heli_rate_gear_contact_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool hil_dbc_heli_rate_gear_contact_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
+}
+
+int hil_dbc_heli_act_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_heli_act_t *src_p,
+    size_t size)
+{
+    uint16_t tail_force;
+    uint16_t tilt_x;
+    uint16_t tilt_y;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u16(src_p->main_force, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u16(src_p->main_force, 8u, 0xffu);
+    tail_force = (uint16_t)src_p->tail_force;
+    dst_p[2] |= pack_left_shift_u16(tail_force, 0u, 0xffu);
+    dst_p[3] |= pack_right_shift_u16(tail_force, 8u, 0xffu);
+    tilt_x = (uint16_t)src_p->tilt_x;
+    dst_p[4] |= pack_left_shift_u16(tilt_x, 0u, 0xffu);
+    dst_p[5] |= pack_right_shift_u16(tilt_x, 8u, 0xffu);
+    tilt_y = (uint16_t)src_p->tilt_y;
+    dst_p[6] |= pack_left_shift_u16(tilt_y, 0u, 0xffu);
+    dst_p[7] |= pack_right_shift_u16(tilt_y, 8u, 0xffu);
+
+    return (8);
+}
+
+int hil_dbc_heli_act_unpack(
+    struct hil_dbc_heli_act_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint16_t tail_force;
+    uint16_t tilt_x;
+    uint16_t tilt_y;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->main_force = unpack_right_shift_u16(src_p[0], 0u, 0xffu);
+    dst_p->main_force |= unpack_left_shift_u16(src_p[1], 8u, 0xffu);
+    tail_force = unpack_right_shift_u16(src_p[2], 0u, 0xffu);
+    tail_force |= unpack_left_shift_u16(src_p[3], 8u, 0xffu);
+    dst_p->tail_force = (int16_t)tail_force;
+    tilt_x = unpack_right_shift_u16(src_p[4], 0u, 0xffu);
+    tilt_x |= unpack_left_shift_u16(src_p[5], 8u, 0xffu);
+    dst_p->tilt_x = (int16_t)tilt_x;
+    tilt_y = unpack_right_shift_u16(src_p[6], 0u, 0xffu);
+    tilt_y |= unpack_left_shift_u16(src_p[7], 8u, 0xffu);
+    dst_p->tilt_y = (int16_t)tilt_y;
+
+    return (0);
+}
+
+int hil_dbc_heli_act_init(struct hil_dbc_heli_act_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_heli_act_t));
+
+    return 0;
+}
+
+bool hil_dbc_heli_act_main_force_is_in_range(uint16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_heli_act_main_force_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 6553.5));
+}
+
+bool hil_dbc_heli_act_tail_force_is_in_range(int16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_heli_act_tail_force_is_in_phys_range(double value)
+{
+    return ((value >= -327.68) && (value <= 327.67));
+}
+
+bool hil_dbc_heli_act_tilt_x_is_in_range(int16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_heli_act_tilt_x_is_in_phys_range(double value)
+{
+    return ((value >= -3.2768) && (value <= 3.2767));
+}
+
+bool hil_dbc_heli_act_tilt_y_is_in_range(int16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_heli_act_tilt_y_is_in_phys_range(double value)
+{
+    return ((value >= -3.2768) && (value <= 3.2767));
+}
+
+int hil_dbc_fcl_isotp_req_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_fcl_isotp_req_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->pci, 0u, 0xffu);
+    dst_p[1] |= pack_left_shift_u64(src_p->payload, 0u, 0xffu);
+    dst_p[2] |= pack_right_shift_u64(src_p->payload, 8u, 0xffu);
+    dst_p[3] |= pack_right_shift_u64(src_p->payload, 16u, 0xffu);
+    dst_p[4] |= pack_right_shift_u64(src_p->payload, 24u, 0xffu);
+    dst_p[5] |= pack_right_shift_u64(src_p->payload, 32u, 0xffu);
+    dst_p[6] |= pack_right_shift_u64(src_p->payload, 40u, 0xffu);
+    dst_p[7] |= pack_right_shift_u64(src_p->payload, 48u, 0xffu);
+
+    return (8);
+}
+
+int hil_dbc_fcl_isotp_req_unpack(
+    struct hil_dbc_fcl_isotp_req_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->pci = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->payload = unpack_right_shift_u64(src_p[1], 0u, 0xffu);
+    dst_p->payload |= unpack_left_shift_u64(src_p[2], 8u, 0xffu);
+    dst_p->payload |= unpack_left_shift_u64(src_p[3], 16u, 0xffu);
+    dst_p->payload |= unpack_left_shift_u64(src_p[4], 24u, 0xffu);
+    dst_p->payload |= unpack_left_shift_u64(src_p[5], 32u, 0xffu);
+    dst_p->payload |= unpack_left_shift_u64(src_p[6], 40u, 0xffu);
+    dst_p->payload |= unpack_left_shift_u64(src_p[7], 48u, 0xffu);
+
+    return (0);
+}
+
+int hil_dbc_fcl_isotp_req_init(struct hil_dbc_fcl_isotp_req_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_fcl_isotp_req_t));
+
+    return 0;
+}
+
+bool hil_dbc_fcl_isotp_req_pci_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_fcl_isotp_req_pci_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_fcl_isotp_req_payload_is_in_range(uint64_t value)
+{
+    return (value <= 72057594037927935ull);
+}
+
+bool hil_dbc_fcl_isotp_req_payload_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 7.205759403792794e+16));
+}
+
+int hil_dbc_fcl_isotp_rsp_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_fcl_isotp_rsp_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->pci, 0u, 0xffu);
+    dst_p[1] |= pack_left_shift_u64(src_p->payload, 0u, 0xffu);
+    dst_p[2] |= pack_right_shift_u64(src_p->payload, 8u, 0xffu);
+    dst_p[3] |= pack_right_shift_u64(src_p->payload, 16u, 0xffu);
+    dst_p[4] |= pack_right_shift_u64(src_p->payload, 24u, 0xffu);
+    dst_p[5] |= pack_right_shift_u64(src_p->payload, 32u, 0xffu);
+    dst_p[6] |= pack_right_shift_u64(src_p->payload, 40u, 0xffu);
+    dst_p[7] |= pack_right_shift_u64(src_p->payload, 48u, 0xffu);
+
+    return (8);
+}
+
+int hil_dbc_fcl_isotp_rsp_unpack(
+    struct hil_dbc_fcl_isotp_rsp_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->pci = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->payload = unpack_right_shift_u64(src_p[1], 0u, 0xffu);
+    dst_p->payload |= unpack_left_shift_u64(src_p[2], 8u, 0xffu);
+    dst_p->payload |= unpack_left_shift_u64(src_p[3], 16u, 0xffu);
+    dst_p->payload |= unpack_left_shift_u64(src_p[4], 24u, 0xffu);
+    dst_p->payload |= unpack_left_shift_u64(src_p[5], 32u, 0xffu);
+    dst_p->payload |= unpack_left_shift_u64(src_p[6], 40u, 0xffu);
+    dst_p->payload |= unpack_left_shift_u64(src_p[7], 48u, 0xffu);
+
+    return (0);
+}
+
+int hil_dbc_fcl_isotp_rsp_init(struct hil_dbc_fcl_isotp_rsp_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_fcl_isotp_rsp_t));
+
+    return 0;
+}
+
+bool hil_dbc_fcl_isotp_rsp_pci_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_fcl_isotp_rsp_pci_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_fcl_isotp_rsp_payload_is_in_range(uint64_t value)
+{
+    return (value <= 72057594037927935ull);
+}
+
+bool hil_dbc_fcl_isotp_rsp_payload_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 7.205759403792794e+16));
+}
+
+int hil_dbc_fc_event_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_fc_event_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->event, 0u, 0xffu);
+    dst_p[1] |= pack_left_shift_u8(src_p->code, 0u, 0xffu);
+    dst_p[2] |= pack_left_shift_u8(src_p->mode, 0u, 0xffu);
+    dst_p[3] |= pack_left_shift_u16(src_p->seq, 0u, 0xffu);
+    dst_p[4] |= pack_right_shift_u16(src_p->seq, 8u, 0xffu);
+    dst_p[5] |= pack_left_shift_u8(src_p->queue_free, 0u, 0xffu);
+    dst_p[6] |= pack_left_shift_u16(src_p->detail, 0u, 0xffu);
+    dst_p[7] |= pack_right_shift_u16(src_p->detail, 8u, 0xffu);
+
+    return (8);
+}
+
+int hil_dbc_fc_event_unpack(
+    struct hil_dbc_fc_event_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->event = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->code = unpack_right_shift_u8(src_p[1], 0u, 0xffu);
+    dst_p->mode = unpack_right_shift_u8(src_p[2], 0u, 0xffu);
+    dst_p->seq = unpack_right_shift_u16(src_p[3], 0u, 0xffu);
+    dst_p->seq |= unpack_left_shift_u16(src_p[4], 8u, 0xffu);
+    dst_p->queue_free = unpack_right_shift_u8(src_p[5], 0u, 0xffu);
+    dst_p->detail = unpack_right_shift_u16(src_p[6], 0u, 0xffu);
+    dst_p->detail |= unpack_left_shift_u16(src_p[7], 8u, 0xffu);
+
+    return (0);
+}
+
+int hil_dbc_fc_event_init(struct hil_dbc_fc_event_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_fc_event_t));
+
+    return 0;
+}
+
+bool hil_dbc_fc_event_event_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_fc_event_event_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_fc_event_code_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_fc_event_code_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_fc_event_mode_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_fc_event_mode_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_fc_event_seq_is_in_range(uint16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_fc_event_seq_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 65535.0));
+}
+
+bool hil_dbc_fc_event_queue_free_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_fc_event_queue_free_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_fc_event_detail_is_in_range(uint16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_fc_event_detail_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 65535.0));
+}
+
+int hil_dbc_fc_status_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_fc_status_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->mode, 0u, 0xffu);
+    dst_p[1] |= pack_left_shift_u16(src_p->cmd_seq, 0u, 0xffu);
+    dst_p[2] |= pack_right_shift_u16(src_p->cmd_seq, 8u, 0xffu);
+    dst_p[3] |= pack_left_shift_u16(src_p->dist_to_target, 0u, 0xffu);
+    dst_p[4] |= pack_right_shift_u16(src_p->dist_to_target, 8u, 0xffu);
+    dst_p[5] |= pack_left_shift_u8(src_p->flags, 0u, 0xffu);
+    dst_p[6] |= pack_left_shift_u16(src_p->rejected, 0u, 0xffu);
+    dst_p[7] |= pack_right_shift_u16(src_p->rejected, 8u, 0xffu);
+
+    return (8);
+}
+
+int hil_dbc_fc_status_unpack(
+    struct hil_dbc_fc_status_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->mode = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->cmd_seq = unpack_right_shift_u16(src_p[1], 0u, 0xffu);
+    dst_p->cmd_seq |= unpack_left_shift_u16(src_p[2], 8u, 0xffu);
+    dst_p->dist_to_target = unpack_right_shift_u16(src_p[3], 0u, 0xffu);
+    dst_p->dist_to_target |= unpack_left_shift_u16(src_p[4], 8u, 0xffu);
+    dst_p->flags = unpack_right_shift_u8(src_p[5], 0u, 0xffu);
+    dst_p->rejected = unpack_right_shift_u16(src_p[6], 0u, 0xffu);
+    dst_p->rejected |= unpack_left_shift_u16(src_p[7], 8u, 0xffu);
+
+    return (0);
+}
+
+int hil_dbc_fc_status_init(struct hil_dbc_fc_status_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_fc_status_t));
+
+    return 0;
+}
+
+bool hil_dbc_fc_status_mode_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_fc_status_mode_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_fc_status_cmd_seq_is_in_range(uint16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_fc_status_cmd_seq_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 65535.0));
+}
+
+bool hil_dbc_fc_status_dist_to_target_is_in_range(uint16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_fc_status_dist_to_target_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 6553.5));
+}
+
+bool hil_dbc_fc_status_flags_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_fc_status_flags_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_fc_status_rejected_is_in_range(uint16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_fc_status_rejected_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 65535.0));
+}
+
+int hil_dbc_heartbeat_flight_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_heartbeat_flight_t *src_p,
+    size_t size)
+{
+    if (size < 1u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 1);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->nmt_state, 0u, 0xffu);
+
+    return (1);
+}
+
+int hil_dbc_heartbeat_flight_unpack(
+    struct hil_dbc_heartbeat_flight_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 1u) {
+        return (-EINVAL);
+    }
+
+    dst_p->nmt_state = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+
+    return (0);
+}
+
+int hil_dbc_heartbeat_flight_init(struct hil_dbc_heartbeat_flight_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_heartbeat_flight_t));
+
+    return 0;
+}
+
+bool hil_dbc_heartbeat_flight_nmt_state_is_in_range(uint8_t value)
+{
+    return (value <= 127u);
+}
+
+bool hil_dbc_heartbeat_flight_nmt_state_is_in_phys_range(double value)
 {
     return ((value >= 0.0) && (value <= 127.0));
 }

@@ -83,6 +83,16 @@ extern "C" {
 #define HIL_PHYS_HEARTBEAT_J4_FRAME_ID (0x704u)
 #define HIL_PHYS_HEARTBEAT_J5_FRAME_ID (0x705u)
 #define HIL_PHYS_HEARTBEAT_HOST_FRAME_ID (0x77fu)
+#define HIL_PHYS_HELI_POS_FRAME_ID (0x1f020000u)
+#define HIL_PHYS_HELI_VEL_FRAME_ID (0x1f020001u)
+#define HIL_PHYS_HELI_ATT_FRAME_ID (0x1f020002u)
+#define HIL_PHYS_HELI_RATE_FRAME_ID (0x1f020003u)
+#define HIL_PHYS_HELI_ACT_FRAME_ID (0x1f020100u)
+#define HIL_PHYS_FCL_ISOTP_REQ_FRAME_ID (0x6a0u)
+#define HIL_PHYS_FCL_ISOTP_RSP_FRAME_ID (0x6a8u)
+#define HIL_PHYS_FC_EVENT_FRAME_ID (0x1a0u)
+#define HIL_PHYS_FC_STATUS_FRAME_ID (0x2a0u)
+#define HIL_PHYS_HEARTBEAT_FLIGHT_FRAME_ID (0x710u)
 
 /* Frame lengths in bytes. */
 #define HIL_PHYS_SIM_TICK_LENGTH (8u)
@@ -123,6 +133,16 @@ extern "C" {
 #define HIL_PHYS_HEARTBEAT_J4_LENGTH (1u)
 #define HIL_PHYS_HEARTBEAT_J5_LENGTH (1u)
 #define HIL_PHYS_HEARTBEAT_HOST_LENGTH (1u)
+#define HIL_PHYS_HELI_POS_LENGTH (8u)
+#define HIL_PHYS_HELI_VEL_LENGTH (7u)
+#define HIL_PHYS_HELI_ATT_LENGTH (7u)
+#define HIL_PHYS_HELI_RATE_LENGTH (7u)
+#define HIL_PHYS_HELI_ACT_LENGTH (8u)
+#define HIL_PHYS_FCL_ISOTP_REQ_LENGTH (8u)
+#define HIL_PHYS_FCL_ISOTP_RSP_LENGTH (8u)
+#define HIL_PHYS_FC_EVENT_LENGTH (8u)
+#define HIL_PHYS_FC_STATUS_LENGTH (8u)
+#define HIL_PHYS_HEARTBEAT_FLIGHT_LENGTH (1u)
 
 /* Extended or standard frame types. */
 #define HIL_PHYS_SIM_TICK_IS_EXTENDED (1)
@@ -163,6 +183,16 @@ extern "C" {
 #define HIL_PHYS_HEARTBEAT_J4_IS_EXTENDED (0)
 #define HIL_PHYS_HEARTBEAT_J5_IS_EXTENDED (0)
 #define HIL_PHYS_HEARTBEAT_HOST_IS_EXTENDED (0)
+#define HIL_PHYS_HELI_POS_IS_EXTENDED (1)
+#define HIL_PHYS_HELI_VEL_IS_EXTENDED (1)
+#define HIL_PHYS_HELI_ATT_IS_EXTENDED (1)
+#define HIL_PHYS_HELI_RATE_IS_EXTENDED (1)
+#define HIL_PHYS_HELI_ACT_IS_EXTENDED (1)
+#define HIL_PHYS_FCL_ISOTP_REQ_IS_EXTENDED (0)
+#define HIL_PHYS_FCL_ISOTP_RSP_IS_EXTENDED (0)
+#define HIL_PHYS_FC_EVENT_IS_EXTENDED (0)
+#define HIL_PHYS_FC_STATUS_IS_EXTENDED (0)
+#define HIL_PHYS_HEARTBEAT_FLIGHT_IS_EXTENDED (0)
 
 /* Frame cycle times in milliseconds. */
 
@@ -172,6 +202,31 @@ extern "C" {
 #define HIL_PHYS_SIM_HELLO_NODE_KIND_FLIGHT_CHOICE (2u)
 #define HIL_PHYS_SIM_HELLO_NODE_KIND_HOST_CHOICE (3u)
 #define HIL_PHYS_SIM_HELLO_NODE_KIND_ECHO_CHOICE (4u)
+
+#define HIL_PHYS_FC_EVENT_EVENT_ACCEPTED_CHOICE (1u)
+#define HIL_PHYS_FC_EVENT_EVENT_REJECTED_CHOICE (2u)
+#define HIL_PHYS_FC_EVENT_EVENT_DONE_CHOICE (3u)
+#define HIL_PHYS_FC_EVENT_EVENT_REQUEST_NEXT_CHOICE (4u)
+#define HIL_PHYS_FC_EVENT_EVENT_MODE_CHANGE_CHOICE (5u)
+#define HIL_PHYS_FC_EVENT_EVENT_LANDED_CHOICE (6u)
+
+#define HIL_PHYS_FC_EVENT_MODE_IDLE_CHOICE (0u)
+#define HIL_PHYS_FC_EVENT_MODE_FLY_CHOICE (1u)
+#define HIL_PHYS_FC_EVENT_MODE_HOVER_CHOICE (2u)
+#define HIL_PHYS_FC_EVENT_MODE_LAND_CHOICE (3u)
+#define HIL_PHYS_FC_EVENT_MODE_LANDED_CHOICE (4u)
+#define HIL_PHYS_FC_EVENT_MODE_SENSOR_HOVER_CHOICE (5u)
+#define HIL_PHYS_FC_EVENT_MODE_SENSOR_LAND_CHOICE (6u)
+#define HIL_PHYS_FC_EVENT_MODE_LINK_HOVER_CHOICE (7u)
+
+#define HIL_PHYS_FC_STATUS_MODE_IDLE_CHOICE (0u)
+#define HIL_PHYS_FC_STATUS_MODE_FLY_CHOICE (1u)
+#define HIL_PHYS_FC_STATUS_MODE_HOVER_CHOICE (2u)
+#define HIL_PHYS_FC_STATUS_MODE_LAND_CHOICE (3u)
+#define HIL_PHYS_FC_STATUS_MODE_LANDED_CHOICE (4u)
+#define HIL_PHYS_FC_STATUS_MODE_SENSOR_HOVER_CHOICE (5u)
+#define HIL_PHYS_FC_STATUS_MODE_SENSOR_LAND_CHOICE (6u)
+#define HIL_PHYS_FC_STATUS_MODE_LINK_HOVER_CHOICE (7u)
 
 /* Frame Names. */
 #define HIL_PHYS_SIM_TICK_NAME "SIM_TICK"
@@ -212,6 +267,16 @@ extern "C" {
 #define HIL_PHYS_HEARTBEAT_J4_NAME "HEARTBEAT_J4"
 #define HIL_PHYS_HEARTBEAT_J5_NAME "HEARTBEAT_J5"
 #define HIL_PHYS_HEARTBEAT_HOST_NAME "HEARTBEAT_HOST"
+#define HIL_PHYS_HELI_POS_NAME "HELI_POS"
+#define HIL_PHYS_HELI_VEL_NAME "HELI_VEL"
+#define HIL_PHYS_HELI_ATT_NAME "HELI_ATT"
+#define HIL_PHYS_HELI_RATE_NAME "HELI_RATE"
+#define HIL_PHYS_HELI_ACT_NAME "HELI_ACT"
+#define HIL_PHYS_FCL_ISOTP_REQ_NAME "FCL_ISOTP_REQ"
+#define HIL_PHYS_FCL_ISOTP_RSP_NAME "FCL_ISOTP_RSP"
+#define HIL_PHYS_FC_EVENT_NAME "FC_EVENT"
+#define HIL_PHYS_FC_STATUS_NAME "FC_STATUS"
+#define HIL_PHYS_HEARTBEAT_FLIGHT_NAME "HEARTBEAT_FLIGHT"
 
 /* Signal Names. */
 #define HIL_PHYS_SIM_TICK_TICK_NAME "tick"
@@ -323,6 +388,43 @@ extern "C" {
 #define HIL_PHYS_HEARTBEAT_J4_NMT_STATE_NAME "nmt_state"
 #define HIL_PHYS_HEARTBEAT_J5_NMT_STATE_NAME "nmt_state"
 #define HIL_PHYS_HEARTBEAT_HOST_NMT_STATE_NAME "nmt_state"
+#define HIL_PHYS_HELI_POS_X_NAME "x"
+#define HIL_PHYS_HELI_POS_Y_NAME "y"
+#define HIL_PHYS_HELI_POS_Z_NAME "z"
+#define HIL_PHYS_HELI_POS_VALID_NAME "valid"
+#define HIL_PHYS_HELI_VEL_VX_NAME "vx"
+#define HIL_PHYS_HELI_VEL_VY_NAME "vy"
+#define HIL_PHYS_HELI_VEL_VZ_NAME "vz"
+#define HIL_PHYS_HELI_VEL_VALID_NAME "valid"
+#define HIL_PHYS_HELI_ATT_ROLL_NAME "roll"
+#define HIL_PHYS_HELI_ATT_PITCH_NAME "pitch"
+#define HIL_PHYS_HELI_ATT_YAW_NAME "yaw"
+#define HIL_PHYS_HELI_ATT_VALID_NAME "valid"
+#define HIL_PHYS_HELI_RATE_P_NAME "p"
+#define HIL_PHYS_HELI_RATE_Q_NAME "q"
+#define HIL_PHYS_HELI_RATE_R_NAME "r"
+#define HIL_PHYS_HELI_RATE_VALID_NAME "valid"
+#define HIL_PHYS_HELI_RATE_GEAR_CONTACT_NAME "gear_contact"
+#define HIL_PHYS_HELI_ACT_MAIN_FORCE_NAME "main_force"
+#define HIL_PHYS_HELI_ACT_TAIL_FORCE_NAME "tail_force"
+#define HIL_PHYS_HELI_ACT_TILT_X_NAME "tilt_x"
+#define HIL_PHYS_HELI_ACT_TILT_Y_NAME "tilt_y"
+#define HIL_PHYS_FCL_ISOTP_REQ_PCI_NAME "pci"
+#define HIL_PHYS_FCL_ISOTP_REQ_PAYLOAD_NAME "payload"
+#define HIL_PHYS_FCL_ISOTP_RSP_PCI_NAME "pci"
+#define HIL_PHYS_FCL_ISOTP_RSP_PAYLOAD_NAME "payload"
+#define HIL_PHYS_FC_EVENT_EVENT_NAME "event"
+#define HIL_PHYS_FC_EVENT_CODE_NAME "code"
+#define HIL_PHYS_FC_EVENT_MODE_NAME "mode"
+#define HIL_PHYS_FC_EVENT_SEQ_NAME "seq"
+#define HIL_PHYS_FC_EVENT_QUEUE_FREE_NAME "queue_free"
+#define HIL_PHYS_FC_EVENT_DETAIL_NAME "detail"
+#define HIL_PHYS_FC_STATUS_MODE_NAME "mode"
+#define HIL_PHYS_FC_STATUS_CMD_SEQ_NAME "cmd_seq"
+#define HIL_PHYS_FC_STATUS_DIST_TO_TARGET_NAME "dist_to_target"
+#define HIL_PHYS_FC_STATUS_FLAGS_NAME "flags"
+#define HIL_PHYS_FC_STATUS_REJECTED_NAME "rejected"
+#define HIL_PHYS_HEARTBEAT_FLIGHT_NMT_STATE_NAME "nmt_state"
 
 /**
  * Signals in message SIM_TICK.
@@ -1421,6 +1523,355 @@ struct hil_phys_heartbeat_j5_t {
  * All signal values are as on the CAN bus.
  */
 struct hil_phys_heartbeat_host_t {
+    /**
+     * Range: 0..127 (0..127 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t nmt_state;
+};
+
+/**
+ * Signals in message HELI_POS.
+ *
+ * Heli position, world frame O (x east, y north, z up) at the centre of mass; noise and delay per plant params.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_phys_heli_pos_t {
+    /**
+     * Range: -524288..524287 (-5242.88..5242.87 m)
+     * Scale: 0.01
+     * Offset: 0
+     */
+    int32_t x;
+
+    /**
+     * Range: -524288..524287 (-5242.88..5242.87 m)
+     * Scale: 0.01
+     * Offset: 0
+     */
+    int32_t y;
+
+    /**
+     * Range: -524288..524287 (-5242.88..5242.87 m)
+     * Scale: 0.01
+     * Offset: 0
+     */
+    int32_t z;
+
+    /**
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t valid;
+};
+
+/**
+ * Signals in message HELI_VEL.
+ *
+ * Heli velocity, world frame O.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_phys_heli_vel_t {
+    /**
+     * Range: -32768..32767 (-32.768..32.767 m/s)
+     * Scale: 0.001
+     * Offset: 0
+     */
+    int16_t vx;
+
+    /**
+     * Range: -32768..32767 (-32.768..32.767 m/s)
+     * Scale: 0.001
+     * Offset: 0
+     */
+    int16_t vy;
+
+    /**
+     * Range: -32768..32767 (-32.768..32.767 m/s)
+     * Scale: 0.001
+     * Offset: 0
+     */
+    int16_t vz;
+
+    /**
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t valid;
+};
+
+/**
+ * Signals in message HELI_ATT.
+ *
+ * Heli attitude: ZYX Euler angles, yaw about Z, pitch about Y (positive: nose down), roll about X.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_phys_heli_att_t {
+    /**
+     * Range: -32768..32767 (-3.2768..3.2767 rad)
+     * Scale: 0.0001
+     * Offset: 0
+     */
+    int16_t roll;
+
+    /**
+     * Range: -32768..32767 (-3.2768..3.2767 rad)
+     * Scale: 0.0001
+     * Offset: 0
+     */
+    int16_t pitch;
+
+    /**
+     * Range: -32768..32767 (-3.2768..3.2767 rad)
+     * Scale: 0.0001
+     * Offset: 0
+     */
+    int16_t yaw;
+
+    /**
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t valid;
+};
+
+/**
+ * Signals in message HELI_RATE.
+ *
+ * Heli body angular rates (body frame F) and the landing-gear contact switch.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_phys_heli_rate_t {
+    /**
+     * Range: -32768..32767 (-32.768..32.767 rad/s)
+     * Scale: 0.001
+     * Offset: 0
+     */
+    int16_t p;
+
+    /**
+     * Range: -32768..32767 (-32.768..32.767 rad/s)
+     * Scale: 0.001
+     * Offset: 0
+     */
+    int16_t q;
+
+    /**
+     * Range: -32768..32767 (-32.768..32.767 rad/s)
+     * Scale: 0.001
+     * Offset: 0
+     */
+    int16_t r;
+
+    /**
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t valid;
+
+    /**
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t gear_contact;
+};
+
+/**
+ * Signals in message HELI_ACT.
+ *
+ * Flight controller actuators every 10 ms: main-rotor force along the rotor axis, tail-rotor force, rotor tilts about body Y (tilt_x) and body X (tilt_y).
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_phys_heli_act_t {
+    /**
+     * Range: 0..65535 (0..6553.5 N)
+     * Scale: 0.1
+     * Offset: 0
+     */
+    uint16_t main_force;
+
+    /**
+     * Range: -32768..32767 (-327.68..327.67 N)
+     * Scale: 0.01
+     * Offset: 0
+     */
+    int16_t tail_force;
+
+    /**
+     * Range: -32768..32767 (-3.2768..3.2767 rad)
+     * Scale: 0.0001
+     * Offset: 0
+     */
+    int16_t tilt_x;
+
+    /**
+     * Range: -32768..32767 (-3.2768..3.2767 rad)
+     * Scale: 0.0001
+     * Offset: 0
+     */
+    int16_t tilt_y;
+};
+
+/**
+ * Signals in message FCL_ISOTP_REQ.
+ *
+ * ISO-TP (ISO 15765-2) frames carrying FCL text to the flight controller.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_phys_fcl_isotp_req_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t pci;
+
+    /**
+     * Range: 0..72057594037927935 (0..72057594037927935 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint64_t payload;
+};
+
+/**
+ * Signals in message FCL_ISOTP_RSP.
+ *
+ * ISO-TP flow control (and multi-frame replies) from the flight controller.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_phys_fcl_isotp_rsp_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t pci;
+
+    /**
+     * Range: 0..72057594037927935 (0..72057594037927935 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint64_t payload;
+};
+
+/**
+ * Signals in message FC_EVENT.
+ *
+ * Flight events: 1 accepted, 2 rejected (code), 3 done, 4 request next, 5 mode change, 6 landed.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_phys_fc_event_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t event;
+
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t code;
+
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t mode;
+
+    /**
+     * Range: 0..65535 (0..65535 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint16_t seq;
+
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t queue_free;
+
+    /**
+     * Range: 0..65535 (0..65535 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint16_t detail;
+};
+
+/**
+ * Signals in message FC_STATUS.
+ *
+ * Flight status every 100 ms; flags bit0 pos lost, bit1 vel lost, bit2 att lost, bit3 rate lost, bit4 link lost.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_phys_fc_status_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t mode;
+
+    /**
+     * Range: 0..65535 (0..65535 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint16_t cmd_seq;
+
+    /**
+     * Range: 0..65535 (0..6553.5 m)
+     * Scale: 0.1
+     * Offset: 0
+     */
+    uint16_t dist_to_target;
+
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t flags;
+
+    /**
+     * Range: 0..65535 (0..65535 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint16_t rejected;
+};
+
+/**
+ * Signals in message HEARTBEAT_FLIGHT.
+ *
+ * Flight controller heartbeat (node 16).
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_phys_heartbeat_flight_t {
     /**
      * Range: 0..127 (0..127 -)
      * Scale: 1
@@ -7194,6 +7645,1856 @@ bool hil_phys_heartbeat_host_nmt_state_is_in_range(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool hil_phys_heartbeat_host_nmt_state_is_in_phys_range(double value);
+
+/**
+ * Pack message HELI_POS.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_phys_heli_pos_pack(
+    uint8_t *dst_p,
+    const struct hil_phys_heli_pos_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message HELI_POS.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_phys_heli_pos_unpack(
+    struct hil_phys_heli_pos_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from HELI_POS.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_phys_heli_pos_init(struct hil_phys_heli_pos_t *msg_p);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+int32_t hil_phys_heli_pos_x_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_heli_pos_x_decode(int32_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_pos_x_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_pos_x_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+int32_t hil_phys_heli_pos_y_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_heli_pos_y_decode(int32_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_pos_y_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_pos_y_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+int32_t hil_phys_heli_pos_z_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_heli_pos_z_decode(int32_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_pos_z_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_pos_z_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t hil_phys_heli_pos_valid_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_heli_pos_valid_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_pos_valid_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_pos_valid_is_in_phys_range(double value);
+
+/**
+ * Pack message HELI_VEL.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_phys_heli_vel_pack(
+    uint8_t *dst_p,
+    const struct hil_phys_heli_vel_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message HELI_VEL.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_phys_heli_vel_unpack(
+    struct hil_phys_heli_vel_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from HELI_VEL.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_phys_heli_vel_init(struct hil_phys_heli_vel_t *msg_p);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+int16_t hil_phys_heli_vel_vx_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_heli_vel_vx_decode(int16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_vel_vx_is_in_range(int16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_vel_vx_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+int16_t hil_phys_heli_vel_vy_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_heli_vel_vy_decode(int16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_vel_vy_is_in_range(int16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_vel_vy_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+int16_t hil_phys_heli_vel_vz_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_heli_vel_vz_decode(int16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_vel_vz_is_in_range(int16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_vel_vz_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t hil_phys_heli_vel_valid_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_heli_vel_valid_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_vel_valid_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_vel_valid_is_in_phys_range(double value);
+
+/**
+ * Pack message HELI_ATT.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_phys_heli_att_pack(
+    uint8_t *dst_p,
+    const struct hil_phys_heli_att_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message HELI_ATT.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_phys_heli_att_unpack(
+    struct hil_phys_heli_att_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from HELI_ATT.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_phys_heli_att_init(struct hil_phys_heli_att_t *msg_p);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+int16_t hil_phys_heli_att_roll_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_heli_att_roll_decode(int16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_att_roll_is_in_range(int16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_att_roll_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+int16_t hil_phys_heli_att_pitch_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_heli_att_pitch_decode(int16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_att_pitch_is_in_range(int16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_att_pitch_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+int16_t hil_phys_heli_att_yaw_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_heli_att_yaw_decode(int16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_att_yaw_is_in_range(int16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_att_yaw_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t hil_phys_heli_att_valid_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_heli_att_valid_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_att_valid_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_att_valid_is_in_phys_range(double value);
+
+/**
+ * Pack message HELI_RATE.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_phys_heli_rate_pack(
+    uint8_t *dst_p,
+    const struct hil_phys_heli_rate_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message HELI_RATE.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_phys_heli_rate_unpack(
+    struct hil_phys_heli_rate_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from HELI_RATE.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_phys_heli_rate_init(struct hil_phys_heli_rate_t *msg_p);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+int16_t hil_phys_heli_rate_p_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_heli_rate_p_decode(int16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_rate_p_is_in_range(int16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_rate_p_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+int16_t hil_phys_heli_rate_q_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_heli_rate_q_decode(int16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_rate_q_is_in_range(int16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_rate_q_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+int16_t hil_phys_heli_rate_r_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_heli_rate_r_decode(int16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_rate_r_is_in_range(int16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_rate_r_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t hil_phys_heli_rate_valid_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_heli_rate_valid_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_rate_valid_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_rate_valid_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t hil_phys_heli_rate_gear_contact_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_heli_rate_gear_contact_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_rate_gear_contact_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_rate_gear_contact_is_in_phys_range(double value);
+
+/**
+ * Pack message HELI_ACT.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_phys_heli_act_pack(
+    uint8_t *dst_p,
+    const struct hil_phys_heli_act_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message HELI_ACT.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_phys_heli_act_unpack(
+    struct hil_phys_heli_act_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from HELI_ACT.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_phys_heli_act_init(struct hil_phys_heli_act_t *msg_p);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint16_t hil_phys_heli_act_main_force_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_heli_act_main_force_decode(uint16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_act_main_force_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_act_main_force_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+int16_t hil_phys_heli_act_tail_force_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_heli_act_tail_force_decode(int16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_act_tail_force_is_in_range(int16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_act_tail_force_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+int16_t hil_phys_heli_act_tilt_x_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_heli_act_tilt_x_decode(int16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_act_tilt_x_is_in_range(int16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_act_tilt_x_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+int16_t hil_phys_heli_act_tilt_y_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_heli_act_tilt_y_decode(int16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_act_tilt_y_is_in_range(int16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_act_tilt_y_is_in_phys_range(double value);
+
+/**
+ * Pack message FCL_ISOTP_REQ.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_phys_fcl_isotp_req_pack(
+    uint8_t *dst_p,
+    const struct hil_phys_fcl_isotp_req_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message FCL_ISOTP_REQ.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_phys_fcl_isotp_req_unpack(
+    struct hil_phys_fcl_isotp_req_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from FCL_ISOTP_REQ.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_phys_fcl_isotp_req_init(struct hil_phys_fcl_isotp_req_t *msg_p);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t hil_phys_fcl_isotp_req_pci_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_fcl_isotp_req_pci_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fcl_isotp_req_pci_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fcl_isotp_req_pci_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint64_t hil_phys_fcl_isotp_req_payload_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_fcl_isotp_req_payload_decode(uint64_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fcl_isotp_req_payload_is_in_range(uint64_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fcl_isotp_req_payload_is_in_phys_range(double value);
+
+/**
+ * Pack message FCL_ISOTP_RSP.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_phys_fcl_isotp_rsp_pack(
+    uint8_t *dst_p,
+    const struct hil_phys_fcl_isotp_rsp_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message FCL_ISOTP_RSP.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_phys_fcl_isotp_rsp_unpack(
+    struct hil_phys_fcl_isotp_rsp_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from FCL_ISOTP_RSP.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_phys_fcl_isotp_rsp_init(struct hil_phys_fcl_isotp_rsp_t *msg_p);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t hil_phys_fcl_isotp_rsp_pci_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_fcl_isotp_rsp_pci_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fcl_isotp_rsp_pci_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fcl_isotp_rsp_pci_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint64_t hil_phys_fcl_isotp_rsp_payload_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_fcl_isotp_rsp_payload_decode(uint64_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fcl_isotp_rsp_payload_is_in_range(uint64_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fcl_isotp_rsp_payload_is_in_phys_range(double value);
+
+/**
+ * Pack message FC_EVENT.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_phys_fc_event_pack(
+    uint8_t *dst_p,
+    const struct hil_phys_fc_event_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message FC_EVENT.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_phys_fc_event_unpack(
+    struct hil_phys_fc_event_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from FC_EVENT.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_phys_fc_event_init(struct hil_phys_fc_event_t *msg_p);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t hil_phys_fc_event_event_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_fc_event_event_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fc_event_event_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fc_event_event_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t hil_phys_fc_event_code_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_fc_event_code_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fc_event_code_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fc_event_code_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t hil_phys_fc_event_mode_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_fc_event_mode_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fc_event_mode_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fc_event_mode_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint16_t hil_phys_fc_event_seq_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_fc_event_seq_decode(uint16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fc_event_seq_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fc_event_seq_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t hil_phys_fc_event_queue_free_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_fc_event_queue_free_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fc_event_queue_free_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fc_event_queue_free_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint16_t hil_phys_fc_event_detail_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_fc_event_detail_decode(uint16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fc_event_detail_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fc_event_detail_is_in_phys_range(double value);
+
+/**
+ * Pack message FC_STATUS.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_phys_fc_status_pack(
+    uint8_t *dst_p,
+    const struct hil_phys_fc_status_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message FC_STATUS.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_phys_fc_status_unpack(
+    struct hil_phys_fc_status_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from FC_STATUS.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_phys_fc_status_init(struct hil_phys_fc_status_t *msg_p);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t hil_phys_fc_status_mode_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_fc_status_mode_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fc_status_mode_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fc_status_mode_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint16_t hil_phys_fc_status_cmd_seq_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_fc_status_cmd_seq_decode(uint16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fc_status_cmd_seq_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fc_status_cmd_seq_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint16_t hil_phys_fc_status_dist_to_target_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_fc_status_dist_to_target_decode(uint16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fc_status_dist_to_target_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fc_status_dist_to_target_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t hil_phys_fc_status_flags_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_fc_status_flags_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fc_status_flags_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fc_status_flags_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint16_t hil_phys_fc_status_rejected_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_fc_status_rejected_decode(uint16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fc_status_rejected_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_fc_status_rejected_is_in_phys_range(double value);
+
+/**
+ * Pack message HEARTBEAT_FLIGHT.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_phys_heartbeat_flight_pack(
+    uint8_t *dst_p,
+    const struct hil_phys_heartbeat_flight_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message HEARTBEAT_FLIGHT.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_phys_heartbeat_flight_unpack(
+    struct hil_phys_heartbeat_flight_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from HEARTBEAT_FLIGHT.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_phys_heartbeat_flight_init(struct hil_phys_heartbeat_flight_t *msg_p);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t hil_phys_heartbeat_flight_nmt_state_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_heartbeat_flight_nmt_state_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heartbeat_flight_nmt_state_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heartbeat_flight_nmt_state_is_in_phys_range(double value);
 
 
 #ifdef __cplusplus
