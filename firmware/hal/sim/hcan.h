@@ -55,4 +55,17 @@ void hcan_get_stats(const hcan_t *bus, hcan_stats_t *stats);
  *  0 or -EINVAL / -ENAMETOOLONG. */
 int hcan_derive_channel(const char *base, int k, char *out, int out_len);
 
+/* The udp_multicast codec, exposed for tests and tools (the bus uses it
+ * internally without allocating). */
+/** Pack a frame as python-can 4.x's udp_multicast does (one msgpack map,
+ *  its 11 keys in its order). Returns the datagram length, -EINVAL for a
+ *  frame python-can would reject, -ENOBUFS if cap is too small. */
+int hcan_encode(const hal_can_frame_t *frame, char *buf, size_t cap);
+/** Decode one datagram with python-can's Message(check=True) rules
+ *  (classic frames only). 0 or -EBADMSG. Allocates: not for the fast path. */
+int hcan_decode_datagram(const char *buf, size_t len, hal_can_frame_t *frame);
+
+/** Thread-local buffer note: hcan_open's *err_msg stays valid until the
+ *  next hcan_open in the same thread. */
+
 #endif /* HCAN_H */

@@ -1,0 +1,349 @@
+/*
+ * lockstep_probe - the bare transport limit of a lockstep run's shape:
+ * 1 master + N child processes, each child on its own derived channel
+ * (k = 1..N from --base). Per tick the master sends D frames to every
+ * child; each child, having read its D frames, answers U frames; the tick
+ * ends when the master has every child's U frames. No work is done, so the
+ * result is what the transport alone costs for that shape in this run.
+ *
+ *   lockstep_probe [--nodes N] [--down D] [--up U] [--ticks T]
+ *                  [--base CHANNEL] [--pin-cpu C] [--dlc L] [--warmup W]
+ *
+ * Defaults: N 5, D 1, U 1, T 5000, base udp_multicast:239.74.163.2?port=43113,
+ * L 8, W 200 warm-up ticks (not timed). --pin-cpu C puts every process on
+ * CPU C. Prints one JSON object: nodes, down, up, ticks, ticks_per_s,
+ * us_per_tick (mean), us_per_tick_p50, us_per_tick_p99, frames_per_s, base,
+ * pin_cpu. Exit 0 ok, 1 runtime failure (e.g. a child stopped answering
+ * for 2 s), 2 bad usage or channel.
+ */
+#include <errno.h>
+#include <poll.h>
+#include <sched.h>
+#include <signal.h>
+#include <stdbool.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/prctl.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "hcan.h"
+
+#define MAX_NODES 64
+#define ID_HELLO (HAL_CAN_EFF_FLAG | 0x1F0000F0u)
+#define ID_STOP (HAL_CAN_EFF_FLAG | 0x1F0000FFu)
+#define ID_DOWN (HAL_CAN_EFF_FLAG | 0x1F000100u)
+#define ID_UP (HAL_CAN_EFF_FLAG | 0x1F000200u)
+#define STALL_US 2000000
+
+static const char *prog = "lockstep_probe";
+
+typedef struct opts {
+    int nodes, down, up, dlc, pin_cpu;
+    long ticks, warmup;
+    const char *base;
+} opts_t;
+
+static void usage_error(const char *what, const char *arg)
+{
+    fprintf(stderr, "%s: error: %s%s%s\n", prog, what, arg ? " " : "", arg ? arg : "");
+    exit(2);
+}
+
+static long parse_long(const char *opt, const char *s, long lo, long hi)
+{
+    char *end;
+    errno = 0;
+    long v = strtol(s, &end, 0);
+    if (errno || *end || end == s || v < lo || v > hi) {
+        char msg[96];
+        snprintf(msg, sizeof msg, "bad value for %s (want %ld..%ld):", opt, lo, hi);
+        usage_error(msg, s);
+    }
+    return v;
+}
+
+static int64_t now_ns(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (int64_t)ts.tv_sec * 1000000000 + ts.tv_nsec;
+}
+
+static void pin(int cpu)
+{
+    if (cpu >= 0) {
+        cpu_set_t set;
+        CPU_ZERO(&set);
+        CPU_SET((size_t)cpu, &set);
+        if (sched_setaffinity(0, sizeof set, &set) < 0) {
+            fprintf(stderr, "%s: error: cannot pin to CPU %d: %s\n", prog, cpu, strerror(errno));
+            exit(2);
+        }
+    }
+}
+
+static void put_u32(uint8_t *p, uint32_t v)
+{
+    memcpy(p, &v, sizeof v);
+}
+
+static uint32_t get_u32(const uint8_t *p)
+{
+    uint32_t v;
+    memcpy(&v, p, sizeof v);
+    return v;
+}
+
+/* Child k: HELLO every 10 ms until the first down frame; then per tick read
+ * D frames and answer U frames carrying the tick number. */
+static int child_main(const opts_t *o, int k)
+{
+    char ch[128];
+    hcan_t *bus;
+    const char *msg = NULL;
+    prctl(PR_SET_PDEATHSIG, SIGKILL);
+    if (hcan_derive_channel(o->base, k, ch, sizeof ch) < 0 || hcan_open(&bus, ch, &msg) < 0) {
+        fprintf(stderr, "%s: error: child %d: %s\n", prog, k, msg ? msg : "bad channel");
+        return 1;
+    }
+    hal_can_frame_t up[64];
+    for (int j = 0; j < o->up; j++) {
+        memset(&up[j], 0, sizeof up[j]);
+        up[j].id = ID_UP + (uint32_t)j;
+        up[j].dlc = (uint8_t)o->dlc;
+    }
+    bool started = false;
+    int got = 0;
+    for (;;) {
+        hal_can_frame_t f;
+        int r = hcan_recv(bus, &f, started ? STALL_US : 10000);
+        if (r < 0) {
+            return 1;
+        }
+        if (r == 0) {
+            if (started) {
+                return 1; /* master gone */
+            }
+            hal_can_frame_t h = {.id = ID_HELLO, .dlc = 1, .data = {(uint8_t)k}};
+            (void)hcan_send(bus, &h);
+            continue;
+        }
+        if (f.id == ID_STOP) {
+            break;
+        }
+        if ((f.id & ~0xFFu) != ID_DOWN) {
+            continue;
+        }
+        started = true;
+        if (++got < o->down) {
+            continue;
+        }
+        got = 0;
+        uint32_t tick = get_u32(f.data);
+        for (int j = 0; j < o->up; j++) {
+            put_u32(up[j].data, tick);
+        }
+        if (hcan_send_many(bus, up, o->up) != o->up) {
+            return 1;
+        }
+    }
+    hcan_close(bus);
+    return 0;
+}
+
+static int cmp_i64(const void *a, const void *b)
+{
+    int64_t x = *(const int64_t *)a, y = *(const int64_t *)b;
+    return (x > y) - (x < y);
+}
+
+static void kill_children(const pid_t *pids, int n)
+{
+    for (int i = 0; i < n; i++) {
+        if (pids[i] > 0) {
+            kill(pids[i], SIGKILL);
+            waitpid(pids[i], NULL, 0);
+        }
+    }
+}
+
+int main(int argc, char **argv)
+{
+    opts_t o = {5, 1, 1, 8, -1, 5000, 200, "udp_multicast:239.74.163.2?port=43113"};
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        const char *v = i + 1 < argc ? argv[i + 1] : NULL;
+        if (!v) {
+            usage_error(strncmp(a, "--", 2) ? "unexpected argument" : "missing value for", a);
+        }
+        i++;
+        if (!strcmp(a, "--nodes")) {
+            o.nodes = (int)parse_long(a, v, 1, MAX_NODES);
+        } else if (!strcmp(a, "--down")) {
+            o.down = (int)parse_long(a, v, 1, 64);
+        } else if (!strcmp(a, "--up")) {
+            o.up = (int)parse_long(a, v, 1, 64);
+        } else if (!strcmp(a, "--ticks")) {
+            o.ticks = parse_long(a, v, 1, 100000000L);
+        } else if (!strcmp(a, "--warmup")) {
+            o.warmup = parse_long(a, v, 0, 1000000L);
+        } else if (!strcmp(a, "--dlc")) {
+            o.dlc = (int)parse_long(a, v, 4, 8);
+        } else if (!strcmp(a, "--pin-cpu")) {
+            o.pin_cpu = (int)parse_long(a, v, 0, 1023);
+        } else if (!strcmp(a, "--base")) {
+            o.base = v;
+        } else {
+            usage_error("unknown option", a);
+        }
+    }
+    pin(o.pin_cpu);
+
+    /* The master's end of every child's channel, opened before the fork so
+     * that a bad base fails once, in the parent, with one line. */
+    hcan_t *bus[MAX_NODES];
+    struct pollfd pfd[MAX_NODES];
+    for (int k = 1; k <= o.nodes; k++) {
+        char ch[128];
+        const char *msg = NULL;
+        if (hcan_derive_channel(o.base, k, ch, sizeof ch) < 0) {
+            usage_error("cannot derive a channel from --base", o.base);
+        }
+        int r = hcan_open(&bus[k - 1], ch, &msg);
+        if (r < 0) {
+            fprintf(stderr, "%s: error: %s\n", prog, msg ? msg : strerror(-r));
+            return 2;
+        }
+        pfd[k - 1].fd = hcan_fd(bus[k - 1]);
+        pfd[k - 1].events = POLLIN;
+    }
+    fflush(stdout);
+    pid_t pids[MAX_NODES] = {0};
+    for (int k = 1; k <= o.nodes; k++) {
+        pid_t p = fork();
+        if (p < 0) {
+            kill_children(pids, o.nodes);
+            fprintf(stderr, "%s: error: fork: %s\n", prog, strerror(errno));
+            return 1;
+        }
+        if (p == 0) {
+            for (int j = 0; j < o.nodes; j++) {
+                hcan_close(bus[j]); /* the child's copies of the master's sockets */
+            }
+            _exit(child_main(&o, k));
+        }
+        pids[k - 1] = p;
+    }
+
+    /* Wait for every child's HELLO. */
+    bool hello[MAX_NODES] = {false};
+    int n_hello = 0;
+    int64_t t_end = now_ns() + 10 * 1000000000LL;
+    while (n_hello < o.nodes) {
+        if (now_ns() > t_end) {
+            kill_children(pids, o.nodes);
+            fprintf(stderr, "%s: error: children did not say hello within 10 s\n", prog);
+            return 1;
+        }
+        (void)poll(pfd, (nfds_t)o.nodes, 100);
+        for (int k = 0; k < o.nodes; k++) {
+            hal_can_frame_t f;
+            while (hcan_recv(bus[k], &f, 0) == 1) {
+                if (f.id == ID_HELLO && !hello[k]) {
+                    hello[k] = true;
+                    n_hello++;
+                }
+            }
+        }
+    }
+
+    hal_can_frame_t down[64];
+    for (int j = 0; j < o.down; j++) {
+        memset(&down[j], 0, sizeof down[j]);
+        down[j].id = ID_DOWN + (uint32_t)j;
+        down[j].dlc = (uint8_t)o.dlc;
+    }
+    long total = o.warmup + o.ticks;
+    int64_t *dt = calloc((size_t)o.ticks, sizeof *dt);
+    int got[MAX_NODES];
+    int64_t t_start = 0;
+    int rc = 0;
+    for (long t = 0; t < total && rc == 0; t++) {
+        int64_t t0 = now_ns();
+        if (t == o.warmup) {
+            t_start = t0;
+        }
+        for (int j = 0; j < o.down; j++) {
+            put_u32(down[j].data, (uint32_t)t);
+        }
+        for (int k = 0; k < o.nodes; k++) {
+            if (hcan_send_many(bus[k], down, o.down) != o.down) {
+                fprintf(stderr, "%s: error: send to child %d failed\n", prog, k + 1);
+                rc = 1;
+            }
+            got[k] = 0;
+        }
+        int done = 0;
+        while (done < o.nodes && rc == 0) {
+            int pr = poll(pfd, (nfds_t)o.nodes, STALL_US / 1000);
+            if (pr <= 0) {
+                fprintf(stderr, "%s: error: tick %ld: a child stopped answering\n", prog, t);
+                rc = 1;
+                break;
+            }
+            for (int k = 0; k < o.nodes; k++) {
+                if (!(pfd[k].revents & POLLIN)) {
+                    continue;
+                }
+                hal_can_frame_t f;
+                while (got[k] < o.up && hcan_recv(bus[k], &f, 0) == 1) {
+                    if ((f.id & ~0xFFu) == ID_UP && get_u32(f.data) == (uint32_t)t) {
+                        if (++got[k] == o.up) {
+                            done++;
+                        }
+                    }
+                }
+            }
+        }
+        if (t >= o.warmup && dt) {
+            dt[t - o.warmup] = now_ns() - t0;
+        }
+    }
+    int64_t t_total = now_ns() - t_start;
+    hal_can_frame_t stop = {.id = ID_STOP, .dlc = 0, .data = {0}};
+    for (int k = 0; k < o.nodes; k++) {
+        (void)hcan_send(bus[k], &stop);
+    }
+    for (int k = 0; k < o.nodes; k++) {
+        int st = 0;
+        /* A child that missed STOP (rc != 0) is killed rather than awaited. */
+        if (rc) {
+            kill(pids[k], SIGKILL);
+        }
+        waitpid(pids[k], &st, 0);
+        if (rc == 0 && !(WIFEXITED(st) && WEXITSTATUS(st) == 0)) {
+            fprintf(stderr, "%s: error: child %d failed\n", prog, k + 1);
+            rc = 1;
+        }
+    }
+    if (rc == 0 && dt) {
+        qsort(dt, (size_t)o.ticks, sizeof *dt, cmp_i64);
+        double secs = (double)t_total / 1e9;
+        long p99 = (long)((double)(o.ticks - 1) * 0.99 + 0.5);
+        printf("{\"nodes\": %d, \"down\": %d, \"up\": %d, \"ticks\": %ld, \"ticks_per_s\": %.1f, "
+               "\"us_per_tick\": %.2f, \"us_per_tick_p50\": %.2f, \"us_per_tick_p99\": %.2f, "
+               "\"frames_per_s\": %.1f, \"base\": \"%s\", \"pin_cpu\": %d}\n",
+               o.nodes, o.down, o.up, o.ticks, (double)o.ticks / secs, secs * 1e6 / (double)o.ticks,
+               (double)dt[o.ticks / 2] / 1e3, (double)dt[p99] / 1e3,
+               (double)o.ticks * o.nodes * (o.down + o.up) / secs, o.base, o.pin_cpu);
+    }
+    free(dt);
+    for (int k = 0; k < o.nodes; k++) {
+        hcan_close(bus[k]);
+    }
+    return rc;
+}
