@@ -1,0 +1,222 @@
+"""Channel strings, python-can buses and per-run channel bases.
+
+A channel string is ``interface:channel[?port=N]`` in python-can's words
+(``udp_multicast:239.74.163.2``, ``udp_multicast:239.74.163.2?port=43120``,
+``socketcan:vcan3``). The rules are the C library's (``firmware/hal/sim/hcan.c``);
+see ``docs/transport.md``.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import ipaddress
+import os
+import re
+import socket
+import tempfile
+from typing import Any
+
+import can
+
+from hil_bridge.errors import BusError, ConfigError
+
+#: python-can's default udp_multicast port.
+UDP_DEFAULT_PORT = 43113
+#: Default IPv4 group (python-can's IPv4 fallback).
+UDP_DEFAULT_GROUP = "239.74.163.2"
+#: Channels per run: udp ports per block, socketcan interfaces per block.
+UDP_BLOCK = 64
+CAN_BLOCK = 8
+#: The VM creates vcan0..vcan63.
+CAN_INTERFACES = 64
+
+_INTERFACES = ("udp_multicast", "socketcan")
+_IFNAME_RE = re.compile(r"^[A-Za-z0-9_.\-]{1,15}$")
+
+
+def parse_channel(s: str) -> tuple[str, str, int | None]:
+    """Split a channel string into ``(interface, channel, port)``.
+
+    :param s: e.g. ``udp_multicast:239.74.163.2?port=43120`` or ``socketcan:vcan0``.
+    :returns: the interface, the group or interface name, and the port (``None`` when
+        not given; only udp_multicast has one).
+    :raises ConfigError: on a malformed string, naming the problem.
+    """
+    if not isinstance(s, str) or not s:
+        raise ConfigError("empty channel string: expected interface:channel[?port=N]")
+    if ":" not in s:
+        raise ConfigError(f"malformed channel string {s!r}: expected interface:channel[?port=N]")
+    iface, rest = s.split(":", 1)
+    if iface not in _INTERFACES:
+        raise ConfigError(f"unknown interface in {s!r} (use udp_multicast or socketcan)")
+    name, sep, query = rest.partition("?")
+    if not name:
+        example = "udp_multicast:239.74.163.2" if iface == "udp_multicast" else "socketcan:vcan0"
+        what = "multicast group" if iface == "udp_multicast" else "interface name"
+        raise ConfigError(f"missing {what} in {s!r} (e.g. {example})")
+    port: int | None = None
+    if sep:
+        if iface != "udp_multicast":
+            raise ConfigError(f"{s!r}: socketcan takes no options (only udp_multicast has ?port=N)")
+        if not query.startswith("port="):
+            raise ConfigError(f"malformed option in {s!r}: only ?port=N is understood")
+        digits = query[5:]
+        if not digits.isdigit() or not 1 <= int(digits) <= 65535:
+            raise ConfigError(f"bad port in {s!r}: want 1..65535")
+        port = int(digits)
+    if iface == "socketcan" and not _IFNAME_RE.match(name):
+        raise ConfigError(f"bad interface name in {s!r} (max 15 characters)")
+    if iface == "udp_multicast":
+        try:
+            addr = ipaddress.ip_address(name)
+        except ValueError:
+            raise ConfigError(
+                f"udp_multicast:{name}: not an IPv4 address (want a group such as "
+                f"{UDP_DEFAULT_GROUP})"
+            ) from None
+        if addr.version != 4:
+            raise ConfigError(
+                f"udp_multicast:{name}: IPv6 groups are not supported (use an IPv4 group "
+                f"such as {UDP_DEFAULT_GROUP})"
+            )
+        if not addr.is_multicast:
+            raise ConfigError(
+                f"udp_multicast:{name}: not a multicast group (want 224.0.0.0/4, e.g. "
+                f"{UDP_DEFAULT_GROUP})"
+            )
+    return iface, name, port
+
+
+def derive_channel(base: str, k: int) -> str:
+    """Channel *k* of a run (0 = monitor), same rule as ``hcan_derive_channel``.
+
+    ``udp_multicast:G?port=P`` -> ``udp_multicast:G?port=P+k`` (P defaults to 43113);
+    ``socketcan:vcanN`` -> ``socketcan:vcan(N+k)``.
+
+    :raises ConfigError: bad base, negative k, or a result out of range.
+    """
+    iface, name, port = parse_channel(base)
+    if not isinstance(k, int) or k < 0:
+        raise ConfigError(f"channel index must be >= 0, got {k!r}")
+    if iface == "udp_multicast":
+        p = (port or UDP_DEFAULT_PORT) + k
+        if p > 65535:
+            raise ConfigError(f"cannot derive channel {k} from {base!r}: port {p} > 65535")
+        return f"udp_multicast:{name}?port={p}"
+    m = re.match(r"^(.*?)(\d{1,6})$", name)
+    if not m:
+        raise ConfigError(
+            f"cannot derive channels from {base!r}: the interface name must end in a number"
+        )
+    new = f"{m.group(1)}{int(m.group(2)) + k}"
+    if len(new) > 15:
+        raise ConfigError(f"cannot derive channel {k} from {base!r}: {new} is too long")
+    return f"socketcan:{new}"
+
+
+def _pin_loopback(bus: can.BusABC) -> None:
+    """Pin a python-can udp_multicast bus's egress to 127.0.0.1 (python-can does not)."""
+    sock = getattr(getattr(bus, "_multicast", None), "_socket", None)
+    if sock is None or sock.family != socket.AF_INET:
+        return
+    sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, socket.inet_aton("127.0.0.1"))
+    # A deeper queue for bursts (root may exceed rmem_max; SO_RCVBUFFORCE = 33).
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, getattr(socket, "SO_RCVBUFFORCE", 33), 8 << 20)
+    except OSError:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
+
+
+def open_bus(s: str, **kw: Any) -> can.BusABC:
+    """Open a python-can bus from a channel string.
+
+    udp_multicast buses get the explicit port and have their egress pinned to
+    127.0.0.1 like the C library's. Extra keyword arguments go to :class:`can.Bus`.
+
+    :raises ConfigError: malformed string.
+    :raises BusError: the bus could not be opened (no such interface, no route...).
+    """
+    iface, name, port = parse_channel(s)
+    args: dict[str, Any] = {"interface": iface, "channel": name}
+    if iface == "udp_multicast":
+        args["port"] = port or UDP_DEFAULT_PORT
+    args.update(kw)
+    try:
+        bus = can.Bus(**args)
+    except (OSError, can.CanError, ValueError) as exc:
+        hint = ""
+        if iface == "socketcan":
+            hint = " (no SocketCAN here? use udp_multicast or run inside `hil vm`)"
+        elif iface == "udp_multicast":
+            hint = " (run inside tools/in_netns: lo up, 224.0.0.0/4 via lo)"
+        raise BusError(f"cannot open {s}: {exc}{hint}") from None
+    if iface == "udp_multicast":
+        try:
+            _pin_loopback(bus)
+        except OSError as exc:
+            bus.shutdown()
+            raise BusError(f"cannot pin {s} to 127.0.0.1: {exc}") from None
+    return bus
+
+
+# ---- per-run bases -------------------------------------------------------
+
+_held: dict[str, int] = {}  # base -> lock fd, held for the life of the process
+
+
+def _lock_dir() -> str:
+    d = os.environ.get("HIL_LOCK_DIR") or os.path.join(tempfile.gettempdir(), "hil-run-bases")
+    os.makedirs(d, exist_ok=True)
+    return d
+
+
+def _worker_index() -> int:
+    w = os.environ.get("PYTEST_XDIST_WORKER", "")
+    m = re.match(r"^gw(\d+)$", w)
+    return int(m.group(1)) if m else 0
+
+
+def run_base(transport: str = "udp_multicast") -> str:
+    """A base channel no other live run on this machine uses.
+
+    Slots are blocks of 64 udp ports from 43113 (or 8 vcan interfaces); the search
+    starts at the pytest-xdist worker's index and takes the first slot whose lock
+    file (``$TMPDIR/hil-run-bases``) it can ``flock``. The lock is held until
+    :func:`release_base` or the process exits, so a crashed run frees its slot.
+
+    :param transport: ``udp_multicast`` or ``socketcan``.
+    :raises ConfigError: unknown transport.
+    :raises BusError: every slot is taken.
+    """
+    if transport == "udp_multicast":
+        n_slots = (65535 - UDP_DEFAULT_PORT + 1) // UDP_BLOCK
+    elif transport == "socketcan":
+        n_slots = CAN_INTERFACES // CAN_BLOCK
+    else:
+        raise ConfigError(f"unknown transport {transport!r} (use udp_multicast or socketcan)")
+    d = _lock_dir()
+    start = _worker_index()
+    for i in range(n_slots):
+        slot = (start + i) % n_slots
+        if transport == "udp_multicast":
+            base = f"udp_multicast:{UDP_DEFAULT_GROUP}?port={UDP_DEFAULT_PORT + slot * UDP_BLOCK}"
+        else:
+            base = f"socketcan:vcan{slot * CAN_BLOCK}"
+        if base in _held:
+            continue
+        fd = os.open(os.path.join(d, f"{transport}-{slot}.lock"), os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            continue
+        _held[base] = fd
+        return base
+    raise BusError(f"no free {transport} channel block: {n_slots} runs are live")
+
+
+def release_base(base: str) -> None:
+    """Give back a base from :func:`run_base` (no-op for one not held)."""
+    fd = _held.pop(base, None)
+    if fd is not None:
+        os.close(fd)
