@@ -5995,3 +5995,88 @@ bool hil_phys_heartbeat_flight_nmt_state_is_in_phys_range(double value)
 {
     return ((value >= 0.0) && (value <= 127.0));
 }
+
+int hil_phys_heli_agl_pack(
+    uint8_t *dst_p,
+    const struct hil_phys_heli_agl_t *src_p,
+    size_t size)
+{
+    if (size < 3u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 3);
+
+    dst_p[0] |= pack_left_shift_u16(src_p->agl, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u16(src_p->agl, 8u, 0xffu);
+    dst_p[2] |= pack_left_shift_u8(src_p->valid, 0u, 0x01u);
+
+    return (3);
+}
+
+int hil_phys_heli_agl_unpack(
+    struct hil_phys_heli_agl_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 3u) {
+        return (-EINVAL);
+    }
+
+    dst_p->agl = unpack_right_shift_u16(src_p[0], 0u, 0xffu);
+    dst_p->agl |= unpack_left_shift_u16(src_p[1], 8u, 0xffu);
+    dst_p->valid = unpack_right_shift_u8(src_p[2], 0u, 0x01u);
+
+    return (0);
+}
+
+int hil_phys_heli_agl_init(struct hil_phys_heli_agl_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_phys_heli_agl_t));
+
+    return 0;
+}
+
+uint16_t hil_phys_heli_agl_agl_encode(double value)
+{
+    return (uint16_t)(cantools_unsigned_from_double(round(value / 0.01)));
+}
+
+double hil_phys_heli_agl_agl_decode(uint16_t value)
+{
+    return ((double)value * 0.01);
+}
+
+bool hil_phys_heli_agl_agl_is_in_range(uint16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_phys_heli_agl_agl_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 655.35));
+}
+
+uint8_t hil_phys_heli_agl_valid_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double hil_phys_heli_agl_valid_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool hil_phys_heli_agl_valid_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool hil_phys_heli_agl_valid_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
+}

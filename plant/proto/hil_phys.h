@@ -93,6 +93,7 @@ extern "C" {
 #define HIL_PHYS_FC_EVENT_FRAME_ID (0x1a0u)
 #define HIL_PHYS_FC_STATUS_FRAME_ID (0x2a0u)
 #define HIL_PHYS_HEARTBEAT_FLIGHT_FRAME_ID (0x710u)
+#define HIL_PHYS_HELI_AGL_FRAME_ID (0x1f020004u)
 
 /* Frame lengths in bytes. */
 #define HIL_PHYS_SIM_TICK_LENGTH (8u)
@@ -143,6 +144,7 @@ extern "C" {
 #define HIL_PHYS_FC_EVENT_LENGTH (8u)
 #define HIL_PHYS_FC_STATUS_LENGTH (8u)
 #define HIL_PHYS_HEARTBEAT_FLIGHT_LENGTH (1u)
+#define HIL_PHYS_HELI_AGL_LENGTH (3u)
 
 /* Extended or standard frame types. */
 #define HIL_PHYS_SIM_TICK_IS_EXTENDED (1)
@@ -193,6 +195,7 @@ extern "C" {
 #define HIL_PHYS_FC_EVENT_IS_EXTENDED (0)
 #define HIL_PHYS_FC_STATUS_IS_EXTENDED (0)
 #define HIL_PHYS_HEARTBEAT_FLIGHT_IS_EXTENDED (0)
+#define HIL_PHYS_HELI_AGL_IS_EXTENDED (1)
 
 /* Frame cycle times in milliseconds. */
 
@@ -218,6 +221,7 @@ extern "C" {
 #define HIL_PHYS_FC_EVENT_MODE_SENSOR_HOVER_CHOICE (5u)
 #define HIL_PHYS_FC_EVENT_MODE_SENSOR_LAND_CHOICE (6u)
 #define HIL_PHYS_FC_EVENT_MODE_LINK_HOVER_CHOICE (7u)
+#define HIL_PHYS_FC_EVENT_MODE_TAKEOFF_CHOICE (8u)
 
 #define HIL_PHYS_FC_STATUS_MODE_IDLE_CHOICE (0u)
 #define HIL_PHYS_FC_STATUS_MODE_FLY_CHOICE (1u)
@@ -227,6 +231,7 @@ extern "C" {
 #define HIL_PHYS_FC_STATUS_MODE_SENSOR_HOVER_CHOICE (5u)
 #define HIL_PHYS_FC_STATUS_MODE_SENSOR_LAND_CHOICE (6u)
 #define HIL_PHYS_FC_STATUS_MODE_LINK_HOVER_CHOICE (7u)
+#define HIL_PHYS_FC_STATUS_MODE_TAKEOFF_CHOICE (8u)
 
 /* Frame Names. */
 #define HIL_PHYS_SIM_TICK_NAME "SIM_TICK"
@@ -277,6 +282,7 @@ extern "C" {
 #define HIL_PHYS_FC_EVENT_NAME "FC_EVENT"
 #define HIL_PHYS_FC_STATUS_NAME "FC_STATUS"
 #define HIL_PHYS_HEARTBEAT_FLIGHT_NAME "HEARTBEAT_FLIGHT"
+#define HIL_PHYS_HELI_AGL_NAME "HELI_AGL"
 
 /* Signal Names. */
 #define HIL_PHYS_SIM_TICK_TICK_NAME "tick"
@@ -425,6 +431,8 @@ extern "C" {
 #define HIL_PHYS_FC_STATUS_FLAGS_NAME "flags"
 #define HIL_PHYS_FC_STATUS_REJECTED_NAME "rejected"
 #define HIL_PHYS_HEARTBEAT_FLIGHT_NMT_STATE_NAME "nmt_state"
+#define HIL_PHYS_HELI_AGL_AGL_NAME "agl"
+#define HIL_PHYS_HELI_AGL_VALID_NAME "valid"
 
 /**
  * Signals in message SIM_TICK.
@@ -1878,6 +1886,29 @@ struct hil_phys_heartbeat_flight_t {
      * Offset: 0
      */
     uint8_t nmt_state;
+};
+
+/**
+ * Signals in message HELI_AGL.
+ *
+ * Heli laser altimeter: height of the centre of mass above the terrain below it.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_phys_heli_agl_t {
+    /**
+     * Range: 0..65535 (0..655.35 m)
+     * Scale: 0.01
+     * Offset: 0
+     */
+    uint16_t agl;
+
+    /**
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t valid;
 };
 
 /**
@@ -9495,6 +9526,123 @@ bool hil_phys_heartbeat_flight_nmt_state_is_in_range(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool hil_phys_heartbeat_flight_nmt_state_is_in_phys_range(double value);
+
+/**
+ * Pack message HELI_AGL.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_phys_heli_agl_pack(
+    uint8_t *dst_p,
+    const struct hil_phys_heli_agl_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message HELI_AGL.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_phys_heli_agl_unpack(
+    struct hil_phys_heli_agl_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from HELI_AGL.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_phys_heli_agl_init(struct hil_phys_heli_agl_t *msg_p);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint16_t hil_phys_heli_agl_agl_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_heli_agl_agl_decode(uint16_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_agl_agl_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_agl_agl_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t hil_phys_heli_agl_valid_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double hil_phys_heli_agl_valid_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_agl_valid_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_phys_heli_agl_valid_is_in_phys_range(double value);
 
 
 #ifdef __cplusplus
