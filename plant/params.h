@@ -37,4 +37,11 @@ int pp_get(const pp_file_t *pf, const char *section, const char *key, const char
 int pp_get_text(const pp_file_t *pf, const char *section, const char *key,
                 const char **out, char *err, size_t err_len);
 
+/** The entry section.key, or NULL. */
+const pp_entry_t *pp_find(const pp_file_t *pf, const char *section, const char *key);
+/** Format a model-level error about section.key ("FILE:LINE: section.key: MSG",
+ *  without LINE if the field is absent). Returns -EINVAL. */
+int pp_error(const pp_file_t *pf, const char *section, const char *key, char *err,
+             size_t err_len, const char *fmt, ...) __attribute__((format(printf, 6, 7)));
+
 #endif /* PP_PARAMS_H */
