@@ -1,0 +1,370 @@
+"""A Python lockstep participant (``docs/architecture.md``, "Lockstep protocol").
+
+:class:`LockstepClient` sits on its own port of a run (a python-can bus):
+it repeats ``SIM_HELLO`` every 50 ms wall until the first ``SIM_TICK``; per
+TICK it hands the frames received before it to the host script, lets the
+script queue frames, sends them and ``SIM_ACK(k, frames_sent,
+next_tick_delta)`` so the plant skips it until it is due again.
+
+On ``udp_multicast`` python-can receives the node's own datagrams: they are
+recognised (FIFO of what was sent) and dropped. The receive path reads the
+python-can bus's socket directly and decodes python-can's msgpack wire format,
+making a :class:`can.Message` only for application frames: the per-tick cost
+is a few microseconds plus the frames themselves.
+
+Run as a process (what ``hil run`` starts)::
+
+    python -m hil_bridge.lockstep --channel CH --node-id 127 --period 10 \\
+        --script hil_bridge.scripts:youbot_ptp --options JSON --out DIR
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import importlib
+import json
+import os
+import select
+import socket
+import struct
+import sys
+import time
+from collections.abc import Callable, Generator
+from pathlib import Path
+from typing import Any
+
+import can
+
+from hil_bridge.bus import open_bus
+from hil_bridge.errors import ConfigError, HilError, RunError
+
+SIM_TICK_ID = 0x1F000001
+SIM_ACK_ID = 0x1F000002
+SIM_HELLO_ID = 0x1F000003
+SIM_STOP_ID = 0x1F000004
+SIM_ID_MIN = 0x1F000000
+
+NODE_KIND_JOINT = 1
+NODE_KIND_FLIGHT = 2
+NODE_KIND_HOST = 3
+NODE_KIND_ECHO = 4
+PROTO_VERSION = 1
+HELLO_INTERVAL_S = 0.05
+MAX_DELTA = 0xFFFF
+
+_TICK = struct.Struct("<II")
+_ACK = struct.Struct("<IHH")
+_HELLO = struct.Struct("<BBHBxxx")
+
+
+class LockstepClient:
+    """One lockstep participant on its own port.
+
+    :param channel: the participant's channel string.
+    :param node_id: ``SIM_HELLO.node_id``.
+    :param kind: ``SIM_HELLO.node_kind`` (3 host).
+    :param period_ticks: registered period.
+    :param watch_pid: exit when this process dies (the orchestrator).
+    """
+
+    def __init__(
+        self,
+        channel: str,
+        node_id: int,
+        kind: int = NODE_KIND_HOST,
+        period_ticks: int = 1,
+        watch_pid: int | None = None,
+    ) -> None:
+        self.channel = channel
+        self.node_id = node_id
+        self.kind = kind
+        self.period_ticks = period_ticks
+        self.watch_pid = watch_pid
+        self.bus = open_bus(channel)
+        self._udp = type(self.bus).__name__ == "UdpMulticastBus"
+        self._sent: collections.deque[tuple[int, bytes]] = collections.deque()
+        self._out: list[can.Message] = []
+        self.tick = -1
+        self.tick_us = 0
+        self.stopped = False
+        self.stop_reason = -1
+        self.frames_in = 0
+        self.frames_out = 0
+        self._sock: socket.socket | None = None
+        if self._udp:
+            import msgpack
+
+            self._unpack = msgpack.unpackb
+            self._sock = socket.socket(fileno=os.dup(self.bus.fileno()))
+            self._sock.setblocking(False)
+
+    # ---- sending
+
+    def send(self, msg: can.Message) -> None:
+        """Queue an application frame for the current tick (sent before the ACK)."""
+        self._out.append(msg)
+
+    def _send_now(self, msg: can.Message) -> None:
+        if self._udp:
+            self._sent.append((msg.arbitration_id, bytes(msg.data)))
+        self.bus.send(msg)
+
+    def _sim(self, arb_id: int, data: bytes) -> None:
+        self._send_now(can.Message(arbitration_id=arb_id, data=data, is_extended_id=True))
+
+    def hello(self) -> None:
+        """Send one ``SIM_HELLO``."""
+        self._sim(
+            SIM_HELLO_ID,
+            _HELLO.pack(self.node_id, self.kind, self.period_ticks, PROTO_VERSION),
+        )
+
+    def ack(self, next_tick_delta: int = 0) -> None:
+        """Send the queued frames, then ``SIM_ACK`` for the current tick."""
+        n = len(self._out)
+        for m in self._out:
+            self._send_now(m)
+        self.frames_out += n
+        self._out.clear()
+        delta = max(0, min(MAX_DELTA, int(next_tick_delta)))
+        self._sim(SIM_ACK_ID, _ACK.pack(self.tick & 0xFFFFFFFF, min(n, 0xFFFF), delta))
+
+    # ---- receiving
+
+    def _is_own(self, arb_id: int, data: bytes) -> bool:
+        if self._sent and self._sent[0] == (arb_id, data):
+            self._sent.popleft()
+            return True
+        return False
+
+    def _recv_udp(self, timeout: float) -> tuple[int, bool, bytes] | None:
+        sock = self._sock
+        assert sock is not None
+        try:
+            raw = sock.recv(256)
+        except BlockingIOError:
+            r, _, _ = select.select([sock], [], [], timeout)
+            if not r:
+                return None
+            try:
+                raw = sock.recv(256)
+            except BlockingIOError:
+                return None
+        try:
+            d = self._unpack(raw, raw=False)
+            return int(d["arbitration_id"]), bool(d["is_extended_id"]), bytes(d["data"])
+        except Exception:  # noqa: BLE001 - a foreign datagram: skip it
+            return (-1, False, b"")
+
+    def _recv_any(self, timeout: float) -> tuple[int, bool, bytes] | None:
+        if self._udp:
+            return self._recv_udp(timeout)
+        m = self.bus.recv(timeout)
+        if m is None:
+            return None
+        return m.arbitration_id, m.is_extended_id, bytes(m.data)
+
+    def wait_tick(self, frames: list[can.Message], idle_timeout_s: float = 1.0) -> bool:
+        """Collect frames into ``frames`` until the next ``SIM_TICK`` (True) or
+        ``SIM_STOP`` (False). Sends HELLO every 50 ms until the first tick.
+
+        :raises RunError: when the watched process is gone.
+        """
+        first = self.tick < 0
+        next_hello = time.monotonic()
+        while True:
+            now = time.monotonic()
+            if first and now >= next_hello:
+                self.hello()
+                next_hello = now + HELLO_INTERVAL_S
+            timeout = HELLO_INTERVAL_S if first else idle_timeout_s
+            got = self._recv_any(timeout)
+            if got is None:
+                if self.watch_pid is not None and not _alive(self.watch_pid):
+                    raise RunError(f"watched process {self.watch_pid} is gone")
+                continue
+            arb_id, ext, data = got
+            if arb_id < 0:
+                continue
+            if self._udp and self._is_own(arb_id, data):
+                continue
+            if ext and arb_id >= SIM_ID_MIN:
+                if arb_id == SIM_TICK_ID and len(data) >= 8:
+                    self.tick, self.tick_us = _TICK.unpack_from(data, 0)
+                    return True
+                if arb_id == SIM_STOP_ID:
+                    self.stopped = True
+                    self.stop_reason = data[0] if data else 0
+                    return False
+                continue  # other nodes' sim traffic never reaches us; HELLO/ACK echoes
+            self.frames_in += 1
+            frames.append(
+                can.Message(
+                    arbitration_id=arb_id,
+                    data=data,
+                    is_extended_id=ext,
+                    timestamp=(self.tick + 1) * self.tick_us * 1e-6 if self.tick >= 0 else 0.0,
+                )
+            )
+
+    def run(self, step: Callable[[int, list[can.Message]], int]) -> int:
+        """Loop: per TICK call ``step(tick, frames) -> next_tick_delta`` and ACK,
+        until ``SIM_STOP``. Returns the number of ticks served."""
+        n = 0
+        frames: list[can.Message] = []
+        while self.wait_tick(frames):
+            delta = step(self.tick, frames)
+            frames.clear()
+            self.ack(delta)
+            n += 1
+        return n
+
+    def close(self) -> None:
+        """Close the bus."""
+        if self._sock is not None:
+            self._sock.close()
+        self.bus.shutdown()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+# --------------------------------------------------------------------------- host scripts
+
+
+class Host:
+    """What a host script sees: the tick, received frames, a way to send, its
+    options and output directory.
+
+    A host script is a generator function ``script(host)`` that yields the
+    number of ticks to sleep; it may return a dict of results (merged into
+    ``summary.json`` under ``host``).
+    """
+
+    def __init__(
+        self,
+        send: Callable[[can.Message], None],
+        options: dict[str, Any],
+        out_dir: Path,
+        period_ticks: int,
+        tick_s: float = 0.001,
+    ) -> None:
+        self.send = send
+        self.options = options
+        self.out_dir = out_dir
+        self.period_ticks = period_ticks
+        self.tick_s = tick_s
+        self.tick = 0
+        self.handlers: list[Callable[[can.Message], None]] = []
+        self.tick_hooks: list[Callable[[int], None]] = []
+
+    @property
+    def t_s(self) -> float:
+        """Current sim time."""
+        return self.tick * self.tick_s
+
+
+def load_script(spec: str) -> Callable[[Host], Generator[int, None, Any]]:
+    """Resolve ``module:function`` or a built-in name from :mod:`hil_bridge.scripts`.
+
+    :raises ConfigError: when it does not resolve.
+    """
+    if ":" in spec:
+        mod_name, _, fn = spec.partition(":")
+    else:
+        mod_name, fn = "hil_bridge.scripts", spec.replace("-", "_")
+    try:
+        mod = importlib.import_module(mod_name)
+    except ImportError as exc:
+        raise ConfigError(f"host script {spec!r}: cannot import {mod_name}: {exc}") from None
+    f = getattr(mod, fn, None)
+    if not callable(f):
+        raise ConfigError(f"host script {spec!r}: {mod_name} has no function {fn!r}")
+    return f
+
+
+def serve(
+    client: LockstepClient, script: Callable[[Host], Generator[int, None, Any]], host: Host
+) -> dict[str, Any]:
+    """Run a host script on a lockstep client until ``SIM_STOP``.
+
+    After the script returns the participant keeps ACKing with the largest
+    delta (it sleeps until the end of the run).
+    """
+    host.send = client.send
+    gen = script(host)
+    result: dict[str, Any] = {}
+    done = False
+    sleep_until = 0
+
+    def step(tick: int, frames: list[can.Message]) -> int:
+        nonlocal done, sleep_until, result
+        host.tick = tick
+        for hook in host.tick_hooks:
+            hook(tick)
+        for m in frames:
+            for h in host.handlers:
+                h(m)
+        if done:
+            return MAX_DELTA
+        if tick < sleep_until:
+            return sleep_until - tick
+        try:
+            n = next(gen)
+        except StopIteration as stop:
+            done = True
+            result = dict(stop.value or {})
+            return MAX_DELTA
+        n = max(1, int(n))
+        sleep_until = tick + n
+        return n
+
+    ticks = client.run(step)
+    result.setdefault("script_finished", done)
+    result["ticks_served"] = ticks
+    result["frames_in"] = client.frames_in
+    result["frames_out"] = client.frames_out
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the host participant process."""
+    p = argparse.ArgumentParser(prog="hil-host", description="lockstep host participant")
+    p.add_argument("--channel", required=True)
+    p.add_argument("--node-id", type=int, default=127)
+    p.add_argument("--period", type=int, default=10, help="registered period in ticks")
+    p.add_argument("--script", required=True, help="module:function or built-in name")
+    p.add_argument("--options", default="{}", help="JSON object for the script")
+    p.add_argument("--out", required=True, help="output directory (host_result.json)")
+    p.add_argument("--watch-pid", type=int, default=None)
+    p.add_argument("--tick-s", type=float, default=0.001)
+    a = p.parse_args(argv)
+    out = Path(a.out)
+    try:
+        script = load_script(a.script)
+        client = LockstepClient(a.channel, a.node_id, NODE_KIND_HOST, a.period, a.watch_pid)
+        host = Host(client.send, json.loads(a.options), out, a.period, a.tick_s)
+        try:
+            result = serve(client, script, host)
+        finally:
+            client.close()
+    except HilError as exc:
+        print(f"hil-host: error: {exc}", file=sys.stderr)
+        (out / "host_error.txt").write_text(f"{exc}\n")
+        return exc.exit_code
+    except KeyboardInterrupt:
+        return 130
+    (out / "host_result.json").write_text(json.dumps(result, indent=1, sort_keys=True) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
