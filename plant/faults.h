@@ -36,6 +36,11 @@ int flt_inject(flt_t *flt, uint64_t tick, hal_can_frame_t *out, int *src_port, i
 #define FLT_PORT_STOPPED    0x8u  /* node frozen: no TICK sent (not a deadline miss) */
 uint32_t flt_port_state(flt_t *flt, uint64_t tick, int port);
 
+/** Error counters of a port from the error-state model (additive API):
+ *  transmit error counter (ISO 11898-1 rules: +8 per error, -1 per success)
+ *  and receive error counter. 0 always; zeros with no rules. */
+int flt_port_counters(const flt_t *flt, int port, int *tec, int *rec);
+
 /** Actuator faults for the model: gain on an actuator channel of a node
  *  (1.0 = healthy, 0.0 = lost). channel: model-specific (joint: 0 = motor
  *  phase; heli: 0 main rotor, 1 tail rotor). */
