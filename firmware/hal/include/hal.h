@@ -42,6 +42,30 @@ typedef struct hal_ops {
     uint32_t (*nvm_size)(void *ctx);
     /** Kick the watchdog (may be NULL). */
     void (*watchdog_kick)(void *ctx);
+
+    /* --- joint I/O (youBot joint board: encoder, current sense, bridge);
+     *     NULL on nodes without a motor. Added for joint_ctrl. --- */
+    /** Latest encoder count and hall state. 0 with a sample taken since the
+     *  previous call, -HAL_EAGAIN when none is new (sim: no JOINT_SENSE
+     *  since), -HAL_EIO on an encoder fault. */
+    int (*joint_encoder_read)(void *ctx, int32_t *pos_ticks, uint8_t *hall);
+    /** Winding current in mA (current-sense ADC, scaled). */
+    int (*joint_current_read)(void *ctx, int32_t *i_mA);
+    /** Apply a PWM duty in -HAL_JOINT_PWM_FULL..HAL_JOINT_PWM_FULL and the
+     *  bridge enable (false: all switches open, motor free-running). */
+    int (*joint_pwm_write)(void *ctx, int32_t pwm, bool enable);
+    /** Supply voltage (0.01 V) and board temperature (0.1 degC). */
+    int (*joint_supply_read)(void *ctx, int32_t *supply_cV, int32_t *temp_dC);
 } hal_ops_t;
+
+/* Errno values used across the seam (Linux numbering; freestanding code
+ * cannot include <errno.h>). */
+#define HAL_EIO 5
+#define HAL_EAGAIN 11
+#define HAL_EINVAL 22
+#define HAL_ENOSPC 28
+
+/** PWM full scale of joint_pwm_write: +-32767 = +-100 % duty (Q15). */
+#define HAL_JOINT_PWM_FULL 32767
 
 #endif /* HAL_H */

@@ -1,0 +1,109 @@
+/* fx_ramp.c - linear ramp generator; see fx_ramp.h. */
+#include "fx_ramp.h"
+
+#include "fx.h"
+
+#define FX_RAMP_VMAX_MRPM ((int64_t)200000 * 1000) /* TMCL velocity range */
+
+void fx_ramp_init(fx_ramp_t *r, int32_t ticks_per_rev)
+{
+    r->v_mrpm = 0;
+    r->pos_pu = 0;
+    r->pu_per_tick = (int64_t)60000000000 / (ticks_per_rev > 0 ? ticks_per_rev : 4000);
+}
+
+void fx_ramp_reset(fx_ramp_t *r, int32_t v_rpm, int32_t pos_ticks)
+{
+    r->v_mrpm = fx_clip_i64((int64_t)v_rpm * 1000, -FX_RAMP_VMAX_MRPM, FX_RAMP_VMAX_MRPM);
+    r->pos_pu = (int64_t)pos_ticks * r->pu_per_tick;
+}
+
+static int64_t dv_step(int32_t acc_rpm_s, int32_t dt_us)
+{
+    /* rpm/s * us = 1e-6 rpm = 1e-3 mrpm; at least 1 mrpm so a ramp moves. */
+    int64_t dv = (int64_t)(acc_rpm_s < 0 ? 0 : acc_rpm_s) * (dt_us < 0 ? 0 : dt_us) / 1000;
+    return dv < 1 ? 1 : dv;
+}
+
+int32_t fx_ramp_vel_step(fx_ramp_t *r, int32_t v_target_rpm, int32_t vmax_rpm,
+                         int32_t acc_rpm_s, int32_t dt_us)
+{
+    int64_t vmax = fx_clip_i64((int64_t)fx_abs_sat_i32(vmax_rpm) * 1000, 0, FX_RAMP_VMAX_MRPM);
+    int64_t tgt = fx_clip_i64((int64_t)v_target_rpm * 1000, -vmax, vmax);
+    int64_t dv = dv_step(acc_rpm_s, dt_us);
+    if (r->v_mrpm < tgt)
+        r->v_mrpm = (tgt - r->v_mrpm > dv) ? r->v_mrpm + dv : tgt;
+    else if (r->v_mrpm > tgt)
+        r->v_mrpm = (r->v_mrpm - tgt > dv) ? r->v_mrpm - dv : tgt;
+    r->pos_pu += r->v_mrpm * (dt_us < 0 ? 0 : dt_us);
+    return fx_ramp_vel_rpm(r);
+}
+
+/* Highest speed (mrpm) from which a stop within d_pu is possible at acc:
+ * v^2 / (2 a) = d, a in mrpm/us = acc/1000 -> v = sqrt(d * acc / 500). */
+static int64_t v_brake_mrpm(int64_t d_pu, int32_t acc_rpm_s, int64_t vmax)
+{
+    if (acc_rpm_s <= 0) return 0;
+    uint64_t d = (uint64_t)d_pu;
+    /* vmax^2 * 500 / acc: beyond that distance the answer is vmax. */
+    uint64_t vm = (uint64_t)vmax;
+    uint64_t d_cap = vm * vm / (uint64_t)acc_rpm_s * 500u;
+    if (d >= d_cap) return vmax;
+    uint64_t v = fx_isqrt_u64(d * (uint64_t)acc_rpm_s / 500u);
+    return (int64_t)v < vmax ? (int64_t)v : vmax;
+}
+
+int32_t fx_ramp_pos_step(fx_ramp_t *r, int32_t target_ticks, int32_t vmax_rpm,
+                         int32_t acc_rpm_s, int32_t dt_us)
+{
+    int64_t dt = dt_us < 0 ? 0 : dt_us;
+    int64_t vmax = fx_clip_i64((int64_t)fx_abs_sat_i32(vmax_rpm) * 1000, 0, FX_RAMP_VMAX_MRPM);
+    int64_t tgt = (int64_t)target_ticks * r->pu_per_tick;
+    int64_t d = tgt - r->pos_pu;
+    int64_t dv = dv_step(acc_rpm_s, dt_us);
+    int64_t sgn = d > 0 ? 1 : (d < 0 ? -1 : 0);
+    int64_t vdes = sgn * v_brake_mrpm(d * sgn, acc_rpm_s, vmax);
+    int64_t v = r->v_mrpm;
+    if (sgn == 0) {
+        v = 0;
+    } else if (v * sgn < 0) {
+        v += sgn * dv;                          /* moving away: turn at a */
+    } else if (v * sgn < vdes * sgn) {
+        int64_t room = (vdes - v) * sgn;        /* speed up by at most a*dt */
+        v += sgn * (room > dv ? dv : room);
+    } else {
+        v = vdes;                               /* brake along the profile */
+    }
+    int64_t step = v * dt;
+    if (sgn == 0 || (sgn > 0 && step >= d) || (sgn < 0 && step <= d)) {
+        r->pos_pu = tgt;
+        r->v_mrpm = 0;
+        return 0;
+    }
+    r->pos_pu += step;
+    r->v_mrpm = v;
+    return fx_ramp_vel_rpm(r);
+}
+
+int32_t fx_ramp_pos_ticks(const fx_ramp_t *r)
+{
+    return fx_sat_i32(fx_div_round_i64(r->pos_pu, r->pu_per_tick));
+}
+
+int32_t fx_ramp_vel_rpm(const fx_ramp_t *r)
+{
+    return fx_sat_i32(r->v_mrpm / 1000);
+}
+
+bool fx_ramp_pos_done(const fx_ramp_t *r, int32_t target_ticks)
+{
+    return r->v_mrpm == 0 && r->pos_pu == (int64_t)target_ticks * r->pu_per_tick;
+}
+
+bool fx_pos_end(int32_t pos_ticks, int32_t target_ticks, int32_t window_ticks,
+                int32_t v_rpm, int32_t vmax_end_rpm)
+{
+    int64_t d = (int64_t)pos_ticks - target_ticks;
+    if (d < 0) d = -d;
+    return d <= window_ticks && fx_abs_sat_i32(v_rpm) <= vmax_end_rpm;
+}
