@@ -9,6 +9,7 @@
  *                          [--filter ID:MASK]
  *   hcan_tool echo CHANNEL [--count N] [--idle-ms T] [--id-offset X]
  *   hcan_tool ping CHANNEL [--count N] [--timeout-ms T]
+ *   hcan_tool derive BASE K        (prints hcan_derive_channel(BASE, K))
  *
  * send: frame i has id id_min + i mod (id_max-id_min+1), dlc D (default
  * i mod 9), data bytes from a xorshift stream seeded with S; --mix cycles
@@ -394,6 +395,15 @@ static int do_ping(hcan_t *bus, const opts_t *o)
 int main(int argc, char **argv)
 {
     opts_t o;
+    if (argc == 4 && !strcmp(argv[1], "derive")) {
+        char out[128];
+        long k = parse_long("K", argv[3], 0, 1000000);
+        if (hcan_derive_channel(argv[2], (int)k, out, sizeof out) < 0) {
+            usage_error("cannot derive a channel from", argv[2]);
+        }
+        puts(out);
+        return 0;
+    }
     parse_args(argc, argv, &o);
     hcan_t *bus;
     const char *msg = NULL;

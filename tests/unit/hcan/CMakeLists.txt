@@ -1,0 +1,8 @@
+# hcan: channel parser, derivation and the udp_multicast codec (no sockets).
+if(TARGET hcan)
+  add_executable(test_hcan test_hcan.c)
+  target_compile_options(test_hcan PRIVATE ${HIL_C_WARNINGS})
+  target_compile_definitions(test_hcan PRIVATE _GNU_SOURCE)
+  target_link_libraries(test_hcan PRIVATE hcan)
+  add_test(NAME hcan_unit COMMAND test_hcan)
+endif()
