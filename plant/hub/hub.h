@@ -1,0 +1,106 @@
+/*
+ * hub.h - the simulated CAN medium and lockstep time master of the plant.
+ *
+ * One port (hcan channel) per participant plus the monitor (port 0). Each
+ * tick the hub routes the application frames queued at the end of the
+ * previous tick in CAN arbitration order under a bit-time budget, sends the
+ * model's sense frames and SIM_TICK to the participants due, collects their
+ * frames and SIM_ACK under a wall-clock deadline, applies their I/O frames to
+ * the model and steps it. Protocol: docs/architecture.md "Lockstep protocol";
+ * options and outputs: docs/plant.md "Bus hub".
+ *
+ * No heap after hub_run() has opened its ports: every queue is preallocated.
+ */
+#ifndef HUB_H
+#define HUB_H
+
+#include <stdbool.h>
+#include <stdint.h>
+#include <stdio.h>
+#include "faults.h"
+#include "hal.h"
+#include "model.h"
+
+#define HUB_MAX_PORTS 33        /* monitor + 32 participants */
+#define HUB_NAME_MAX 32
+#define HUB_CHANNEL_MAX 160
+
+/* Exit codes of a run (docs/architecture.md "Errors"). */
+#define HUB_EXIT_OK 0
+#define HUB_EXIT_CONFIG 2       /* a port could not be opened, HELLO disagrees with the CLI */
+#define HUB_EXIT_PARTICIPANT 3  /* deadline miss, dead participant, HELLO timeout */
+#define HUB_EXIT_SIGNAL 130
+
+/* SIM_STOP.reason values. */
+#define HUB_STOP_END 0
+#define HUB_STOP_SIGNAL 1
+#define HUB_STOP_DEADLINE 2
+#define HUB_STOP_DEAD 3
+#define HUB_STOP_ERROR 4
+
+/* SIM_HELLO.node_kind values (DBC VAL_). */
+#define HUB_KIND_JOINT 1
+#define HUB_KIND_FLIGHT 2
+#define HUB_KIND_HOST 3
+#define HUB_KIND_ECHO 4
+
+/** Stuffing estimate of the bit-time model. */
+typedef enum hub_stuffing {
+    HUB_STUFF_WORST = 0,   /* worst-case stuff bits (Davis et al. 2007), the default */
+    HUB_STUFF_NONE = 1,    /* nominal: no stuff bits */
+} hub_stuffing_t;
+
+typedef struct hub_participant_cfg {
+    char name[HUB_NAME_MAX];
+    int kind;               /* HUB_KIND_* */
+    int node_id;            /* 0..255 */
+    int period_ticks;       /* 0: take it from SIM_HELLO */
+    char channel[HUB_CHANNEL_MAX];
+    int watch_pid;          /* 0: none; else the run ends when this process exits */
+} hub_participant_cfg_t;
+
+typedef struct hub_cfg {
+    const pm_model_ops_t *model;
+    void *model_self;
+    char monitor_channel[HUB_CHANNEL_MAX];
+    hub_participant_cfg_t parts[HUB_MAX_PORTS - 1];
+    int n_parts;
+    uint32_t tick_us;
+    uint64_t duration_ticks;     /* 0: until a signal */
+    uint32_t bitrate_bps;
+    hub_stuffing_t stuffing;
+    uint32_t deadline_ms;
+    uint32_t hello_timeout_ms;
+    bool realtime;
+    bool monitor_sim;            /* also mirror simulation frames to the monitor */
+    FILE *traj_log;              /* may be NULL */
+    uint32_t log_every;          /* ticks between trajectory rows (>= 1) */
+    FILE *bus_log;               /* may be NULL */
+    const char *summary_path;    /* may be NULL */
+    flt_t *flt;                  /* may be NULL: every fault hook passes through */
+    int cpu;                     /* -1: not pinned */
+} hub_cfg_t;
+
+/** Run to the end. Prints `plant: ...` lines to stderr for failures and
+ *  returns a process exit code (HUB_EXIT_*). */
+int hub_run(const hub_cfg_t *cfg);
+
+/** Bits one frame occupies on the bus, interframe space included. */
+uint32_t hub_frame_bits(const hal_can_frame_t *f, hub_stuffing_t stuffing);
+
+/** CAN arbitration key: lower wins. The 11-bit base id is compared first,
+ *  then SRR/RTR and IDE (a standard frame beats an extended one with the
+ *  same base id), then the 18-bit extension, then RTR of extended frames. */
+uint32_t hub_arb_key(uint32_t id);
+
+/** Actuator-fault gain for models (flt_actuator_gain at the current tick of
+ *  the running hub); 1.0 when no fault rules are loaded or no hub runs. */
+double hub_actuator_gain(int node_id, int channel);
+
+/** The built-in "null" model: no physics. Per due joint/echo participant it
+ *  sends the frames the arm sends a joint (JOINT_SENSE every tick,
+ *  JOINT_SUPPLY every 100 ticks), zeros; ignores what it gets. For hub tests
+ *  and the lockstep benchmark. */
+extern const pm_model_ops_t hub_null_model;
+
+#endif /* HUB_H */

@@ -1,0 +1,469 @@
+/*
+ * main.c - build/bin/plant: the bus hub and lockstep clock around one
+ * physics model chosen at start. Options: `plant --help`, docs/plant.md.
+ */
+#include <errno.h>
+#include <getopt.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "faults.h"
+#include "hcan.h"
+#include "hub.h"
+#include "model.h"
+#include "params.h"
+
+#define MAX_MODEL_OPTS 32
+#define MAX_WATCH 32
+
+static void usage(FILE *f)
+{
+    fprintf(f,
+            "usage: plant --model NAME [--params FILE] [--model-opt KEY=VALUE ...]\n"
+            "             (--base CHANNEL | --monitor CHANNEL)\n"
+            "             --participant NAME:KIND:NODE_ID:PERIOD[:CHANNEL] ...\n"
+            "             [--tick-us N] [--duration-s S] [--bitrate BPS] [--stuffing worst|none]\n"
+            "             [--deadline-ms N] [--hello-timeout-s S] [--realtime]\n"
+            "             [--log FILE] [--log-every N] [--bus-log FILE] [--summary FILE]\n"
+            "             [--faults FILE] [--monitor-sim] [--watch-pid NAME=PID ...] [--cpu N]\n"
+            "\n"
+            "The plant: physics model + simulated CAN bus hub + lockstep time master\n"
+            "(protocol: docs/architecture.md, options and outputs: docs/plant.md).\n"
+            "\n"
+            "  --model NAME          physics model:");
+    for (int i = 0; pm_models[i] != NULL; i++) {
+        fprintf(f, " %s", pm_models[i]->name);
+    }
+    fprintf(f,
+            " null\n"
+            "  --params FILE         model parameter file (plant/params/*.params)\n"
+            "  --model-opt K=V       model option (repeatable), e.g. friction=off\n"
+            "  --base CHANNEL        run base: monitor = channel 0, participant i = channel i\n"
+            "                        (e.g. udp_multicast:239.74.163.2?port=43113)\n"
+            "  --monitor CHANNEL     monitor channel (overrides the one derived from --base)\n"
+            "  --participant SPEC    NAME:KIND:NODE_ID:PERIOD[:CHANNEL], in port order 1..n;\n"
+            "                        KIND joint|flight|host|echo, PERIOD in ticks (0: as the\n"
+            "                        node's SIM_HELLO says); CHANNEL defaults to --base + i\n"
+            "  --tick-us N           tick (physics step) in us (default 1000)\n"
+            "  --duration-s S        simulated time to run (default 0: until SIGINT/SIGTERM)\n"
+            "  --bitrate BPS         simulated CAN bit rate (default 1000000)\n"
+            "  --stuffing MODE       frame length estimate: worst (default) or none\n"
+            "  --deadline-ms N       wall time a participant has to ACK a tick (default 1000)\n"
+            "  --hello-timeout-s S   wall time to wait for every SIM_HELLO (default 10)\n"
+            "  --realtime            pace ticks to CLOCK_MONOTONIC; nodes run on their own\n"
+            "                        timers (no TICK/ACK); step jitter in the summary\n"
+            "  --log FILE            trajectory log (model's columns), see --log-every\n"
+            "  --log-every N         ticks between trajectory rows (default 1)\n"
+            "  --bus-log FILE        every routed frame, candump -l format, sim time\n"
+            "  --summary FILE        run summary (JSON)\n"
+            "  --faults FILE         compiled fault rule file (hil_bridge.faults)\n"
+            "  --monitor-sim         also mirror simulation frames to the monitor\n"
+            "  --watch-pid NAME=PID  end the run (exit 3) when that participant's process exits\n"
+            "  --cpu N               pin the plant to CPU N\n"
+            "  --help                this text\n"
+            "\n"
+            "exit: 0 end of run, 2 bad input, 3 deadline miss / dead or missing participant,\n"
+            "130 SIGINT/SIGTERM.\n");
+}
+
+static int fail(const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    fputs("plant: error: ", stderr);
+    vfprintf(stderr, fmt, ap);
+    fputc('\n', stderr);
+    va_end(ap);
+    return HUB_EXIT_CONFIG;
+}
+
+static int parse_long(const char *s, long lo, long hi, long *out)
+{
+    char *end;
+    errno = 0;
+    long v = strtol(s, &end, 10);
+    if (errno || end == s || *end || v < lo || v > hi) {
+        return -EINVAL;
+    }
+    *out = v;
+    return 0;
+}
+
+static int parse_double(const char *s, double lo, double hi, double *out)
+{
+    char *end;
+    errno = 0;
+    double v = strtod(s, &end);
+    if (errno || end == s || *end || !isfinite(v) || v < lo || v > hi) {
+        return -EINVAL;
+    }
+    *out = v;
+    return 0;
+}
+
+static int parse_kind(const char *s)
+{
+    static const char *const names[] = {"joint", "flight", "host", "echo"};
+    for (int i = 0; i < 4; i++) {
+        if (!strcmp(s, names[i])) {
+            return i + 1;
+        }
+    }
+    long v;
+    return parse_long(s, 1, 4, &v) == 0 ? (int)v : -1;
+}
+
+static bool good_name(const char *s)
+{
+    if (!*s || strlen(s) >= HUB_NAME_MAX || !strcmp(s, "monitor")) {
+        return false;
+    }
+    for (; *s; s++) {
+        if (!((*s >= 'a' && *s <= 'z') || (*s >= 'A' && *s <= 'Z') || (*s >= '0' && *s <= '9') ||
+              *s == '_' || *s == '-' || *s == '.')) {
+            return false;
+        }
+    }
+    return true;
+}
+
+/* NAME:KIND:NODE_ID:PERIOD[:CHANNEL]; the channel may itself contain ':'. */
+static int parse_participant(const char *spec, hub_participant_cfg_t *p)
+{
+    char buf[512];
+    if (strlen(spec) >= sizeof buf) {
+        return fail("--participant '%.60s...': too long", spec);
+    }
+    strcpy(buf, spec);
+    char *field[5] = {0};
+    char *s = buf;
+    int n = 0;
+    for (; n < 4; n++) {
+        field[n] = s;
+        char *c = strchr(s, ':');
+        if (c == NULL) {
+            n++;
+            break;
+        }
+        *c = 0;
+        s = c + 1;
+        if (n == 3) {
+            field[4] = s;
+            n = 5;
+            break;
+        }
+    }
+    if (n < 4) {
+        return fail("--participant '%s': want NAME:KIND:NODE_ID:PERIOD[:CHANNEL]", spec);
+    }
+    if (!good_name(field[0])) {
+        return fail("--participant '%s': bad name '%s' (letters, digits, _ - ., < %d chars, "
+                    "not 'monitor')",
+                    spec, field[0], HUB_NAME_MAX);
+    }
+    snprintf(p->name, sizeof p->name, "%s", field[0]);
+    p->kind = parse_kind(field[1]);
+    if (p->kind < 0) {
+        return fail("--participant '%s': unknown kind '%s' (joint, flight, host, echo)", spec,
+                    field[1]);
+    }
+    long v;
+    if (parse_long(field[2], 0, 255, &v)) {
+        return fail("--participant '%s': node id '%s' not in 0..255", spec, field[2]);
+    }
+    p->node_id = (int)v;
+    if (parse_long(field[3], 0, 65535, &v)) {
+        return fail("--participant '%s': period '%s' not in 0..65535 ticks", spec, field[3]);
+    }
+    p->period_ticks = (int)v;
+    if (field[4]) {
+        if (!*field[4] || strlen(field[4]) >= HUB_CHANNEL_MAX) {
+            return fail("--participant '%s': bad channel", spec);
+        }
+        snprintf(p->channel, sizeof p->channel, "%s", field[4]);
+    }
+    return 0;
+}
+
+static FILE *open_out(const char *opt, const char *path, int *rc)
+{
+    FILE *f = fopen(path, "w");
+    if (f == NULL) {
+        *rc = fail("%s %s: %s", opt, path, strerror(errno));
+        return NULL;
+    }
+    static char bufs[3][1 << 20];
+    static int used;
+    if (used < 3) {
+        setvbuf(f, bufs[used++], _IOFBF, sizeof bufs[0]);
+    }
+    return f;
+}
+
+enum {
+    OPT_MODEL = 256, OPT_PARAMS, OPT_MODEL_OPT, OPT_BASE, OPT_MONITOR, OPT_PARTICIPANT,
+    OPT_TICK_US, OPT_DURATION, OPT_BITRATE, OPT_STUFFING, OPT_DEADLINE, OPT_HELLO, OPT_REALTIME,
+    OPT_LOG, OPT_LOG_EVERY, OPT_BUS_LOG, OPT_SUMMARY, OPT_FAULTS, OPT_MONITOR_SIM, OPT_WATCH,
+    OPT_CPU, OPT_HELP,
+};
+
+static hub_cfg_t cfg;
+static pp_file_t params;
+
+int main(int argc, char **argv)
+{
+    static const struct option opts[] = {
+        {"model", required_argument, 0, OPT_MODEL},
+        {"params", required_argument, 0, OPT_PARAMS},
+        {"model-opt", required_argument, 0, OPT_MODEL_OPT},
+        {"base", required_argument, 0, OPT_BASE},
+        {"monitor", required_argument, 0, OPT_MONITOR},
+        {"participant", required_argument, 0, OPT_PARTICIPANT},
+        {"tick-us", required_argument, 0, OPT_TICK_US},
+        {"duration-s", required_argument, 0, OPT_DURATION},
+        {"bitrate", required_argument, 0, OPT_BITRATE},
+        {"stuffing", required_argument, 0, OPT_STUFFING},
+        {"deadline-ms", required_argument, 0, OPT_DEADLINE},
+        {"hello-timeout-s", required_argument, 0, OPT_HELLO},
+        {"realtime", no_argument, 0, OPT_REALTIME},
+        {"log", required_argument, 0, OPT_LOG},
+        {"log-every", required_argument, 0, OPT_LOG_EVERY},
+        {"bus-log", required_argument, 0, OPT_BUS_LOG},
+        {"summary", required_argument, 0, OPT_SUMMARY},
+        {"faults", required_argument, 0, OPT_FAULTS},
+        {"monitor-sim", no_argument, 0, OPT_MONITOR_SIM},
+        {"watch-pid", required_argument, 0, OPT_WATCH},
+        {"cpu", required_argument, 0, OPT_CPU},
+        {"help", no_argument, 0, OPT_HELP},
+        {0, 0, 0, 0},
+    };
+    const char *model_name = NULL, *params_path = NULL, *base = NULL, *monitor = NULL;
+    const char *log_path = NULL, *bus_log_path = NULL, *faults_path = NULL;
+    const char *model_opts[MAX_MODEL_OPTS];
+    int n_model_opts = 0;
+    const char *watch[MAX_WATCH];
+    int n_watch = 0;
+    double duration_s = 0, hello_s = 10;
+    long v;
+    cfg.tick_us = 1000;
+    cfg.bitrate_bps = 1000000;
+    cfg.stuffing = HUB_STUFF_WORST;
+    cfg.deadline_ms = 1000;
+    cfg.log_every = 1;
+    cfg.cpu = -1;
+    opterr = 0;
+    int c;
+    while ((c = getopt_long(argc, argv, ":h", opts, NULL)) != -1) {
+        switch (c) {
+        case OPT_MODEL: model_name = optarg; break;
+        case OPT_PARAMS: params_path = optarg; break;
+        case OPT_MODEL_OPT:
+            if (n_model_opts == MAX_MODEL_OPTS || !strchr(optarg, '=')) {
+                return fail("--model-opt '%s': want KEY=VALUE (at most %d)", optarg,
+                            MAX_MODEL_OPTS);
+            }
+            model_opts[n_model_opts++] = optarg;
+            break;
+        case OPT_BASE: base = optarg; break;
+        case OPT_MONITOR: monitor = optarg; break;
+        case OPT_PARTICIPANT:
+            if (cfg.n_parts == HUB_MAX_PORTS - 1) {
+                return fail("too many --participant (at most %d)", HUB_MAX_PORTS - 1);
+            }
+            if (parse_participant(optarg, &cfg.parts[cfg.n_parts])) {
+                return HUB_EXIT_CONFIG;
+            }
+            cfg.n_parts++;
+            break;
+        case OPT_TICK_US:
+            if (parse_long(optarg, 10, 1000000, &v)) {
+                return fail("--tick-us '%s': want an integer 10..1000000", optarg);
+            }
+            cfg.tick_us = (uint32_t)v;
+            break;
+        case OPT_DURATION:
+            if (parse_double(optarg, 0, 1e7, &duration_s)) {
+                return fail("--duration-s '%s': want seconds >= 0", optarg);
+            }
+            break;
+        case OPT_BITRATE:
+            if (parse_long(optarg, 1000, 10000000, &v)) {
+                return fail("--bitrate '%s': want bits/s in 1000..10000000", optarg);
+            }
+            cfg.bitrate_bps = (uint32_t)v;
+            break;
+        case OPT_STUFFING:
+            if (!strcmp(optarg, "worst")) {
+                cfg.stuffing = HUB_STUFF_WORST;
+            } else if (!strcmp(optarg, "none")) {
+                cfg.stuffing = HUB_STUFF_NONE;
+            } else {
+                return fail("--stuffing '%s': want worst or none", optarg);
+            }
+            break;
+        case OPT_DEADLINE:
+            if (parse_long(optarg, 1, 3600000, &v)) {
+                return fail("--deadline-ms '%s': want an integer >= 1", optarg);
+            }
+            cfg.deadline_ms = (uint32_t)v;
+            break;
+        case OPT_HELLO:
+            if (parse_double(optarg, 0.001, 3600, &hello_s)) {
+                return fail("--hello-timeout-s '%s': want seconds > 0", optarg);
+            }
+            break;
+        case OPT_REALTIME: cfg.realtime = true; break;
+        case OPT_LOG: log_path = optarg; break;
+        case OPT_LOG_EVERY:
+            if (parse_long(optarg, 1, 1000000000, &v)) {
+                return fail("--log-every '%s': want ticks >= 1", optarg);
+            }
+            cfg.log_every = (uint32_t)v;
+            break;
+        case OPT_BUS_LOG: bus_log_path = optarg; break;
+        case OPT_SUMMARY: cfg.summary_path = optarg; break;
+        case OPT_FAULTS: faults_path = optarg; break;
+        case OPT_MONITOR_SIM: cfg.monitor_sim = true; break;
+        case OPT_WATCH:
+            if (n_watch == MAX_WATCH) {
+                return fail("too many --watch-pid");
+            }
+            watch[n_watch++] = optarg;
+            break;
+        case OPT_CPU:
+            if (parse_long(optarg, 0, 1023, &v)) {
+                return fail("--cpu '%s': want a CPU number", optarg);
+            }
+            cfg.cpu = (int)v;
+            break;
+        case OPT_HELP:
+        case 'h': usage(stdout); return 0;
+        case ':': return fail("option %s needs a value", argv[optind - 1]);
+        default:
+            return fail("unknown option '%s' (see --help)", argv[optind - 1]);
+        }
+    }
+    if (optind < argc) {
+        return fail("unexpected argument '%s' (see --help)", argv[optind]);
+    }
+    /* model */
+    if (model_name == NULL) {
+        return fail("--model is required (see --help)");
+    }
+    const pm_model_ops_t *model = NULL;
+    for (int i = 0; pm_models[i] != NULL; i++) {
+        if (!strcmp(pm_models[i]->name, model_name)) {
+            model = pm_models[i];
+        }
+    }
+    if (!strcmp(model_name, "null")) {
+        model = &hub_null_model;
+    }
+    if (model == NULL) {
+        char known[256] = "";
+        size_t len = 0;
+        for (int i = 0; pm_models[i] != NULL && len < sizeof known - 40; i++) {
+            len += (size_t)snprintf(known + len, sizeof known - len, "%s, ", pm_models[i]->name);
+        }
+        return fail("unknown model '%s' (known: %snull)", model_name, known);
+    }
+    /* channels */
+    if (base == NULL && monitor == NULL) {
+        return fail("--base or --monitor is required (see --help)");
+    }
+    if (monitor) {
+        if (strlen(monitor) >= HUB_CHANNEL_MAX) {
+            return fail("--monitor: channel too long");
+        }
+        snprintf(cfg.monitor_channel, sizeof cfg.monitor_channel, "%s", monitor);
+    } else if (hcan_derive_channel(base, 0, cfg.monitor_channel, HUB_CHANNEL_MAX) < 0) {
+        return fail("--base '%s': not a channel that derives (udp_multicast:GROUP[?port=N] or "
+                    "socketcan:vcanN)",
+                    base);
+    }
+    for (int i = 0; i < cfg.n_parts; i++) {
+        hub_participant_cfg_t *p = &cfg.parts[i];
+        for (int j = 0; j < i; j++) {
+            if (!strcmp(cfg.parts[j].name, p->name)) {
+                return fail("--participant %s given twice", p->name);
+            }
+        }
+        if (p->channel[0] == 0) {
+            if (base == NULL) {
+                return fail("--participant %s has no channel and there is no --base", p->name);
+            }
+            if (hcan_derive_channel(base, i + 1, p->channel, HUB_CHANNEL_MAX) < 0) {
+                return fail("--base '%s': cannot derive channel %d for %s", base, i + 1,
+                            p->name);
+            }
+        }
+    }
+    for (int w = 0; w < n_watch; w++) {
+        const char *eq = strchr(watch[w], '=');
+        int found = 0;
+        if (eq && parse_long(eq + 1, 1, 4194304, &v) == 0) {
+            for (int i = 0; i < cfg.n_parts; i++) {
+                if (strlen(cfg.parts[i].name) == (size_t)(eq - watch[w]) &&
+                    !strncmp(cfg.parts[i].name, watch[w], (size_t)(eq - watch[w]))) {
+                    cfg.parts[i].watch_pid = (int)v;
+                    found = 1;
+                }
+            }
+        }
+        if (!found) {
+            return fail("--watch-pid '%s': want NAME=PID of a --participant", watch[w]);
+        }
+    }
+    cfg.duration_ticks = (uint64_t)llround(duration_s * 1e6 / cfg.tick_us);
+    cfg.hello_timeout_ms = (uint32_t)llround(hello_s * 1000.0);
+    /* parameters and model */
+    char err[512] = "";
+    const pp_file_t *pf = NULL;
+    if (params_path) {
+        if (pp_load(&params, params_path, err, sizeof err) < 0) {
+            return fail("%s", err);
+        }
+        pf = &params;
+    } else if (model != &hub_null_model) {
+        return fail("--params is required for model %s", model->name);
+    }
+    if (model->create(pf, model_opts, n_model_opts, &cfg.model_self, err, sizeof err) < 0) {
+        return fail("%s", err[0] ? err : "model create failed");
+    }
+    cfg.model = model;
+    int rc = 0;
+    if (faults_path) {
+#ifdef PLANT_HAVE_FAULTS
+        if (flt_load(&cfg.flt, faults_path, err, sizeof err) < 0) {
+            model->destroy(cfg.model_self);
+            return fail("%s", err);
+        }
+#else
+        model->destroy(cfg.model_self);
+        return fail("--faults: this plant was built without the fault engine (plant/faults.c)");
+#endif
+    }
+    if (log_path && (cfg.traj_log = open_out("--log", log_path, &rc)) == NULL) {
+        return rc;
+    }
+    if (bus_log_path && (cfg.bus_log = open_out("--bus-log", bus_log_path, &rc)) == NULL) {
+        return rc;
+    }
+    rc = hub_run(&cfg);
+    if (cfg.traj_log) {
+        fclose(cfg.traj_log);
+    }
+    if (cfg.bus_log) {
+        fclose(cfg.bus_log);
+    }
+#ifdef PLANT_HAVE_FAULTS
+    if (cfg.flt) {
+        flt_free(cfg.flt);
+    }
+#endif
+    model->destroy(cfg.model_self);
+    return rc;
+}
