@@ -23,6 +23,14 @@ endif()
 set(HIL_C_WARNINGS -Wall -Wextra -Werror -Wconversion -Wshadow -Wstrict-prototypes)
 
 enable_testing()
+
+# Board build (HIL_TARGET set by cmake/arm-none-eabi.cmake): only firmware,
+# no host-only parts (plant, hcan, host tests).
+if(HIL_TARGET STREQUAL "stm32f4")
+  add_subdirectory(firmware/hal/stm32f4)
+  return()
+endif()
+
 find_package(PkgConfig REQUIRED)
 
 # Subtrees add themselves when present.

@@ -1,0 +1,87 @@
+# STM32F4 board build: entered from the top-level CMakeLists.txt when the
+# toolchain file cmake/arm-none-eabi.cmake sets HIL_TARGET=stm32f4.
+# The applications and the core come from their own CMakeLists (the same
+# source lists as the sim build); this directory adds the board HAL, the
+# node mains and the golden-vector image. Images land in build/arm/.
+cmake_minimum_required(VERSION 3.20)
+
+set(BOARD_DIR ${CMAKE_CURRENT_SOURCE_DIR})
+set(BOARD_OUT ${CMAKE_BINARY_DIR})
+set(BOARD_LD ${BOARD_DIR}/stm32f407.ld)
+
+# The application and core subtrees, exactly as the host build adds them.
+foreach(dir firmware/proto firmware/core firmware/joint_ctrl firmware/flight_ctrl)
+  if(EXISTS ${CMAKE_SOURCE_DIR}/${dir}/CMakeLists.txt)
+    add_subdirectory(${CMAKE_SOURCE_DIR}/${dir} ${CMAKE_BINARY_DIR}/${dir})
+  endif()
+endforeach()
+# Static position-dependent code on the board (the host build makes some of
+# these PIC for ctypes).
+foreach(t fx_core hil_proto)
+  if(TARGET ${t})
+    set_target_properties(${t} PROPERTIES POSITION_INDEPENDENT_CODE OFF)
+  endif()
+endforeach()
+
+add_library(board_hal STATIC board.c bxcan.c flash_nvm.c iwdg.c)
+target_include_directories(board_hal PUBLIC ${BOARD_DIR} ${CMAKE_SOURCE_DIR}/firmware/hal/include)
+target_compile_options(board_hal PRIVATE ${HIL_C_WARNINGS})
+
+add_library(board_startup OBJECT startup.c)
+target_include_directories(board_startup PRIVATE ${BOARD_DIR})
+target_compile_options(board_startup PRIVATE ${HIL_C_WARNINGS})
+
+set(BOARD_ELFS "")
+# board_image(NAME SOURCES... LIBS ...): target board_NAME, image
+# NAME.elf/.bin/.hex/.map in build/arm (the app libraries own the plain names).
+function(board_image name)
+  cmake_parse_arguments(BI "" "" "SOURCES;LIBS" ${ARGN})
+  set(tgt board_${name})
+  add_executable(${tgt} ${BI_SOURCES} $<TARGET_OBJECTS:board_startup>)
+  set_target_properties(${tgt} PROPERTIES OUTPUT_NAME ${name} SUFFIX ".elf"
+                        RUNTIME_OUTPUT_DIRECTORY ${BOARD_OUT} LINK_DEPENDS ${BOARD_LD})
+  target_compile_options(${tgt} PRIVATE ${HIL_C_WARNINGS})
+  target_link_libraries(${tgt} PRIVATE ${BI_LIBS})
+  target_link_options(${tgt} PRIVATE -T${BOARD_LD} -nostartfiles -Wl,-Map=${BOARD_OUT}/${name}.map
+                      -Wl,--print-memory-usage)
+  add_custom_command(TARGET ${tgt} POST_BUILD
+    COMMAND ${CMAKE_OBJCOPY} -O binary $<TARGET_FILE:${tgt}> ${BOARD_OUT}/${name}.bin
+    COMMAND ${CMAKE_OBJCOPY} -O ihex $<TARGET_FILE:${tgt}> ${BOARD_OUT}/${name}.hex
+    VERBATIM)
+  set(BOARD_ELFS ${BOARD_ELFS} ${BOARD_OUT}/${name}.elf PARENT_SCOPE)
+  set(BOARD_IMAGE_TARGETS ${BOARD_IMAGE_TARGETS} ${tgt} PARENT_SCOPE)
+endfunction()
+
+# ---- joint_ctrl ----
+set(JOINT_LIBS board_hal)
+foreach(t joint_ctrl jc_app fx_core hil_proto)
+  if(TARGET ${t})
+    list(APPEND JOINT_LIBS ${t})
+  endif()
+endforeach()
+board_image(joint_ctrl SOURCES main_joint.c LIBS ${JOINT_LIBS})
+
+# ---- flight_ctrl ----
+set(FLIGHT_LIBS board_hal)
+foreach(t flight_ctrl fc_app fx_core hil_proto)
+  if(TARGET ${t})
+    list(APPEND FLIGHT_LIBS ${t})
+  endif()
+endforeach()
+board_image(flight_ctrl SOURCES main_flight.c LIBS ${FLIGHT_LIBS})
+
+# ---- golden-vector image for qemu (netduinoplus2), same sources as the
+#      host runner tests/qemu ----
+set(VEC_DIR ${CMAKE_SOURCE_DIR}/tests/qemu)
+board_image(board_vectors SOURCES ${VEC_DIR}/vectors.c ${VEC_DIR}/main_qemu.c semihost.c
+            LIBS ${JOINT_LIBS} ${FLIGHT_LIBS})
+target_include_directories(board_board_vectors PRIVATE ${VEC_DIR} ${BOARD_DIR})
+
+# Size and stack-usage reports (build/arm/size_report.txt, stack_usage.txt).
+add_custom_target(board_reports ALL
+  COMMAND ${CMAKE_COMMAND} -DBIN=${BOARD_OUT} -DSIZE=${CMAKE_SIZE} "-DELFS=${BOARD_ELFS}"
+          -P ${BOARD_DIR}/report.cmake
+  COMMAND ${CMAKE_COMMAND} -E cat ${BOARD_OUT}/size_report.txt
+  DEPENDS ${BOARD_IMAGE_TARGETS}
+  BYPRODUCTS ${BOARD_OUT}/size_report.txt ${BOARD_OUT}/stack_usage.txt
+  VERBATIM)

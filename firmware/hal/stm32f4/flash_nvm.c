@@ -1,0 +1,224 @@
+/*
+ * flash_nvm.c - STM32F4 flash erase/program (RM0090 3.6) and the HAL nvm
+ * operations over two banks (see flash_nvm.h).
+ */
+#include "flash_nvm.h"
+
+#include <errno.h>
+#include <stdbool.h>
+#include <string.h>
+
+int flash_nvm_init(flash_nvm_t *dev, flash_regs_t *regs, uint8_t *bank0, uint8_t sector0, uint8_t *bank1,
+                   uint8_t sector1)
+{
+    if (dev == NULL || regs == NULL || bank0 == NULL || bank1 == NULL || sector0 > 11u || sector1 > 11u ||
+        sector0 == sector1 || ((uintptr_t)bank0 & 3u) != 0u || ((uintptr_t)bank1 & 3u) != 0u) {
+        return -EINVAL;
+    }
+    dev->regs = regs;
+    dev->bank_mem[0] = bank0;
+    dev->bank_mem[1] = bank1;
+    dev->sector[0] = sector0;
+    dev->sector[1] = sector1;
+    memset(&dev->stats, 0, sizeof(dev->stats));
+    return 0;
+}
+
+/* Wait for BSY to clear; the first poll comes before the first look so a
+ * fake sees the operation the driver just started. */
+static int wait_idle(flash_nvm_t *dev)
+{
+    for (uint32_t i = 0; i < FLASH_NVM_WAIT_POLLS; i++) {
+        if (dev->hw_poll != NULL) {
+            dev->hw_poll(dev->hw_ctx);
+        }
+        if ((dev->regs->SR & FLASH_SR_BSY) == 0u) {
+            uint32_t sr = dev->regs->SR;
+            if ((sr & FLASH_SR_ERRORS) != 0u) {
+                dev->regs->SR = sr & (FLASH_SR_ERRORS | FLASH_SR_EOP); /* w1c */
+                dev->stats.hw_errors++;
+                return -EIO;
+            }
+            return 0;
+        }
+    }
+    return -ETIMEDOUT;
+}
+
+static int unlock(flash_nvm_t *dev)
+{
+    flash_regs_t *r = dev->regs;
+    if ((r->CR & FLASH_CR_LOCK) != 0u) {
+        r->KEYR = FLASH_KEY1;
+        r->KEYR = FLASH_KEY2;
+        if (dev->hw_poll != NULL) {
+            dev->hw_poll(dev->hw_ctx);
+        }
+        if ((r->CR & FLASH_CR_LOCK) != 0u) {
+            return -EIO;
+        }
+    }
+    /* Stale flags from an earlier operation would fail this one. */
+    uint32_t sr = r->SR & (FLASH_SR_ERRORS | FLASH_SR_EOP);
+    if (sr != 0u) {
+        r->SR = sr;
+    }
+    return 0;
+}
+
+static void relock(flash_nvm_t *dev)
+{
+    dev->regs->CR = FLASH_CR_LOCK;
+}
+
+int flash_erase_sector(flash_nvm_t *dev, uint8_t sector)
+{
+    if (sector > 11u) {
+        return -EINVAL;
+    }
+    int rc = wait_idle(dev);
+    if (rc == 0) {
+        rc = unlock(dev);
+    }
+    if (rc != 0) {
+        return rc;
+    }
+    if (dev->before_erase != NULL) {
+        dev->before_erase(dev->erase_ctx);
+    }
+    flash_regs_t *r = dev->regs;
+    r->CR = FLASH_CR_PSIZE_X32 | FLASH_CR_SER | ((uint32_t)sector << FLASH_CR_SNB_SHIFT);
+    r->CR = FLASH_CR_PSIZE_X32 | FLASH_CR_SER | ((uint32_t)sector << FLASH_CR_SNB_SHIFT) | FLASH_CR_STRT;
+    rc = wait_idle(dev);
+    dev->stats.erases++;
+    relock(dev);
+    return rc;
+}
+
+int flash_program_word(flash_nvm_t *dev, volatile uint32_t *addr, uint32_t value)
+{
+    if (((uintptr_t)addr & 3u) != 0u) {
+        return -EINVAL;
+    }
+    int rc = wait_idle(dev);
+    if (rc == 0) {
+        rc = unlock(dev);
+    }
+    if (rc != 0) {
+        return rc;
+    }
+    dev->regs->CR = FLASH_CR_PSIZE_X32 | FLASH_CR_PG;
+    *addr = value;
+    rc = wait_idle(dev);
+    dev->stats.words_programmed++;
+    relock(dev);
+    if (rc == 0 && *addr != value) {
+        dev->stats.verify_errors++;
+        rc = -EIO;
+    }
+    return rc;
+}
+
+uint32_t flash_nvm_size(void *ctx)
+{
+    (void)ctx;
+    return 2u * FLASH_NVM_BANK_BYTES;
+}
+
+int flash_nvm_read(void *ctx, uint32_t offset, void *buf, uint32_t len)
+{
+    flash_nvm_t *dev = ctx;
+    if (dev == NULL || (buf == NULL && len > 0u) || offset > 2u * FLASH_NVM_BANK_BYTES ||
+        len > 2u * FLASH_NVM_BANK_BYTES - offset) {
+        return -EINVAL;
+    }
+    uint8_t *out = buf;
+    while (len > 0u) {
+        uint32_t b = offset / FLASH_NVM_BANK_BYTES, in_bank = offset % FLASH_NVM_BANK_BYTES;
+        uint32_t n = FLASH_NVM_BANK_BYTES - in_bank;
+        if (n > len) {
+            n = len;
+        }
+        memcpy(out, dev->bank_mem[b] + in_bank, n);
+        out += n;
+        offset += n;
+        len -= n;
+    }
+    return 0;
+}
+
+/* Program every word of the bank whose wanted value differs from flash. */
+static int program_bank(flash_nvm_t *dev, uint32_t b, const uint32_t *want, uint32_t first_word,
+                        uint32_t n_words)
+{
+    volatile uint32_t *mem = (volatile uint32_t *)(void *)dev->bank_mem[b];
+    for (uint32_t w = first_word; w < first_word + n_words; w++) {
+        if (mem[w] != want[w]) {
+            int rc = flash_program_word(dev, &mem[w], want[w]);
+            if (rc != 0) {
+                return rc;
+            }
+        }
+    }
+    return 0;
+}
+
+static int write_in_bank(flash_nvm_t *dev, uint32_t b, uint32_t in_bank, const uint8_t *src, uint32_t n)
+{
+    const uint8_t *mem = dev->bank_mem[b];
+    /* In place when every new byte only clears bits of the old one. */
+    bool in_place = true;
+    for (uint32_t i = 0; i < n; i++) {
+        if ((uint8_t)(mem[in_bank + i] & src[i]) != src[i]) {
+            in_place = false;
+            break;
+        }
+    }
+    uint8_t *img = (uint8_t *)dev->buf;
+    memcpy(img, mem, FLASH_NVM_BANK_BYTES);
+    memcpy(img + in_bank, src, n);
+    uint32_t first_word = in_bank / 4u;
+    uint32_t last_word = (in_bank + n + 3u) / 4u;
+    if (!in_place) {
+        int rc = flash_erase_sector(dev, dev->sector[b]);
+        if (rc != 0) {
+            return rc;
+        }
+        first_word = 0;
+        last_word = FLASH_NVM_BANK_BYTES / 4u;
+    }
+    int rc = program_bank(dev, b, dev->buf, first_word, last_word - first_word);
+    if (rc != 0) {
+        return rc;
+    }
+    if (memcmp(mem + in_bank, src, n) != 0) {
+        dev->stats.verify_errors++;
+        return -EIO;
+    }
+    return 0;
+}
+
+int flash_nvm_write(void *ctx, uint32_t offset, const void *buf, uint32_t len)
+{
+    flash_nvm_t *dev = ctx;
+    if (dev == NULL || (buf == NULL && len > 0u) || offset > 2u * FLASH_NVM_BANK_BYTES ||
+        len > 2u * FLASH_NVM_BANK_BYTES - offset) {
+        return -EINVAL;
+    }
+    const uint8_t *src = buf;
+    while (len > 0u) {
+        uint32_t b = offset / FLASH_NVM_BANK_BYTES, in_bank = offset % FLASH_NVM_BANK_BYTES;
+        uint32_t n = FLASH_NVM_BANK_BYTES - in_bank;
+        if (n > len) {
+            n = len;
+        }
+        int rc = write_in_bank(dev, b, in_bank, src, n);
+        if (rc != 0) {
+            return rc;
+        }
+        src += n;
+        offset += n;
+        len -= n;
+    }
+    return 0;
+}
