@@ -225,6 +225,12 @@ static int cmp_ok(int op, int64_t a, int64_t b)
     }
 }
 
+/* Simulation traffic: 29-bit ids 0x1F000000..0x1FFFFFFF (docs/architecture.md). */
+static int is_sim_frame(const hal_can_frame_t *f)
+{
+    return (f->id & HAL_CAN_EFF_FLAG) && (f->id & 0x1F000000u) == 0x1F000000u;
+}
+
 /* Window start tick of a rule (FLT_FOREVER while an event has not fired). */
 static uint64_t rule_start(const flt_rule_t *r)
 {
@@ -383,7 +389,9 @@ int flt_filter(flt_t *flt, uint64_t tick, int src_port, const hal_can_frame_t *i
     for (int i = 0; i < flt->n && n > 0; i++) {
         flt_rule_t *r = &flt->r[i];
         if (r->kind == K_ERRSTATE || r->kind == K_MUTE) {
-            if (src_port != r->port)
+            /* node-level faults act on what the node transmits on the bus,
+             * not on the simulation (I/O, TICK) frames of its port */
+            if (src_port != r->port || is_sim_frame(in))
                 continue;
             if (r->kind == K_ERRSTATE) {
                 if (es_frame(r, tick)) {

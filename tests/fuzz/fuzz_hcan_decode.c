@@ -1,0 +1,34 @@
+/* libFuzzer harness: the sim HAL's udp_multicast datagram decoder
+ * (firmware/hal/sim/hcan.c, python-can's msgpack wire format): every frame a
+ * node receives on udp_multicast goes through it. Properties: no
+ * out-of-bounds access or leak; an accepted frame is a valid classic frame;
+ * re-encoding it and decoding again gives the same frame. */
+#include <stddef.h>
+#include <stdint.h>
+#include <string.h>
+
+#include "hcan.h"
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+    hal_can_frame_t f, g;
+    memset(&f, 0, sizeof f);
+    if (hcan_decode_datagram((const char *)data, size, &f) != 0)
+        return 0;
+    if (f.dlc > 8)
+        __builtin_trap();
+    uint32_t idm = (f.id & HAL_CAN_EFF_FLAG) ? HAL_CAN_EFF_MASK : HAL_CAN_SFF_MASK;
+    uint32_t flags = HAL_CAN_EFF_FLAG | HAL_CAN_RTR_FLAG | HAL_CAN_ERR_FLAG;
+    if (f.id & ~(idm | flags))
+        __builtin_trap();
+    char buf[256];
+    int n = hcan_encode(&f, buf, sizeof buf);
+    if (n < 0)
+        return 0; /* e.g. an error frame python-can would not send */
+    memset(&g, 0, sizeof g);
+    if (hcan_decode_datagram(buf, (size_t)n, &g) != 0 || g.id != f.id || g.dlc != f.dlc ||
+        memcmp(g.data, f.data, f.dlc) != 0)
+        __builtin_trap();
+    return 0;
+}
