@@ -13,10 +13,12 @@ import ipaddress
 import os
 import re
 import socket
+import struct
 import tempfile
 from typing import Any
 
 import can
+from can.interfaces.udp_multicast.bus import GeneralPurposeUdpMulticastBus, UdpMulticastBus
 
 from hil_bridge.errors import BusError, ConfigError
 
@@ -31,6 +33,7 @@ CAN_BLOCK = 8
 CAN_INTERFACES = 64
 
 _INTERFACES = ("udp_multicast", "socketcan")
+_SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)
 _IFNAME_RE = re.compile(r"^[A-Za-z0-9_.\-]{1,15}$")
 
 
@@ -114,49 +117,72 @@ def derive_channel(base: str, k: int) -> str:
     return f"socketcan:{new}"
 
 
-def _pin_loopback(bus: can.BusABC) -> None:
-    """Pin a python-can udp_multicast bus's egress to 127.0.0.1 (python-can does not)."""
-    sock = getattr(getattr(bus, "_multicast", None), "_socket", None)
-    if sock is None or sock.family != socket.AF_INET:
-        return
-    sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, socket.inet_aton("127.0.0.1"))
-    # A deeper queue for bursts (root may exceed rmem_max; SO_RCVBUFFORCE = 33).
-    try:
-        sock.setsockopt(socket.SOL_SOCKET, getattr(socket, "SO_RCVBUFFORCE", 33), 8 << 20)
-    except OSError:
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
+class _LoopbackMulticast(GeneralPurposeUdpMulticastBus):
+    """python-can's multicast socket, but joined and sending on 127.0.0.1 only.
+
+    python-can joins on INADDR_ANY, which sends an IGMP report out of whatever
+    interface the multicast route names (eth0 here), and leaves IP_MULTICAST_IF
+    unset. Same options otherwise (TTL, REUSEADDR/REUSEPORT, SO_TIMESTAMPNS, bind).
+    """
+
+    def _create_socket(self, address_family: socket.AddressFamily) -> socket.socket:
+        if address_family != socket.AF_INET:
+            raise can.CanInitializationError("only IPv4 groups are supported")
+        lo = socket.inet_aton("127.0.0.1")
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, struct.pack("@I", 1))
+            sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, lo)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
+            try:  # a deeper queue for bursts; root may exceed rmem_max (SO_RCVBUFFORCE)
+                sock.setsockopt(socket.SOL_SOCKET, getattr(socket, "SO_RCVBUFFORCE", 33), 32 << 20)
+            except OSError:
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 32 << 20)
+            sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
+            self.timestamp_nanosecond = True
+            sock.bind(("", self.port))
+            sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP,
+                            socket.inet_aton(self.group) + lo)
+            return sock
+        except OSError as exc:
+            sock.close()
+            raise can.CanInitializationError(
+                f"could not join {self.group} on 127.0.0.1: {exc}"
+            ) from exc
+
+
+class LoopbackUdpMulticastBus(UdpMulticastBus):
+    """python-can's ``udp_multicast`` bus (same wire format, same behaviour: it
+    receives its own frames) pinned to loopback like the C library."""
+
+    def __init__(self, channel: str, port: int = UDP_DEFAULT_PORT, hop_limit: int = 1,
+                 fd: bool = True, **kwargs: Any) -> None:
+        can.BusABC.__init__(self, channel, **kwargs)
+        self._multicast = _LoopbackMulticast(channel, port, hop_limit)
+        self._can_protocol = can.CanProtocol.CAN_FD if fd else can.CanProtocol.CAN_20
 
 
 def open_bus(s: str, **kw: Any) -> can.BusABC:
     """Open a python-can bus from a channel string.
 
-    udp_multicast buses get the explicit port and have their egress pinned to
-    127.0.0.1 like the C library's. Extra keyword arguments go to :class:`can.Bus`.
+    udp_multicast buses are :class:`LoopbackUdpMulticastBus` (python-can's, with the
+    membership and egress pinned to 127.0.0.1). Extra keyword arguments go to the bus.
 
     :raises ConfigError: malformed string.
     :raises BusError: the bus could not be opened (no such interface, no route...).
     """
     iface, name, port = parse_channel(s)
-    args: dict[str, Any] = {"interface": iface, "channel": name}
-    if iface == "udp_multicast":
-        args["port"] = port or UDP_DEFAULT_PORT
-    args.update(kw)
     try:
-        bus = can.Bus(**args)
+        if iface == "udp_multicast":
+            return LoopbackUdpMulticastBus(name, port=port or UDP_DEFAULT_PORT, **kw)
+        return can.Bus(interface=iface, channel=name, **kw)
     except (OSError, can.CanError, ValueError) as exc:
-        hint = ""
         if iface == "socketcan":
             hint = " (no SocketCAN here? use udp_multicast or run inside `hil vm`)"
-        elif iface == "udp_multicast":
+        else:
             hint = " (run inside tools/in_netns: lo up, 224.0.0.0/4 via lo)"
         raise BusError(f"cannot open {s}: {exc}{hint}") from None
-    if iface == "udp_multicast":
-        try:
-            _pin_loopback(bus)
-        except OSError as exc:
-            bus.shutdown()
-            raise BusError(f"cannot pin {s} to 127.0.0.1: {exc}") from None
-    return bus
 
 
 # ---- per-run bases -------------------------------------------------------
