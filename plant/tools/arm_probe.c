@@ -1,0 +1,332 @@
+/*
+ * arm_probe.c - validation probe for the ODE youBot arm (build/bin/arm_probe).
+ *
+ * Loads the parameter file through the same path as the plant
+ * (pp_load + ya_create) and answers one query as JSON on stdout, so the
+ * Pinocchio tests (tests/python/test_arm_validation.py) can compare.
+ *
+ *   arm_probe [--params FILE] [--opt KEY=VALUE]... COMMAND [ARGS]
+ *     check                                  load + build, print the model summary
+ *     fk      --q Q                          gripper pose
+ *     accel   --q Q --qd QD --tau T [--h H]  joint accelerations (rad/s^2)
+ *     sim     --q Q --qd QD --tau T --seconds S [--dt DT] [--every N]
+ *     energy  --q Q --qd QD --seconds S [--dt DT]
+ *     gravity --q Q                          joint torques holding the arm at rest
+ *     bench   --steps N [--dt DT]            physics steps per second
+ *   Q, QD, T: five comma-separated numbers (rad, rad/s, N*m).
+ * Bad input: one line "arm_probe: error: ..." on stderr, exit 2.
+ */
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "params.h"
+#include "youbot_arm.h"
+
+#define AP_MAX_OPTS 16
+
+static void ap_die(const char *msg)
+{
+    fprintf(stderr, "arm_probe: error: %s\n", msg);
+    exit(2);
+}
+
+static void ap_vec(const char *name, const char *s, double v[YA_N])
+{
+    const char *p = s;
+    char *end;
+    for (int i = 0; i < YA_N; i++) {
+        v[i] = strtod(p, &end);
+        if (end == p || !isfinite(v[i]) || (i < YA_N - 1 && *end != ',') ||
+            (i == YA_N - 1 && *end)) {
+            char m[160];
+            snprintf(m, sizeof(m), "%s %s: expected 5 comma-separated numbers", name, s);
+            ap_die(m);
+        }
+        p = end + 1;
+    }
+}
+
+static double ap_num(const char *name, const char *s, double lo)
+{
+    char *end;
+    double v = strtod(s, &end);
+    if (end == s || *end || !isfinite(v) || !(v > lo)) {
+        char m[160];
+        snprintf(m, sizeof(m), "%s %s: expected a number > %g", name, s, lo);
+        ap_die(m);
+    }
+    return v;
+}
+
+static void ap_print_vec(const char *key, const double v[YA_N], int comma)
+{
+    printf("\"%s\": [", key);
+    for (int i = 0; i < YA_N; i++)
+        printf("%s%.17g", i ? ", " : "", v[i]);
+    printf("]%s", comma ? ", " : "");
+}
+
+static double ap_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* Joint accelerations at (q, qd) under tau.
+ *
+ * One dWorldStep from a kinematically consistent state gives
+ * (qd' - qd) / h = M^-1 (tau - C) EXCEPT for the velocity-product terms that
+ * act through the joint constraints: ODE constrains velocities (J v' = 0), so
+ * the first step lacks the J'v (centripetal) part of the constraint forces,
+ * which its ERP drift correction only supplies from the next steps on. So
+ * instead we step K = 400 steps of h and fit qd(t) = c0 + a t + b t^2 + c t^3
+ * by least squares over steps 100..K (after the ERP transient, which only
+ * shifts c0): a is the acceleration at t = 0, with O(h) integration error that
+ * a Richardson combination 2 a(h/2) - a(h) removes to O(h^2). */
+static void ap_fit_accel(ya_arm_t *arm, const double q[YA_N], const double qd[YA_N],
+                         const double tau[YA_N], double h, double a_out[YA_N])
+{
+    enum { K = 400, K0 = 100, P = 4 };
+    static double qds[K + 1][YA_N];
+    ya_set_state(arm, q, qd);
+    ya_set_extra_torque(arm, tau);
+    for (int k = 1; k <= K; k++) {
+        double qq[YA_N];
+        ya_step(arm, h);
+        ya_get_state(arm, qq, qds[k]);
+    }
+    for (int i = 0; i < YA_N; i++) {
+        /* normal equations in scaled time s = t / (K h) */
+        double N[P][P] = {{0}}, r[P] = {0};
+        for (int k = K0; k <= K; k++) {
+            double s = (double)k / K, pw[P] = {1, s, s * s, s * s * s};
+            for (int u = 0; u < P; u++) {
+                r[u] += pw[u] * qds[k][i];
+                for (int v = 0; v < P; v++)
+                    N[u][v] += pw[u] * pw[v];
+            }
+        }
+        for (int c = 0; c < P; c++) { /* Gaussian elimination, SPD: no pivoting */
+            for (int rr = c + 1; rr < P; rr++) {
+                double f = N[rr][c] / N[c][c];
+                for (int v = c; v < P; v++)
+                    N[rr][v] -= f * N[c][v];
+                r[rr] -= f * r[c];
+            }
+        }
+        double x[P];
+        for (int c = P - 1; c >= 0; c--) {
+            double s = r[c];
+            for (int v = c + 1; v < P; v++)
+                s -= N[c][v] * x[v];
+            x[c] = s / N[c][c];
+        }
+        a_out[i] = x[1] / (K * h);
+    }
+}
+
+static void ap_accel(ya_arm_t *arm, const double q[YA_N], const double qd[YA_N],
+                     const double tau[YA_N], double h, double a[YA_N])
+{
+    double a1[YA_N], a2[YA_N];
+    ap_fit_accel(arm, q, qd, tau, h, a1);
+    ap_fit_accel(arm, q, qd, tau, h / 2, a2);
+    for (int i = 0; i < YA_N; i++)
+        a[i] = 2 * a2[i] - a1[i];
+}
+
+/* At rest the single step is exact (no velocity products), and the response
+ * is affine in tau: a(tau) = a0 + Minv tau. Probe a0 and Minv's columns with
+ * one step each from the same state and solve a(tau_g) = 0. */
+static void ap_gravity(ya_arm_t *arm, const double q[YA_N], double tau_g[YA_N])
+{
+    const double h = 1e-4, unit = 1.0;
+    double zero[YA_N] = {0}, a0[YA_N], M[YA_N][YA_N + 1], qq[YA_N], qd1[YA_N];
+    ya_set_state(arm, q, zero);
+    ya_set_extra_torque(arm, zero);
+    ya_step(arm, h);
+    ya_get_state(arm, qq, qd1);
+    for (int i = 0; i < YA_N; i++)
+        a0[i] = qd1[i] / h;
+    for (int c = 0; c < YA_N; c++) {
+        double t[YA_N] = {0};
+        t[c] = unit;
+        ya_set_state(arm, q, zero);
+        ya_set_extra_torque(arm, t);
+        ya_step(arm, h);
+        ya_get_state(arm, qq, qd1);
+        for (int r = 0; r < YA_N; r++)
+            M[r][c] = (qd1[r] / h - a0[r]) / unit;
+    }
+    for (int r = 0; r < YA_N; r++)
+        M[r][YA_N] = -a0[r];
+    for (int c = 0; c < YA_N; c++) { /* partial pivoting */
+        int piv = c;
+        for (int r = c + 1; r < YA_N; r++)
+            if (fabs(M[r][c]) > fabs(M[piv][c]))
+                piv = r;
+        for (int v = 0; v <= YA_N; v++) {
+            double t = M[c][v];
+            M[c][v] = M[piv][v];
+            M[piv][v] = t;
+        }
+        for (int r = 0; r < YA_N; r++)
+            if (r != c) {
+                double f = M[r][c] / M[c][c];
+                for (int v = c; v <= YA_N; v++)
+                    M[r][v] -= f * M[c][v];
+            }
+    }
+    for (int r = 0; r < YA_N; r++)
+        tau_g[r] = M[r][YA_N] / M[r][r];
+    ya_set_extra_torque(arm, zero);
+}
+
+int main(int argc, char **argv)
+{
+    const char *params = "plant/params/youbot_arm.params";
+    const char *opts[AP_MAX_OPTS];
+    int n_opts = 0;
+    const char *cmd = NULL;
+    double q[YA_N] = {0}, qd[YA_N] = {0}, tau[YA_N] = {0};
+    double h = 1e-5, seconds = 1.0, dt = 1e-3;
+    long steps = 100000, every = 1;
+    for (int k = 1; k < argc; k++) {
+        const char *a = argv[k];
+        const char *v = k + 1 < argc ? argv[k + 1] : NULL;
+        if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
+            puts("usage: arm_probe [--params FILE] [--opt KEY=VALUE]... "
+                 "{check|fk|accel|sim|energy|gravity|bench} [--q Q] [--qd QD] [--tau T] "
+                 "[--h H] [--seconds S] [--dt DT] [--every N] [--steps N]");
+            return 0;
+        }
+        if (a[0] == '-' && a[1] == '-') {
+            if (!v) {
+                char m[96];
+                snprintf(m, sizeof(m), "%s needs a value", a);
+                ap_die(m);
+            }
+            k++;
+            if (!strcmp(a, "--params"))
+                params = v;
+            else if (!strcmp(a, "--opt")) {
+                if (n_opts >= AP_MAX_OPTS)
+                    ap_die("too many --opt");
+                opts[n_opts++] = v;
+            } else if (!strcmp(a, "--q"))
+                ap_vec(a, v, q);
+            else if (!strcmp(a, "--qd"))
+                ap_vec(a, v, qd);
+            else if (!strcmp(a, "--tau"))
+                ap_vec(a, v, tau);
+            else if (!strcmp(a, "--h"))
+                h = ap_num(a, v, 0);
+            else if (!strcmp(a, "--seconds"))
+                seconds = ap_num(a, v, 0);
+            else if (!strcmp(a, "--dt"))
+                dt = ap_num(a, v, 0);
+            else if (!strcmp(a, "--every"))
+                every = (long)ap_num(a, v, 0.5);
+            else if (!strcmp(a, "--steps"))
+                steps = (long)ap_num(a, v, 0.5);
+            else {
+                char m[96];
+                snprintf(m, sizeof(m), "unknown option %s", a);
+                ap_die(m);
+            }
+        } else if (!cmd) {
+            cmd = a;
+        } else {
+            char m[96];
+            snprintf(m, sizeof(m), "unexpected argument %s", a);
+            ap_die(m);
+        }
+    }
+    if (!cmd)
+        ap_die("no command (check, fk, accel, sim, energy, gravity, bench)");
+
+    static pp_file_t pf;
+    char err[512];
+    if (pp_load(&pf, params, err, sizeof(err)) != 0)
+        ap_die(err);
+    ya_arm_t *arm = NULL;
+    if (ya_create(&pf, opts, n_opts, &arm, err, sizeof(err)) != 0)
+        ap_die(err);
+
+    if (!strcmp(cmd, "check")) {
+        double A[YA_N], lo[YA_N], hi[YA_N];
+        ya_armature(arm, A);
+        ya_range(arm, lo, hi);
+        printf("{");
+        ap_print_vec("armature_kgm2", A, 1);
+        ap_print_vec("lo_rad", lo, 1);
+        ap_print_vec("hi_rad", hi, 0);
+        printf("}\n");
+    } else if (!strcmp(cmd, "fk")) {
+        double p[3], quat[4];
+        ya_set_state(arm, q, qd);
+        ya_gripper_pose(arm, p, quat);
+        printf("{\"p_m\": [%.17g, %.17g, %.17g], \"quat_wxyz\": [%.17g, %.17g, %.17g, %.17g]}\n",
+               p[0], p[1], p[2], quat[0], quat[1], quat[2], quat[3]);
+    } else if (!strcmp(cmd, "accel")) {
+        double a[YA_N];
+        ap_accel(arm, q, qd, tau, h, a);
+        printf("{");
+        ap_print_vec("qdd", a, 0);
+        printf(", \"h\": %g}\n", h);
+    } else if (!strcmp(cmd, "gravity")) {
+        double g[YA_N];
+        ap_gravity(arm, q, g);
+        printf("{");
+        ap_print_vec("tau_g", g, 0);
+        printf("}\n");
+    } else if (!strcmp(cmd, "sim") || !strcmp(cmd, "energy")) {
+        int energy = !strcmp(cmd, "energy");
+        long n = lround(seconds / dt);
+        ya_set_state(arm, q, qd);
+        if (!energy)
+            ya_set_extra_torque(arm, tau);
+        double e0 = ya_energy(arm), emax = 0, qq[YA_N], qqd[YA_N];
+        printf("{\"dt\": %g, \"rows\": [", dt);
+        int first = 1;
+        for (long k = 0; k <= n; k++) {
+            if (k > 0)
+                ya_step(arm, dt);
+            ya_get_state(arm, qq, qqd);
+            double e = ya_energy(arm);
+            if (fabs(e - e0) > emax)
+                emax = fabs(e - e0);
+            if (!energy && (k % every == 0 || k == n)) {
+                printf("%s{\"t\": %.9g, ", first ? "" : ", ", (double)k * dt);
+                ap_print_vec("q", qq, 1);
+                ap_print_vec("qd", qqd, 0);
+                printf("}");
+                first = 0;
+            }
+        }
+        double e1 = ya_energy(arm);
+        printf("], \"e0_J\": %.17g, \"e_end_J\": %.17g, \"max_abs_drift_J\": %.17g}\n", e0, e1,
+               emax);
+    } else if (!strcmp(cmd, "bench")) {
+        ya_set_state(arm, q, qd);
+        ya_set_extra_torque(arm, tau);
+        double t0 = ap_now();
+        for (long k = 0; k < steps; k++)
+            ya_step(arm, dt);
+        double el = ap_now() - t0;
+        printf("{\"steps\": %ld, \"dt\": %g, \"seconds\": %.6f, \"steps_per_s\": %.1f}\n", steps,
+               dt, el, (double)steps / el);
+    } else {
+        char m[96];
+        snprintf(m, sizeof(m), "unknown command %s", cmd);
+        ya_destroy(arm);
+        ap_die(m);
+    }
+    ya_destroy(arm);
+    return 0;
+}
