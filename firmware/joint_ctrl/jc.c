@@ -1,0 +1,445 @@
+/*
+ * jc.c - youBot joint controller: modes, the position -> ramp -> velocity
+ * -> current -> PWM cascade, safety, parameters. TMCL/process data in
+ * jc_tmcl.c. Choices the reference leaves open are listed in
+ * docs/joint_ctrl.md and noted where they are made.
+ */
+#include "jc.h"
+
+#include <string.h>
+
+#include "fx.h"
+#include "fx_pid.h"
+#include "jc_params.h"
+
+#define JC_PWM_FULL HAL_JOINT_PWM_FULL
+#define JC_POS_E_LIM 65535 /* position loop input clip "e to +-65535" */
+#define JC_VEL_K 65536
+#define JC_POS_K 65536
+/* Supply thresholds (ours): flags only. */
+#define JC_UNDERVOLT_CV 1800
+#define JC_OVERVOLT_CV 3000
+#define JC_OVERTEMP_DC 1000
+
+static void cnt_inc(jc_t *s, uint8_t gp)
+{
+    if (s->gp[gp] < INT32_MAX) s->gp[gp]++;
+}
+
+bool jc_ap_factory(uint8_t joint, uint8_t num, int32_t *value)
+{
+    const jc_param_desc_t *d = jc_ap_desc(num);
+    if (!d || joint < 1 || joint > 5) return false;
+    *value = d->factory[joint - 1];
+    return true;
+}
+
+static int32_t act_pos(const jc_t *s)
+{
+    return fx_add_sat_i32(s->enc_raw, s->enc_offset);
+}
+
+static void reset_loops(jc_t *s)
+{
+    fx_pid_reset(&s->pid_pos);
+    fx_pid_reset(&s->pid_vel);
+    fx_pid_reset(&s->pid_cur);
+    s->i_set_mA = 0;
+}
+
+/* Enter a mode; restart the ramp from the present state so there is no jump. */
+static void set_mode(jc_t *s, jc_mode_t m)
+{
+    if (m != s->mode) {
+        if (s->mode == JC_MODE_OFF || s->mode == JC_MODE_CUR || s->mode == JC_MODE_PWM)
+            reset_loops(s);
+        if (m == JC_MODE_POS || m == JC_MODE_VEL) {
+            int32_t v0 = (s->mode == JC_MODE_POS || s->mode == JC_MODE_VEL) ? fx_ramp_vel_rpm(&s->ramp) : s->ap[3];
+            fx_ramp_reset(&s->ramp, v0, act_pos(s));
+        }
+        if (m == JC_MODE_POS) fx_pid_reset(&s->pid_pos);
+        s->mode = m;
+    } else if (m == JC_MODE_POS) {
+        /* New target while moving: the ramp continues from its own state. */
+    }
+}
+
+static void motor_off(jc_t *s)
+{
+    s->mode = JC_MODE_OFF;
+    reset_loops(s);
+    s->pwm = 0;
+    s->enable = false;
+    s->ap[2] = 0;
+}
+
+static void load_factory(jc_t *s)
+{
+    memset(s->ap, 0, sizeof s->ap);
+    memset(s->gp, 0, sizeof s->gp);
+    memset(s->uv, 0, sizeof s->uv);
+    for (unsigned n = 0; n < JC_NUM_AP; n++) {
+        const jc_param_desc_t *d = jc_ap_desc((uint8_t)n);
+        if (d) s->ap[n] = d->factory[s->joint - 1];
+    }
+    for (unsigned n = 0; n < JC_NUM_GP; n++) {
+        const jc_param_desc_t *d = jc_gp_desc((uint8_t)n);
+        if (d) s->gp[n] = d->factory[s->joint - 1];
+    }
+}
+
+/* Stored values override factory ones; entries out of range are skipped. */
+static void apply_store(jc_t *s)
+{
+    const jc_store_img_t *im = &s->store.img;
+    for (unsigned n = 0; n < JC_NUM_AP; n++) {
+        const jc_param_desc_t *d = jc_ap_desc((uint8_t)n);
+        if (d && (d->flags & JC_P_STORE) && jc_mask_get(im->ap_mask, n) && im->ap[n] >= d->min && im->ap[n] <= d->max)
+            s->ap[n] = im->ap[n];
+    }
+    for (unsigned n = 0; n < JC_NUM_GP; n++) {
+        const jc_param_desc_t *d = jc_gp_desc((uint8_t)n);
+        if (d && (d->flags & JC_P_STORE) && jc_mask_get(im->gp_mask, n) && im->gp[n] >= d->min && im->gp[n] <= d->max)
+            s->gp[n] = im->gp[n];
+    }
+    for (unsigned n = 16; n < JC_NUM_UV; n++)
+        if (jc_mask_get(im->uv_mask, n)) s->uv[n] = im->uv[n];
+}
+
+int jc_init(jc_t *self, const hal_ops_t *ops, void *ctx, const jc_cfg_t *cfg)
+{
+    if (!self || !ops || !ops->can_send || !cfg || cfg->joint < 1 || cfg->joint > 5) return -HAL_EINVAL;
+    memset(self, 0, sizeof *self);
+    self->ops = ops;
+    self->ctx = ctx;
+    self->joint = cfg->joint;
+    load_factory(self);
+    jc_store_load(&self->store, ops, ctx, cfg->joint);
+    apply_store(self);
+    self->gp[JC_GP_STORE_STATUS] = (int32_t)self->store.status;
+    fx_ramp_init(&self->ramp, self->ap[250]);
+    fx_disder_init(&self->vel_dd, JC_VEL_WINDOW_MS);
+    fx_i2t_reset(&self->i2t);
+    self->mode = JC_MODE_OFF;
+    self->enable = false;
+    return 0;
+}
+
+/* ---- parameters -------------------------------------------------------- */
+
+static int32_t ap_live(jc_t *s, uint8_t num)
+{
+    switch (num) {
+    case 1: return act_pos(s);
+    case 13: return fx_ramp_vel_rpm(&s->ramp);
+    case 27: return fx_i2t_sum_A2ms(&s->i2t);
+    case 28: return (int32_t)(s->i2t.exceed_count > INT32_MAX ? INT32_MAX : s->i2t.exceed_count);
+    case 29: return s->i2t.flag ? 1 : 0;
+    case 156: return (int32_t)s->flags;
+    case 158: return (s->flags & JC_F_TIMEOUT) ? 1 : 0;
+    case 200: return s->pid_cur.e;
+    case 201: return fx_pid_esum_i32(&s->pid_cur);
+    case 226: return s->pid_pos.e;
+    case 227: return fx_pid_esum_i32(&s->pid_pos);
+    case 228: return s->pid_vel.e;
+    case 229: return fx_pid_esum_i32(&s->pid_vel);
+    case 248: return 0;
+    default: return s->ap[num];
+    }
+}
+
+uint8_t jc_get_ap(jc_t *self, uint8_t num, int32_t *value)
+{
+    const jc_param_desc_t *d = jc_ap_desc(num);
+    if (!d) return JC_ST_TYPE;
+    *value = ap_live(self, num);
+    return JC_ST_OK;
+}
+
+uint8_t jc_set_ap(jc_t *s, uint8_t num, int32_t v)
+{
+    const jc_param_desc_t *d = jc_ap_desc(num);
+    if (!d) return JC_ST_TYPE;
+    if (!(d->flags & JC_P_W)) return JC_ST_TYPE; /* read-only: no such settable type */
+    if (v < d->min || v > d->max) return JC_ST_VALUE;
+    if ((d->flags & JC_P_PROT) && !s->protect_unlocked) return JC_ST_PROTECTED;
+    switch (num) {
+    case 0:
+        s->ap[0] = v;
+        set_mode(s, JC_MODE_POS);
+        return JC_ST_OK;
+    case 1: /* set the actual position: re-zero the encoder */
+        s->enc_offset = fx_sub_sat_i32(v, s->enc_raw);
+        fx_disder_reset(&s->vel_dd);
+        if (s->mode == JC_MODE_POS) {
+            s->ap[0] = v; /* hold where we are instead of jumping */
+            fx_ramp_reset(&s->ramp, 0, v);
+        }
+        return JC_ST_OK;
+    case 2:
+        s->ap[2] = v;
+        set_mode(s, JC_MODE_VEL);
+        return JC_ST_OK;
+    case 15:
+        s->ap[15] = v; /* commutation init: nothing to do in this model */
+        return JC_ST_OK;
+    case 29:
+        if (v == 1) (void)fx_i2t_clear(&s->i2t, s->ap[26]);
+        return JC_ST_OK;
+    case 154:
+        s->ap[154] = v;
+        set_mode(s, JC_MODE_PWM);
+        return JC_ST_OK;
+    case 155:
+        s->ap[155] = v;
+        set_mode(s, JC_MODE_CUR);
+        return JC_ST_OK;
+    case 158:
+        s->flags &= ~(JC_F_TIMEOUT | JC_F_HOST_HB_LOST);
+        s->last_cmd_us = s->now_us;
+        s->host_hb_us = s->now_us;
+        return JC_ST_OK;
+    case 248:
+        s->protect_unlocked = (v == JC_PROTECT_PASSWORD);
+        return JC_ST_OK;
+    case 250:
+        s->ap[250] = v;
+        fx_ramp_init(&s->ramp, v);
+        fx_ramp_reset(&s->ramp, 0, act_pos(s));
+        return JC_ST_OK;
+    default:
+        s->ap[num] = v;
+        return JC_ST_OK;
+    }
+}
+
+uint8_t jc_get_gp(jc_t *s, uint8_t bank, uint8_t num, int32_t *value)
+{
+    if (bank == 2) {
+        if (num >= JC_NUM_UV) return JC_ST_TYPE;
+        *value = s->uv[num];
+        return JC_ST_OK;
+    }
+    if (bank != 0) return JC_ST_VALUE;
+    if (!jc_gp_desc(num)) return JC_ST_TYPE;
+    switch (num) {
+    case JC_GP_EEPROM_LOCK: *value = s->eeprom_locked ? 1 : 0; break;
+    case JC_GP_TICK_MS: *value = (int32_t)(uint32_t)(s->now_us / 1000u); break;
+    case JC_GP_STORE_STATUS: *value = (int32_t)s->store.status; break;
+    default: *value = s->gp[num]; break;
+    }
+    return JC_ST_OK;
+}
+
+uint8_t jc_set_gp(jc_t *s, uint8_t bank, uint8_t num, int32_t v)
+{
+    if (bank == 2) {
+        if (num >= JC_NUM_UV) return JC_ST_TYPE;
+        if (num < 16) return JC_ST_PROTECTED; /* youBot: variables 0..15 protected */
+        s->uv[num] = v;
+        return JC_ST_OK;
+    }
+    if (bank != 0) return JC_ST_VALUE;
+    const jc_param_desc_t *d = jc_gp_desc(num);
+    if (!d) return JC_ST_TYPE;
+    if (!(d->flags & JC_P_W)) return JC_ST_TYPE;
+    if (num >= JC_GP_CNT_FIRST && num <= JC_GP_CNT_LAST) {
+        if (v != 0) return JC_ST_VALUE;
+        s->gp[num] = 0;
+        return JC_ST_OK;
+    }
+    if (num == JC_GP_EEPROM_LOCK) {
+        if (v == 1234) s->eeprom_locked = true;
+        else if (v == 4321) s->eeprom_locked = false;
+        else return JC_ST_VALUE;
+        return JC_ST_OK;
+    }
+    if (v < d->min || v > d->max) return JC_ST_VALUE;
+    if (num == JC_GP_HOST_HB_MS) s->host_hb_us = s->now_us; /* (re)arm from now */
+    s->gp[num] = v;
+    return JC_ST_OK;
+}
+
+/* ---- control ----------------------------------------------------------- */
+
+static void read_supply(jc_t *s)
+{
+    int32_t cv = 2400, dc = 250;
+    if (s->ops->joint_supply_read && s->ops->joint_supply_read(s->ctx, &cv, &dc) == 0) {
+        s->ap[151] = cv;
+        s->ap[152] = dc;
+    } else if (s->ap[151] == 0) {
+        s->ap[151] = cv;
+        s->ap[152] = dc;
+    }
+}
+
+static void read_sensor(jc_t *s)
+{
+    int32_t pos = 0;
+    uint8_t hall = 0;
+    int rc = s->ops->joint_encoder_read ? s->ops->joint_encoder_read(s->ctx, &pos, &hall) : -HAL_EIO;
+    if (rc == 0) {
+        s->enc_raw = pos;
+        s->last_sense_us = s->now_us;
+        if (!s->have_sensor) fx_disder_reset(&s->vel_dd);
+        s->have_sensor = true;
+    }
+    bool ok = s->have_sensor && rc != -HAL_EIO && s->now_us - s->last_sense_us < JC_SENSOR_TIMEOUT_US;
+    if (!ok && s->sensor_ok) {
+        cnt_inc(s, JC_GP_CNT_SENSOR_TIMEOUT);
+        motor_off(s);
+    }
+    if (!s->have_sensor && !ok && s->now_us >= JC_SENSOR_TIMEOUT_US && !(s->flags & JC_F_ENCODER_ERR)) {
+        cnt_inc(s, JC_GP_CNT_SENSOR_TIMEOUT); /* never had a sensor frame */
+    }
+    s->sensor_ok = ok;
+}
+
+static void check_timeouts(jc_t *s)
+{
+    /* AP 90 command timeout: armed by the first PD_IN (the EtherCAT
+     * watchdog watches cyclic data), fed by PD_IN and TMCL requests. */
+    if (s->cmd_armed && s->ap[90] > 0 && !(s->flags & JC_F_TIMEOUT) &&
+        s->now_us - s->last_cmd_us >= (uint64_t)s->ap[90] * 1000u) {
+        s->flags |= JC_F_TIMEOUT;
+        cnt_inc(s, JC_GP_CNT_CMD_TIMEOUT);
+        motor_off(s);
+    }
+    int32_t hb = s->gp[JC_GP_HOST_HB_MS];
+    if (hb > 0 && !(s->flags & JC_F_HOST_HB_LOST) && s->now_us - s->host_hb_us >= (uint64_t)hb * 1500u) {
+        s->flags |= JC_F_HOST_HB_LOST | JC_F_TIMEOUT;
+        cnt_inc(s, JC_GP_CNT_HOST_HB_TIMEOUT);
+        motor_off(s);
+    }
+}
+
+static void run_loops(jc_t *s, int32_t dt_us)
+{
+    int32_t pos = act_pos(s);
+    int32_t v = fx_disder_step(&s->vel_dd, pos, 60000 / (s->ap[250] > 0 ? s->ap[250] : 4000), 1);
+    s->ap[3] = v;
+    int32_t vmax = s->ap[4];
+    int32_t v_set = 0;
+    fx_pid_gains_t g, g1, g2;
+
+    if (s->mode == JC_MODE_POS) {
+        g1 = (fx_pid_gains_t){s->ap[130], s->ap[131], s->ap[132], s->ap[135]};
+        g2 = (fx_pid_gains_t){s->ap[230], s->ap[231], s->ap[232], s->ap[233]};
+        fx_pid_gains_blend(&g, &g1, &g2, v, s->ap[12]);
+        if (s->ap[146]) {
+            /* v-ramp mode: trapezoid reference + position PID on its lag */
+            int32_t v_ff = fx_ramp_pos_step(&s->ramp, s->ap[0], vmax, s->ap[11], dt_us);
+            int32_t e = fx_clip_i32(fx_sub_sat_i32(fx_ramp_pos_ticks(&s->ramp), pos), -JC_POS_E_LIM, JC_POS_E_LIM);
+            v_set = fx_clip_i32(fx_add_sat_i32(v_ff, fx_pid_step_i32(&s->pid_pos, &g, e, vmax, JC_POS_K)), -vmax, vmax);
+        } else {
+            /* PID mode: the position PID output is the velocity set point */
+            int32_t e = fx_clip_i32(fx_sub_sat_i32(s->ap[0], pos), -JC_POS_E_LIM, JC_POS_E_LIM);
+            v_set = fx_pid_step_i32(&s->pid_pos, &g, e, vmax, JC_POS_K);
+            fx_ramp_reset(&s->ramp, v_set, pos);
+        }
+    } else if (s->mode == JC_MODE_VEL) {
+        if (s->ap[146])
+            v_set = fx_ramp_vel_step(&s->ramp, s->ap[2], vmax, s->ap[11], dt_us);
+        else {
+            v_set = fx_clip_i32(s->ap[2], -vmax, vmax);
+            fx_ramp_reset(&s->ramp, v_set, pos);
+        }
+    }
+
+    if (s->mode == JC_MODE_POS || s->mode == JC_MODE_VEL) {
+        g1 = (fx_pid_gains_t){s->ap[140], s->ap[141], s->ap[142], s->ap[143]};
+        g2 = (fx_pid_gains_t){s->ap[234], s->ap[235], s->ap[236], s->ap[237]};
+        fx_pid_gains_blend(&g, &g1, &g2, v, s->ap[8]); /* scheduled on |v actual| */
+        int32_t e = fx_pid_error_i32(v_set, vmax, v);
+        s->i_set_mA = fx_pid_step_i32(&s->pid_vel, &g, e, s->ap[6], JC_VEL_K);
+    } else if (s->mode == JC_MODE_CUR) {
+        s->i_set_mA = s->ap[155];
+    } else {
+        s->i_set_mA = 0;
+    }
+    s->ap[155] = s->mode == JC_MODE_CUR ? s->ap[155] : s->i_set_mA;
+}
+
+static void update_flags(jc_t *s)
+{
+    uint32_t f = s->flags & (JC_F_TIMEOUT | JC_F_HOST_HB_LOST | JC_F_OVERCURRENT);
+    if (s->i2t.flag) f |= JC_F_I2T;
+    if (!s->sensor_ok) f |= JC_F_ENCODER_ERR;
+    if (s->ap[151] < JC_UNDERVOLT_CV) f |= JC_F_UNDERVOLTAGE;
+    if (s->ap[151] > JC_OVERVOLT_CV) f |= JC_F_OVERVOLTAGE;
+    if (s->ap[152] > JC_OVERTEMP_DC) f |= JC_F_OVERTEMP;
+    if (fx_abs_sat_i32(s->ap[3]) <= s->ap[9]) f |= JC_F_HALTED;
+    switch (s->mode) {
+    case JC_MODE_PWM: f |= JC_F_PWM_MODE; break;
+    case JC_MODE_VEL: f |= JC_F_VEL_MODE; break;
+    case JC_MODE_POS: f |= JC_F_POS_MODE; break;
+    case JC_MODE_CUR: f |= JC_F_CUR_MODE; break;
+    default: break;
+    }
+    if (!s->enable) f |= JC_F_FREERUNNING;
+    if (s->mode == JC_MODE_POS && fx_pos_end(act_pos(s), s->ap[0], s->ap[10], s->ap[3], s->ap[7]))
+        f |= JC_F_POS_END;
+    /* No commutation to find in this model: initialized once sensed. */
+    if (s->have_sensor) f |= JC_F_INITIALIZED;
+    s->flags = f;
+}
+
+void jc_tmcl_send_cyclic(jc_t *self); /* jc_tmcl.c */
+
+void jc_step_control(jc_t *s, uint64_t now_us)
+{
+    s->now_us = now_us;
+    read_supply(s);
+    read_sensor(s);
+    check_timeouts(s);
+    int32_t period_us = (s->ap[133] < 1 ? 1 : s->ap[133]) * 1000;
+    if (!s->ctrl_started || now_us - s->last_ctrl_us >= (uint64_t)period_us) {
+        uint64_t dt = s->ctrl_started ? now_us - s->last_ctrl_us : (uint64_t)period_us;
+        s->ctrl_started = true;
+        s->last_ctrl_us = now_us;
+        if (!s->sensor_ok && s->mode != JC_MODE_OFF) motor_off(s);
+        if (s->mode != JC_MODE_OFF) run_loops(s, (int32_t)(dt > 100000u ? 100000u : dt));
+        else {
+            s->ap[3] = fx_disder_step(&s->vel_dd, act_pos(s), 60000 / (s->ap[250] > 0 ? s->ap[250] : 4000), 1);
+            s->i_set_mA = 0;
+        }
+        fx_i2t_step(&s->i2t, s->ap[150], period_us, s->ap[25], s->ap[26]);
+        if (s->i2t.flag && !(s->flags & JC_F_I2T)) cnt_inc(s, JC_GP_CNT_I2T);
+    }
+    update_flags(s);
+    if (s->ops->watchdog_kick) s->ops->watchdog_kick(s->ctx);
+    jc_tmcl_send_cyclic(s);
+}
+
+void jc_step_current(jc_t *s)
+{
+    int32_t i = 0;
+    if (s->ops->joint_current_read && s->ops->joint_current_read(s->ctx, &i) == 0) s->ap[150] = i;
+    int32_t div = s->ap[134] < 1 ? 1 : s->ap[134];
+    if (++s->cur_div < div) return;
+    s->cur_div = 0;
+
+    int32_t pwm_lim = s->ap[5];
+    int32_t pwm = 0;
+    bool en = true;
+    bool oc = fx_abs_sat_i32(s->ap[150]) > s->ap[6] + s->ap[6] / 4; /* 125 % of AP 6 */
+    if (oc && !(s->flags & JC_F_OVERCURRENT)) cnt_inc(s, JC_GP_CNT_OVERCURRENT);
+    if (oc) s->flags |= JC_F_OVERCURRENT;
+    else s->flags &= ~JC_F_OVERCURRENT;
+
+    if (s->mode == JC_MODE_OFF) {
+        en = false;
+        fx_pid_reset(&s->pid_cur);
+    } else if (s->mode == JC_MODE_PWM) {
+        pwm = fx_clip_i32(s->ap[154], -pwm_lim, pwm_lim);
+    } else {
+        fx_pid_gains_t g = {s->ap[172], s->ap[173], s->ap[174], s->ap[175]};
+        int32_t e = fx_pid_error_i32(s->i_set_mA, s->ap[6], s->ap[150]);
+        pwm = fx_pid_step_i32(&s->pid_cur, &g, e, pwm_lim, JC_CURRENT_I_DIV);
+    }
+    if (s->i2t.flag || oc) pwm = 0; /* I2t: PWM forced to 0, mode kept */
+    s->pwm = pwm;
+    s->enable = en;
+    if (s->ops->joint_pwm_write) (void)s->ops->joint_pwm_write(s->ctx, pwm, en);
+}

@@ -1,0 +1,166 @@
+/*
+ * jc.h - youBot joint controller application (TMCM-1610 firmware 2.00 as
+ * the youBot driver uses it), against hal.h only. Freestanding.
+ *
+ * Entry points (the platform calls them; the app never reads a clock):
+ *   jc_init(self, ops, ctx, cfg)    once; loads the parameter store
+ *   jc_on_frame(self, frame)        every received CAN frame
+ *   jc_step_control(self, now_us)   every 1 ms (runs the position/velocity
+ *                                   loops each AP 133 ms, timeouts, cyclic
+ *                                   frames)
+ *   jc_step_current(self)           every 50 us (current loop each AP 134
+ *                                   calls)
+ */
+#ifndef JC_H
+#define JC_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "fx_filt.h"
+#include "fx_i2t.h"
+#include "fx_pid.h"
+#include "fx_ramp.h"
+#include "hal.h"
+#include "jc_store.h"
+
+#define JC_NUM_AP 256
+#define JC_NUM_GP 256
+#define JC_NUM_UV 56 /* bank 2 user variables */
+
+/* Status flag bits (AP 156, PD_OUT_B) - youBot layout; bit 18 is ours. */
+#define JC_F_OVERCURRENT (1u << 0)
+#define JC_F_UNDERVOLTAGE (1u << 1)
+#define JC_F_OVERVOLTAGE (1u << 2)
+#define JC_F_OVERTEMP (1u << 3)
+#define JC_F_HALTED (1u << 4)
+#define JC_F_HALL_ERR (1u << 5)
+#define JC_F_ENCODER_ERR (1u << 6)
+#define JC_F_SINE_INIT_ERR (1u << 7)
+#define JC_F_PWM_MODE (1u << 8)
+#define JC_F_VEL_MODE (1u << 9)
+#define JC_F_POS_MODE (1u << 10)
+#define JC_F_CUR_MODE (1u << 11)
+#define JC_F_EMERGENCY (1u << 12)
+#define JC_F_FREERUNNING (1u << 13)
+#define JC_F_POS_END (1u << 14)
+#define JC_F_INITIALIZED (1u << 15)
+#define JC_F_TIMEOUT (1u << 16)
+#define JC_F_I2T (1u << 17)
+#define JC_F_HOST_HB_LOST (1u << 18)
+
+/* Global parameters (bank 0). 69..73, 132 as TMCL; 200.. are ours. */
+#define JC_GP_BITRATE 69
+#define JC_GP_REPLY_ID 70
+#define JC_GP_MODULE_ID 71
+#define JC_GP_EEPROM_LOCK 73
+#define JC_GP_TICK_MS 132
+#define JC_GP_STORE_STATUS 200   /* bit0 corrupt->factory, bit1 slot recovered, bit2 write failed, bit3 no store */
+#define JC_GP_CNT_RX 201         /* TMCL requests received */
+#define JC_GP_CNT_DLC 202        /* wrong dlc (TMCL and PD_IN) */
+#define JC_GP_CNT_CHECKSUM 203   /* status 1 */
+#define JC_GP_CNT_CMD 204        /* status 2 and 6 */
+#define JC_GP_CNT_TYPE 205       /* status 3 */
+#define JC_GP_CNT_VALUE 206      /* status 4 (and rejected PD_IN) */
+#define JC_GP_CNT_PROTECT 207    /* status 5 and 8 */
+#define JC_GP_CNT_CMD_TIMEOUT 208
+#define JC_GP_CNT_SENSOR_TIMEOUT 209
+#define JC_GP_CNT_HOST_HB_TIMEOUT 210
+#define JC_GP_CNT_NVM_ERR 211
+#define JC_GP_CNT_I2T 212
+#define JC_GP_CNT_OVERCURRENT 213
+#define JC_GP_CNT_PD_IN 214
+#define JC_GP_HB_PERIOD_MS 220   /* heartbeat producer, 0 = off */
+#define JC_GP_HOST_HB_MS 221     /* host heartbeat consumer, 0 = off; timeout 1.5x */
+#define JC_GP_CNT_FIRST 201
+#define JC_GP_CNT_LAST 214
+
+/* TMCL status codes. */
+#define JC_ST_OK 100
+#define JC_ST_LOADED 101
+#define JC_ST_CHECKSUM 1
+#define JC_ST_CMD 2
+#define JC_ST_TYPE 3
+#define JC_ST_VALUE 4
+#define JC_ST_LOCKED 5
+#define JC_ST_NA 6
+#define JC_ST_PROTECTED 8
+
+#define JC_SENSOR_TIMEOUT_US 10000 /* docs/architecture.md */
+#define JC_PROTECT_PASSWORD 5648   /* AP 248 (0x1610; real value unknown) */
+#define JC_CURRENT_I_DIV 65536     /* current-loop K: the 1630 fw 2.x value */
+#define JC_VEL_WINDOW_MS 2         /* DisDer window for the actual velocity */
+
+typedef enum jc_mode {
+    JC_MODE_OFF = 0, /* bridge disabled (fault stop, boot) */
+    JC_MODE_POS,
+    JC_MODE_VEL,
+    JC_MODE_CUR,
+    JC_MODE_PWM,
+} jc_mode_t;
+
+typedef struct jc_cfg {
+    uint8_t joint; /* 1..5: factory values, default ids */
+} jc_cfg_t;
+
+typedef struct jc {
+    const hal_ops_t *ops;
+    void *ctx;
+    uint8_t joint;
+
+    int32_t ap[JC_NUM_AP];
+    int32_t gp[JC_NUM_GP];
+    int32_t uv[JC_NUM_UV];
+
+    jc_mode_t mode;
+    fx_pid_t pid_pos, pid_vel, pid_cur;
+    fx_ramp_t ramp;
+    fx_disder_t vel_dd;
+    fx_i2t_t i2t;
+
+    int32_t enc_raw;      /* last encoder count from the HAL */
+    int32_t enc_offset;   /* AP1 = enc_raw + enc_offset */
+    bool sensor_ok;
+    bool have_sensor;
+    int32_t i_set_mA;     /* velocity-loop output / current-mode target */
+    int32_t pwm;
+    bool enable;
+    bool protect_unlocked;
+    bool eeprom_locked;
+    uint32_t flags;
+
+    uint64_t now_us;
+    uint64_t last_ctrl_us;
+    bool ctrl_started;
+    uint64_t last_sense_us;
+    uint64_t last_cmd_us;
+    bool cmd_armed;       /* command timeout armed by the first PD_IN */
+    uint64_t next_hb_us;
+    bool hb_boot_sent;
+    uint64_t host_hb_us;  /* last host heartbeat (or enable time) */
+    uint16_t cur_div;
+    bool pd_pending;
+
+    jc_store_t store;
+} jc_t;
+
+/** 0, or -HAL_EINVAL (bad joint / missing ops). A missing or corrupt store
+ *  is not an error (factory values, GP 200 says so). */
+int jc_init(jc_t *self, const hal_ops_t *ops, void *ctx, const jc_cfg_t *cfg);
+/** Handle one received frame (TMCL request, PD_IN, host heartbeat). */
+void jc_on_frame(jc_t *self, const hal_can_frame_t *frame);
+/** Called every 1 ms with the time in us. */
+void jc_step_control(jc_t *self, uint64_t now_us);
+/** Called every 50 us (20 per control tick). */
+void jc_step_current(jc_t *self);
+
+/* Parameter access as TMCL sees it; return a TMCL status code. */
+uint8_t jc_get_ap(jc_t *self, uint8_t num, int32_t *value);
+uint8_t jc_set_ap(jc_t *self, uint8_t num, int32_t value);
+uint8_t jc_get_gp(jc_t *self, uint8_t bank, uint8_t num, int32_t *value);
+uint8_t jc_set_gp(jc_t *self, uint8_t bank, uint8_t num, int32_t value);
+
+/** Factory value of AP num for joint 1..5 (false if no such parameter). */
+bool jc_ap_factory(uint8_t joint, uint8_t num, int32_t *value);
+
+#endif /* JC_H */
