@@ -264,6 +264,8 @@ class Host:
         self.tick_s = tick_s
         self.tick = 0
         self.handlers: list[Callable[[can.Message], None]] = []
+        #: results so far (written to ``host_result.json`` at the end of the run)
+        self.result: dict[str, Any] = {}
         self.tick_hooks: list[Callable[[int], None]] = []
 
     @property
@@ -272,15 +274,27 @@ class Host:
         return self.tick * self.tick_s
 
 
+#: Built-in host scripts: name -> ``module:function``.
+BUILTIN_SCRIPTS = {
+    "youbot-ptp": "hil_bridge.youbot:script_ptp",
+    "youbot-calibrate": "hil_bridge.youbot:script_calibrate",
+    "idle": "hil_bridge.youbot:script_idle",
+}
+
+
 def load_script(spec: str) -> Callable[[Host], Generator[int, None, Any]]:
-    """Resolve ``module:function`` or a built-in name from :mod:`hil_bridge.scripts`.
+    """Resolve ``module:function`` or a name of :data:`BUILTIN_SCRIPTS`.
 
     :raises ConfigError: when it does not resolve.
     """
-    if ":" in spec:
-        mod_name, _, fn = spec.partition(":")
-    else:
-        mod_name, fn = "hil_bridge.scripts", spec.replace("-", "_")
+    if ":" not in spec:
+        if spec not in BUILTIN_SCRIPTS:
+            raise ConfigError(
+                f"host script {spec!r}: not module:function and not a built-in"
+                f" ({', '.join(sorted(BUILTIN_SCRIPTS))})"
+            )
+        spec = BUILTIN_SCRIPTS[spec]
+    mod_name, _, fn = spec.partition(":")
     try:
         mod = importlib.import_module(mod_name)
     except ImportError as exc:
@@ -323,11 +337,15 @@ def serve(
             done = True
             result = dict(stop.value or {})
             return MAX_DELTA
+        except HilError as exc:
+            host.result["error"] = str(exc)
+            raise
         n = max(1, int(n))
         sleep_until = tick + n
         return n
 
     ticks = client.run(step)
+    result = {**host.result, **result}
     result.setdefault("script_finished", done)
     result["ticks_served"] = ticks
     result["frames_in"] = client.frames_in

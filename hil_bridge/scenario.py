@@ -129,7 +129,8 @@ class _V:
     def unknown(self, d: dict, known: set[str], prefix: str) -> None:
         for k in d:
             if k not in known:
-                raise self.fail(f"{prefix}{k}", f"unknown field (known: {', '.join(sorted(known))})")
+                known_s = ", ".join(sorted(known))
+                raise self.fail(f"{prefix}{k}", f"unknown field (known: {known_s})")
 
 
 def _tname(t: type | tuple[type, ...]) -> str:

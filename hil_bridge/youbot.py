@@ -28,6 +28,7 @@ import math
 import struct
 from collections.abc import Callable, Generator, Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import can
 
@@ -98,14 +99,36 @@ def _deg(x: float) -> float:
 
 
 #: The five arm joints: ratios, directions, limits, calibration [D5][A1];
-#: the stops in the model frame from the axis ranges [K1].
+#: the stops in the model frame from seed 000 Table 2 (as in
+#: ``plant/params/youbot_arm.params``; :func:`joints_from_params` reads them).
 YOUBOT_JOINTS: tuple[JointSpec, ...] = (
-    JointSpec(1, 156.0, True, -580000, -1000, 0.0335, 5.768, 2.0, _deg(-168.0)),
-    JointSpec(2, 156.0, True, -260000, -1000, 0.0335, 5.768, 0.5, _deg(-64.0)),
-    JointSpec(3, 100.0, False, -320000, -1000, 0.0335, 3.899, 1.0, _deg(145.0)),
-    JointSpec(4, 71.0, True, -155000, -1000, 0.051, 2.746, 0.5, _deg(-102.0)),
-    JointSpec(5, 71.0, True, -255000, -5000, 0.049, 1.75, 0.5, _deg(-166.0)),
+    JointSpec(1, 156.0, True, -580000, -1000, 0.0335, 5.768, 2.0, _deg(-169.0)),
+    JointSpec(2, 156.0, True, -260000, -1000, 0.0335, 5.768, 0.5, _deg(-65.0)),
+    JointSpec(3, 100.0, False, -320000, -1000, 0.0335, 3.899, 1.0, _deg(146.0)),
+    JointSpec(4, 71.0, True, -155000, -1000, 0.051, 2.746, 0.5, _deg(-102.5)),
+    JointSpec(5, 71.0, True, -255000, -5000, 0.049, 1.75, 0.5, _deg(-165.0)),
 )
+
+
+def joints_from_params(path: str) -> tuple[JointSpec, ...]:
+    """The joints with ratio, Kt, direction and the calibration stop (``lo``
+    for a joint calibrating downwards, ``hi`` upwards) from a plant parameter file."""
+    from dataclasses import replace
+
+    from hil_bridge.params import load as load_params
+
+    pf = load_params(path)
+    out = []
+    for j in YOUBOT_JOINTS:
+        sec = f"joint{j.number}"
+        ratio = pf.get(sec, "gear_ratio", "-")
+        inverse = pf.get(sec, "direction", "-") < 0
+        kt = pf.get(sec, "kt", "N*m/A")
+        stop_key = "lo" if j.calib_direction < 0 else "hi"
+        stop = math.radians(pf.get(sec, stop_key, "deg"))
+        out.append(replace(j, gear_ratio=ratio, inverse=inverse, kt_nm_per_a=kt,
+                           stop_model_rad=stop))
+    return tuple(out)
 
 
 def rad_to_ticks(j: JointSpec, rad: float) -> int:
@@ -214,14 +237,8 @@ ERROR_FLAGS = (
 
 def decode_status(flags: int) -> list[str]:
     """Names of the set status bits, lowest bit first (unknown bits as ``bitN``)."""
-    names = []
-    for bit in range(32):
-        if flags & (1 << bit):
-            try:
-                names.append(Status(1 << bit).name.lower())
-            except ValueError:
-                names.append(f"bit{bit}")
-    return names
+    known = {int(m): m.name.lower() for m in Status if m.name}
+    return [known.get(1 << bit, f"bit{bit}") for bit in range(32) if flags & (1 << bit)]
 
 
 def status_errors(flags: int) -> list[str]:
@@ -413,11 +430,39 @@ class YouBotArm:
     feedback: dict[int, JointFeedback] = field(default_factory=dict)
     _pending: dict[int, _Pending] = field(default_factory=dict)
     enforce_limits: bool = True
+    #: raw encoder ticks of driver angle 0 per joint (0 after calibration)
+    tick_offset: dict[int, int] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self._by_number = {j.number: j for j in self.joints}
         for j in self.joints:
             self.feedback.setdefault(j.number, JointFeedback())
+            self.tick_offset.setdefault(j.number, 0)
+
+    @classmethod
+    def attach(cls, host: Any, **kw: Any) -> YouBotArm:
+        """An arm on a :class:`hil_bridge.lockstep.Host`: frames fed, tick kept."""
+        arm = cls(send=host.send, period_ticks=host.period_ticks, tick_s=host.tick_s, **kw)
+        host.handlers.append(arm.feed)
+        host.tick_hooks.append(arm._set_tick)
+        return arm
+
+    def _set_tick(self, tick: int) -> None:
+        self.tick = tick
+
+    def assume_absolute_encoder(self) -> None:
+        """Use the plant's absolute encoder (raw ticks 0 at model angle 0) instead
+        of calibrating: driver angle 0 is then the stop, ``rad_to_ticks(stop)``."""
+        for j in self.joints:
+            self.tick_offset[j.number] = rad_to_ticks(j, j.stop_model_rad)
+
+    def to_raw(self, j: JointSpec, driver_rad: float) -> int:
+        """Driver-frame angle -> raw encoder ticks of the firmware."""
+        return rad_to_ticks(j, driver_rad) + self.tick_offset[j.number]
+
+    def from_raw(self, j: JointSpec, ticks: int) -> float:
+        """Raw encoder ticks -> driver-frame angle."""
+        return ticks_to_rad(j, ticks - self.tick_offset[j.number])
 
     # ---- frames in
 
@@ -455,22 +500,22 @@ class YouBotArm:
     # ---- TMCL
 
     def tmcl_many(
-        self, requests: Iterable[tuple[int, int, int, int]], check: bool = True
+        self, requests: Iterable[tuple[int, ...]], check: bool = True
     ) -> Generator[int, None, list[TmclReply]]:
         """Send TMCL requests to distinct joints at once and wait for all replies.
 
-        :param requests: ``(joint, command, type, value)`` each.
+        :param requests: ``(joint, command, type, value[, motor_or_bank])`` each.
         :param check: raise :class:`TmclError` on an error status.
         :returns: the replies in request order.
         """
-        reqs = list(requests)
+        reqs = [tuple(r) + (0,) * (5 - len(r)) for r in requests]
         joints = [r[0] for r in reqs]
         if len(set(joints)) != len(joints):
             raise HilError("one outstanding TMCL command per module: joints repeat")
-        for joint, cmd, type_, value in reqs:
+        for joint, cmd, type_, value, motor in reqs:
             self.joint(joint)
             self._pending[joint] = _Pending(int(cmd), self.tick)
-            self.send(encode_tmcl(joint, int(cmd), int(type_), int(value)))
+            self.send(encode_tmcl(joint, int(cmd), int(type_), int(value), int(motor)))
         waited = 0
         while any(self._pending[j].reply is None for j in joints):
             if waited >= self.reply_timeout_ticks:
@@ -484,7 +529,7 @@ class YouBotArm:
         replies = [self._pending.pop(j).reply for j in joints]
         out: list[TmclReply] = [r for r in replies if r is not None]
         if check:
-            for (joint, cmd, type_, value), r in zip(reqs, out, strict=True):
+            for (joint, cmd, type_, value, _m), r in zip(reqs, out, strict=True):
                 if not r.ok:
                     raise TmclError(
                         f"joint {joint}: TMCL command {cmd} type {type_} value {value}:"
@@ -538,8 +583,18 @@ class YouBotArm:
                 check_limit(j, q)
         self.cyclic(
             PdMode.POSITION,
-            [rad_to_ticks(j, q) for j, q in zip(self.joints, driver_rad, strict=True)],
+            [self.to_raw(j, q) for j, q in zip(self.joints, driver_rad, strict=True)],
         )
+
+    def command_model_positions(self, model_rad: Sequence[float]) -> None:
+        """Position set-points in the model frame (Table 2), limit-checked."""
+        self.command_positions(
+            [model_to_driver(j, q) for j, q in zip(self.joints, model_rad, strict=True)]
+        )
+
+    def model_positions(self) -> list[float]:
+        """Last reported angles in the model frame."""
+        return [driver_to_model(j, q) for j, q in zip(self.joints, self.positions(), strict=True)]
 
     def command_velocities(self, rad_s: Sequence[float]) -> None:
         """Velocity set-points (rad/s) for all joints; a joint at a limit moving out is stopped."""
@@ -564,7 +619,7 @@ class YouBotArm:
 
     def position(self, joint: int) -> float:
         """Last reported driver-frame angle of a joint (rad)."""
-        return ticks_to_rad(self.joint(joint), self.feedback[joint].pos_ticks)
+        return self.from_raw(self.joint(joint), self.feedback[joint].pos_ticks)
 
     def positions(self) -> list[float]:
         """Last reported driver-frame angles (rad)."""
@@ -666,7 +721,9 @@ class YouBotArm:
                     done.add(j.number)
         yield from self.hold(PdMode.CURRENT, [0] * len(self.joints), int(settle_s / self.tick_s))
         yield from self.tmcl_many((j.number, Cmd.SAP, AP.ACTUAL_POSITION, 0) for j in self.joints)
-        yield from self.tmcl_many((j.number, Cmd.SGP, 16, 1) for j in self.joints)
+        yield from self.tmcl_many((j.number, Cmd.SGP, 16, 1, 2) for j in self.joints)
+        for j in self.joints:
+            self.tick_offset[j.number] = 0
 
     def set_reference(self, driver_rad: Sequence[float]) -> Generator[int, None, None]:
         """Tell every joint where it is (SAP 1 = ticks of a known pose), instead of
@@ -675,5 +732,178 @@ class YouBotArm:
             (j.number, Cmd.SAP, AP.ACTUAL_POSITION, rad_to_ticks(j, q))
             for j, q in zip(self.joints, driver_rad, strict=True)
         )
+        for j in self.joints:
+            self.tick_offset[j.number] = 0
         # the next PD_OUT carries the new encoder value
         yield from self.hold(PdMode.NO_ACTION, [0] * len(self.joints), 2 * self.period_ticks)
+
+
+# --------------------------------------------------------------------------- profiles
+
+
+def trapezoid(
+    q0: float, q1: float, vmax: float, amax: float, t: Sequence[float] | Any
+) -> tuple[Any, Any]:
+    """The ideal v-ramp profile (what the ramp generator commands): from ``q0`` to
+    ``q1`` at acceleration ``amax`` capped at ``vmax``, starting at t = 0.
+
+    :returns: (q(t), dq(t)) as numpy arrays (q0 held for t < 0).
+    """
+    import numpy as np
+
+    t = np.asarray(t, dtype=float)
+    d = q1 - q0
+    s = 1.0 if d >= 0 else -1.0
+    d = abs(d)
+    if vmax <= 0 or amax <= 0 or d == 0:
+        return np.full_like(t, q0), np.zeros_like(t)
+    ta = vmax / amax
+    if amax * ta * ta >= d:  # triangle: vmax not reached
+        ta = math.sqrt(d / amax)
+        vp = amax * ta
+        tc = 0.0
+    else:
+        vp = vmax
+        tc = (d - amax * ta * ta) / vmax
+    tt = 2 * ta + tc
+    tc_ = np.clip(t, 0.0, tt)
+    pos = np.where(
+        tc_ < ta,
+        0.5 * amax * tc_**2,
+        np.where(
+            tc_ < ta + tc,
+            0.5 * amax * ta**2 + vp * (tc_ - ta),
+            d - 0.5 * amax * (tt - tc_) ** 2,
+        ),
+    )
+    vel = np.where(
+        (t < 0) | (t > tt),
+        0.0,
+        np.where(tc_ < ta, amax * tc_, np.where(tc_ < ta + tc, vp, amax * (tt - tc_))),
+    )
+    return q0 + s * pos, s * vel
+
+
+def step_profile(q0: float, q1: float, vmax: float, t: Sequence[float] | Any) -> tuple[Any, Any]:
+    """The ideal PID-mode profile: the joint at ``vmax`` (the position PID's
+    output clip) from ``q0`` straight to ``q1``, infinite acceleration."""
+    import numpy as np
+
+    t = np.asarray(t, dtype=float)
+    d = q1 - q0
+    if vmax <= 0 or d == 0:
+        return np.full_like(t, q0), np.zeros_like(t)
+    tt = abs(d) / vmax
+    s = 1.0 if d >= 0 else -1.0
+    tc_ = np.clip(t, 0.0, tt)
+    vel = np.where((t >= 0) & (t < tt), s * vmax, 0.0)
+    return q0 + s * vmax * tc_, vel
+
+
+# --------------------------------------------------------------------------- host scripts
+
+
+def _opt_list(opts: dict, key: str, n: int, default: Sequence[float]) -> list[float]:
+    v = opts.get(key, list(default))
+    if not isinstance(v, (list, tuple)) or len(v) != n:
+        raise HilError(f"host option {key}: want a list of {n} numbers, got {v!r}")
+    return [float(x) for x in v]
+
+
+def script_ptp(host: Any) -> Generator[int, None, dict]:
+    """Host script ``youbot-ptp``: every joint from ``start_deg`` to ``goal_deg``
+    (model frame) in ``mode`` ``pid`` (ramp off, AP 146 = 0) or ``vramp``
+    (AP 146 = 1, AP 4 / AP 11), commanded together by the cyclic frames.
+
+    Options: ``start_deg``, ``goal_deg`` (5 each), ``mode``, ``vmax_rpm``
+    (AP 4), ``accel_rpm_s`` (AP 11), ``settle_s`` (hold at the start before
+    the move), ``initialise`` (the firmware-2.0 init sequence first),
+    ``encoder`` (``absolute``: the plant's encoder is absolute; ``calibrate``).
+    """
+    o = host.options
+    arm = YouBotArm.attach(host)
+    n = len(arm.joints)
+    start = [math.radians(x) for x in _opt_list(o, "start_deg", n, [0.0] * n)]
+    goal = [math.radians(x) for x in _opt_list(o, "goal_deg", n, [0.0] * n)]
+    mode = o.get("mode", "vramp")
+    if mode not in ("pid", "vramp"):
+        raise HilError(f"host option mode: want pid or vramp, got {mode!r}")
+    vmax_rpm = int(o.get("vmax_rpm", 4000))
+    accel = int(o.get("accel_rpm_s", 2000))
+    settle_s = float(o.get("settle_s", 0.3))
+    encoder = o.get("encoder", "absolute")
+    result: dict[str, Any] = host.result
+    result["mode"] = mode
+    if encoder == "absolute":
+        arm.assume_absolute_encoder()
+    # hold the start pose from the first tick (frictionless: the arm would fall)
+    arm.command_model_positions(start)
+    yield arm.period_ticks
+    result["firmware"] = yield from arm.firmware_versions()
+    yield from arm.set_ap_all(AP.RAMP_ENABLE, [1 if mode == "vramp" else 0] * n)
+    yield from arm.set_ap_all(AP.MAX_POSITIONING_VELOCITY, [vmax_rpm] * n)
+    yield from arm.set_ap_all(AP.ACCELERATION, [accel] * n)
+    if o.get("initialise", False):
+        yield from arm.initialise()
+    if encoder == "calibrate":
+        yield from arm.calibrate(float(o.get("calib_joint_rpm", 1.0)))
+    settle = int(round(settle_s / arm.tick_s))
+    t = 0
+    while t < settle:
+        arm.command_model_positions(start)
+        yield arm.period_ticks
+        t += arm.period_ticks
+    result["start_measured_deg"] = [math.degrees(q) for q in arm.model_positions()]
+    # the move: all five set-points in one tick
+    arm.command_model_positions(goal)
+    result["move_tick"] = arm.tick
+    result["move_effective_tick"] = arm.tick + 1
+    reached: dict[int, int] = {}
+    peak_rpm = [0] * n
+    while True:
+        yield arm.period_ticks
+        arm.command_model_positions(goal)
+        for i, j in enumerate(arm.joints):
+            fb = arm.feedback[j.number]
+            peak_rpm[i] = max(peak_rpm[i], abs(fb.vel_rpm))
+            if j.number not in reached and fb.status & Status.POSITION_REACHED and \
+                    fb.tick_b > result["move_tick"] + 2:
+                reached[j.number] = arm.tick
+        if len(reached) == n or arm.tick > result["move_tick"] + int(o.get("move_timeout_s", 5)
+                                                                     / arm.tick_s):
+            break
+    result["reached_tick"] = {str(k): v for k, v in sorted(reached.items())}
+    result["peak_motor_rpm"] = peak_rpm
+    result["end_measured_deg"] = [math.degrees(q) for q in arm.model_positions()]
+    result["status"] = {str(j.number): decode_status(arm.status(j.number)) for j in arm.joints}
+    # keep the goal alive until the plant stops the run (AP 90 command timeout)
+    while True:
+        arm.command_model_positions(goal)
+        yield arm.period_ticks
+
+
+def script_calibrate(host: Any) -> Generator[int, None, dict]:
+    """Host script ``youbot-calibrate``: the initialisation and calibration
+    sequences, then a move to ``goal_deg`` (driver frame) to show the result."""
+    o = host.options
+    arm = YouBotArm.attach(host)
+    result: dict[str, Any] = host.result
+    result["firmware"] = yield from arm.firmware_versions()
+    if o.get("initialise", True):
+        yield from arm.initialise()
+        result["initialised_tick"] = arm.tick
+    yield from arm.calibrate(float(o.get("calib_joint_rpm", 1.0)),
+                             float(o.get("calib_timeout_s", 60.0)))
+    result["calibrated_tick"] = arm.tick
+    result["positions_after_calibration_rad"] = arm.positions()
+    flags = yield from arm.tmcl_many((j.number, Cmd.GGP, 16, 0, 2) for j in arm.joints)
+    result["calibrated_flag"] = [r.value for r in flags]
+    return result
+
+
+def script_idle(host: Any) -> Generator[int, None, dict]:
+    """Host script ``idle``: registers and sleeps (a participant with no work)."""
+    yield 0xFFFF
+    return {}
+
+

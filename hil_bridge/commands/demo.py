@@ -1,0 +1,43 @@
+"""``hil demo --out DIR``: the flagship run, ``youbot-ptp`` (seed 000 section 5),
+into ``DIR/youbot-ptp``; prints where the results and figures are."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from hil_bridge import kinds
+from hil_bridge import scenario as scenario_mod
+from hil_bridge.commands.run import common_parser
+
+FLAGSHIP = "youbot-ptp"
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``hil demo``."""
+    p = sub.add_parser("demo", help="run the flagship scenario youbot-ptp", description=__doc__)
+    p.add_argument("--out", type=Path, default=Path("out"))
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run youbot-ptp and list its outputs."""
+    scn = scenario_mod.load(FLAGSHIP)
+    out = args.out / FLAGSHIP
+    out.mkdir(parents=True, exist_ok=True)
+    opts = common_parser().parse_args(["--out", str(out)] + (["--quiet"] if args.quiet else []))
+    s = kinds.get(scn.kind).run(scn, out, opts)
+    print(f"{FLAGSHIP}: {s['sim_time_s']:.2f} s simulated in {s['wall_time_s']:.2f} s wall "
+          f"({s['real_time_factor']:.1f}x real time), {s['ticks']} ticks")
+    if "peak_error_sum_rad" in s:
+        print(f"peak summed joint-angle error vs the ideal replay: "
+              f"{json.dumps(s.get('peak_error_sum_by_mode', s['peak_error_sum_rad']))} rad "
+              f"(paper: 0.55 rad vs the real robot)")
+    print(f"results: {out}/summary.json")
+    for f in sorted(out.glob("*.png")):
+        print(f"figure:  {f}")
+    for f in sorted(out.glob("*/bus.asc")) + sorted(out.glob("*/trajectory.csv")):
+        print(f"log:     {f}")
+    return 0

@@ -1,0 +1,252 @@
+"""Kind ``youbot-ptp``: seed 000 section 5, the comparison test.
+
+Every joint moves 90 degrees point to point, frictionless, once with the
+firmware in PID mode (ramp off) and once in v-ramp mode; each is compared
+with a reference run of ideal joints (the plant's kinematic replay, the
+paper's System.Dummy) replaying the commanded profile from the pose the
+firmware run had when the move was commanded:
+
+* v-ramp: the trapezoid of AP 4 (vmax) and AP 11 (acceleration);
+* PID: the joint at AP 4 (the position PID's output clip) from start to goal.
+
+Outputs (``docs/youbot.md``): ``ee_paths.png`` (Fig. 12),
+``angle_error.png`` (Fig. 13), ``joint_velocity.png`` (Fig. 14),
+``summary.json``, and per run ``pid/``, ``vramp/``, ``ref_pid/``,
+``ref_vramp/`` with ``trajectory.csv``, ``bus.log`` and ``bus.asc``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hil_bridge import plots, recorder
+from hil_bridge.errors import ConfigError, RunError
+from hil_bridge.run import (
+    derive_channel,
+    plan,
+    release_base,
+    run_base,
+    run_processes,
+    write_summary,
+)
+from hil_bridge.scenario import Scenario
+from hil_bridge.youbot import YOUBOT_JOINTS, step_profile, trapezoid
+
+MODES = ("pid", "vramp")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Options of this kind."""
+    p.add_argument("--modes", default=",".join(MODES),
+                   help="comma-separated subset of pid,vramp (default both)")
+    p.add_argument("--no-reference", action="store_true",
+                   help="skip the ideal replay runs (no errors, no figures)")
+
+
+def read_trajectory(path: Path) -> dict[str, np.ndarray]:
+    """A plant trajectory log (CSV with a header row) as columns."""
+    if not path.is_file():
+        raise RunError(f"no trajectory log {path}")
+    data = np.genfromtxt(path, delimiter=",", names=True)
+    if data.size == 0:
+        raise RunError(f"empty trajectory log {path}")
+    data = np.atleast_1d(data)
+    return {n: np.asarray(data[n], dtype=float) for n in data.dtype.names}
+
+
+def joint_cols(tr: dict[str, np.ndarray], prefix: str, suffix: str) -> np.ndarray:
+    """(N, 5) array of the columns ``{prefix}{i}{suffix}``."""
+    return np.stack([tr[f"{prefix}{i}{suffix}"] for i in range(1, 6)], axis=1)
+
+
+def _profile_vmax_amax(opts: dict[str, Any]) -> tuple[list[float], list[float]]:
+    vmax_rpm = float(opts.get("vmax_rpm", 4000))
+    acc = float(opts.get("accel_rpm_s", 2000))
+    vm = [vmax_rpm * 2 * math.pi / 60.0 / j.gear_ratio for j in YOUBOT_JOINTS]
+    am = [acc * 2 * math.pi / 60.0 / j.gear_ratio for j in YOUBOT_JOINTS]
+    return vm, am
+
+
+def reference_trace(
+    mode: str, q_move: np.ndarray, goal: np.ndarray, t_move: float, duration: float,
+    tick_s: float, opts: dict[str, Any],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The commanded profile as a replay trace: (t, q, qd), qd = 0 before t_move."""
+    t = np.arange(0.0, duration + tick_s / 2, tick_s)
+    vm, am = _profile_vmax_amax(opts)
+    q = np.zeros((t.size, 5))
+    qd = np.zeros((t.size, 5))
+    for i in range(5):
+        if mode == "vramp":
+            q[:, i], qd[:, i] = trapezoid(q_move[i], goal[i], vm[i], am[i], t - t_move)
+        else:
+            q[:, i], qd[:, i] = step_profile(q_move[i], goal[i], vm[i], t - t_move)
+    return t, q, qd
+
+
+def write_trace(path: Path, t: np.ndarray, qd: np.ndarray) -> None:
+    """Replay trace in the plant's format: ``t_s,qd1,...,qd5`` (s, rad/s)."""
+    with open(path, "w") as f:
+        f.write("t_s,qd1,qd2,qd3,qd4,qd5\n")
+        for k in range(t.size):
+            f.write(f"{t[k]:.6f}," + ",".join(f"{v:.12g}" for v in qd[k]) + "\n")
+
+
+def _q0_opt(q: np.ndarray | list[float]) -> str:
+    return ",".join(f"{x:.12g}" for x in q)
+
+
+def run(scn: Scenario, out_dir: Path, args: argparse.Namespace) -> dict[str, Any]:
+    """The comparison test: firmware runs, reference runs, errors, figures, summary."""
+    modes = [m for m in str(getattr(args, "modes", ",".join(MODES))).split(",") if m]
+    for m in modes:
+        if m not in MODES:
+            raise ConfigError(f"--modes: unknown mode {m!r} (pid, vramp)")
+    with_ref = not getattr(args, "no_reference", False)
+    hopts = dict(scn.host_options)
+    start_deg = hopts.get("start_deg")
+    goal_deg = hopts.get("goal_deg")
+    if not (isinstance(start_deg, list) and isinstance(goal_deg, list)
+            and len(start_deg) == 5 and len(goal_deg) == 5):
+        raise ConfigError(f"scenario {scn.path}: field 'host.options.start_deg'/'goal_deg':"
+                          " want 5 angles each (degrees, model frame)")
+    start = np.radians(np.asarray(start_deg, dtype=float))
+    goal = np.radians(np.asarray(goal_deg, dtype=float))
+    own_base = getattr(args, "base", None) is None
+    base = args.base if not own_base else run_base(scn.transport)
+    tick_s = scn.tick_us * 1e-6
+    pin = getattr(args, "cpu", None)
+    progress = not getattr(args, "quiet", False)
+    runs: dict[str, dict[str, Any]] = {}
+    traj: dict[str, dict[str, np.ndarray]] = {}
+    try:
+        for mode in modes:
+            p = plan(scn, out_dir, base=base, tag=mode, pin_cpu=pin, progress=progress)
+            p.host_options = {**hopts, "mode": mode}
+            p.plant_options = {**scn.plant_options, "q0": _q0_opt(start)}
+            s = run_processes(p, out_dir / mode)
+            s["outputs"] = recorder.finish_outputs(scn, out_dir / mode)
+            runs[mode] = s
+            traj[mode] = read_trajectory(out_dir / mode / "trajectory.csv")
+        if with_ref:
+            for mode in modes:
+                host = runs[mode]["host"]
+                if "move_effective_tick" not in host:
+                    raise RunError(f"run {mode}: the host script never commanded the move "
+                                   f"({host.get('error', 'no result')})")
+                t_move = host["move_effective_tick"] * tick_s
+                tr = traj[mode]
+                k = int(np.argmin(np.abs(tr["t_s"] - t_move)))
+                q_move = joint_cols(tr, "q", "_rad")[k]
+                rdir = out_dir / f"ref_{mode}"
+                rdir.mkdir(parents=True, exist_ok=True)
+                t, _, qd = reference_trace(mode, q_move, goal, t_move, scn.duration_s,
+                                           tick_s, hopts)
+                write_trace(rdir / "replay.csv", t, qd)
+                rs = copy.copy(scn)
+                rs.nodes = []
+                p = plan(rs, out_dir, base=base, tag=f"ref_{mode}", pin_cpu=pin,
+                         progress=progress)
+                p.with_nodes = False
+                p.host_script = None
+                p.plant_options = {**scn.plant_options, "q0": _q0_opt(q_move),
+                                   "replay": str(rdir / "replay.csv")}
+                s = run_processes(p, rdir)
+                s["outputs"] = recorder.finish_outputs(scn, rdir)
+                runs[f"ref_{mode}"] = s
+                traj[f"ref_{mode}"] = read_trajectory(rdir / "trajectory.csv")
+    finally:
+        if own_base:
+            release_base(base)
+    summary = _analyse(scn, out_dir, modes, runs, traj, with_ref, start, goal)
+    summary["monitor_channel"] = derive_channel(base, 0)
+    write_summary(out_dir, summary)
+    return summary
+
+
+def _analyse(
+    scn: Scenario, out_dir: Path, modes: list[str], runs: dict[str, dict[str, Any]],
+    traj: dict[str, dict[str, np.ndarray]], with_ref: bool, start: np.ndarray, goal: np.ndarray,
+) -> dict[str, Any]:
+    fw = [runs[m] for m in modes]
+    sim = sum(r["sim_time_s"] for r in fw)
+    wall = sum(r["wall_time_s"] for r in fw)
+    summary: dict[str, Any] = {
+        "scenario": scn.name,
+        "kind": scn.kind,
+        "seed": scn.seed,
+        "sim_time_s": sim,
+        "wall_time_s": wall,
+        "real_time_factor": sim / wall if wall > 0 else None,
+        "ticks": sum(r["ticks"] for r in fw),
+        "bus_load_max": max((r["bus_load_max"] or 0.0) for r in fw),
+        "deadline_misses": sum(r["deadline_misses"] for r in runs.values()),
+        "start_deg": np.degrees(start).round(6).tolist(),
+        "goal_deg": np.degrees(goal).round(6).tolist(),
+        "modes": modes,
+        "runs": runs,
+        "note_rtf": "sim_time_s / wall_time_s over the firmware runs (pid, vramp); the "
+                    "reference replays are plant-only and listed under runs",
+    }
+    if not with_ref:
+        return summary
+    tick_s = scn.tick_us * 1e-6
+    errors: dict[str, np.ndarray] = {}
+    paths: dict[str, np.ndarray] = {}
+    vel_t: dict[str, np.ndarray] = {}
+    vel: dict[str, np.ndarray] = {}
+    per_mode: dict[str, Any] = {}
+    for m in modes:
+        fw_tr, ref_tr = traj[m], traj[f"ref_{m}"]
+        t_move = runs[m]["host"]["move_effective_tick"] * tick_s
+        n = min(fw_tr["t_s"].size, ref_tr["t_s"].size)
+        t = fw_tr["t_s"][:n]
+        sel = t >= t_move - 1e-9
+        e = (joint_cols(fw_tr, "q", "_rad")[:n] - joint_cols(ref_tr, "q", "_rad")[:n])[sel]
+        ts = t[sel] - t_move
+        errors[m] = e
+        peak = np.abs(e).max(axis=0)
+        esum = np.abs(e).sum(axis=1)
+        ksum = int(np.argmax(esum))
+        per_mode[m] = {
+            "peak_error_rad": {f"J{i + 1}": float(peak[i]) for i in range(5)},
+            "peak_error_sum_rad": float(esum[ksum]),
+            "peak_error_sum_at_s": float(ts[ksum]),
+            "final_error_rad": {f"J{i + 1}": float(e[-1, i]) for i in range(5)},
+            "move_start_s": t_move,
+            "reached_tick": runs[m]["host"].get("reached_tick"),
+        }
+        for label, tr in ((m, fw_tr), (f"reference {m}", ref_tr)):
+            tsel = tr["t_s"] >= t_move - 1e-9
+            paths[label] = np.stack([tr["grip_x_m"], tr["grip_y_m"], tr["grip_z_m"]],
+                                    axis=1)[tsel]
+            vel_t[label] = tr["t_s"][tsel] - t_move
+            vel[label] = joint_cols(tr, "qd", "_rad_s")[tsel]
+        summary.setdefault("_t_err", ts)
+    primary = "vramp" if "vramp" in modes else modes[0]
+    summary["peak_error_rad"] = per_mode[primary]["peak_error_rad"]
+    summary["peak_error_sum_rad"] = per_mode[primary]["peak_error_sum_rad"]
+    summary["peak_error_mode"] = primary
+    summary["peak_error_sum_by_mode"] = {m: per_mode[m]["peak_error_sum_rad"] for m in modes}
+    summary["comparison"] = per_mode
+    ts = summary.pop("_t_err")
+    nmin = min(e.shape[0] for e in errors.values())
+    figs = {
+        "ee_paths": str(plots.end_effector_paths(
+            paths, out_dir / "ee_paths.png",
+            "youbot-ptp: end-effector paths, firmware+plant vs ideal replay (Fig. 12)")),
+        "angle_error": str(plots.angle_error(
+            ts[:nmin], {m: e[:nmin] for m, e in errors.items()}, out_dir / "angle_error.png",
+            "youbot-ptp: joint angle difference to the ideal replay (Fig. 13)")),
+        "joint_velocity": str(plots.joint_velocities(
+            vel_t, vel, out_dir / "joint_velocity.png",
+            "youbot-ptp: joint velocities, firmware+plant vs ideal replay (Fig. 14)")),
+    }
+    summary["figures"] = figs
+    return summary

@@ -1,0 +1,128 @@
+"""Figures of a run (matplotlib, Agg backend: no display needed).
+
+The youBot comparison figures follow seed 000 section 5: end-effector paths in
+3D (Fig. 12), per-joint angle difference and its sum (Fig. 13), joint
+velocity comparison (Fig. 14).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+_STYLES = {
+    "reference": {"color": "black", "linestyle": "--", "linewidth": 1.6},
+    "pid": {"color": "tab:blue", "linestyle": "-", "linewidth": 1.2},
+    "vramp": {"color": "tab:orange", "linestyle": "-", "linewidth": 1.2},
+}
+
+
+def _style(label: str) -> dict:
+    for k, v in _STYLES.items():
+        if k in label:
+            return v
+    return {}
+
+
+def end_effector_paths(paths: Mapping[str, np.ndarray], out: Path, title: str = "") -> Path:
+    """Fig. 12: end-effector paths in 3D.
+
+    :param paths: label -> (N, 3) positions in m (world frame).
+    """
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(111, projection="3d")
+    for label, p in paths.items():
+        p = np.asarray(p)
+        ax.plot(p[:, 0], p[:, 1], p[:, 2], label=label, **_style(label))
+        ax.scatter(*p[0], marker="o", s=25, color=_style(label).get("color"))
+        ax.scatter(*p[-1], marker="x", s=40, color=_style(label).get("color"))
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.set_title(title or "End-effector paths (o start, x end)")
+    ax.legend(loc="upper left")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def angle_error(
+    t: np.ndarray, errors: Mapping[str, np.ndarray], out: Path, title: str = ""
+) -> Path:
+    """Fig. 13: per-joint angle difference to the reference and the summed |error|.
+
+    :param t: (N,) time in s.
+    :param errors: label -> (N, 5) angle differences in rad.
+    """
+    fig, axes = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for label, e in errors.items():
+        e = np.asarray(e)
+        ls = "-" if "pid" in label else "--"
+        for j in range(e.shape[1]):
+            axes[0].plot(t, e[:, j], ls, color=colors[j % len(colors)],
+                         label=f"{label} J{j + 1}")
+        axes[1].plot(t, np.abs(e).sum(axis=1), label=label, **_style(label))
+    axes[0].set_ylabel("angle difference [rad]")
+    axes[0].legend(ncol=2, fontsize=7)
+    axes[0].grid(True, alpha=0.3)
+    axes[1].set_ylabel("sum over joints of |difference| [rad]")
+    axes[1].set_xlabel("time [s]")
+    axes[1].legend()
+    axes[1].grid(True, alpha=0.3)
+    fig.suptitle(title or "Joint angle difference, firmware + plant vs ideal replay")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def joint_velocities(
+    t: Mapping[str, np.ndarray], dq: Mapping[str, np.ndarray], out: Path, title: str = ""
+) -> Path:
+    """Fig. 14: joint velocity comparison, one panel per joint.
+
+    :param t: label -> (N,) time.
+    :param dq: label -> (N, 5) joint rates in rad/s.
+    """
+    n = next(iter(dq.values())).shape[1]
+    fig, axes = plt.subplots(n, 1, figsize=(8, 2.0 * n), sharex=True)
+    axes = np.atleast_1d(axes)
+    for label, v in dq.items():
+        for j in range(n):
+            axes[j].plot(t[label], v[:, j], label=label, **_style(label))
+    for j in range(n):
+        axes[j].set_ylabel(f"J{j + 1} [rad/s]")
+        axes[j].grid(True, alpha=0.3)
+    axes[0].legend(fontsize=8, ncol=3)
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(title or "Joint velocity comparison")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def lines(
+    t: np.ndarray, ys: Mapping[str, Sequence[float]], out: Path, ylabel: str, title: str = ""
+) -> Path:
+    """A generic time plot of a few series."""
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for label, y in ys.items():
+        ax.plot(t, y, label=label)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

@@ -1,0 +1,472 @@
+"""Run orchestration: one scenario's processes, started, watched, torn down.
+
+:func:`run_processes` starts the firmware nodes, the host participant and the
+plant as children in **one process group** (the first child leads it), each
+told ``--watch-pid`` of this process so none outlives it; it shows a progress
+bar on stderr, and on every exit path (normal end, error, ``KeyboardInterrupt``)
+kills the group and reaps every child. A participant that dies or misses its
+deadline becomes a :class:`~hil_bridge.errors.RunError` (or
+:class:`~hil_bridge.errors.DeadlineMissError`) naming the node and the tick.
+
+Channels: participant *k* of the run gets ``derive_channel(base, k)``
+(monitor = 0, then the nodes in scenario order, then the host).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from hil_bridge.errors import ConfigError, DeadlineMissError, HilError, RunError
+from hil_bridge.scenario import REPO, Node, Scenario
+
+try:
+    from hil_bridge.bus import derive_channel, release_base, run_base
+except ImportError:  # pragma: no cover - the rule of docs/architecture.md, until bus.py lands
+
+    def derive_channel(base: str, k: int) -> str:  # type: ignore[misc]
+        iface, _, rest = base.partition(":")
+        if iface == "udp_multicast":
+            group, _, q = rest.partition("?port=")
+            return f"udp_multicast:{group}?port={int(q or 43113) + k}"
+        m = re.match(r"^(.*?)(\d+)$", rest)
+        if not m:
+            raise ConfigError(f"cannot derive channels from {base!r}")
+        return f"socketcan:{m.group(1)}{int(m.group(2)) + k}"
+
+    def run_base(transport: str = "udp_multicast") -> str:  # type: ignore[misc]
+        return "udp_multicast:239.74.163.2?port=43113" if transport == "udp_multicast" \
+            else "socketcan:vcan0"
+
+    def release_base(base: str) -> None:  # type: ignore[misc]
+        return None
+
+
+HOST_NODE_ID = 127
+HOST_KIND = 3
+
+
+def build_dir() -> Path:
+    """Where the executables are: ``$HIL_BUILD`` or ``build/``."""
+    return Path(os.environ.get("HIL_BUILD", REPO / "build"))
+
+
+def executable(name: str) -> Path:
+    """Path of ``build/bin/NAME``.
+
+    :raises ConfigError: when it is not built (says how to build it).
+    """
+    p = build_dir() / "bin" / name
+    if not p.is_file():
+        raise ConfigError(f"{p} not built (run `make build` or set HIL_BUILD)")
+    return p
+
+
+def _opt_str(v: Any) -> str:
+    if isinstance(v, bool):
+        return "on" if v else "off"
+    if isinstance(v, list):
+        return ",".join(_opt_str(x) for x in v)
+    return str(v)
+
+
+@dataclass
+class Child:
+    """One process of a run."""
+
+    name: str
+    role: str  # "plant", "node", "host"
+    argv: list[str]
+    log: Path
+    proc: subprocess.Popen | None = None
+    returncode: int | None = None
+
+
+@dataclass
+class RunPlan:
+    """Everything one process-level run needs (made by :func:`plan`)."""
+
+    scenario: Scenario
+    out_dir: Path
+    base: str
+    tag: str = ""
+    plant_options: dict[str, Any] = field(default_factory=dict)
+    with_nodes: bool = True
+    host_options: dict[str, Any] = field(default_factory=dict)
+    host_script: str | None = None
+    pin_cpu: int | None = None
+    progress: bool = True
+    extra_plant_args: list[str] = field(default_factory=list)
+
+    @property
+    def monitor(self) -> str:
+        """The monitor channel (k = 0)."""
+        return derive_channel(self.base, 0)
+
+
+def plan(
+    scn: Scenario,
+    out_dir: Path,
+    base: str | None = None,
+    tag: str = "",
+    pin_cpu: int | None = None,
+    progress: bool = True,
+) -> RunPlan:
+    """A :class:`RunPlan` with the scenario's plant options, nodes and host."""
+    return RunPlan(
+        scenario=scn,
+        out_dir=out_dir,
+        base=base or run_base(scn.transport),
+        tag=tag,
+        plant_options=dict(scn.plant_options),
+        host_options=dict(scn.host_options),
+        host_script=scn.host_script,
+        pin_cpu=pin_cpu,
+        progress=progress,
+    )
+
+
+def _node_argv(n: Node, channel: str, scn: Scenario, run_dir: Path, me: int) -> list[str]:
+    argv = [str(executable(n.program)), "--bus", channel, "--watch-pid", str(me)]
+    if n.program == "joint_ctrl":
+        opts = dict(n.options)
+        argv += ["--joint", str(opts.pop("joint", n.node_id))]
+        nvm = opts.pop("nvm", None)
+        argv += ["--nvm", str(run_dir / f"{n.name}.nvm") if nvm is None else str(nvm)]
+        for k, v in opts.items():
+            argv += [f"--{k.replace('_', '-')}", _opt_str(v)]
+    else:
+        for k, v in n.options.items():
+            argv += [f"--{k.replace('_', '-')}", _opt_str(v)]
+    if scn.time_mode == "realtime":
+        argv.append("--realtime")
+    return argv
+
+
+def build_children(p: RunPlan, run_dir: Path) -> tuple[list[Child], Child]:
+    """The participant children (nodes, host) and the plant child, with argv."""
+    scn = p.scenario
+    me = os.getpid()
+    logs = run_dir / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    parts: list[Child] = []
+    node_specs: list[tuple[str, str, int, int, str]] = []  # name, kind, id, period, channel
+    k = 1
+    if p.with_nodes:
+        for n in scn.nodes:
+            ch = derive_channel(p.base, k)
+            kind = {"joint_ctrl": "joint", "flight_ctrl": "flight", "echo": "echo"}[n.program]
+            parts.append(Child(n.name, "node", _node_argv(n, ch, scn, run_dir, me),
+                               logs / f"{n.name}.log"))
+            node_specs.append((n.name, kind, n.node_id, n.period_ticks, ch))
+            k += 1
+    if p.host_script:
+        ch = derive_channel(p.base, k)
+        argv = [sys.executable, "-m", "hil_bridge.lockstep", "--channel", ch,
+                "--node-id", str(HOST_NODE_ID), "--period", str(scn.host_period_ticks),
+                "--script", p.host_script, "--options", json.dumps(p.host_options),
+                "--out", str(run_dir), "--watch-pid", str(me),
+                "--tick-s", str(scn.tick_us * 1e-6)]
+        parts.append(Child("host", "host", argv, logs / "host.log"))
+        node_specs.append(("host", "host", HOST_NODE_ID, scn.host_period_ticks, ch))
+        k += 1
+    argv = [str(executable("plant")), "--model", scn.plant_model,
+            "--monitor", p.monitor, "--tick-us", str(scn.tick_us),
+            "--duration-s", repr(scn.duration_s), "--bitrate", str(scn.bitrate),
+            "--deadline-ms", str(scn.deadline_ms),
+            "--summary", str(run_dir / "plant_summary.json")]
+    if scn.plant_params is not None:
+        argv += ["--params", str(scn.plant_params)]
+    for key, val in p.plant_options.items():
+        argv += ["--model-opt", f"{key}={_opt_str(val)}"]
+    for name, kind, nid, period, ch in node_specs:
+        argv += ["--participant", f"{name}:{kind}:{nid}:{period}:{ch}"]
+    if scn.trajectory:
+        argv += ["--log", str(run_dir / "trajectory.csv"), "--log-every", str(scn.log_every)]
+    if scn.bus_log != "none":
+        argv += ["--bus-log", str(run_dir / "bus.log")]
+    if scn.time_mode == "realtime":
+        argv.append("--realtime")
+    if p.pin_cpu is not None:
+        argv += ["--cpu", str(p.pin_cpu)]
+    argv += p.extra_plant_args
+    plant = Child("plant", "plant", argv, logs / "plant.log")
+    return parts, plant
+
+
+# --------------------------------------------------------------------------- processes
+
+
+def group_pids(pgid: int) -> list[int]:
+    """Live pids in process group ``pgid`` (a /proc scan; zombies excluded)."""
+    out = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f"/proc/{d}/stat") as f:
+                st = f.read()
+        except OSError:
+            continue
+        rest = st[st.rindex(")") + 2:].split()
+        state, pg = rest[0], int(rest[2])
+        if pg == pgid and state != "Z":
+            out.append(int(d))
+    return out
+
+
+class _Group:
+    """Children in one process group, torn down together."""
+
+    def __init__(self, pin_cpu: int | None) -> None:
+        self.pgid: int | None = None
+        self.children: list[Child] = []
+        self.pin_cpu = pin_cpu
+
+    def start(self, c: Child) -> None:
+        c.log.parent.mkdir(parents=True, exist_ok=True)
+        f = open(c.log, "wb")  # noqa: SIM115 - closed when the child is reaped
+        try:
+            c.proc = subprocess.Popen(
+                c.argv, stdin=subprocess.DEVNULL, stdout=f, stderr=subprocess.STDOUT,
+                process_group=0 if self.pgid is None else self.pgid,
+            )
+        except OSError as exc:
+            raise ConfigError(f"cannot start {c.name} ({c.argv[0]}): {exc.strerror}") from None
+        finally:
+            f.close()
+        if self.pgid is None:
+            self.pgid = c.proc.pid
+        if self.pin_cpu is not None:
+            try:
+                os.sched_setaffinity(c.proc.pid, {self.pin_cpu})
+            except OSError:
+                pass
+        self.children.append(c)
+
+    def poll(self) -> None:
+        for c in self.children:
+            if c.returncode is None and c.proc is not None:
+                c.returncode = c.proc.poll()
+
+    def teardown(self, grace_s: float = 1.0) -> None:
+        """SIGTERM the group, SIGKILL what is left after ``grace_s``, reap all."""
+        if self.pgid is None:
+            return
+        self.poll()
+        for sig, wait_s in ((signal.SIGTERM, grace_s), (signal.SIGKILL, 5.0)):
+            if not any(c.returncode is None for c in self.children) and not group_pids(self.pgid):
+                break
+            try:
+                os.killpg(self.pgid, sig)
+            except ProcessLookupError:
+                pass
+            end = time.monotonic() + wait_s
+            while time.monotonic() < end:
+                self.poll()
+                if all(c.returncode is not None for c in self.children):
+                    break
+                time.sleep(0.01)
+        for c in self.children:
+            if c.proc is not None and c.returncode is None:
+                c.returncode = c.proc.wait(timeout=5)
+
+
+_PLANT_MSG = re.compile(
+    r"plant: (deadline miss|dead participant): node (?P<node>[\w.-]+) \(port \d+\)"
+    r"[^\n]*?tick (?P<tick>\d+)"
+)
+
+
+def _tail(path: Path, n: int = 6) -> str:
+    try:
+        lines = path.read_text(errors="replace").strip().splitlines()
+    except OSError:
+        return ""
+    return " | ".join(lines[-n:])
+
+
+class _Progress:
+    def __init__(self, total_s: float, label: str, enabled: bool) -> None:
+        self.total = total_s
+        self.label = label
+        self.enabled = enabled and total_s > 0
+        self.last = -1.0
+        self.shown = False
+
+    def show(self, t_s: float) -> None:
+        if not self.enabled:
+            return
+        frac = max(0.0, min(1.0, t_s / self.total))
+        if frac - self.last < 0.01 and frac < 1.0:
+            return
+        self.last = frac
+        width = 30
+        bar = "#" * int(frac * width) + "-" * (width - int(frac * width))
+        sys.stderr.write(f"\r{self.label} [{bar}] {t_s:7.2f}/{self.total:.2f} s sim")
+        sys.stderr.flush()
+        self.shown = True
+
+    def done(self) -> None:
+        if self.shown:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def _traj_time(path: Path) -> float | None:
+    """Sim time of the last complete row of a trajectory log (progress only)."""
+    try:
+        with open(path, "rb") as f:
+            f.seek(0, os.SEEK_END)
+            size = f.tell()
+            f.seek(max(0, size - 4096))
+            lines = f.read().splitlines()
+    except OSError:
+        return None
+    for line in reversed(lines[:-1] if lines else []):
+        head = line.split(b",", 1)[0].split()[0] if line.strip() else b""
+        try:
+            return float(head)
+        except ValueError:
+            continue
+    return None
+
+
+def run_processes(p: RunPlan, run_dir: Path | None = None) -> dict[str, Any]:
+    """Run one plan to the end; return the run's summary dict.
+
+    :raises RunError: a node died or missed its deadline (naming it and the
+        tick), the plant failed, or the host script failed.
+    """
+    scn = p.scenario
+    run_dir = run_dir or p.out_dir
+    run_dir.mkdir(parents=True, exist_ok=True)
+    for stale in ("plant_summary.json", "host_result.json", "host_error.txt"):
+        (run_dir / stale).unlink(missing_ok=True)
+    parts, plant = build_children(p, run_dir)
+    group = _Group(p.pin_cpu)
+    label = f"{scn.name}{'/' + p.tag if p.tag else ''}"
+    prog = _Progress(scn.duration_s, label, p.progress and sys.stderr.isatty())
+    t0 = time.monotonic()
+    t_plant = t0
+    failure: HilError | None = None
+    try:
+        for c in parts:
+            group.start(c)
+        for c in parts:
+            assert c.proc is not None
+            plant.argv += ["--watch-pid", f"{c.name}={c.proc.pid}"]
+        t_plant = time.monotonic()
+        group.start(plant)
+        dead_since: dict[str, float] = {}
+        traj = run_dir / "trajectory.csv"
+        next_prog = 0.0
+        while True:
+            group.poll()
+            now = time.monotonic()
+            if plant.returncode is not None:
+                break
+            for c in parts:
+                if c.returncode is not None and c.name not in dead_since:
+                    dead_since[c.name] = now
+            # the plant names a dead node within its deadline; give it 1.5 s
+            for name, since in dead_since.items():
+                if now - since > 1.5:
+                    failure = RunError(f"node {name} died (plant did not end the run)")
+                    break
+            if failure:
+                break
+            if now >= next_prog:
+                t = _traj_time(traj) if scn.trajectory else None
+                if t is not None:
+                    prog.show(t)
+                next_prog = now + 0.2
+            time.sleep(0.01)
+        t_end = time.monotonic()
+    finally:
+        group.teardown()
+        prog.done()
+    wall = t_end - t_plant
+    if failure is not None:
+        raise failure
+    return _collect(p, run_dir, plant, parts, wall)
+
+
+def _collect(
+    p: RunPlan, run_dir: Path, plant: Child, parts: list[Child], wall: float
+) -> dict[str, Any]:
+    scn = p.scenario
+    ps: dict[str, Any] = {}
+    sp = run_dir / "plant_summary.json"
+    if sp.is_file():
+        try:
+            ps = json.loads(sp.read_text())
+        except json.JSONDecodeError:
+            ps = {}
+    host: dict[str, Any] = {}
+    hp = run_dir / "host_result.json"
+    if hp.is_file():
+        host = json.loads(hp.read_text())
+    herr = run_dir / "host_error.txt"
+    rc = plant.returncode
+    if herr.is_file():
+        raise RunError(f"host script failed: {herr.read_text().strip()}")
+    log_text = plant.log.read_text(errors="replace") if plant.log.is_file() else ""
+    m = _PLANT_MSG.search(log_text)
+    if rc not in (0, None) or m:
+        if m:
+            node, tick = m.group("node"), int(m.group("tick"))
+            dead = [c for c in parts if c.name == node]
+            how = ""
+            if dead and dead[0].returncode is not None and dead[0].returncode < 0:
+                how = f" (killed by signal {-dead[0].returncode})"
+            what = m.group(1).lower()
+            cls = DeadlineMissError if "deadline" in what else RunError
+            raise cls(f"{what}: node {node} tick {tick}{how}; plant exit {rc}")
+        if rc == 130:
+            raise KeyboardInterrupt
+        raise RunError(f"plant exited {rc}: {_tail(plant.log)}")
+    for c in parts:
+        if c.returncode not in (0, None, -signal.SIGTERM):
+            raise RunError(f"node {c.name} exited {c.returncode}: {_tail(c.log, 3)}")
+    ticks = int(ps.get("ticks", scn.ticks))
+    sim = ticks * scn.tick_us * 1e-6
+    out = {
+        "scenario": scn.name,
+        "run": p.tag or scn.name,
+        "sim_time_s": sim,
+        "wall_time_s": wall,
+        "real_time_factor": sim / wall if wall > 0 else None,
+        "ticks": ticks,
+        "bus_load_max": ps.get("bus_load_max"),
+        "bus_load_mean": ps.get("bus_load_mean"),
+        "deadline_misses": len(ps.get("deadline_misses") or []),
+        "plant": ps,
+        "host": host,
+        "transport": p.base.split(":", 1)[0],
+        "base": p.base,
+    }
+    return out
+
+
+def write_summary(out_dir: Path, summary: dict[str, Any]) -> Path:
+    """Write ``summary.json`` (sorted keys, one value per line)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / "summary.json"
+    path.write_text(json.dumps(summary, indent=1, sort_keys=True, default=str) + "\n")
+    return path
+
+
+def clean_dir(d: Path) -> None:
+    """Remove a previous run's outputs in ``d`` (only files this module writes)."""
+    for name in ("logs",):
+        shutil.rmtree(d / name, ignore_errors=True)
