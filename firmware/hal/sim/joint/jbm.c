@@ -3,6 +3,10 @@
 
 #include <math.h>
 
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
 void jbm_init(jbm_t *m, const jbm_params_t *p)
 {
     m->p = *p;

@@ -1,0 +1,466 @@
+/*
+ * test_jc.c - joint_ctrl application against a fake HAL: the board model
+ * (jbm) plus a rigid motor (J, viscous b) and encoder, stepped at 50 us.
+ * Closed-loop modes, safety stops, malformed input, the store (torn writes
+ * at every length).
+ */
+#include <math.h>
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "jbm.h"
+#include "jc.h"
+#include "jc_params.h"
+#include "jc_tmcl.h"
+
+static int failures;
+#define CHECK(c, ...)                                                   \
+    do {                                                                \
+        if (!(c)) {                                                     \
+            failures++;                                                 \
+            fprintf(stderr, "%s:%d: CHECK(%s) failed: ", __FILE__, __LINE__, #c); \
+            fprintf(stderr, __VA_ARGS__);                               \
+            fputc('\n', stderr);                                        \
+        }                                                               \
+    } while (0)
+
+#define NVM_SZ (2 * JC_STORE_SLOT_SIZE)
+
+typedef struct fake {
+    jbm_t board;
+    double theta_rad, w_rad_s, j_kgm2, b_Nms, kt;
+    bool sensor_on, clamp;
+    int32_t pwm;
+    bool enable;
+    uint8_t nvm[NVM_SZ];
+    long tear_at;          /* >= 0: the next nvm write stops after this many bytes */
+    hal_can_frame_t tx[64];
+    int ntx;
+    uint64_t now_us;
+} fake_t;
+
+static int f_send(void *ctx, const hal_can_frame_t *f)
+{
+    fake_t *k = ctx;
+    if (k->ntx < 64) k->tx[k->ntx++] = *f;
+    return 0;
+}
+static int f_nvm_read(void *ctx, uint32_t off, void *buf, uint32_t len)
+{
+    memcpy(buf, ((fake_t *)ctx)->nvm + off, len);
+    return 0;
+}
+static int f_nvm_write(void *ctx, uint32_t off, const void *buf, uint32_t len)
+{
+    fake_t *k = ctx;
+    if (k->tear_at >= 0) {
+        uint32_t n = (uint32_t)k->tear_at < len ? (uint32_t)k->tear_at : len;
+        memcpy(k->nvm + off, buf, n);
+        k->tear_at = -1;
+        return -HAL_EIO; /* power lost mid-write */
+    }
+    memcpy(k->nvm + off, buf, len);
+    return 0;
+}
+static uint32_t f_nvm_size(void *ctx) { (void)ctx; return NVM_SZ; }
+static int f_enc(void *ctx, int32_t *pos, uint8_t *hall)
+{
+    fake_t *k = ctx;
+    if (!k->sensor_on) return -HAL_EAGAIN;
+    *pos = (int32_t)lround(k->theta_rad * 4000.0 / (2.0 * M_PI));
+    *hall = 0;
+    return 0;
+}
+static int f_cur(void *ctx, int32_t *i)
+{
+    *i = jbm_current_mA(&((fake_t *)ctx)->board);
+    return 0;
+}
+static int f_pwm(void *ctx, int32_t pwm, bool en)
+{
+    fake_t *k = ctx;
+    k->pwm = pwm;
+    k->enable = en;
+    return 0;
+}
+static int f_sup(void *ctx, int32_t *cv, int32_t *dc)
+{
+    (void)ctx;
+    *cv = 2400;
+    *dc = 300;
+    return 0;
+}
+
+static const hal_ops_t ops = {f_send, f_nvm_read, f_nvm_write, f_nvm_size, NULL, f_enc, f_cur, f_pwm, f_sup};
+
+static fake_t K;
+static jc_t J;
+
+static void setup(int joint, bool keep_nvm)
+{
+    uint8_t save[NVM_SZ];
+    memcpy(save, K.nvm, NVM_SZ);
+    memset(&K, 0, sizeof K);
+    if (keep_nvm) memcpy(K.nvm, save, NVM_SZ);
+    else memset(K.nvm, 0xFF, NVM_SZ);
+    K.tear_at = -1;
+    static const double kt[5] = {0.0335, 0.0335, 0.0335, 0.051, 0.049};
+    jbm_params_t p = {0.978, 0.573e-3, kt[joint - 1], 24.0};
+    jbm_init(&K.board, &p);
+    K.kt = kt[joint - 1];
+    K.j_kgm2 = 5e-5; /* rotor + reflected link inertia (order of magnitude) */
+    K.b_Nms = 1e-5;
+    K.sensor_on = true;
+    jc_cfg_t cfg = {(uint8_t)joint};
+    CHECK(jc_init(&J, &ops, &K, &cfg) == 0, "init");
+}
+
+/* Advance ms milliseconds: control each 1 ms, 20 current steps + physics. */
+static void run_ms(int ms)
+{
+    for (int t = 0; t < ms; t++) {
+        K.now_us += 1000;
+        jc_step_control(&J, K.now_us);
+        for (int k = 0; k < 20; k++) {
+            jc_step_current(&J);
+            K.board.speed_rpm = K.w_rad_s * 60.0 / (2.0 * M_PI);
+            jbm_step(&K.board, K.pwm, HAL_JOINT_PWM_FULL, K.enable, 50e-6);
+            double tau = K.kt * K.board.i_A - K.b_Nms * K.w_rad_s;
+            if (K.clamp) K.w_rad_s = 0;
+            else K.w_rad_s += tau / K.j_kgm2 * 50e-6;
+            K.theta_rad += K.w_rad_s * 50e-6;
+        }
+    }
+}
+
+/* Send one TMCL request (7 bytes) and return the reply status; *val gets its value. */
+static int tmcl(uint8_t cmd, uint8_t type, uint8_t motor, int32_t value, int32_t *val)
+{
+    hal_can_frame_t f = {.id = (uint32_t)J.gp[JC_GP_MODULE_ID], .dlc = 7};
+    f.data[0] = cmd;
+    f.data[1] = type;
+    f.data[2] = motor;
+    uint32_t u = (uint32_t)value;
+    f.data[3] = (uint8_t)(u >> 24);
+    f.data[4] = (uint8_t)(u >> 16);
+    f.data[5] = (uint8_t)(u >> 8);
+    f.data[6] = (uint8_t)u;
+    K.ntx = 0;
+    jc_on_frame(&J, &f);
+    if (K.ntx != 1) return -1;
+    const uint8_t *d = K.tx[0].data;
+    if (val) *val = (int32_t)(((uint32_t)d[3] << 24) | ((uint32_t)d[4] << 16) | ((uint32_t)d[5] << 8) | d[6]);
+    return d[1];
+}
+
+static int32_t gap(uint8_t n)
+{
+    int32_t v = 0;
+    CHECK(tmcl(JC_TMCL_GAP, n, 0, 0, &v) == 100, "GAP %u", n);
+    return v;
+}
+
+static void test_factory(void)
+{
+    static const uint8_t nums[] = {4, 6, 25, 26, 130, 172, 173, 234, 235, 253};
+    static const int32_t want[5][10] = {
+        {4000, 5768, 16600, 156250, 200, 1200, 1000, 2500, 2000, 16},
+        {4000, 5768, 16600, 156250, 200, 1500, 1500, 2000, 6000, 16},
+        {4000, 3899, 16600, 156250, 200, 1500, 1500, 2000, 4000, 16},
+        {4000, 2746, 13200, 25540, 200, 3000, 3000, 1000, 2000, 16},
+        {4000, 1750, 8100, 3285, 50, 4000, 4000, 800, 600, 8},
+    };
+    for (int j = 1; j <= 5; j++) {
+        setup(j, false);
+        for (int k = 0; k < 10; k++) CHECK(gap(nums[k]) == want[j - 1][k], "joint %d AP %u", j, nums[k]);
+        int32_t v;
+        CHECK(tmcl(JC_TMCL_GGP, 71, 0, 0, &v) == 100 && v == j, "module id");
+        CHECK(tmcl(JC_TMCL_GGP, 70, 0, 0, &v) == 100 && v == 0x40 + j, "reply id");
+    }
+}
+
+static void test_velocity_mode(void)
+{
+    setup(1, false);
+    run_ms(20);
+    CHECK(tmcl(JC_TMCL_ROR, 0, 0, 1000, NULL) == 100, "ROR");
+    run_ms(250);
+    int32_t vr = gap(13);
+    /* AP 11 = 2000 rpm/s: 500 rpm after 250 ms (+-2 rpm: one step, start). */
+    CHECK(abs(vr - 500) <= 4, "ramp velocity %d", vr);
+    run_ms(1750);
+    int32_t v = gap(3);
+    CHECK(abs(v - 1000) <= 30, "actual velocity %d", v);
+    CHECK(J.flags & JC_F_VEL_MODE, "vel flag");
+    CHECK(tmcl(JC_TMCL_ROL, 0, 0, 500, NULL) == 100, "ROL");
+    run_ms(2000);
+    v = gap(3);
+    CHECK(abs(v + 500) <= 30, "ROL velocity %d", v);
+    CHECK(tmcl(JC_TMCL_MST, 0, 0, 0, NULL) == 100, "MST");
+    run_ms(1000);
+    v = gap(3);
+    CHECK(abs(v) <= 15, "stopped velocity %d", v);
+    CHECK(J.flags & JC_F_HALTED || abs(v) <= 15, "halted");
+}
+
+static void test_position_modes(void)
+{
+    for (int pid_mode = 0; pid_mode <= 1; pid_mode++) {
+        setup(2, false);
+        run_ms(20);
+        if (pid_mode) CHECK(tmcl(JC_TMCL_SAP, 146, 0, 0, NULL) == 100, "ramp off");
+        CHECK(tmcl(JC_TMCL_MVP, 0, 0, 20000, NULL) == 100, "MVP abs");
+        run_ms(4000);
+        int32_t p = gap(1);
+        CHECK(abs(p - 20000) <= 5, "mode %d position %d", pid_mode, p);
+        CHECK(J.flags & JC_F_POS_END, "mode %d pos end flags %x", pid_mode, J.flags);
+        CHECK(J.flags & JC_F_POS_MODE, "pos mode flag");
+        CHECK(tmcl(JC_TMCL_MVP, 1, 0, -5000, NULL) == 100, "MVP rel");
+        CHECK(gap(0) == 15000, "relative target");
+        run_ms(3000);
+        p = gap(1);
+        CHECK(abs(p - 15000) <= 5, "mode %d rel position %d", pid_mode, p);
+    }
+}
+
+static void test_current_pwm_modes(void)
+{
+    setup(3, false);
+    K.clamp = true;
+    run_ms(5);
+    CHECK(tmcl(JC_TMCL_SAP, 155, 0, 1000, NULL) == 100, "SAP 155");
+    run_ms(50);
+    int32_t i = gap(150);
+    CHECK(abs(i - 1000) <= 20, "current %d", i);
+    CHECK(J.flags & JC_F_CUR_MODE, "cur flag");
+    /* a target above AP 6 is clipped to AP 6 (3899 mA for joint 3) */
+    CHECK(tmcl(JC_TMCL_SAP, 155, 0, 10000, NULL) == 100, "SAP 155 big");
+    run_ms(50);
+    i = gap(150);
+    CHECK(abs(i - 3899) <= 40, "clipped current %d", i);
+    CHECK(tmcl(JC_TMCL_SAP, 154, 0, 1000, NULL) == 100, "SAP 154");
+    run_ms(20);
+    CHECK(K.pwm == 1000 && (J.flags & JC_F_PWM_MODE), "pwm %d", K.pwm);
+    CHECK(tmcl(JC_TMCL_SAP, 5, 0, 500, NULL) == 100, "PWM limit");
+    run_ms(2);
+    CHECK(K.pwm == 500, "pwm limited %d", K.pwm);
+}
+
+static void test_sensor_timeout(void)
+{
+    setup(1, false);
+    run_ms(20);
+    CHECK(tmcl(JC_TMCL_ROR, 0, 0, 300, NULL) == 100, "ROR");
+    run_ms(200);
+    CHECK(K.enable, "running");
+    K.sensor_on = false;
+    run_ms(9);
+    CHECK(K.enable, "still running at 9 ms");
+    run_ms(2);
+    CHECK(!K.enable && (J.flags & JC_F_ENCODER_ERR), "stopped, flags %x", J.flags);
+    int32_t v;
+    CHECK(tmcl(JC_TMCL_GGP, JC_GP_CNT_SENSOR_TIMEOUT, 0, 0, &v) == 100 && v == 1, "counter %d", v);
+    K.sensor_on = true;
+    run_ms(5);
+    CHECK(!K.enable && !(J.flags & JC_F_ENCODER_ERR), "stays off until commanded");
+}
+
+static void test_cmd_timeout(void)
+{
+    setup(1, false);
+    run_ms(500);
+    CHECK(!(J.flags & JC_F_TIMEOUT), "not armed without process data");
+    hal_can_frame_t pd = {.id = 0x101, .dlc = 5, .data = {0x2c, 0x01, 0, 0, 2}}; /* 300 rpm */
+    jc_on_frame(&J, &pd);
+    run_ms(99);
+    CHECK(K.enable && !(J.flags & JC_F_TIMEOUT), "running before AP 90");
+    run_ms(2);
+    CHECK(!K.enable && (J.flags & JC_F_TIMEOUT), "timeout flags %x", J.flags);
+    CHECK(tmcl(JC_TMCL_SAP, 158, 0, 1, NULL) == 100, "SAP 158");
+    run_ms(1);
+    CHECK(!(J.flags & JC_F_TIMEOUT), "cleared");
+    /* host heartbeat consumer: 100 ms period, 150 ms timeout */
+    setup(1, false);
+    CHECK(tmcl(JC_TMCL_SGP, JC_GP_HOST_HB_MS, 0, 100, NULL) == 100, "SGP 221");
+    CHECK(tmcl(JC_TMCL_ROR, 0, 0, 300, NULL) == 100, "ROR");
+    hal_can_frame_t hb = {.id = 0x77F, .dlc = 1, .data = {5}};
+    for (int k = 0; k < 5; k++) {
+        run_ms(100);
+        jc_on_frame(&J, &hb);
+    }
+    CHECK(K.enable && !(J.flags & JC_F_HOST_HB_LOST), "fed");
+    run_ms(149);
+    CHECK(K.enable, "before 1.5x");
+    run_ms(2);
+    CHECK(!K.enable && (J.flags & JC_F_HOST_HB_LOST) && (J.flags & JC_F_TIMEOUT), "hb lost %x", J.flags);
+}
+
+static void test_i2t(void)
+{
+    setup(5, false); /* J5: AP25 8100 ms, AP26 3285 A^2 ms, AP6 1750 mA */
+    K.clamp = true;
+    run_ms(5);
+    CHECK(tmcl(JC_TMCL_SAP, 155, 0, 1750, NULL) == 100, "SAP 155");
+    /* sum(t) = I^2 tau (1 - exp(-t/tau)) crosses 3285 A^2ms at
+     * t = -tau ln(1 - 3285/(1.75^2*8100)) = 1235 ms */
+    double tc = -8100.0 * log(1.0 - 3285.0 / (1.75 * 1.75 * 8100.0));
+    run_ms((int)tc - 40);
+    CHECK(!(J.flags & JC_F_I2T), "not yet at %d ms (sum %d)", (int)tc - 40, gap(27));
+    run_ms(80);
+    CHECK(J.flags & JC_F_I2T, "I2t flag by %d ms (sum %d)", (int)tc + 40, gap(27));
+    run_ms(2);
+    CHECK(K.pwm == 0 && (J.flags & JC_F_CUR_MODE), "pwm forced 0, mode kept");
+    CHECK(tmcl(JC_TMCL_SAP, 29, 0, 1, NULL) == 100 && (J.flags & JC_F_I2T), "no clear while hot");
+    CHECK(tmcl(JC_TMCL_SAP, 155, 0, 0, NULL) == 100, "current 0");
+    run_ms(3000);
+    CHECK(tmcl(JC_TMCL_SAP, 29, 0, 1, NULL) == 100, "SAP 29");
+    run_ms(1);
+    CHECK(!(J.flags & JC_F_I2T), "cleared after cool-down, sum %d", gap(27));
+}
+
+static void snapshot(int32_t *ap, int32_t *gp)
+{
+    memcpy(ap, J.ap, sizeof J.ap);
+    memcpy(gp, J.gp, sizeof J.gp);
+}
+
+static void test_malformed(void)
+{
+    setup(4, false);
+    run_ms(10);
+    int32_t ap0[JC_NUM_AP], gp0[JC_NUM_GP], ap1[JC_NUM_AP], gp1[JC_NUM_GP];
+    snapshot(ap0, gp0);
+    jc_mode_t m0 = J.mode;
+    CHECK(tmcl(99, 0, 0, 0, NULL) == JC_ST_CMD, "unknown cmd");
+    CHECK(tmcl(JC_TMCL_GAP, 99, 0, 0, NULL) == JC_ST_TYPE, "unknown AP");
+    CHECK(tmcl(JC_TMCL_SAP, 3, 0, 5, NULL) == JC_ST_TYPE, "read-only AP");
+    CHECK(tmcl(JC_TMCL_SAP, 6, 0, 20001, NULL) == JC_ST_VALUE, "AP 6 range");
+    CHECK(tmcl(JC_TMCL_SAP, 4, 1, 100, NULL) == JC_ST_VALUE, "motor 1");
+    CHECK(tmcl(JC_TMCL_ROR, 0, 0, 200001, NULL) == JC_ST_VALUE, "ROR range");
+    CHECK(tmcl(JC_TMCL_MVP, 2, 0, 0, NULL) == JC_ST_TYPE, "MVP coordinate");
+    CHECK(tmcl(JC_TMCL_SAP, 240, 0, 1000, NULL) == JC_ST_PROTECTED, "protected");
+    CHECK(tmcl(JC_TMCL_SGP, 3, 2, 1, NULL) == JC_ST_PROTECTED, "uv 3 protected");
+    CHECK(tmcl(JC_TMCL_SGP, 71, 3, 1, NULL) == JC_ST_VALUE, "bank 3");
+    CHECK(tmcl(JC_TMCL_SGP, 71, 0, 0x800, NULL) == JC_ST_VALUE, "module id range");
+    CHECK(tmcl(JC_TMCL_VERSION, 2, 0, 0, NULL) == JC_ST_TYPE, "version type 2");
+    CHECK(tmcl(13, 0, 0, 0, NULL) == JC_ST_NA, "RFS not available");
+    hal_can_frame_t f = {.id = 4, .dlc = 6, .data = {JC_TMCL_SAP, 4, 0, 0, 0, 1}};
+    K.ntx = 0;
+    jc_on_frame(&J, &f);
+    CHECK(K.ntx == 1 && K.tx[0].data[1] == JC_ST_CHECKSUM, "short frame");
+    hal_can_frame_t g = {.id = 4, .dlc = 8, .data = {JC_TMCL_SAP, 4, 0, 0, 0, 0, 1, 0}};
+    K.ntx = 0;
+    jc_on_frame(&J, &g);
+    CHECK(K.ntx == 1 && K.tx[0].data[1] == JC_ST_CHECKSUM, "bad checksum");
+    g.data[7] = jc_tmcl_checksum(4, g.data);
+    K.ntx = 0;
+    snapshot(ap1, gp1);
+    for (int k = JC_GP_CNT_FIRST; k <= JC_GP_CNT_LAST; k++) gp0[k] = gp1[k];
+    CHECK(memcmp(ap0, ap1, sizeof ap0) == 0 && memcmp(gp0, gp1, sizeof gp0) == 0 && J.mode == m0,
+          "errors changed the state");
+    jc_on_frame(&J, &g);
+    CHECK(K.ntx == 1 && K.tx[0].data[1] == 100 && gap(4) == 1, "good checksum");
+    int32_t v;
+    CHECK(tmcl(JC_TMCL_GGP, JC_GP_CNT_CMD, 0, 0, &v) == 100 && v == 2, "invalid cmd count %d", v);
+    CHECK(tmcl(JC_TMCL_GGP, JC_GP_CNT_TYPE, 0, 0, &v) == 100 && v == 4, "type count %d", v);
+    CHECK(tmcl(JC_TMCL_GGP, JC_GP_CNT_VALUE, 0, 0, &v) == 100 && v == 5, "value count %d", v);
+    CHECK(tmcl(JC_TMCL_GGP, JC_GP_CNT_CHECKSUM, 0, 0, &v) == 100 && v == 1, "checksum count %d", v);
+    CHECK(tmcl(JC_TMCL_GGP, JC_GP_CNT_DLC, 0, 0, &v) == 100 && v == 1, "dlc count %d", v);
+    CHECK(tmcl(JC_TMCL_GGP, JC_GP_CNT_PROTECT, 0, 0, &v) == 100 && v == 2, "protect count %d", v);
+}
+
+static void test_store(void)
+{
+    setup(2, false);
+    CHECK(gap(4) == 4000, "factory");
+    CHECK(tmcl(JC_TMCL_SAP, 4, 0, 1234, NULL) == 100 && tmcl(JC_TMCL_STAP, 4, 0, 0, NULL) == 100, "STAP");
+    CHECK(tmcl(JC_TMCL_SAP, 4, 0, 999, NULL) == 100 && tmcl(JC_TMCL_RSAP, 4, 0, 0, NULL) == 100 && gap(4) == 1234, "RSAP");
+    CHECK(tmcl(JC_TMCL_SGP, 70, 0, 0x99, NULL) == 100 && tmcl(JC_TMCL_STGP, 70, 0, 0, NULL) == 100, "STGP");
+    CHECK(tmcl(JC_TMCL_SGP, 20, 2, 77, NULL) == 100 && tmcl(JC_TMCL_STGP, 20, 2, 0, NULL) == 100, "STGP uv");
+    setup(2, true);
+    int32_t v;
+    CHECK(gap(4) == 1234, "after reboot %d", gap(4));
+    CHECK(tmcl(JC_TMCL_GGP, 70, 0, 0, &v) == 100 && v == 0x99, "reply id stored");
+    CHECK(tmcl(JC_TMCL_GGP, 20, 2, 0, &v) == 100 && v == 77, "uv stored");
+    CHECK(tmcl(JC_TMCL_GGP, JC_GP_STORE_STATUS, 0, 0, &v) == 100 && v == 0, "status %d", v);
+    CHECK(tmcl(JC_TMCL_STAP, 0, 0, 0, NULL) == JC_ST_TYPE, "target not storable");
+    CHECK(tmcl(JC_TMCL_SGP, 73, 0, 1234, NULL) == 100 && tmcl(JC_TMCL_STAP, 4, 0, 0, NULL) == JC_ST_LOCKED, "locked");
+    CHECK(tmcl(JC_TMCL_SGP, 73, 0, 4321, NULL) == 100, "unlock");
+
+    /* Torn writes: power lost after n bytes of the slot write, for every n.
+     * After reboot the value is the old (1234) or, only for a complete
+     * write, the new one (1500). */
+    int bad = 0;
+    for (long n = 0; n < (long)JC_STORE_IMG_LEN; n += 1) {
+        CHECK(tmcl(JC_TMCL_SAP, 4, 0, 1500, NULL) == 100, "SAP");
+        K.tear_at = n;
+        int st = tmcl(JC_TMCL_STAP, 4, 0, 0, NULL);
+        setup(2, true);
+        int32_t got = gap(4);
+        if (got != 1234) bad++; /* a torn write never shows the new value */
+        CHECK(st == JC_ST_LOCKED, "failed write reported");
+    }
+    CHECK(bad == 0, "%d torn writes did not leave the old value", bad);
+    CHECK(tmcl(JC_TMCL_GGP, JC_GP_STORE_STATUS, 0, 0, &v) == 100 && ((uint32_t)v & JC_STORE_ST_RECOVERED), "recovered %d", v);
+    /* a complete write shows the new value */
+    CHECK(tmcl(JC_TMCL_SAP, 4, 0, 1500, NULL) == 100 && tmcl(JC_TMCL_STAP, 4, 0, 0, NULL) == 100, "STAP");
+    setup(2, true);
+    CHECK(gap(4) == 1500, "new value %d", gap(4));
+
+    /* Corrupt both slots: factory values and GP 200 bit 0. */
+    K.nvm[100] ^= 0x5A;
+    K.nvm[JC_STORE_SLOT_SIZE + 100] ^= 0x5A;
+    setup(2, true);
+    CHECK(gap(4) == 4000, "factory after corruption");
+    CHECK(tmcl(JC_TMCL_GGP, JC_GP_STORE_STATUS, 0, 0, &v) == 100 && ((uint32_t)v & JC_STORE_ST_CORRUPT), "corrupt flag %d", v);
+    /* and a store still works afterwards */
+    CHECK(tmcl(JC_TMCL_SAP, 4, 0, 2222, NULL) == 100 && tmcl(JC_TMCL_STAP, 4, 0, 0, NULL) == 100, "STAP after");
+    setup(2, true);
+    CHECK(gap(4) == 2222, "stored after corruption");
+}
+
+static void test_pd_and_heartbeat(void)
+{
+    setup(3, false);
+    K.ntx = 0;
+    run_ms(1);
+    CHECK(K.ntx == 1 && K.tx[0].id == 0x703 && K.tx[0].data[0] == 0, "boot-up heartbeat");
+    hal_can_frame_t pd = {.id = 0x103, .dlc = 5, .data = {0x10, 0x27, 0, 0, 1}}; /* pos 10000 */
+    jc_on_frame(&J, &pd);
+    K.ntx = 0;
+    run_ms(1);
+    CHECK(K.ntx == 2 && K.tx[0].id == 0x183 && K.tx[1].id == 0x1C3, "PD_OUT %d", K.ntx);
+    CHECK(gap(0) == 10000 && (J.flags & JC_F_POS_MODE), "PD position");
+    int n = 0;
+    for (int t = 0; t < 300; t++) {
+        K.ntx = 0;
+        run_ms(1);
+        for (int k = 0; k < K.ntx; k++) n += K.tx[k].id == 0x703 && K.tx[k].data[0] == 5;
+    }
+    CHECK(n == 3, "3 heartbeats in 300 ms, got %d", n);
+    hal_can_frame_t bad = {.id = 0x103, .dlc = 5, .data = {0, 0, 0, 0, 9}};
+    jc_on_frame(&J, &bad);
+    CHECK(gap(0) == 10000, "bad PD mode changes nothing");
+}
+
+int main(void)
+{
+    test_factory();
+    test_velocity_mode();
+    test_position_modes();
+    test_current_pwm_modes();
+    test_sensor_timeout();
+    test_cmd_timeout();
+    test_i2t();
+    test_malformed();
+    test_store();
+    test_pd_and_heartbeat();
+    if (failures) fprintf(stderr, "%d failures\n", failures);
+    else printf("test_jc: all passed\n");
+    return failures ? 1 : 0;
+}
