@@ -512,6 +512,10 @@ static int hcan_open_socketcan(hcan_t *b, const hcan_channel_t *ch, const char *
         return hcan_fail(err_msg, -errno, "socketcan:%.16s: cannot set the error filter",
                          ch->name);
     }
+    const int rcvbuf = 8 << 20; /* as on udp: bursts must not overflow the queue */
+    if (setsockopt(b->fd, SOL_SOCKET, SO_RCVBUFFORCE, &rcvbuf, sizeof rcvbuf) < 0) {
+        (void)setsockopt(b->fd, SOL_SOCKET, SO_RCVBUF, &rcvbuf, sizeof rcvbuf);
+    }
     struct sockaddr_can addr = {.can_family = AF_CAN, .can_ifindex = (int)ifindex};
     if (bind(b->fd, (const struct sockaddr *)&addr, sizeof addr) < 0) {
         int e = -errno;
