@@ -17,7 +17,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 _STYLES = {
-    "reference": {"color": "black", "linestyle": "--", "linewidth": 1.6},
+    "reference pid": {"color": "tab:blue", "linestyle": ":", "linewidth": 1.8},
+    "reference vramp": {"color": "black", "linestyle": "--", "linewidth": 1.4},
+    "reference": {"color": "black", "linestyle": "--", "linewidth": 1.4},
     "pid": {"color": "tab:blue", "linestyle": "-", "linewidth": 1.2},
     "vramp": {"color": "tab:orange", "linestyle": "-", "linewidth": 1.2},
 }
@@ -26,7 +28,7 @@ _STYLES = {
 def _style(label: str) -> dict:
     for k, v in _STYLES.items():
         if k in label:
-            return v
+            return dict(v)
     return {}
 
 

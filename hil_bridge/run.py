@@ -135,8 +135,26 @@ def plan(
     )
 
 
+_HELP_CACHE: dict[str, str] = {}
+
+
+def supports(exe: Path, option: str) -> bool:
+    """Whether ``exe --help`` mentions ``option`` (cached per executable)."""
+    key = str(exe)
+    if key not in _HELP_CACHE:
+        try:
+            r = subprocess.run([key, "--help"], capture_output=True, text=True, timeout=10)
+            _HELP_CACHE[key] = r.stdout + r.stderr
+        except (OSError, subprocess.TimeoutExpired):
+            _HELP_CACHE[key] = ""
+    return option in _HELP_CACHE[key]
+
+
 def _node_argv(n: Node, channel: str, scn: Scenario, run_dir: Path, me: int) -> list[str]:
-    argv = [str(executable(n.program)), "--bus", channel, "--watch-pid", str(me)]
+    exe = executable(n.program)
+    argv = [str(exe), "--bus", channel]
+    if supports(exe, "--watch-pid"):
+        argv += ["--watch-pid", str(me)]
     if n.program == "joint_ctrl":
         opts = dict(n.options)
         argv += ["--joint", str(opts.pop("joint", n.node_id))]
@@ -440,12 +458,16 @@ def _collect(
             raise RunError(f"node {c.name} exited {c.returncode}: {_tail(c.log, 3)}")
     ticks = int(ps.get("ticks", scn.ticks))
     sim = ticks * scn.tick_us * 1e-6
+    # the plant's own wall time covers the ticks (first TICK to STOP); ``wall``
+    # adds process start-up (HELLO) and teardown
+    wall_ticks = float(ps.get("wall_time_s") or wall)
     out = {
         "scenario": scn.name,
         "run": p.tag or scn.name,
         "sim_time_s": sim,
-        "wall_time_s": wall,
-        "real_time_factor": sim / wall if wall > 0 else None,
+        "wall_time_s": wall_ticks,
+        "real_time_factor": sim / wall_ticks if wall_ticks > 0 else None,
+        "wall_time_with_startup_s": wall,
         "ticks": ticks,
         "bus_load_max": ps.get("bus_load_max"),
         "bus_load_mean": ps.get("bus_load_mean"),

@@ -177,6 +177,7 @@ def _analyse(
     fw = [runs[m] for m in modes]
     sim = sum(r["sim_time_s"] for r in fw)
     wall = sum(r["wall_time_s"] for r in fw)
+    wall_all = sum(r["wall_time_with_startup_s"] for r in runs.values())
     summary: dict[str, Any] = {
         "scenario": scn.name,
         "kind": scn.kind,
@@ -184,6 +185,7 @@ def _analyse(
         "sim_time_s": sim,
         "wall_time_s": wall,
         "real_time_factor": sim / wall if wall > 0 else None,
+        "wall_time_with_startup_s": wall_all,
         "ticks": sum(r["ticks"] for r in fw),
         "bus_load_max": max((r["bus_load_max"] or 0.0) for r in fw),
         "deadline_misses": sum(r["deadline_misses"] for r in runs.values()),
@@ -191,8 +193,9 @@ def _analyse(
         "goal_deg": np.degrees(goal).round(6).tolist(),
         "modes": modes,
         "runs": runs,
-        "note_rtf": "sim_time_s / wall_time_s over the firmware runs (pid, vramp); the "
-                    "reference replays are plant-only and listed under runs",
+        "note_rtf": "sim_time_s / wall_time_s over the firmware runs (pid, vramp), wall time "
+                    "of the plant's tick loop; wall_time_with_startup_s adds process start "
+                    "and teardown of every run incl. the plant-only reference replays",
     }
     if not with_ref:
         return summary
