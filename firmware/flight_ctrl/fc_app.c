@@ -259,10 +259,14 @@ static void start_cmd(fc_app_t *self, const fc_cmd_t *c)
     memcpy(self->leg_from_m, self->est.pos_m, sizeof self->leg_from_m);
     if (c->kind == FC_CMD_LAND) {
         hold_here(self);
+        if (self->have_target) { self->hold_m[0] = self->last_target_m[0]; self->hold_m[1] = self->last_target_m[1]; }
         set_mode(self, self->mode == FC_MODE_LANDED || self->mode == FC_MODE_IDLE ? FC_MODE_LANDED
                                                                                  : FC_MODE_LAND);
         return;
     }
+    self->have_target = true;
+    self->last_target_m[0] = c->x_m;
+    self->last_target_m[1] = c->y_m;
     fc_q16_16_t dx = SUB(c->x_m, self->est.pos_m[0]), dy = SUB(c->y_m, self->est.pos_m[1]);
     if (fc_norm3_q16_16(dx, dy, 0) >= self->prm.yaw_leg_min_m) self->yaw_target_rad = fc_atan2_q16_16(dy, dx);
     if (self->mode == FC_MODE_IDLE || self->mode == FC_MODE_LANDED) {
@@ -288,6 +292,7 @@ static void cmd_done(fc_app_t *self)
     event(self, FC_EV_DONE, 0, self->cur.seq, 0);
     uint16_t done_seq = self->cur.seq;
     self->has_cur = false;
+    if (self->link_lost) self->q_count = 0; /* link lost: finish this one, then hover and land */
     if (self->mode == FC_MODE_LANDED) { event(self, FC_EV_LANDED, 0, done_seq, 0); }
     fc_cmd_t c;
     if (!self->link_lost && self->mode != FC_MODE_LANDED && pop_cmd(self, &c)) {
@@ -395,7 +400,8 @@ void fc_app_step(fc_app_t *self, uint64_t now_us)
         break;
     case FC_MODE_LANDED: {
         fc_cmd_t c;
-        if (now_us - self->mode_since_us >= p->spool_down_us && sens_ok && pop_cmd(self, &c)) start_cmd(self, &c);
+        if (now_us - self->mode_since_us >= p->spool_down_us && sens_ok && !self->link_lost && pop_cmd(self, &c))
+            start_cmd(self, &c);
         break;
     }
     default:

@@ -77,6 +77,8 @@ typedef struct fc_app {
     uint16_t next_seq;
     fc_q16_16_t leg_from_m[3];
     fc_q16_16_t hold_m[3];
+    fc_q16_16_t last_target_m[2];    /* x, y of the last FLY-TO-POINT: LAND lands there */
+    bool have_target;
     fc_q16_16_t yaw_des_rad, yaw_target_rad;
     /* modes */
     uint8_t mode;

@@ -39,7 +39,7 @@ void fc_params_default(fc_params_t *p)
     p->k_int_xy_ps2 = FC_Q16(0.15);
     p->k_int_z_ps2 = FC_Q16(0.4);
     p->int_max_mps2 = FC_Q16(2.0);
-    p->acc_xy_max_mps2 = FC_Q16(3.0);
+    p->acc_xy_max_mps2 = FC_Q16(2.5);
     p->acc_z_min_mps2 = FC_Q16(-3.0);
     p->acc_z_max_mps2 = FC_Q16(4.0);
     p->att_max_rad = FC_Q16(0.35);
@@ -55,7 +55,7 @@ void fc_params_default(fc_params_t *p)
     p->f_main_slew_n = FC_Q16(25.0);
     p->f_tail_slew_n = FC_Q16(10.0);
     p->tilt_slew_rad = FC_Q16(0.03);
-    p->f_open_descent = FC_Q16(0.97);
+    p->f_open_descent = FC_Q16(0.99);
     p->step_us = 10000;
     p->sensor_timeout_us = 100000;
     p->link_timeout_us = 1000000;

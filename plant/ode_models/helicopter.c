@@ -1,0 +1,753 @@
+/*
+ * helicopter.c - the WITAS helicopter (seed 001 §2.2) as an ODE multibody.
+ *
+ * Eleven parts (Fig. 5 skeleton): main body (with the reference cylinder
+ * and the load platform rigidly merged into its mass), tilt stage X
+ * (revolute about body Y), tilt stage Y (revolute about X), mast (rigid
+ * joint on stage Y), main rotor (revolute about the mast), tail rotor
+ * (revolute), door (revolute), left and right landing gear (prismatic,
+ * spring-damper). Revolute joints are driven by PD motors
+ * t = k (qref - q) + d (dqref - dq) (the paper's law; for the spinning
+ * rotors qref moves at the reference speed, for the door and tilt stages
+ * dqref = 0). The rotor force acts at the hub along the tilted mast axis,
+ * the tail force at the tail along body +y. Ground: four gear contact
+ * points with the paper's law (spring-damper normal force, viscous
+ * friction tangential) on a terrain height function; hull points (box
+ * corners, tail, hub, load) use the same law so a crash rests on the
+ * ground. Wind: constant + seeded Ornstein-Uhlenbeck + 1-cos gusts, as a
+ * drag force relative to the air and a random torque. Load: a box held
+ * by four stiff springs at the floor connectors.
+ *
+ * Axes: world x east, y north, z up; body x forward, y left, z up.
+ * Attitude reported as ZYX Euler angles (yaw about Z, pitch about Y
+ * positive nose down, roll about X). Options: docs/helicopter.md.
+ */
+#include <errno.h>
+#include <math.h>
+#include <ode/ode.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "hil_phys.h"
+#include "helicopter.h"
+#include "model.h"
+
+#define HK_FLIGHT 2
+#define HIST 256
+#define N_HULL 8
+
+typedef struct snap {
+    double pos[3], vel[3], att[3], rate[3], agl;
+    int contact;
+} snap_t;
+
+typedef struct heli {
+    /* parameters */
+    double g, erp, cfm;
+    double body_mass, bx, by, bz;
+    double tilt_hz, tilt_k, tilt_d, tilt_max;
+    double hub_z, spin, rk, rd, kq, thrust_max;
+    double tail_arm, tail_z, tail_spin, tk, td, tail_max;
+    double door_angle, door_k, door_d;
+    double gear_y, gear_xf, gear_xr, gear_drop, gear_k, gear_d, gear_travel;
+    double gc, gd, gfric;
+    int terrain; /* 0 flat, 1 table, 2 slope */
+    double tab_h, tab_x0, tab_x1, tab_y0, tab_y1, slope, slope_x0;
+    double drag, ang_drag;
+    int wind_mode; /* 0 none 1 constant 2 random 3 gusts */
+    double wvx, wvy, wsigma, wtau, gust, gust_period, gust_len, tq_sigma;
+    int load_on;
+    double load_m, load_size, load_h, load_k, load_d, platform_z;
+    double n_pos, n_vel, n_att, n_rate, n_agl, delay_s;
+    double loss_at_s;
+    int loss_all; /* 0: navigation (position, velocity, altimeter) 1: every sensor */
+    /* ODE */
+    dWorldID w;
+    dBodyID body, stx, sty, mast, rotor, tail, door, gear[2], load;
+    dJointID jtx, jty, jmast, jrot, jtail, jdoor, jgear[2];
+    double rot_q, rot_qref, tail_q, tail_qref;
+    /* inputs */
+    double f_main, f_tail, tilt_x, tilt_y;
+    /* environment */
+    double wind[3], ou[2];
+    uint64_t rng_wind, rng_sens;
+    double t;
+    int contacts, hull_contact;
+    /* sensor history */
+    snap_t hist[HIST];
+    unsigned head;
+    unsigned delay_steps;
+    double dt_last;
+    uint64_t act_frames;
+} heli_t;
+
+/* ---- random numbers: xorshift64*, Box-Muller ----------------------------- */
+
+static double rnd_u(uint64_t *s)
+{
+    *s ^= *s >> 12;
+    *s ^= *s << 25;
+    *s ^= *s >> 27;
+    return (double)((*s * 2685821657736338717ull) >> 11) / 9007199254740992.0;
+}
+
+static double rnd_n(uint64_t *s)
+{
+    double u1 = rnd_u(s), u2 = rnd_u(s);
+    if (u1 < 1e-300) u1 = 1e-300;
+    return sqrt(-2.0 * log(u1)) * cos(2.0 * M_PI * u2);
+}
+
+/* ---- terrain -------------------------------------------------------------- */
+
+static double terrain_h(const heli_t *h, double x, double y, double n[3])
+{
+    n[0] = 0; n[1] = 0; n[2] = 1;
+    if (h->terrain == 1) {
+        if (x >= h->tab_x0 && x <= h->tab_x1 && y >= h->tab_y0 && y <= h->tab_y1) return h->tab_h;
+        return 0.0;
+    }
+    if (h->terrain == 2 && x > h->slope_x0) {
+        double s = tan(h->slope);
+        double k = 1.0 / sqrt(1.0 + s * s);
+        n[0] = -s * k; n[2] = k;
+        return (x - h->slope_x0) * s;
+    }
+    return 0.0;
+}
+
+/* The paper's contact law at one point of body b; returns 1 when touching. */
+static int contact(heli_t *h, dBodyID b, double lx, double ly, double lz)
+{
+    dVector3 p, v;
+    dBodyGetRelPointPos(b, lx, ly, lz, p);
+    dBodyGetRelPointVel(b, lx, ly, lz, v);
+    double n[3];
+    double s0 = terrain_h(h, p[0], p[1], n);
+    double depth = (s0 - p[2]) * n[2];
+    if (depth <= 0) return 0;
+    double vn = v[0] * n[0] + v[1] * n[1] + v[2] * n[2];
+    double fn = h->gc * depth - h->gd * vn;
+    if (fn < 0) fn = 0;
+    double f[3];
+    for (int i = 0; i < 3; i++) f[i] = fn * n[i] - h->gfric * (v[i] - vn * n[i]);
+    dBodyAddForceAtPos(b, f[0], f[1], f[2], p[0], p[1], p[2]);
+    return 1;
+}
+
+/* ---- parameters ----------------------------------------------------------- */
+
+typedef struct pget {
+    const pp_file_t *pf;
+    char *err;
+    size_t err_len;
+    int rc;
+} pget_t;
+
+static double P(pget_t *g, const char *sec, const char *key, const char *unit)
+{
+    double v = 0;
+    if (g->rc) return 0;
+    if (pp_get(g->pf, sec, key, unit, &v, g->err, g->err_len) < 0) g->rc = -EINVAL;
+    return v;
+}
+
+static int pick(const char *s, const char *const *names, int n)
+{
+    for (int i = 0; i < n; i++)
+        if (!strcmp(s, names[i])) return i;
+    return -1;
+}
+
+static const char *const k_terrains[] = { "flat", "table", "slope" };
+static const char *const k_winds[] = { "none", "constant", "random", "gusts" };
+
+static int load_params(heli_t *h, const pp_file_t *pf, char *err, size_t err_len)
+{
+    pget_t g = { pf, err, err_len, 0 };
+    h->g = P(&g, "solver", "gravity", "m/s^2");
+    h->erp = P(&g, "solver", "erp", "-");
+    h->cfm = P(&g, "solver", "cfm", "-");
+    h->body_mass = P(&g, "body", "mass", "kg") + P(&g, "ref_cylinder", "mass", "kg") +
+                   P(&g, "load_platform", "mass", "kg");
+    h->bx = P(&g, "body", "size_x", "m");
+    h->by = P(&g, "body", "size_y", "m");
+    h->bz = P(&g, "body", "size_z", "m");
+    h->platform_z = P(&g, "load_platform", "z", "m");
+    h->tilt_hz = P(&g, "tilt", "hinge_z", "m");
+    h->tilt_k = P(&g, "tilt", "k", "N*m/rad");
+    h->tilt_d = P(&g, "tilt", "d", "N*m*s/rad");
+    h->tilt_max = P(&g, "tilt", "max", "rad");
+    h->hub_z = P(&g, "main_rotor", "hub_z", "m");
+    h->spin = P(&g, "main_rotor", "spin", "rad/s");
+    h->rk = P(&g, "main_rotor", "k", "N*m/rad");
+    h->rd = P(&g, "main_rotor", "d", "N*m*s/rad");
+    h->kq = P(&g, "main_rotor", "torque_per_thrust", "m");
+    h->thrust_max = P(&g, "main_rotor", "thrust_max", "N");
+    h->tail_arm = P(&g, "tail_rotor", "arm", "m");
+    h->tail_z = P(&g, "tail_rotor", "z", "m");
+    h->tail_spin = P(&g, "tail_rotor", "spin", "rad/s");
+    h->tk = P(&g, "tail_rotor", "k", "N*m/rad");
+    h->td = P(&g, "tail_rotor", "d", "N*m*s/rad");
+    h->tail_max = P(&g, "tail_rotor", "force_max", "N");
+    h->door_angle = P(&g, "door", "angle", "rad");
+    h->door_k = P(&g, "door", "k", "N*m/rad");
+    h->door_d = P(&g, "door", "d", "N*m*s/rad");
+    h->gear_y = P(&g, "gear", "y", "m");
+    h->gear_xf = P(&g, "gear", "x_front", "m");
+    h->gear_xr = P(&g, "gear", "x_rear", "m");
+    h->gear_drop = P(&g, "gear", "drop", "m");
+    h->gear_k = P(&g, "gear", "k", "N/m");
+    h->gear_d = P(&g, "gear", "d", "N*s/m");
+    h->gear_travel = P(&g, "gear", "travel", "m");
+    h->gc = P(&g, "ground", "c", "N/m");
+    h->gd = P(&g, "ground", "d", "N*s/m");
+    h->gfric = P(&g, "ground", "cfric", "N*s/m");
+    h->tab_h = P(&g, "ground", "table_height", "m");
+    h->tab_x0 = P(&g, "ground", "table_x0", "m");
+    h->tab_x1 = P(&g, "ground", "table_x1", "m");
+    h->tab_y0 = P(&g, "ground", "table_y0", "m");
+    h->tab_y1 = P(&g, "ground", "table_y1", "m");
+    h->slope = P(&g, "ground", "slope_deg", "deg") * M_PI / 180.0;
+    h->slope_x0 = P(&g, "ground", "slope_x0", "m");
+    h->drag = P(&g, "aero", "drag", "N*s/m");
+    h->ang_drag = P(&g, "aero", "angular_drag", "N*m*s/rad");
+    h->wvx = P(&g, "wind", "vx", "m/s");
+    h->wvy = P(&g, "wind", "vy", "m/s");
+    h->wsigma = P(&g, "wind", "sigma", "m/s");
+    h->wtau = P(&g, "wind", "tau", "s");
+    h->gust = P(&g, "wind", "gust", "m/s");
+    h->gust_period = P(&g, "wind", "gust_period", "s");
+    h->gust_len = P(&g, "wind", "gust_length", "s");
+    h->tq_sigma = P(&g, "wind", "torque_sigma", "N*m");
+    h->rng_wind = (uint64_t)P(&g, "wind", "seed", "-") * 0x9E3779B97F4A7C15ull + 1;
+    h->load_on = P(&g, "load", "attach", "-") != 0;
+    h->load_m = P(&g, "load", "mass", "kg");
+    h->load_size = P(&g, "load", "size", "m");
+    h->load_h = P(&g, "load", "height", "m");
+    h->load_k = P(&g, "load", "k", "N/m");
+    h->load_d = P(&g, "load", "d", "N*s/m");
+    h->n_pos = P(&g, "sensors", "noise_pos", "m");
+    h->n_vel = P(&g, "sensors", "noise_vel", "m/s");
+    h->n_att = P(&g, "sensors", "noise_att", "rad");
+    h->n_rate = P(&g, "sensors", "noise_rate", "rad/s");
+    h->n_agl = P(&g, "sensors", "noise_agl", "m");
+    h->delay_s = P(&g, "sensors", "delay", "s");
+    h->rng_sens = (uint64_t)P(&g, "sensors", "seed", "-") * 0x9E3779B97F4A7C15ull + 3;
+    if (g.rc) return g.rc;
+    const char *txt = NULL;
+    if (pp_get_text(pf, "ground", "terrain", &txt, err, err_len) < 0) return -EINVAL;
+    if ((h->terrain = pick(txt, k_terrains, 3)) < 0) {
+        snprintf(err, err_len, "%s: ground.terrain '%s': want flat, table or slope", pf->path, txt);
+        return -EINVAL;
+    }
+    if (pp_get_text(pf, "wind", "mode", &txt, err, err_len) < 0) return -EINVAL;
+    if ((h->wind_mode = pick(txt, k_winds, 4)) < 0) {
+        snprintf(err, err_len, "%s: wind.mode '%s': want none, constant, random or gusts", pf->path, txt);
+        return -EINVAL;
+    }
+    return 0;
+}
+
+static int opt_num(const char *key, const char *val, double *out, char *err, size_t err_len)
+{
+    char *end = NULL;
+    double v = strtod(val, &end);
+    if (end == val || *end || !isfinite(v)) {
+        snprintf(err, err_len, "--model-opt %s=%s: not a number", key, val);
+        return -EINVAL;
+    }
+    *out = v;
+    return 0;
+}
+
+static int apply_options(heli_t *h, const char *const *opts, int n, char *err, size_t err_len)
+{
+    for (int i = 0; i < n; i++) {
+        char key[64];
+        const char *eq = strchr(opts[i], '=');
+        if (!eq || eq == opts[i] || (size_t)(eq - opts[i]) >= sizeof key) {
+            snprintf(err, err_len, "--model-opt '%s': want KEY=VALUE", opts[i]);
+            return -EINVAL;
+        }
+        memcpy(key, opts[i], (size_t)(eq - opts[i]));
+        key[eq - opts[i]] = 0;
+        const char *val = eq + 1;
+        double v = 0;
+        if (!strcmp(key, "terrain")) {
+            if ((h->terrain = pick(val, k_terrains, 3)) < 0) {
+                snprintf(err, err_len, "--model-opt terrain=%s: want flat, table or slope", val);
+                return -EINVAL;
+            }
+        } else if (!strcmp(key, "wind")) {
+            if ((h->wind_mode = pick(val, k_winds, 4)) < 0) {
+                snprintf(err, err_len, "--model-opt wind=%s: want none, constant, random or gusts", val);
+                return -EINVAL;
+            }
+        } else if (!strcmp(key, "load")) {
+            if (strcmp(val, "on") && strcmp(val, "off")) {
+                snprintf(err, err_len, "--model-opt load=%s: want on or off", val);
+                return -EINVAL;
+            }
+            h->load_on = !strcmp(val, "on");
+        } else if (!strcmp(key, "noise")) {
+            if (strcmp(val, "off") && strcmp(val, "on")) {
+                snprintf(err, err_len, "--model-opt noise=%s: want on or off", val);
+                return -EINVAL;
+            }
+            if (!strcmp(val, "off")) h->n_pos = h->n_vel = h->n_att = h->n_rate = h->n_agl = 0;
+        } else {
+            if (opt_num(key, val, &v, err, err_len)) return -EINVAL;
+            if (!strcmp(key, "seed")) {
+                h->rng_wind = (uint64_t)v * 0x9E3779B97F4A7C15ull + 1;
+                h->rng_sens = (uint64_t)v * 0x9E3779B97F4A7C15ull + 3;
+            } else if (!strcmp(key, "delay_ms")) {
+                if (v < 0 || v > 200) { snprintf(err, err_len, "--model-opt delay_ms=%s: want 0..200", val); return -EINVAL; }
+                h->delay_s = v / 1000.0;
+            } else if (!strcmp(key, "slope_deg")) {
+                if (v < 0 || v > 60) { snprintf(err, err_len, "--model-opt slope_deg=%s: want 0..60", val); return -EINVAL; }
+                h->slope = v * M_PI / 180.0;
+            } else if (!strcmp(key, "slope_x0")) {
+                h->slope_x0 = v;
+            } else if (!strcmp(key, "wind_vx")) {
+                h->wvx = v;
+            } else if (!strcmp(key, "wind_vy")) {
+                h->wvy = v;
+            } else if (!strcmp(key, "sensor_loss_at_s")) {
+                h->loss_at_s = v;
+            } else if (!strcmp(key, "sensor_loss_all")) {
+                h->loss_all = v != 0;
+            } else {
+                snprintf(err, err_len,
+                         "--model-opt %s: unknown (terrain, wind, wind_vx, wind_vy, load, noise, seed, "
+                         "delay_ms, slope_deg, slope_x0, sensor_loss_at_s, sensor_loss_all)", key);
+                return -EINVAL;
+            }
+        }
+    }
+    return 0;
+}
+
+/* ---- building the multibody ---------------------------------------------- */
+
+static dBodyID box_body(heli_t *h, double m, double sx, double sy, double sz, double x, double y, double z)
+{
+    dBodyID b = dBodyCreate(h->w);
+    dMass ms;
+    dMassSetBoxTotal(&ms, m, sx, sy, sz);
+    dBodySetMass(b, &ms);
+    dBodySetPosition(b, x, y, z);
+    return b;
+}
+
+static dJointID hinge(heli_t *h, dBodyID a, dBodyID b, double x, double y, double z, double ax, double ay, double az)
+{
+    dJointID j = dJointCreateHinge(h->w, 0);
+    dJointAttach(j, a, b);
+    dJointSetHingeAnchor(j, x, y, z);
+    dJointSetHingeAxis(j, ax, ay, az);
+    return j;
+}
+
+static int build(heli_t *h, const pp_file_t *pf, char *err, size_t err_len)
+{
+    pget_t g = { pf, err, err_len, 0 };
+    double stage_m = P(&g, "tilt", "stage_mass", "kg");
+    double mast_m = P(&g, "mast", "mass", "kg");
+    double rotor_m = P(&g, "main_rotor", "mass", "kg");
+    double rotor_r = P(&g, "main_rotor", "radius", "m");
+    double tail_m = P(&g, "tail_rotor", "mass", "kg");
+    double tail_r = P(&g, "tail_rotor", "radius", "m");
+    double door_m = P(&g, "door", "mass", "kg");
+    double door_x = P(&g, "door", "size_x", "m");
+    double door_z = P(&g, "door", "size_z", "m");
+    double gear_m = P(&g, "gear", "mass", "kg");
+    double sx = P(&g, "body", "start_x", "m"), sy = P(&g, "body", "start_y", "m");
+    if (g.rc) return g.rc;
+
+    h->w = dWorldCreate();
+    dWorldSetGravity(h->w, 0, 0, -h->g);
+    dWorldSetERP(h->w, h->erp);
+    dWorldSetCFM(h->w, h->cfm);
+    double n[3];
+    double z0 = terrain_h(h, sx, sy, n) + h->gear_drop + 0.01;
+    double x0 = sx, y0 = sy;
+
+    h->body = box_body(h, h->body_mass, h->bx, h->by, h->bz, x0, y0, z0);
+    h->stx = box_body(h, stage_m, 0.1, 0.1, 0.05, x0, y0, z0 + h->tilt_hz);
+    h->sty = box_body(h, stage_m, 0.1, 0.1, 0.05, x0, y0, z0 + h->tilt_hz);
+    h->mast = box_body(h, mast_m, 0.04, 0.04, h->hub_z - h->tilt_hz, x0, y0, z0 + 0.5 * (h->tilt_hz + h->hub_z));
+    h->rotor = box_body(h, rotor_m, 2 * rotor_r, 0.1, 0.02, x0, y0, z0 + h->hub_z);
+    h->tail = box_body(h, tail_m, 2 * tail_r, 0.02, 0.05, x0 - h->tail_arm, y0, z0 + h->tail_z);
+    h->door = box_body(h, door_m, door_x, 0.02, door_z, x0, y0 + 0.5 * h->by + 0.02, z0);
+    for (int s = 0; s < 2; s++) {
+        double yy = s == 0 ? h->gear_y : -h->gear_y;
+        h->gear[s] = box_body(h, gear_m, h->gear_xf - h->gear_xr + 0.2, 0.05, 0.05, x0, y0 + yy, z0 - h->gear_drop);
+    }
+    /* tilt stage X about body Y, stage Y about X, on the mast axis: thrust along the
+     * mast passes through both hinges, so only inertia loads the tilt servos */
+    h->jtx = hinge(h, h->stx, h->body, x0, y0, z0 + h->tilt_hz, 0, 1, 0);
+    h->jty = hinge(h, h->sty, h->stx, x0, y0, z0 + h->tilt_hz, 1, 0, 0);
+    h->jmast = dJointCreateFixed(h->w, 0);
+    dJointAttach(h->jmast, h->mast, h->sty);
+    dJointSetFixed(h->jmast);
+    h->jrot = hinge(h, h->rotor, h->mast, x0, y0, z0 + h->hub_z, 0, 0, 1);
+    h->jtail = hinge(h, h->tail, h->body, x0 - h->tail_arm, y0, z0 + h->tail_z, 0, 1, 0);
+    h->jdoor = hinge(h, h->door, h->body, x0 + 0.5 * door_x, y0 + 0.5 * h->by + 0.02, z0, 0, 0, 1);
+    for (int s = 0; s < 2; s++) {
+        h->jgear[s] = dJointCreateSlider(h->w, 0);
+        dJointAttach(h->jgear[s], h->gear[s], h->body);
+        dJointSetSliderAxis(h->jgear[s], 0, 0, 1);
+        dJointSetSliderParam(h->jgear[s], dParamLoStop, -h->gear_travel);
+        dJointSetSliderParam(h->jgear[s], dParamHiStop, h->gear_travel);
+    }
+    dJointSetHingeParam(h->jtx, dParamLoStop, -h->tilt_max - 0.05);
+    dJointSetHingeParam(h->jtx, dParamHiStop, h->tilt_max + 0.05);
+    dJointSetHingeParam(h->jty, dParamLoStop, -h->tilt_max - 0.05);
+    dJointSetHingeParam(h->jty, dParamHiStop, h->tilt_max + 0.05);
+    if (h->load_on) {
+        double lz = z0 + h->platform_z - 0.5 * h->load_h;
+        h->load = box_body(h, h->load_m, h->load_size, h->load_size, h->load_h, x0, y0, lz);
+    }
+    return 0;
+}
+
+/* ---- state ---------------------------------------------------------------- */
+
+static void euler_zyx(const dReal *R, double att[3])
+{
+    /* ODE: row-major 3x4. R = Rz(yaw) Ry(pitch) Rx(roll). */
+    double r20 = R[8], r21 = R[9], r22 = R[10], r10 = R[4], r00 = R[0];
+    if (r20 > 1) r20 = 1;
+    if (r20 < -1) r20 = -1;
+    att[0] = atan2(r21, r22);
+    att[1] = -asin(r20);
+    att[2] = atan2(r10, r00);
+}
+
+static void snapshot(heli_t *h, snap_t *s)
+{
+    const dReal *p = dBodyGetPosition(h->body), *v = dBodyGetLinearVel(h->body);
+    const dReal *R = dBodyGetRotation(h->body), *wv = dBodyGetAngularVel(h->body);
+    for (int i = 0; i < 3; i++) { s->pos[i] = p[i]; s->vel[i] = v[i]; }
+    euler_zyx(R, s->att);
+    /* body rates: R^T w */
+    for (int i = 0; i < 3; i++) s->rate[i] = R[0 * 4 + i] * wv[0] + R[1 * 4 + i] * wv[1] + R[2 * 4 + i] * wv[2];
+    double n[3], lowest = 1e9;
+    for (int g = 0; g < 2; g++)
+        for (int k = 0; k < 2; k++) {
+            dVector3 q;
+            dBodyGetRelPointPos(h->gear[g], k ? h->gear_xf : h->gear_xr, 0, 0, q);
+            double a = q[2] - terrain_h(h, q[0], q[1], n);
+            if (a < lowest) lowest = a;
+        }
+    s->agl = lowest < 0 ? 0 : lowest;
+    s->contact = h->contacts > 0;
+}
+
+static void update_wind(heli_t *h, double dt)
+{
+    h->wind[0] = h->wind[1] = h->wind[2] = 0;
+    if (h->wind_mode == 0) return;
+    h->wind[0] = h->wvx;
+    h->wind[1] = h->wvy;
+    if (h->wind_mode == 2) {
+        /* Ornstein-Uhlenbeck: stationary sigma, correlation time tau */
+        double a = exp(-dt / h->wtau), b = h->wsigma * sqrt(1 - a * a);
+        for (int i = 0; i < 2; i++) h->ou[i] = a * h->ou[i] + b * rnd_n(&h->rng_wind);
+        h->wind[0] += h->ou[0];
+        h->wind[1] += h->ou[1];
+    } else if (h->wind_mode == 3) {
+        double ph = fmod(h->t, h->gust_period);
+        if (ph < h->gust_len) {
+            double gs = 0.5 * h->gust * (1 - cos(2 * M_PI * ph / h->gust_len));
+            double hd = atan2(h->wvy, h->wvx);
+            h->wind[0] += gs * cos(hd);
+            h->wind[1] += gs * sin(hd);
+        }
+    }
+}
+
+/* ---- pm_model_ops_t --------------------------------------------------------- */
+
+static int ode_refs;
+
+static int heli_create(const pp_file_t *params, const char *const *options, int n_options, void **self,
+                       char *err, size_t err_len)
+{
+    if (!params) {
+        snprintf(err, err_len, "helicopter: --params is required");
+        return -EINVAL;
+    }
+    heli_t *h = calloc(1, sizeof *h);
+    if (!h) return -ENOMEM;
+    h->loss_at_s = -1;
+    int rc = load_params(h, params, err, err_len);
+    if (!rc) rc = apply_options(h, options, n_options, err, err_len);
+    if (rc) { free(h); return rc; }
+    if (ode_refs++ == 0) dInitODE2(0);
+    rc = build(h, params, err, err_len);
+    if (rc) { free(h); return rc; }
+    h->rot_q = h->rot_qref = 0;
+    snapshot(h, &h->hist[0]);
+    for (unsigned i = 1; i < HIST; i++) h->hist[i] = h->hist[0];
+    h->dt_last = 0.001;
+    *self = h;
+    return 0;
+}
+
+static void heli_destroy(void *self)
+{
+    heli_t *h = self;
+    if (!h) return;
+    dWorldDestroy(h->w);
+    if (--ode_refs == 0) dCloseODE();
+    free(h);
+}
+
+static int16_t sat16(double v)
+{
+    double r = round(v);
+    return (int16_t)(r > 32767 ? 32767 : (r < -32768 ? -32768 : r));
+}
+
+static int heli_sense(void *self, int node_kind, int node_id, double t_s, uint64_t tick, hal_can_frame_t *out,
+                      int max)
+{
+    heli_t *h = self;
+    (void)node_id; (void)tick;
+    if (node_kind != HK_FLIGHT || max < 5) return 0;
+    unsigned d = (unsigned)llround(h->delay_s / h->dt_last);
+    if (d >= HIST) d = HIST - 1;
+    const snap_t *s = &h->hist[(h->head + HIST - d) % HIST];
+    int lost = h->loss_at_s >= 0 && t_s >= h->loss_at_s;
+    int valid = !lost;                    /* navigation frames */
+    int valid_imu = !(lost && h->loss_all); /* attitude and rates */
+    uint64_t *r = &h->rng_sens;
+    int n = 0;
+    {
+        struct hil_phys_heli_pos_t m = { 0 };
+        double x = s->pos[0] + h->n_pos * rnd_n(r), y = s->pos[1] + h->n_pos * rnd_n(r), z = s->pos[2] + h->n_pos * rnd_n(r);
+        m.x = (int32_t)llround(fmax(-524288, fmin(524287, x * 100)));
+        m.y = (int32_t)llround(fmax(-524288, fmin(524287, y * 100)));
+        m.z = (int32_t)llround(fmax(-524288, fmin(524287, z * 100)));
+        m.valid = (uint8_t)valid;
+        out[n].id = HIL_PHYS_HELI_POS_FRAME_ID | HAL_CAN_EFF_FLAG;
+        out[n].dlc = 8;
+        hil_phys_heli_pos_pack(out[n].data, &m, 8);
+        n++;
+    }
+    {
+        struct hil_phys_heli_vel_t m = { 0 };
+        m.vx = sat16((s->vel[0] + h->n_vel * rnd_n(r)) * 1000);
+        m.vy = sat16((s->vel[1] + h->n_vel * rnd_n(r)) * 1000);
+        m.vz = sat16((s->vel[2] + h->n_vel * rnd_n(r)) * 1000);
+        m.valid = (uint8_t)valid;
+        out[n].id = HIL_PHYS_HELI_VEL_FRAME_ID | HAL_CAN_EFF_FLAG;
+        out[n].dlc = 7;
+        hil_phys_heli_vel_pack(out[n].data, &m, 7);
+        n++;
+    }
+    {
+        struct hil_phys_heli_att_t m = { 0 };
+        m.roll = sat16((s->att[0] + h->n_att * rnd_n(r)) * 10000);
+        m.pitch = sat16((s->att[1] + h->n_att * rnd_n(r)) * 10000);
+        double yaw = s->att[2] + h->n_att * rnd_n(r);
+        yaw = remainder(yaw, 2 * M_PI);
+        m.yaw = sat16(yaw * 10000);
+        m.valid = (uint8_t)valid_imu;
+        out[n].id = HIL_PHYS_HELI_ATT_FRAME_ID | HAL_CAN_EFF_FLAG;
+        out[n].dlc = 7;
+        hil_phys_heli_att_pack(out[n].data, &m, 7);
+        n++;
+    }
+    {
+        struct hil_phys_heli_rate_t m = { 0 };
+        m.p = sat16((s->rate[0] + h->n_rate * rnd_n(r)) * 1000);
+        m.q = sat16((s->rate[1] + h->n_rate * rnd_n(r)) * 1000);
+        m.r = sat16((s->rate[2] + h->n_rate * rnd_n(r)) * 1000);
+        m.valid = (uint8_t)valid_imu;
+        m.gear_contact = (uint8_t)s->contact;
+        out[n].id = HIL_PHYS_HELI_RATE_FRAME_ID | HAL_CAN_EFF_FLAG;
+        out[n].dlc = 7;
+        hil_phys_heli_rate_pack(out[n].data, &m, 7);
+        n++;
+    }
+    {
+        struct hil_phys_heli_agl_t m = { 0 };
+        double a = s->agl + h->n_agl * rnd_n(r);
+        m.agl = (uint16_t)llround(fmax(0, fmin(65535, a * 100)));
+        m.valid = (uint8_t)valid;
+        out[n].id = HIL_PHYS_HELI_AGL_FRAME_ID | HAL_CAN_EFF_FLAG;
+        out[n].dlc = 3;
+        hil_phys_heli_agl_pack(out[n].data, &m, 3);
+        n++;
+    }
+    return n;
+}
+
+static void heli_actuate(void *self, int node_kind, int node_id, const hal_can_frame_t *f)
+{
+    heli_t *h = self;
+    (void)node_id;
+    if (node_kind != HK_FLIGHT || (f->id & HAL_CAN_EFF_MASK) != HIL_PHYS_HELI_ACT_FRAME_ID) return;
+    struct hil_phys_heli_act_t m;
+    if (hil_phys_heli_act_unpack(&m, f->data, f->dlc)) return;
+    h->f_main = fmin(h->thrust_max, m.main_force * 0.1);
+    h->f_tail = fmax(-h->tail_max, fmin(h->tail_max, m.tail_force * 0.01));
+    h->tilt_x = fmax(-h->tilt_max, fmin(h->tilt_max, m.tilt_x * 1e-4));
+    h->tilt_y = fmax(-h->tilt_max, fmin(h->tilt_max, m.tilt_y * 1e-4));
+    h->act_frames++;
+}
+
+static void heli_safe_default(void *self, int node_kind, int node_id)
+{
+    heli_t *h = self;
+    (void)node_kind; (void)node_id;
+    /* No thrust would drop it: level rotor, tail neutral, thrust just
+     * below hover (a slow descent, the nearest thing to autorotation). */
+    h->tilt_x = h->tilt_y = 0;
+    h->f_tail = 0;
+    h->f_main = 0.95 * 50.0 * h->g;
+}
+
+static void pd_hinge(dJointID j, double k, double d, double qref, double q, double dqref, double dq)
+{
+    dJointAddHingeTorque(j, k * (qref - q) + d * (dqref - dq));
+}
+
+static int heli_step(void *self, double dt)
+{
+    heli_t *h = self;
+    h->dt_last = dt;
+    update_wind(h, dt);
+    /* PD motors: tilt stages, rotors (reference moves at the spin speed), door */
+    pd_hinge(h->jtx, h->tilt_k, h->tilt_d, h->tilt_x, dJointGetHingeAngle(h->jtx), 0, dJointGetHingeAngleRate(h->jtx));
+    pd_hinge(h->jty, h->tilt_k, h->tilt_d, h->tilt_y, dJointGetHingeAngle(h->jty), 0, dJointGetHingeAngleRate(h->jty));
+    double rr = dJointGetHingeAngleRate(h->jrot), tr = dJointGetHingeAngleRate(h->jtail);
+    h->rot_qref += h->spin * dt;
+    h->tail_qref += h->tail_spin * dt;
+    pd_hinge(h->jrot, h->rk, h->rd, h->rot_qref, h->rot_q, h->spin, rr);
+    pd_hinge(h->jtail, h->tk, h->td, h->tail_qref, h->tail_q, h->tail_spin, tr);
+    pd_hinge(h->jdoor, h->door_k, h->door_d, h->door_angle, dJointGetHingeAngle(h->jdoor), 0,
+             dJointGetHingeAngleRate(h->jdoor));
+    /* main rotor: thrust along the mast axis at the hub, drag torque on the rotor */
+    const dReal *Rm = dBodyGetRotation(h->mast);
+    double ax[3] = { Rm[2], Rm[6], Rm[10] }; /* mast z axis in the world */
+    const dReal *hub = dBodyGetPosition(h->rotor);
+    double F = fmax(0, h->f_main);
+    dBodyAddForceAtPos(h->rotor, F * ax[0], F * ax[1], F * ax[2], hub[0], hub[1], hub[2]);
+    double q = -h->kq * F * (rr > 0 ? 1 : (rr < 0 ? -1 : 0));
+    dBodyAddTorque(h->rotor, q * ax[0], q * ax[1], q * ax[2]);
+    /* tail rotor force along body +y at the tail */
+    dBodyAddRelForceAtRelPos(h->body, 0, h->f_tail, 0, -h->tail_arm, 0, h->tail_z);
+    /* landing gear springs */
+    for (int s = 0; s < 2; s++) {
+        double x = dJointGetSliderPosition(h->jgear[s]), v = dJointGetSliderPositionRate(h->jgear[s]);
+        dJointAddSliderForce(h->jgear[s], -h->gear_k * x - h->gear_d * v);
+    }
+    /* air: drag relative to the wind, rotational damping, random torque */
+    const dReal *v = dBodyGetLinearVel(h->body), *wv = dBodyGetAngularVel(h->body);
+    dBodyAddForce(h->body, h->drag * (h->wind[0] - v[0]), h->drag * (h->wind[1] - v[1]), h->drag * (h->wind[2] - v[2]));
+    double tq[3] = { 0, 0, 0 };
+    if (h->wind_mode >= 2)
+        for (int i = 0; i < 3; i++) tq[i] = h->tq_sigma * rnd_n(&h->rng_wind);
+    dBodyAddTorque(h->body, -h->ang_drag * wv[0] + tq[0], -h->ang_drag * wv[1] + tq[1], -h->ang_drag * wv[2] + tq[2]);
+    /* ground contacts: 4 gear points (the paper's), hull points for crashes */
+    h->contacts = 0;
+    for (int g = 0; g < 2; g++) {
+        h->contacts += contact(h, h->gear[g], h->gear_xf, 0, 0);
+        h->contacts += contact(h, h->gear[g], h->gear_xr, 0, 0);
+    }
+    static const double hull[N_HULL][3] = {
+        { 1, 1, -1 }, { 1, -1, -1 }, { -1, 1, -1 }, { -1, -1, -1 },
+        { 1, 1, 1 }, { 1, -1, 1 }, { -1, 1, 1 }, { -1, -1, 1 },
+    };
+    int hc = 0;
+    for (int i = 0; i < N_HULL; i++)
+        hc += contact(h, h->body, hull[i][0] * 0.5 * h->bx, hull[i][1] * 0.5 * h->by, hull[i][2] * 0.5 * h->bz);
+    hc += contact(h, h->body, -h->tail_arm, 0, h->tail_z);
+    hc += contact(h, h->rotor, 0, 0, 0);
+    h->hull_contact = hc > 0 || h->hull_contact; /* latched: any hull touch is a crash */
+    if (h->load) {
+        double hs = 0.5 * h->load_size, hz = 0.5 * h->load_h;
+        for (int i = 0; i < 4; i++) {
+            double lx = (i & 1) ? hs : -hs, ly = (i & 2) ? hs : -hs;
+            dVector3 pb, vb, pl, vl;
+            dBodyGetRelPointPos(h->body, lx, ly, h->platform_z, pb);
+            dBodyGetRelPointVel(h->body, lx, ly, h->platform_z, vb);
+            dBodyGetRelPointPos(h->load, lx, ly, hz, pl);
+            dBodyGetRelPointVel(h->load, lx, ly, hz, vl);
+            double f[3];
+            for (int k = 0; k < 3; k++) f[k] = h->load_k * (pb[k] - pl[k]) + h->load_d * (vb[k] - vl[k]);
+            dBodyAddForceAtPos(h->load, f[0], f[1], f[2], pl[0], pl[1], pl[2]);
+            dBodyAddForceAtPos(h->body, -f[0], -f[1], -f[2], pb[0], pb[1], pb[2]);
+            contact(h, h->load, lx, ly, -hz);
+        }
+    }
+    dWorldStep(h->w, dt);
+    h->rot_q += dJointGetHingeAngleRate(h->jrot) * dt;
+    h->tail_q += dJointGetHingeAngleRate(h->jtail) * dt;
+    h->t += dt;
+    h->head = (h->head + 1) % HIST;
+    snapshot(h, &h->hist[h->head]);
+    const dReal *p = dBodyGetPosition(h->body);
+    if (!isfinite(p[0]) || !isfinite(p[1]) || !isfinite(p[2])) return -EDOM;
+    return 0;
+}
+
+static void heli_log_header(void *self, FILE *f)
+{
+    (void)self;
+    fprintf(f, "t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad,vx_mps,vy_mps,vz_mps,"
+               "tail_x_m,tail_y_m,tail_z_m,f_main_n,f_tail_n,tilt_x_cmd_rad,tilt_y_cmd_rad,"
+               "tilt_x_rad,tilt_y_rad,gear_contacts,hull_contact,agl_m,ground_m,"
+               "wind_x_mps,wind_y_mps,rotor_radps,load_z_m\n");
+}
+
+static void heli_log_row(void *self, FILE *f, double t_s)
+{
+    heli_t *h = self;
+    const snap_t *s = &h->hist[h->head];
+    dVector3 tp;
+    dBodyGetRelPointPos(h->body, -h->tail_arm, 0, h->tail_z, tp);
+    double n[3];
+    double ground = terrain_h(h, s->pos[0], s->pos[1], n);
+    double lz = h->load ? dBodyGetPosition(h->load)[2] : 0.0;
+    fprintf(f, "%.3f,%.4f,%.4f,%.4f,%.5f,%.5f,%.5f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.2f,%.2f,%.5f,%.5f,%.5f,%.5f,"
+               "%d,%d,%.4f,%.4f,%.3f,%.3f,%.2f,%.4f\n",
+            t_s, s->pos[0], s->pos[1], s->pos[2], s->att[0], s->att[1], s->att[2], s->vel[0], s->vel[1], s->vel[2],
+            tp[0], tp[1], tp[2], h->f_main, h->f_tail, h->tilt_x, h->tilt_y, dJointGetHingeAngle(h->jtx),
+            dJointGetHingeAngle(h->jty), h->contacts, h->hull_contact, s->agl, ground, h->wind[0], h->wind[1],
+            dJointGetHingeAngleRate(h->jrot), lz);
+}
+
+const pm_model_ops_t pm_helicopter_ops = {
+    .name = "helicopter",
+    .create = heli_create,
+    .destroy = heli_destroy,
+    .sense = heli_sense,
+    .actuate = heli_actuate,
+    .safe_default = heli_safe_default,
+    .step = heli_step,
+    .log_header = heli_log_header,
+    .log_row = heli_log_row,
+};
+
+void pm_helicopter_probe(void *self, pm_heli_probe_t *out)
+{
+    heli_t *h = self;
+    const snap_t *s = &h->hist[h->head];
+    memset(out, 0, sizeof *out);
+    out->t_s = h->t;
+    for (int i = 0; i < 3; i++) { out->pos_m[i] = s->pos[i]; out->vel_mps[i] = s->vel[i]; out->att_rad[i] = s->att[i]; }
+    dVector3 tp;
+    dBodyGetRelPointPos(h->body, -h->tail_arm, 0, h->tail_z, tp);
+    for (int i = 0; i < 3; i++) out->tail_m[i] = tp[i];
+    double n[3];
+    out->ground_m = terrain_h(h, s->pos[0], s->pos[1], n);
+    out->gear_contacts = h->contacts;
+    out->hull_contact = h->hull_contact;
+}

@@ -1,0 +1,18 @@
+# Flight controller: codec unit tests (no plant), closed loop with the ODE model (no bus).
+add_executable(test_fc_codecs test_fc_codecs.c)
+target_compile_options(test_fc_codecs PRIVATE ${HIL_C_WARNINGS})
+target_link_libraries(test_fc_codecs PRIVATE flight_ctrl m)
+add_test(NAME flight_codecs COMMAND test_fc_codecs)
+
+if(TARGET plant_core)
+  add_executable(heli_loop heli_loop.c)
+  target_compile_options(heli_loop PRIVATE ${HIL_C_WARNINGS})
+  target_link_libraries(heli_loop PRIVATE flight_ctrl plant_core m)
+  set(_p ${CMAKE_SOURCE_DIR}/plant/params/helicopter.params)
+  set(_e ${CMAKE_SOURCE_DIR}/examples)
+  add_test(NAME flight_loop_square COMMAND heli_loop --params ${_p} --mission ${_e}/square.fcl --expect success)
+  add_test(NAME flight_loop_square_gusts_load COMMAND heli_loop --params ${_p} --mission ${_e}/square.fcl
+           --opt wind=gusts --opt load=on --expect success)
+  add_test(NAME flight_loop_sensor_loss COMMAND heli_loop --params ${_p} --mission ${_e}/square.fcl
+           --opt sensor_loss_at_s=20 --duration-s 80 --expect no-crash)
+endif()
