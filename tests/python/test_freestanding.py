@@ -1,0 +1,81 @@
+"""Firmware outside firmware/hal/ is freestanding: it compiles for the Cortex-M4 with
+no OS, and includes no OS or MCU header (only firmware/hal/ may)."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+FW = REPO / "firmware"
+DIRS = ["core", "joint_ctrl", "flight_ctrl", "proto"]
+CFLAGS = ["-mcpu=cortex-m4", "-mthumb", "-ffreestanding", "-std=c11", "-Wall", "-Wextra",
+          "-Wconversion", "-Werror"]
+INCLUDES = [FW, FW / "hal" / "include", *(FW / d for d in DIRS)]
+
+_INCLUDE_RE = re.compile(r'^\s*#\s*include\s*[<"]([^>"]+)[>"]', re.M)
+#: Headers an application may not include (OS, sockets, libc I/O and heap, MCU).
+_FORBIDDEN = re.compile(
+    r"^(sys/|linux/|arpa/|netinet/|net/|asm/|bits/"
+    r"|unistd\.h$|pthread\.h$|stdio\.h$|stdlib\.h$|fcntl\.h$|signal\.h$|poll\.h$|time\.h$"
+    r"|sched\.h$|semaphore\.h$|dlfcn\.h$|msgpack|hcan\.h$"
+    r"|stm32|core_cm|cmsis|system_stm32)",
+    re.I,
+)
+
+
+def c_sources() -> list[Path]:
+    return sorted(p for d in DIRS for p in (FW / d).rglob("*.c"))
+
+
+def forbidden_includes(root: Path) -> list[str]:
+    """``file:line: <header>`` for each forbidden include under root outside root/hal/."""
+    bad = []
+    for p in sorted(root.rglob("*")):
+        if p.suffix not in (".c", ".h") or "hal" in p.relative_to(root).parts[:1]:
+            continue
+        text = p.read_text(errors="replace")
+        # Drop comments so a header named in prose does not count.
+        text = re.sub(r"/\*.*?\*/", lambda m: "\n" * m.group(0).count("\n"), text, flags=re.S)
+        text = re.sub(r"//[^\n]*", "", text)
+        for m in _INCLUDE_RE.finditer(text):
+            if _FORBIDDEN.match(m.group(1)):
+                line = text.count("\n", 0, m.start()) + 1
+                bad.append(f"{p.relative_to(root)}:{line}: <{m.group(1)}>")
+    return bad
+
+
+def test_no_os_or_mcu_headers_outside_hal():
+    bad = forbidden_includes(FW)
+    assert not bad, "OS/MCU headers outside firmware/hal/:\n" + "\n".join(bad)
+
+
+def test_scanner_catches_forbidden(tmp_path):
+    """The scanner itself: catches real includes, ignores comments and hal/."""
+    (tmp_path / "app").mkdir()
+    (tmp_path / "hal" / "sim").mkdir(parents=True)
+    (tmp_path / "app" / "a.c").write_text(
+        '#include <stdint.h>\n/* #include <stdio.h> */\n// #include <unistd.h>\n'
+        '#include "x.h"\n  #  include <sys/socket.h>\n#include "stm32f4xx.h"\n')
+    (tmp_path / "app" / "b.h").write_text("#include <pthread.h>\n")
+    (tmp_path / "hal" / "sim" / "ok.c").write_text("#include <sys/socket.h>\n")
+    assert forbidden_includes(tmp_path) == [
+        "app/a.c:5: <sys/socket.h>", "app/a.c:6: <stm32f4xx.h>", "app/b.h:1: <pthread.h>"]
+
+
+@pytest.mark.skipif(not shutil.which("arm-none-eabi-gcc"),
+                    reason="arm-none-eabi-gcc missing: apt-get install gcc-arm-none-eabi")
+@pytest.mark.parametrize("src", c_sources(), ids=lambda p: str(p.relative_to(FW)))
+def test_compiles_freestanding_for_cortex_m4(src, tmp_path):
+    argv = ["arm-none-eabi-gcc", *CFLAGS, *(f"-I{d}" for d in INCLUDES), "-c", str(src),
+            "-o", str(tmp_path / "x.o")]
+    r = subprocess.run(argv, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, f"{src.relative_to(REPO)}:\n{r.stderr}"
+
+
+def test_there_is_firmware_to_check():
+    assert any(p.parent.name == "core" for p in c_sources()), "no firmware/core/*.c found"
