@@ -29,6 +29,7 @@ pytestmark = pytest.mark.hil
 TICK, ACK, HELLO, STOP = 0x1F000001, 0x1F000002, 0x1F000003, 0x1F000004
 KIND = {"joint": 1, "flight": 2, "host": 3, "echo": 4}
 WAIT_S = 20  # a hang fails the test after this, never blocks the suite
+ARM_PARAMS = Path(__file__).resolve().parents[2] / "plant" / "params" / "youbot_arm.params"
 
 
 class PyParticipant(threading.Thread):
@@ -151,9 +152,9 @@ def echo(bin_path, procs, base: str, k: int, node_id: int, *extra: str) -> subpr
 
 
 def plant(bin_path, procs, base: str, parts: list[str], tmp: Path, *extra: str,
-          duration: float | None = 0.2) -> subprocess.Popen:
-    """Start the plant with the null model; summary/bus log in tmp."""
-    argv = [str(bin_path("plant")), "--model", "null", "--base", base,
+          duration: float | None = 0.2, model: str = "null") -> subprocess.Popen:
+    """Start the plant (the null model unless told); summary/bus log in tmp."""
+    argv = [str(bin_path("plant")), "--model", model, "--base", base,
             "--summary", str(tmp / "summary.json"), "--bus-log", str(tmp / "bus.log"),
             "--hello-timeout-s", "10"]
     if duration is not None:
@@ -467,7 +468,8 @@ def _det_run(bin_path, procs, base: str, tmp: Path, extra: list[str]) -> tuple[s
     echo(bin_path, procs, base, 1, 1, "--kind", "joint", "--app-id", "0x181")
     echo(bin_path, procs, base, 2, 2, "--kind", "joint", "--app-id", "0x182")
     p = plant(bin_path, procs, base, ["j1:joint:1:1", "j2:joint:2:1", "host:host:127:1"], tmp,
-              "--log", str(tmp / "traj.log"), *extra, duration=0.3)
+              "--log", str(tmp / "traj.log"), "--params", str(ARM_PARAMS), *extra,
+              duration=0.3, model="youbot_arm")
     rc, err = finish(p)
     host.join(WAIT_S)
     assert rc == 0, err
@@ -475,9 +477,8 @@ def _det_run(bin_path, procs, base: str, tmp: Path, extra: list[str]) -> tuple[s
 
 
 def test_determinism(bin_path, procs, run_base, tmp_path):
-    """Two identical runs give byte-identical bus logs and trajectory logs."""
-    help_text = subprocess.run([str(bin_path("plant")), "--help"], capture_output=True,
-                               text=True, timeout=10).stdout
+    """Two identical runs (youbot_arm: the arm falls under gravity with zero drive)
+    give byte-identical bus logs and trajectory logs."""
     (tmp_path / "a").mkdir()
     (tmp_path / "b").mkdir()
     a = _det_run(bin_path, procs, run_base, tmp_path / "a", [])
@@ -485,4 +486,5 @@ def test_determinism(bin_path, procs, run_base, tmp_path):
     assert a[0] == b[0] and a[1] == b[1]
     assert len(a[0].splitlines()) > 600  # the host's bursts exceed the bit budget
     assert summary(tmp_path / "a")["frames_delayed_by_bitrate"] > 0
-    assert "--model" in help_text
+    rows = a[1].splitlines()
+    assert len(rows) > 300 and rows[-1].split(",")[1:11] != rows[2].split(",")[1:11]  # it moves
