@@ -13,6 +13,9 @@
  *     energy  --q Q --qd QD --seconds S [--dt DT]
  *     gravity --q Q                          joint torques holding the arm at rest
  *     bench   --steps N [--dt DT]            physics steps per second
+ *     sense   --q Q --qd QD [--tick K]       JOINT_SENSE/JOINT_SUPPLY of joints 1..5
+ *   --current-mA I (accel, sim): winding currents sent as JOINT_DRIVE frames
+ *   through the model's actuate(), i.e. the plant's motor path.
  *   Q, QD, T: five comma-separated numbers (rad, rad/s, N*m).
  * Bad input: one line "arm_probe: error: ..." on stderr, exit 2.
  */
@@ -23,6 +26,7 @@
 #include <string.h>
 #include <time.h>
 
+#include "hil_phys.h"
 #include "params.h"
 #include "youbot_arm.h"
 
@@ -140,12 +144,16 @@ static void ap_accel(ya_arm_t *arm, const double q[YA_N], const double qd[YA_N],
         a[i] = 2 * a2[i] - a1[i];
 }
 
-/* At rest the single step is exact (no velocity products), and the response
+/* At rest the single step is exact (no velocity products) except for the
+ * joints' constraint compliance, which costs a relative error of about
+ * CFM / h (the step solves (J M^-1 J^T + CFM/h) lambda = ...): hence the long
+ * default step h = 10 ms (the arm moves ~a h^2 ~ 1e-3 rad in it, far from
+ * the stops for the poses probed). The response
  * is affine in tau: a(tau) = a0 + Minv tau. Probe a0 and Minv's columns with
  * one step each from the same state and solve a(tau_g) = 0. */
-static void ap_gravity(ya_arm_t *arm, const double q[YA_N], double tau_g[YA_N])
+static void ap_gravity(ya_arm_t *arm, const double q[YA_N], double h, double tau_g[YA_N])
 {
-    const double h = 1e-4, unit = 1.0;
+    const double unit = 1.0;
     double zero[YA_N] = {0}, a0[YA_N], M[YA_N][YA_N + 1], qq[YA_N], qd1[YA_N];
     ya_set_state(arm, q, zero);
     ya_set_extra_torque(arm, zero);
@@ -195,7 +203,10 @@ int main(int argc, char **argv)
     const char *cmd = NULL;
     double q[YA_N] = {0}, qd[YA_N] = {0}, tau[YA_N] = {0};
     double h = 1e-5, seconds = 1.0, dt = 1e-3;
-    long steps = 100000, every = 1;
+    int h_given = 0;
+    long steps = 100000, every = 1, tick = 0;
+    double cur_mA[YA_N] = {0};
+    int have_current = 0;
     for (int k = 1; k < argc; k++) {
         const char *a = argv[k];
         const char *v = k + 1 < argc ? argv[k + 1] : NULL;
@@ -224,14 +235,21 @@ int main(int argc, char **argv)
                 ap_vec(a, v, qd);
             else if (!strcmp(a, "--tau"))
                 ap_vec(a, v, tau);
-            else if (!strcmp(a, "--h"))
+            else if (!strcmp(a, "--h")) {
                 h = ap_num(a, v, 0);
+                h_given = 1;
+            }
             else if (!strcmp(a, "--seconds"))
                 seconds = ap_num(a, v, 0);
             else if (!strcmp(a, "--dt"))
                 dt = ap_num(a, v, 0);
             else if (!strcmp(a, "--every"))
                 every = (long)ap_num(a, v, 0.5);
+            else if (!strcmp(a, "--current-mA")) {
+                ap_vec(a, v, cur_mA);
+                have_current = 1;
+            } else if (!strcmp(a, "--tick"))
+                tick = (long)ap_num(a, v, -0.5);
             else if (!strcmp(a, "--steps"))
                 steps = (long)ap_num(a, v, 0.5);
             else {
@@ -258,7 +276,49 @@ int main(int argc, char **argv)
     if (ya_create(&pf, opts, n_opts, &arm, err, sizeof(err)) != 0)
         ap_die(err);
 
-    if (!strcmp(cmd, "check")) {
+    void *self = arm;
+    if (have_current)
+        for (int i = 0; i < YA_N; i++) {
+            struct hil_phys_joint_drive_t d = {0};
+            if (fabs(cur_mA[i]) > 32767)
+                ap_die("--current-mA: each current must fit int16 mA");
+            d.winding_current_m_a = (int16_t)lround(cur_mA[i]);
+            d.motor_enable = 1;
+            d.joint = (uint8_t)(i + 1);
+            hal_can_frame_t f = {.id = HIL_PHYS_JOINT_DRIVE_FRAME_ID | HAL_CAN_EFF_FLAG,
+                                 .dlc = HIL_PHYS_JOINT_DRIVE_LENGTH};
+            hil_phys_joint_drive_pack(f.data, &d, sizeof(f.data));
+            pm_youbot_arm_ops.actuate(self, 1, i + 1, &f);
+        }
+    if (!strcmp(cmd, "sense")) {
+        ya_set_state(arm, q, qd);
+        printf("{\"joints\": [");
+        for (int j = 1; j <= YA_N; j++) {
+            hal_can_frame_t fr[4];
+            int n = pm_youbot_arm_ops.sense(self, 1, j, 0.0, (uint64_t)tick, fr, 4);
+            struct hil_phys_joint_sense_t s = {0};
+            struct hil_phys_joint_supply_t p = {0};
+            int have_supply = 0;
+            for (int k = 0; k < n; k++) {
+                uint32_t id = fr[k].id & HAL_CAN_EFF_MASK;
+                if (id == HIL_PHYS_JOINT_SENSE_FRAME_ID)
+                    hil_phys_joint_sense_unpack(&s, fr[k].data, fr[k].dlc);
+                else if (id == HIL_PHYS_JOINT_SUPPLY_FRAME_ID) {
+                    hil_phys_joint_supply_unpack(&p, fr[k].data, fr[k].dlc);
+                    have_supply = 1;
+                }
+            }
+            printf("%s{\"joint\": %d, \"frames\": %d, \"pos_ticks\": %d, \"motor_speed_rpm\": %d, "
+                   "\"hall_state\": %d, \"encoder_error\": %d",
+                   j > 1 ? ", " : "", s.joint, n, s.pos_ticks, s.motor_speed_rpm, s.hall_state,
+                   s.encoder_error);
+            if (have_supply)
+                printf(", \"supply_cV\": %u, \"temperature_dC\": %d", p.supply_c_v,
+                       p.temperature_d_c);
+            printf("}");
+        }
+        printf("]}\n");
+    } else if (!strcmp(cmd, "check")) {
         double A[YA_N], lo[YA_N], hi[YA_N];
         ya_armature(arm, A);
         ya_range(arm, lo, hi);
@@ -281,7 +341,7 @@ int main(int argc, char **argv)
         printf(", \"h\": %g}\n", h);
     } else if (!strcmp(cmd, "gravity")) {
         double g[YA_N];
-        ap_gravity(arm, q, g);
+        ap_gravity(arm, q, h_given ? h : 1e-2, g);
         printf("{");
         ap_print_vec("tau_g", g, 0);
         printf("}\n");
