@@ -56,8 +56,8 @@ HOST_KIND = 3
 
 
 def build_dir() -> Path:
-    """Where the executables are: ``$HIL_BUILD`` or ``build/``."""
-    return Path(os.environ.get("HIL_BUILD", REPO / "build"))
+    """Where the executables are: ``$HIL_BUILD_DIR`` (as the tests) or ``build/``."""
+    return Path(os.environ.get("HIL_BUILD_DIR") or os.environ.get("HIL_BUILD") or REPO / "build")
 
 
 def executable(name: str) -> Path:
@@ -106,6 +106,10 @@ class RunPlan:
     pin_cpu: int | None = None
     progress: bool = True
     extra_plant_args: list[str] = field(default_factory=list)
+    #: called every poll (~10 ms wall) with the sim time the trajectory log has
+    #: reached (None before the first row) and the started children; the fault
+    #: orchestrator (hil_bridge.campaign) kills/starts nodes from it.
+    on_poll: Any = None
 
     @property
     def monitor(self) -> str:
@@ -120,9 +124,11 @@ def plan(
     tag: str = "",
     pin_cpu: int | None = None,
     progress: bool = True,
+    monitor: str | None = None,
 ) -> RunPlan:
     """A :class:`RunPlan` with the scenario's plant options, nodes and host."""
     return RunPlan(
+        monitor_channel=monitor,
         scenario=scn,
         out_dir=out_dir,
         base=base or run_base(scn.transport),
@@ -403,6 +409,8 @@ def run_processes(p: RunPlan, run_dir: Path | None = None) -> dict[str, Any]:
                     break
             if failure:
                 break
+            if p.on_poll is not None:
+                p.on_poll(_traj_time(traj) if scn.trajectory else None, parts)
             if now >= next_prog:
                 t = _traj_time(traj) if scn.trajectory else None
                 if t is not None:
