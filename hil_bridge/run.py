@@ -110,11 +110,12 @@ class RunPlan:
     #: reached (None before the first row) and the started children; the fault
     #: orchestrator (hil_bridge.campaign) kills/starts nodes from it.
     on_poll: Any = None
+    monitor_channel: str | None = None
 
     @property
     def monitor(self) -> str:
-        """The monitor channel (k = 0)."""
-        return derive_channel(self.base, 0)
+        """The monitor channel: k = 0, or the one given (``can0`` for PyTrinamic)."""
+        return self.monitor_channel or derive_channel(self.base, 0)
 
 
 def plan(

@@ -907,3 +907,29 @@ def script_idle(host: Any) -> Generator[int, None, dict]:
     return {}
 
 
+
+
+# --------------------------------------------------------------------------- PyTrinamic
+
+
+def pytrinamic_interface(bus: can.BusABC, joint: int = 1, timeout_s: float = 5.0) -> Any:
+    """PyTrinamic's generic CAN TMCL interface (unmodified, from PyPI) on a
+    python-can bus of ours, e.g. the run's udp_multicast monitor channel.
+
+    ``CanTmclInterface`` is the base class of PyTrinamic's own adapters: each
+    subclass only opens a bus and sets a filter, so this one hands it ours. The
+    reply id of joint n is ``0x40 + n`` (PyTrinamic's host id); the filter
+    keeps exactly that id (python-can's udp_multicast also receives our own
+    requests).
+    """
+    from pytrinamic.connections.can_tmcl_interface import CanTmclInterface
+
+    host_id = TMCL_REPLY_BASE + joint
+
+    class HilCanTmclInterface(CanTmclInterface):
+        def __init__(self) -> None:
+            super().__init__(str(bus.channel_info), 1_000_000, host_id, joint, timeout_s)
+            bus.set_filters([{"can_id": host_id, "can_mask": 0x7FF, "extended": False}])
+            self._connection = bus
+
+    return HilCanTmclInterface()

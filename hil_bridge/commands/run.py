@@ -17,6 +17,7 @@ _EPILOG = """options after SCENARIO:
   --out DIR            output directory (required)
   --transport T        udp_multicast or socketcan (overrides bus.transport)
   --base CHANNEL       base channel of the run (default: a free one, hil_bridge.bus.run_base)
+  --monitor CHANNEL    monitor channel instead of the base's channel 0 (e.g. socketcan:can0)
   --set KEY=VALUE      override a scenario field (TOML value), repeatable
   --cpu N              pin every process of the run to CPU N
   --realtime           run paced to the wall clock (time.mode = realtime)
@@ -30,6 +31,7 @@ def common_parser(prog: str = "hil run") -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, type=Path)
     p.add_argument("--transport", choices=scenario_mod.TRANSPORTS)
     p.add_argument("--base")
+    p.add_argument("--monitor")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--cpu", type=int)
     p.add_argument("--realtime", action="store_true")

@@ -14,7 +14,7 @@ from hil_bridge.scenario import Scenario
 def run(scn: Scenario, out_dir: Path, args: argparse.Namespace) -> dict[str, Any]:
     """Run once, convert the bus log, write ``summary.json``."""
     p = plan(scn, out_dir, base=getattr(args, "base", None), pin_cpu=getattr(args, "cpu", None),
-             progress=not getattr(args, "quiet", False))
+             progress=not getattr(args, "quiet", False), monitor=getattr(args, "monitor", None))
     s = run_processes(p)
     s["seed"] = scn.seed
     s["outputs"] = recorder.finish_outputs(scn, out_dir)

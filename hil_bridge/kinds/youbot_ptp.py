@@ -127,7 +127,8 @@ def run(scn: Scenario, out_dir: Path, args: argparse.Namespace) -> dict[str, Any
     traj: dict[str, dict[str, np.ndarray]] = {}
     try:
         for mode in modes:
-            p = plan(scn, out_dir, base=base, tag=mode, pin_cpu=pin, progress=progress)
+            p = plan(scn, out_dir, base=base, tag=mode, pin_cpu=pin, progress=progress,
+                     monitor=getattr(args, "monitor", None))
             p.host_options = {**hopts, "mode": mode}
             p.plant_options = {**scn.plant_options, "q0": _q0_opt(start)}
             s = run_processes(p, out_dir / mode)
