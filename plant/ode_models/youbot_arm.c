@@ -62,6 +62,7 @@ struct ya_arm {
     int noise_ticks, delay_ticks;
     uint64_t rng;
     double q0[YA_N];
+    double start_q[YA_N], start_qd[YA_N]; /* last ya_set_state */
 
     double c5_m[3]; /* merged link-5 centre of mass in the link-5 frame */
     dWorldID world;
@@ -72,7 +73,7 @@ struct ya_arm {
     double tau_motor_Nm[YA_N];
     double q_unwrapped[YA_N], q_last_raw[YA_N];
     double t_s;
-    double hist_q[YA_HIST][YA_N];
+    double hist_q[YA_HIST][YA_N], hist_qd[YA_HIST][YA_N];
     unsigned long hist_n;
 };
 
@@ -521,6 +522,8 @@ void ya_set_state(ya_arm_t *a, const double q[YA_N], const double qd[YA_N])
         dBodySetAngularVel(a->body[i], w[0], w[1], w[2]);
         memcpy(po, p[i], sizeof(po));
         a->q_unwrapped[i] = q[i];
+        a->start_q[i] = q[i];
+        a->start_qd[i] = qd[i];
     }
     for (int i = 0; i < YA_N; i++)
         if (a->hinge[i])
@@ -767,6 +770,8 @@ int ya_step(ya_arm_t *a, double h)
         a->q_last_raw[i] = raw;
     }
     memcpy(a->hist_q[a->hist_n % YA_HIST], a->q_unwrapped, sizeof(a->hist_q[0]));
+    for (int i = 0; i < YA_N; i++)
+        a->hist_qd[a->hist_n % YA_HIST][i] = dJointGetHingeAngleRate(a->hinge[i]);
     a->hist_n++;
     return 0;
 }
@@ -911,13 +916,18 @@ static int ya_op_sense(void *self, int node_kind, int node_id, double t_s, uint6
     int i = node_id - 1;
     const ya_joint_t *j = &a->j[i];
     double q = a->q_unwrapped[i];
-    if (a->delay_ticks > 0) {
-        if (a->hist_n > (unsigned long)a->delay_ticks)
-            q = a->hist_q[(a->hist_n - 1 - (unsigned long)a->delay_ticks) % YA_HIST][i];
-        else
-            q = a->q0[i];
-    }
     double qd = dJointGetHingeAngleRate(a->hinge[i]);
+    if (a->delay_ticks > 0) {
+        /* the state delay_ticks steps ago (the start state before that) */
+        if (a->hist_n > (unsigned long)a->delay_ticks) {
+            unsigned long h = (a->hist_n - 1 - (unsigned long)a->delay_ticks) % YA_HIST;
+            q = a->hist_q[h][i];
+            qd = a->hist_qd[h][i];
+        } else {
+            q = a->start_q[i];
+            qd = a->start_qd[i];
+        }
+    }
     double motor_rad = j->dir * j->ratio * q;
     double ticks = floor(motor_rad / (2 * YA_PI) * j->ticks_per_rev + 0.5);
     if (a->noise_ticks > 0)

@@ -13,7 +13,9 @@
  *     energy  --q Q --qd QD --seconds S [--dt DT]
  *     gravity --q Q                          joint torques holding the arm at rest
  *     bench   --steps N [--dt DT]            physics steps per second
- *     sense   --q Q --qd QD [--tick K]       JOINT_SENSE/JOINT_SUPPLY of joints 1..5
+ *     sense   --q Q --qd QD [--tau T --steps N] [--tick K]
+ *                                            JOINT_SENSE/JOINT_SUPPLY of joints 1..5
+ *                                            (after N steps of DT under T)
  *   --current-mA I (accel, sim): winding currents sent as JOINT_DRIVE frames
  *   through the model's actuate(), i.e. the plant's motor path.
  *   Q, QD, T: five comma-separated numbers (rad, rad/s, N*m).
@@ -203,7 +205,7 @@ int main(int argc, char **argv)
     const char *cmd = NULL;
     double q[YA_N] = {0}, qd[YA_N] = {0}, tau[YA_N] = {0};
     double h = 1e-5, seconds = 1.0, dt = 1e-3;
-    int h_given = 0;
+    int h_given = 0, steps_given = 0;
     long steps = 100000, every = 1, tick = 0;
     double cur_mA[YA_N] = {0};
     int have_current = 0;
@@ -250,8 +252,10 @@ int main(int argc, char **argv)
                 have_current = 1;
             } else if (!strcmp(a, "--tick"))
                 tick = (long)ap_num(a, v, -0.5);
-            else if (!strcmp(a, "--steps"))
+            else if (!strcmp(a, "--steps")) {
                 steps = (long)ap_num(a, v, 0.5);
+                steps_given = 1;
+            }
             else {
                 char m[96];
                 snprintf(m, sizeof(m), "unknown option %s", a);
@@ -292,6 +296,9 @@ int main(int argc, char **argv)
         }
     if (!strcmp(cmd, "sense")) {
         ya_set_state(arm, q, qd);
+        ya_set_extra_torque(arm, tau);
+        for (long k = 0; steps_given && k < steps; k++)
+            ya_step(arm, dt);
         printf("{\"joints\": [");
         for (int j = 1; j <= YA_N; j++) {
             hal_can_frame_t fr[4];

@@ -435,3 +435,35 @@ def test_encoder_noise_is_seeded(probe) -> None:
         x["pos_ticks"] - c["pos_ticks"] for x, c in zip(a["joints"], clean["joints"], strict=True)
     ]
     assert all(abs(d) <= 50 for d in diffs) and any(d != 0 for d in diffs)
+
+
+def test_encoder_delay(probe) -> None:
+    """encoder_delay_ticks=D reports the state of D steps ago: after 120 steps
+    with D = 20 the frames equal the undelayed ones after 100 steps; before D
+    steps have passed, the start state."""
+    q, qd = "0.1,0.2,0.3,0.4,0.5", "1,1,1,1,1"
+    late = probe(
+        "sense",
+        "--q",
+        q,
+        "--qd",
+        qd,
+        "--steps",
+        "120",
+        opts=("friction=off", "encoder_delay_ticks=20"),
+    )
+    ref = probe("sense", "--q", q, "--qd", qd, "--steps", "100")
+    assert late == ref
+    early = probe(
+        "sense",
+        "--q",
+        q,
+        "--qd",
+        qd,
+        "--steps",
+        "10",
+        opts=("friction=off", "encoder_delay_ticks=20"),
+    )
+    start = probe("sense", "--q", q, "--qd", qd)
+    assert early == start
+    assert late != start
