@@ -31,26 +31,32 @@ int32_t fx_ramp_vel_step(fx_ramp_t *r, int32_t v_target_rpm, int32_t vmax_rpm,
     int64_t vmax = fx_clip_i64((int64_t)fx_abs_sat_i32(vmax_rpm) * 1000, 0, FX_RAMP_VMAX_MRPM);
     int64_t tgt = fx_clip_i64((int64_t)v_target_rpm * 1000, -vmax, vmax);
     int64_t dv = dv_step(acc_rpm_s, dt_us);
+    int64_t v0 = r->v_mrpm;
     if (r->v_mrpm < tgt)
         r->v_mrpm = (tgt - r->v_mrpm > dv) ? r->v_mrpm + dv : tgt;
     else if (r->v_mrpm > tgt)
         r->v_mrpm = (r->v_mrpm - tgt > dv) ? r->v_mrpm - dv : tgt;
-    r->pos_pu += r->v_mrpm * (dt_us < 0 ? 0 : dt_us);
+    r->pos_pu += (v0 + r->v_mrpm) * (dt_us < 0 ? 0 : dt_us) / 2; /* trapezoidal */
     return fx_ramp_vel_rpm(r);
 }
 
-/* Highest speed (mrpm) from which a stop within d_pu is possible at acc:
- * v^2 / (2 a) = d, a in mrpm/us = acc/1000 -> v = sqrt(d * acc / 500). */
-static int64_t v_brake_mrpm(int64_t d_pu, int32_t acc_rpm_s, int64_t vmax)
+/* Highest end-of-step speed (mrpm) from which the ramp can still stop at
+ * the target: with the position integrated trapezoidally over the step,
+ * d' = d - (v0 + v1)/2*dt and v1^2 = 2 a d'  =>
+ * v1 = (-a dt + sqrt((a dt)^2 + 8 a (d - v0 dt/2))) / 2, a = acc/1000 mrpm/us. */
+static int64_t v_brake_mrpm(int64_t d_pu, int64_t v0, int64_t dt, int32_t acc_rpm_s, int64_t vmax, int64_t dv)
 {
     if (acc_rpm_s <= 0) return 0;
-    uint64_t d = (uint64_t)d_pu;
-    /* vmax^2 * 500 / acc: beyond that distance the answer is vmax. */
-    uint64_t vm = (uint64_t)vmax;
-    uint64_t d_cap = vm * vm / (uint64_t)acc_rpm_s * 500u;
-    if (d >= d_cap) return vmax;
-    uint64_t v = fx_isqrt_u64(d * (uint64_t)acc_rpm_s / 500u);
-    return (int64_t)v < vmax ? (int64_t)v : vmax;
+    int64_t rem = d_pu - v0 * dt / 2;
+    if (rem <= 0) return 0;
+    uint64_t vm = (uint64_t)vmax + (uint64_t)dv;
+    uint64_t d_cap = vm * vm / (uint64_t)acc_rpm_s * 500u; /* braking distance from vmax */
+    if ((uint64_t)rem >= d_cap) return vmax;
+    uint64_t r = (uint64_t)rem, acc = (uint64_t)acc_rpm_s;
+    uint64_t eight_a_d = (r / 125u) * acc + (r % 125u) * acc / 125u; /* 8*(acc/1000)*rem */
+    uint64_t root = fx_isqrt_u64((uint64_t)(dv * dv) + eight_a_d);
+    int64_t v1 = ((int64_t)root - dv) / 2;
+    return v1 < 0 ? 0 : (v1 < vmax ? v1 : vmax);
 }
 
 int32_t fx_ramp_pos_step(fx_ramp_t *r, int32_t target_ticks, int32_t vmax_rpm,
@@ -62,26 +68,29 @@ int32_t fx_ramp_pos_step(fx_ramp_t *r, int32_t target_ticks, int32_t vmax_rpm,
     int64_t d = tgt - r->pos_pu;
     int64_t dv = dv_step(acc_rpm_s, dt_us);
     int64_t sgn = d > 0 ? 1 : (d < 0 ? -1 : 0);
-    int64_t vdes = sgn * v_brake_mrpm(d * sgn, acc_rpm_s, vmax);
-    int64_t v = r->v_mrpm;
     if (sgn == 0) {
-        v = 0;
-    } else if (v * sgn < 0) {
-        v += sgn * dv;                          /* moving away: turn at a */
-    } else if (v * sgn < vdes * sgn) {
-        int64_t room = (vdes - v) * sgn;        /* speed up by at most a*dt */
-        v += sgn * (room > dv ? dv : room);
-    } else {
-        v = vdes;                               /* brake along the profile */
-    }
-    int64_t step = v * dt;
-    if (sgn == 0 || (sgn > 0 && step >= d) || (sgn < 0 && step <= d)) {
-        r->pos_pu = tgt;
         r->v_mrpm = 0;
         return 0;
     }
-    r->pos_pu += step;
-    r->v_mrpm = v;
+    /* Work toward +: dd > 0 distance, vv velocity toward the target. */
+    int64_t dd = d * sgn, vv = r->v_mrpm * sgn, vn;
+    if (vv < 0) {
+        vn = vv + dv; /* moving away: turn around at a */
+        if (vn > 0) vn = 0;
+    } else {
+        int64_t vb = v_brake_mrpm(dd, vv, dt, acc_rpm_s, vmax, dv);
+        vn = vv + dv < vmax ? vv + dv : vmax; /* speed up by at most a*dt */
+        if (vv > vmax) vn = vv - dv > vmax ? vv - dv : vmax; /* vmax lowered */
+        if (vb < vn) vn = vb;                 /* brake along the profile */
+    }
+    int64_t step = (vv + vn) * dt / 2;
+    if (step >= dd || (step <= 0 && vn <= 0 && vv >= 0)) {
+        r->pos_pu = tgt; /* arrives within this step: snap */
+        r->v_mrpm = 0;
+        return 0;
+    }
+    r->pos_pu += step * sgn;
+    r->v_mrpm = vn * sgn;
     return fx_ramp_vel_rpm(r);
 }
 

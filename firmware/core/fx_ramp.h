@@ -7,10 +7,11 @@
  * 1 mrpm for 1 us moves 1 pu, so pu per encoder tick = 60e9/ticks_per_rev
  * (15,000,000 at 4000 ticks/rev) and integration is exact.
  *
- * Position ramp (v-ramp mode): trapezoid towards the target; it brakes on
- * v_des = sqrt(2*a*|d|) (deceleration may follow v_des immediately so the
- * discretisation never overshoots), accelerates by at most a*dt, and snaps to
- * the target when the next step would reach or pass it.
+ * Position ramp (v-ramp mode): trapezoid towards the target. Position is
+ * integrated trapezoidally ((v0 + v1)/2 * dt); each step accelerates by at
+ * most a*dt, never exceeds vmax, and never exceeds the highest end-of-step
+ * speed from which a stop at deceleration a still reaches the target
+ * exactly; it snaps to the target when the step would reach or pass it.
  */
 #ifndef FX_RAMP_H
 #define FX_RAMP_H

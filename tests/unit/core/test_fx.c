@@ -1,0 +1,74 @@
+/* test_fx.c - core edge cases: saturation, rounding, isqrt, CRC vector,
+ * PID clip/windup corners. The numpy comparisons are in tests/python. */
+#include <stdio.h>
+#include <string.h>
+
+#include "fx.h"
+#include "fx_crc.h"
+#include "fx_filt.h"
+#include "fx_pid.h"
+#include "fx_ramp.h"
+
+static int failures;
+#define CHECK(c)                                                        \
+    do {                                                                \
+        if (!(c)) {                                                     \
+            failures++;                                                 \
+            fprintf(stderr, "%s:%d: CHECK(%s) failed\n", __FILE__, __LINE__, #c); \
+        }                                                               \
+    } while (0)
+
+int main(void)
+{
+    CHECK(fx_add_sat_i32(INT32_MAX, 1) == INT32_MAX);
+    CHECK(fx_sub_sat_i32(INT32_MIN, 1) == INT32_MIN);
+    CHECK(fx_abs_sat_i32(INT32_MIN) == INT32_MAX);
+    CHECK(fx_muldiv_trunc_i32(-7, 1, 2) == -3);
+    CHECK(fx_muldiv_round_i32(-7, 1, 2) == -4 && fx_muldiv_round_i32(7, 1, 2) == 4);
+    CHECK(fx_muldiv_trunc_i32(INT32_MAX, 4, 1) == INT32_MAX);
+    for (uint64_t x = 0; x < 100000; x++) {
+        uint64_t r = fx_isqrt_u64(x);
+        CHECK(r * r <= x && (r + 1) * (r + 1) > x);
+        if (failures) break;
+    }
+    CHECK(fx_isqrt_u64(UINT64_MAX) == 4294967295u);
+    CHECK(fx_crc32(0, "123456789", 9) == 0xCBF43926u);
+    CHECK(fx_crc32(fx_crc32(0, "12345", 5), "6789", 4) == 0xCBF43926u);
+    CHECK(fx_blend_i32(100, 200, 0, 0) == 200);
+    CHECK(fx_blend_i32(100, 200, -50, 100) == 150);
+    CHECK(fx_blend_i32(100, 200, INT32_MIN, 100) == 200);
+
+    /* PID: extreme error and gains saturate instead of wrapping. */
+    fx_pid_t s;
+    fx_pid_reset(&s);
+    fx_pid_gains_t g = {65535, 65535, 65535, 1000};
+    int32_t e = fx_pid_error_i32(INT32_MAX, INT32_MAX, INT32_MIN);
+    CHECK(e == INT32_MAX);
+    CHECK(fx_pid_step_i32(&s, &g, e, 32767, 65536) == 32767);
+    CHECK(fx_pid_step_i32(&s, &g, -e, 32767, 65536) == -32767);
+    /* I = 0 keeps the sum at 0 */
+    fx_pid_gains_t g0 = {0, 0, 0, 1000};
+    fx_pid_reset(&s);
+    for (int k = 0; k < 10; k++) (void)fx_pid_step_i32(&s, &g0, 1000, 100, 65536);
+    CHECK(s.esum == 0);
+    /* first step after reset: no derivative kick */
+    fx_pid_gains_t gd = {0, 0, 256, 0};
+    fx_pid_reset(&s);
+    CHECK(fx_pid_step_i32(&s, &gd, 500, 10000, 65536) == 0);
+    CHECK(fx_pid_step_i32(&s, &gd, 700, 10000, 65536) == 200);
+
+    /* ramp: reaches the target exactly and stops */
+    fx_ramp_t r;
+    fx_ramp_init(&r, 4000);
+    fx_ramp_reset(&r, 0, 0);
+    int k;
+    for (k = 0; k < 100000 && !fx_ramp_pos_done(&r, -12345); k++) (void)fx_ramp_pos_step(&r, -12345, 4000, 2000, 1000);
+    CHECK(fx_ramp_pos_ticks(&r) == -12345 && fx_ramp_vel_rpm(&r) == 0);
+    CHECK(fx_pos_end(100, 104, 5, -500, 500) && !fx_pos_end(100, 106, 5, 0, 500) && !fx_pos_end(100, 100, 5, 501, 500));
+
+    CHECK(fx_p2v_mV(32767, 32767, 24000) == 24000 && fx_p2v_mV(-16384, 32767, 24000) == -12000);
+
+    if (failures) fprintf(stderr, "%d failures\n", failures);
+    else printf("test_fx: all passed\n");
+    return failures ? 1 : 0;
+}
