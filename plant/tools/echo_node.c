@@ -6,9 +6,11 @@
  * `hil bench plant`: the plant's lockstep cost without control work.
  *
  *   echo_node --channel CH --node-id N [--kind echo|joint] [--period P]
- *             [--io-frames N] [--app-id ID] [--idle-timeout-s S]
+ *             [--io-frames N] [--app-id ID] [--idle-timeout-s S] [--watch-pid PID]
+ * (--bus is an alias of --channel, as the other node mains spell it.)
  */
 #include <errno.h>
+#include <signal.h>
 #include <getopt.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -55,10 +57,12 @@ int main(int argc, char **argv)
         {"kind", required_argument, 0, 'k'},    {"period", required_argument, 0, 'p'},
         {"io-frames", required_argument, 0, 'i'}, {"app-id", required_argument, 0, 'a'},
         {"idle-timeout-s", required_argument, 0, 't'}, {"help", no_argument, 0, 'h'},
+        {"bus", required_argument, 0, 'c'}, {"watch-pid", required_argument, 0, 'w'},
         {0, 0, 0, 0},
     };
     const char *channel = NULL;
     long node_id = -1, kind = 4, period = 1, io_frames = 1, app_id = -1, idle_s = 60;
+    long watch_pid = 0;
     int bad = 0, c;
     opterr = 0;
     while ((c = getopt_long(argc, argv, ":h", opts, NULL)) != -1) {
@@ -75,12 +79,15 @@ int main(int argc, char **argv)
         case 'i': io_frames = num(optarg, 0, ECHO_MAX_OUT - 2, &bad); break;
         case 'a': app_id = num(optarg, 0, 0x7FF, &bad); break;
         case 't': idle_s = num(optarg, 1, 86400, &bad); break;
+        case 'w': watch_pid = num(optarg, 1, 4194304, &bad); break;
         case 'h':
             printf("usage: echo_node --channel CH --node-id N [--kind echo|joint] [--period P]\n"
                    "                 [--io-frames N] [--app-id ID] [--idle-timeout-s S]\n"
+                   "                 [--watch-pid PID]\n"
                    "A lockstep participant with no work: HELLO, then per SIM_TICK N I/O frames\n"
                    "(JOINT_DRIVE, zeros; default 1 like a joint), optionally one application\n"
-                   "frame with id ID, and SIM_ACK. Exits 0 on SIM_STOP, 1 after S s silence.\n");
+                   "frame with id ID, and SIM_ACK. Exits 0 on SIM_STOP, 1 after S s silence\n"
+                   "(default 60) or when process PID is gone.\n");
             return 0;
         default: return fail("unknown option or missing value", argv[optind - 1]);
         }
@@ -117,6 +124,12 @@ int main(int argc, char **argv)
             return 1;
         }
         if (r == 0) {
+            if (watch_pid > 0 && kill((pid_t)watch_pid, 0) < 0 && errno == ESRCH) {
+                fprintf(stderr, "echo_node %ld: watched process %ld is gone, exiting\n", node_id,
+                        watch_pid);
+                hcan_close(bus);
+                return 1;
+            }
             if (now_us() - last_rx > idle_s * 1000000) {
                 fprintf(stderr, "echo_node %ld: no frame for %ld s, exiting\n", node_id, idle_s);
                 hcan_close(bus);
