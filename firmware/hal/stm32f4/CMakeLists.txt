@@ -17,7 +17,7 @@ foreach(dir firmware/proto firmware/core firmware/joint_ctrl firmware/flight_ctr
 endforeach()
 # Static position-dependent code on the board (the host build makes some of
 # these PIC for ctypes).
-foreach(t fx_core hil_proto)
+foreach(t fx_core hil_proto jc_app flight_ctrl)
   if(TARGET ${t})
     set_target_properties(${t} PROPERTIES POSITION_INDEPENDENT_CODE OFF)
   endif()
@@ -59,7 +59,16 @@ foreach(t joint_ctrl jc_app fx_core hil_proto)
     list(APPEND JOINT_LIBS ${t})
   endif()
 endforeach()
-board_image(joint_ctrl SOURCES main_joint.c LIBS ${JOINT_LIBS})
+# The PIL joint image reuses the sim HAL's board model (same source).
+set(HIL_BOARD_JOINT 1 CACHE STRING "Joint number (1..5) of the joint_ctrl board image")
+set(JBM_DIR ${CMAKE_SOURCE_DIR}/firmware/hal/sim/joint)
+if(TARGET jc_app AND EXISTS ${JBM_DIR}/jbm.c)
+  board_image(joint_ctrl SOURCES main_joint.c ${JBM_DIR}/jbm.c LIBS ${JOINT_LIBS} m)
+  target_include_directories(board_joint_ctrl PRIVATE ${JBM_DIR})
+  target_compile_definitions(board_joint_ctrl PRIVATE JOINT_NODE_ID=${HIL_BOARD_JOINT})
+else()
+  message(WARNING "joint application or board model missing: no joint_ctrl image")
+endif()
 
 # ---- flight_ctrl ----
 set(FLIGHT_LIBS board_hal)
@@ -68,7 +77,11 @@ foreach(t flight_ctrl fc_app fx_core hil_proto)
     list(APPEND FLIGHT_LIBS ${t})
   endif()
 endforeach()
-board_image(flight_ctrl SOURCES main_flight.c LIBS ${FLIGHT_LIBS})
+if(TARGET flight_ctrl)
+  board_image(flight_ctrl SOURCES main_flight.c LIBS ${FLIGHT_LIBS})
+else()
+  message(WARNING "flight application missing: no flight_ctrl image")
+endif()
 
 # ---- golden-vector image for qemu (netduinoplus2), same sources as the
 #      host runner tests/qemu ----

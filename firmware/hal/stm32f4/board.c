@@ -23,6 +23,9 @@
 
 extern uint8_t _nvm_bank0[], _nvm_bank1[];
 
+/* Copy of a bank for partial rewrites (flash_nvm.h); CCM keeps it out of
+ * the main SRAM budget. */
+static uint32_t s_rmw[FLASH_NVM_BANK_BYTES / 4u] __attribute__((section(".ccmbss")));
 static volatile uint32_t s_ms;
 static uint32_t s_ticks_per_us;
 static board_t *s_board; /* for the interrupt handlers */
@@ -192,6 +195,7 @@ int board_init(board_t *b, const bxcan_filter_t *filters, uint32_t n_filters)
 
     int rc = flash_nvm_init(&b->nvm, FLASH_R, _nvm_bank0, 1u, _nvm_bank1, 2u);
     b->nvm.before_erase = erase_kick;
+    b->nvm.rmw_buf = s_rmw;
     if (rc != 0) {
         return rc;
     }

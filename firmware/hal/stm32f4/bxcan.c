@@ -157,6 +157,7 @@ int bxcan_set_filters(bxcan_t *dev, const bxcan_filter_t *filters, uint32_t n)
     r->FS1R |= bank_bits;   /* 32-bit scale */
     r->FFA1R &= ~bank_bits; /* FIFO 0 */
     r->FA1R |= active;
+    hw_wait_step(dev); /* FINIT has no acknowledge; let a model see the window */
     r->FMR = 14u << BXCAN_FMR_CAN2SB_SHIFT;
     return 0;
 }
@@ -247,7 +248,14 @@ static void tx_service(bxcan_t *dev)
     if (clear != 0u) {
         r->TSR = clear;
     }
-    uint32_t empty = (tsr >> 26) & 7u;
+    /* Free: TME set and TXRQ clear (hardware clears TXRQ when the box
+     * empties; checking both also covers a TSR read just after a request). */
+    uint32_t empty = 0;
+    for (uint32_t m = 0; m < 3u; m++) {
+        if ((tsr & BXCAN_TSR_TME(m)) != 0u && (r->TX[m].TIR & BXCAN_TIR_TXRQ) == 0u) {
+            empty |= 1u << m;
+        }
+    }
     while (dev->tx_tail != dev->tx_head && empty != 0u) {
         uint32_t m = (empty & 1u) != 0u ? 0u : ((empty & 2u) != 0u ? 1u : 2u);
         write_mailbox(&r->TX[m], &dev->tx[dev->tx_tail & (BXCAN_TX_RING - 1u)]);

@@ -6,7 +6,8 @@
  * The driver is handed its register block by pointer (the board passes
  * CAN1's address; host tests pass a fake struct) and never spins without a
  * bound: every wait polls at most BXCAN_WAIT_POLLS times and calls
- * dev->hw_poll (NULL on the board; the test's hardware model otherwise).
+ * dev->hw_poll (NULL on the board; the test's hardware model otherwise),
+ * which is also called once inside the filter-init (FINIT) window.
  *
  * Concurrency on the board: bxcan_isr_rx() runs in the CAN1_RX0 interrupt,
  * bxcan_isr_tx() in CAN1_TX; the application side calls bxcan_recv() and

@@ -71,12 +71,27 @@ static void relock(flash_nvm_t *dev)
     dev->regs->CR = FLASH_CR_LOCK;
 }
 
+/* Before an operation: wait for BSY only; unlock() then clears stale error
+ * flags of an earlier operation, which must not fail this one. */
+static int wait_not_busy(flash_nvm_t *dev)
+{
+    for (uint32_t i = 0; i < FLASH_NVM_WAIT_POLLS; i++) {
+        if (dev->hw_poll != NULL) {
+            dev->hw_poll(dev->hw_ctx);
+        }
+        if ((dev->regs->SR & FLASH_SR_BSY) == 0u) {
+            return 0;
+        }
+    }
+    return -ETIMEDOUT;
+}
+
 int flash_erase_sector(flash_nvm_t *dev, uint8_t sector)
 {
     if (sector > 11u) {
         return -EINVAL;
     }
-    int rc = wait_idle(dev);
+    int rc = wait_not_busy(dev);
     if (rc == 0) {
         rc = unlock(dev);
     }
@@ -100,7 +115,7 @@ int flash_program_word(flash_nvm_t *dev, volatile uint32_t *addr, uint32_t value
     if (((uintptr_t)addr & 3u) != 0u) {
         return -EINVAL;
     }
-    int rc = wait_idle(dev);
+    int rc = wait_not_busy(dev);
     if (rc == 0) {
         rc = unlock(dev);
     }
@@ -147,14 +162,34 @@ int flash_nvm_read(void *ctx, uint32_t offset, void *buf, uint32_t len)
     return 0;
 }
 
-/* Program every word of the bank whose wanted value differs from flash. */
-static int program_bank(flash_nvm_t *dev, uint32_t b, const uint32_t *want, uint32_t first_word,
-                        uint32_t n_words)
+/* Word w of the bank as it should read after writing src at [in_bank,
+ * in_bank+n): the new bytes inside the range, base outside (base NULL:
+ * blank 0xFF). */
+static uint32_t want_word(const uint8_t *base, uint32_t w, uint32_t in_bank, const uint8_t *src, uint32_t n)
+{
+    uint32_t v = 0;
+    for (uint32_t k = 0; k < 4u; k++) {
+        uint32_t at = 4u * w + k;
+        uint8_t byte;
+        if (at >= in_bank && at < in_bank + n) {
+            byte = src[at - in_bank];
+        } else {
+            byte = base != NULL ? base[at] : 0xFFu;
+        }
+        v |= (uint32_t)byte << (8u * k);
+    }
+    return v;
+}
+
+/* Program every word in [w0, w1) whose wanted value differs from flash. */
+static int program_range(flash_nvm_t *dev, uint32_t b, const uint8_t *base, uint32_t w0, uint32_t w1,
+                         uint32_t in_bank, const uint8_t *src, uint32_t n)
 {
     volatile uint32_t *mem = (volatile uint32_t *)(void *)dev->bank_mem[b];
-    for (uint32_t w = first_word; w < first_word + n_words; w++) {
-        if (mem[w] != want[w]) {
-            int rc = flash_program_word(dev, &mem[w], want[w]);
+    for (uint32_t w = w0; w < w1; w++) {
+        uint32_t want = want_word(base, w, in_bank, src, n);
+        if (mem[w] != want) {
+            int rc = flash_program_word(dev, &mem[w], want);
             if (rc != 0) {
                 return rc;
             }
@@ -166,6 +201,7 @@ static int program_bank(flash_nvm_t *dev, uint32_t b, const uint32_t *want, uint
 static int write_in_bank(flash_nvm_t *dev, uint32_t b, uint32_t in_bank, const uint8_t *src, uint32_t n)
 {
     const uint8_t *mem = dev->bank_mem[b];
+    const uint32_t words = FLASH_NVM_BANK_BYTES / 4u;
     /* In place when every new byte only clears bits of the old one. */
     bool in_place = true;
     for (uint32_t i = 0; i < n; i++) {
@@ -174,20 +210,29 @@ static int write_in_bank(flash_nvm_t *dev, uint32_t b, uint32_t in_bank, const u
             break;
         }
     }
-    uint8_t *img = (uint8_t *)dev->buf;
-    memcpy(img, mem, FLASH_NVM_BANK_BYTES);
-    memcpy(img + in_bank, src, n);
-    uint32_t first_word = in_bank / 4u;
-    uint32_t last_word = (in_bank + n + 3u) / 4u;
-    if (!in_place) {
-        int rc = flash_erase_sector(dev, dev->sector[b]);
-        if (rc != 0) {
-            return rc;
+    int rc;
+    if (in_place) {
+        rc = program_range(dev, b, mem, in_bank / 4u, (in_bank + n + 3u) / 4u, in_bank, src, n);
+    } else {
+        bool outside_blank = true;
+        for (uint32_t i = 0; i < FLASH_NVM_BANK_BYTES && outside_blank; i++) {
+            if ((i < in_bank || i >= in_bank + n) && mem[i] != 0xFFu) {
+                outside_blank = false;
+            }
         }
-        first_word = 0;
-        last_word = FLASH_NVM_BANK_BYTES / 4u;
+        const uint8_t *base = NULL;
+        if (!outside_blank) {
+            if (dev->rmw_buf == NULL) {
+                return -ENOSPC;
+            }
+            memcpy(dev->rmw_buf, mem, FLASH_NVM_BANK_BYTES);
+            base = (const uint8_t *)dev->rmw_buf;
+        }
+        rc = flash_erase_sector(dev, dev->sector[b]);
+        if (rc == 0) {
+            rc = program_range(dev, b, base, 0, words, in_bank, src, n);
+        }
     }
-    int rc = program_bank(dev, b, dev->buf, first_word, last_word - first_word);
     if (rc != 0) {
         return rc;
     }

@@ -8,10 +8,12 @@
  * double-buffered scheme of the sim NVM: write the older slot, then it is
  * the newer) loses at most the copy being written when power fails.
  *
- * A write that only clears bits is programmed in place; otherwise the bank
- * is read into RAM, the sector erased (typ. 250 ms, max 500 ms for 16 KiB:
- * the core stalls on the flash meanwhile, so write when the motor is off)
- * and the bank programmed back with the new bytes. Every write is read back.
+ * A write that only clears bits is programmed in place. Otherwise the
+ * sector is erased (typ. 250 ms, max 500 ms for 16 KiB: the core stalls on
+ * the flash meanwhile, so write when the motor is off) and programmed with
+ * the new bytes; bytes of the bank outside the write are kept: when they are
+ * all blank (the store rewrites a whole slot) nothing needs copying, else the
+ * bank goes through rmw_buf (NULL: -ENOSPC). Every write is read back.
  *
  * The driver takes the register block and the banks' memory by pointer:
  * host tests hand it a fake (tests/unit/board).
@@ -24,7 +26,7 @@
 #include "stm32f4_regs.h"
 
 #ifndef FLASH_NVM_BANK_BYTES
-#define FLASH_NVM_BANK_BYTES 2048u /* per bank; the RAM copy for erase is this big */
+#define FLASH_NVM_BANK_BYTES 4096u /* per bank = JC_STORE_SLOT_SIZE */
 #endif
 #define FLASH_NVM_WAIT_POLLS 50000000u /* a bound well above a 16 KiB erase */
 
@@ -43,8 +45,8 @@ typedef struct flash_nvm {
     void *hw_ctx;
     void (*before_erase)(void *ctx); /* e.g. kick the watchdog; may be NULL */
     void *erase_ctx;
+    uint32_t *rmw_buf; /* FLASH_NVM_BANK_BYTES, only for partial rewrites; may be NULL */
     flash_nvm_stats_t stats;
-    uint32_t buf[FLASH_NVM_BANK_BYTES / 4u];
 } flash_nvm_t;
 
 /** Bind the driver (no flash operation). 0 or -EINVAL. */

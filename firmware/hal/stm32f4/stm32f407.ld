@@ -78,6 +78,14 @@ SECTIONS
     _estack = .;
   } > RAM
 
+  /* Core-coupled RAM: CPU only (no DMA), not cleared at reset. */
+  .ccmbss (NOLOAD) :
+  {
+    . = ALIGN(4);
+    *(.ccmbss .ccmbss.*)
+    . = ALIGN(4);
+  } > CCM
+
   /* newlib's sbrk: the firmware allocates nothing after init, the heap is
    * empty on purpose. */
   end = _estack;
