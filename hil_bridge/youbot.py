@@ -860,6 +860,7 @@ def script_ptp(host: Any) -> Generator[int, None, dict]:
     result["move_effective_tick"] = arm.tick + 1
     reached: dict[int, int] = {}
     peak_rpm = [0] * n
+    timeout_ticks = int(float(o.get("move_timeout_s", 5.0)) / arm.tick_s)
     while True:
         yield arm.period_ticks
         arm.command_model_positions(goal)
@@ -869,13 +870,14 @@ def script_ptp(host: Any) -> Generator[int, None, dict]:
             if j.number not in reached and fb.status & Status.POSITION_REACHED and \
                     fb.tick_b > result["move_tick"] + 2:
                 reached[j.number] = arm.tick
-        if len(reached) == n or arm.tick > result["move_tick"] + int(o.get("move_timeout_s", 5)
-                                                                     / arm.tick_s):
+        # results so far (the run may end before every joint has arrived)
+        result["reached_tick"] = {str(k): v for k, v in sorted(reached.items())}
+        result["peak_motor_rpm"] = list(peak_rpm)
+        result["end_measured_deg"] = [math.degrees(q) for q in arm.model_positions()]
+        result["status"] = {str(j.number): decode_status(arm.status(j.number))
+                            for j in arm.joints}
+        if len(reached) == n or arm.tick > result["move_tick"] + timeout_ticks:
             break
-    result["reached_tick"] = {str(k): v for k, v in sorted(reached.items())}
-    result["peak_motor_rpm"] = peak_rpm
-    result["end_measured_deg"] = [math.degrees(q) for q in arm.model_positions()]
-    result["status"] = {str(j.number): decode_status(arm.status(j.number)) for j in arm.joints}
     # keep the goal alive until the plant stops the run (AP 90 command timeout)
     while True:
         arm.command_model_positions(goal)

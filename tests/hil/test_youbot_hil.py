@@ -1,0 +1,189 @@
+"""youBot end to end on udp_multicast: the comparison test, determinism,
+a killed joint node, Ctrl-C, and PyTrinamic driving a joint over the monitor."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+from pathlib import Path
+
+import can
+import pytest
+from youbot_helpers import (
+    SHORT,
+    cmdline,
+    descendants,
+    hil_run,
+    hil_start,
+    kill_tree,
+    live_in_group,
+    proc_stat,
+    sim_time,
+    wait_for,
+)
+
+from hil_bridge import recorder
+from hil_bridge.bus import derive_channel, open_bus
+from hil_bridge.youbot import AP, pytrinamic_interface
+
+pytestmark = [pytest.mark.hil, pytest.mark.timeout(240)]
+
+
+def _pgids_of(pids):
+    return {s[2] for s in (proc_stat(p) for p in pids) if s}
+
+
+def test_youbot_ptp_full(bin_path, build_dir, run_base, tmp_path):
+    """The flagship scenario: both modes, reference replays, figures, summary."""
+    for exe in ("plant", "joint_ctrl"):
+        bin_path(exe)
+    out = tmp_path / "ptp"
+    r = hil_run(build_dir, "youbot-ptp", "--out", str(out), "--base", run_base, "--quiet")
+    assert r.returncode == 0, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("scenario", "sim_time_s", "wall_time_s", "real_time_factor", "ticks",
+                "bus_load_max", "deadline_misses", "peak_error_rad", "peak_error_sum_rad"):
+        assert key in s, key
+    assert s["scenario"] == "youbot-ptp" and s["deadline_misses"] == 0
+    assert s["ticks"] == 2 * round(s["runs"]["pid"]["sim_time_s"] * 1000)
+    assert set(s["peak_error_rad"]) == {"J1", "J2", "J3", "J4", "J5"}
+    for m in ("pid", "vramp"):
+        c = s["comparison"][m]
+        # every joint reached its goal: the firmware+plant and the replay agree at the end
+        assert len(c["reached_tick"]) == 5, c
+        assert max(abs(v) for v in c["final_error_rad"].values()) < 0.01, c
+        assert c["peak_error_sum_rad"] > 0
+        host = s["runs"][m]["host"]
+        assert all(abs(a - g) < 0.6 for a, g in zip(host["end_measured_deg"], s["goal_deg"],
+                                                    strict=True)), host
+    # the v-ramp follows its own commanded trapezoid much closer than PID follows a step
+    assert s["comparison"]["vramp"]["peak_error_sum_rad"] < s["comparison"]["pid"][
+        "peak_error_sum_rad"]
+    for png in ("ee_paths.png", "angle_error.png", "joint_velocity.png"):
+        data = (out / png).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20000, png
+    # the bus log: ASC readable by python-can, TMCL and cyclic frames of every joint
+    asc = out / "vramp" / "bus.asc"
+    ids = {m.arbitration_id for m in can.ASCReader(str(asc))}
+    assert {1, 2, 3, 4, 5, 0x41, 0x45, 0x101, 0x105, 0x181, 0x1C5} <= ids
+    assert (out / "vramp" / "trajectory.csv").read_text().startswith("t_s,q1_rad")
+
+
+def test_youbot_deterministic_5_runs(bin_path, build_dir, run_base, tmp_path):
+    """Same scenario 5 times: identical trajectory log and bus log."""
+    bin_path("joint_ctrl")
+    digests = set()
+    for i in range(5):
+        out = tmp_path / f"r{i}"
+        r = hil_run(build_dir, "youbot-ptp", "--out", str(out), "--base", run_base, *SHORT)
+        assert r.returncode == 0, r.stderr
+        d = out / "vramp"
+        digests.add((recorder.digest(d / "trajectory.csv"), recorder.digest(d / "bus.log"),
+                     recorder.digest(d / "bus.asc")))
+        assert os.path.getsize(d / "bus.log") > 10000
+    assert len(digests) == 1, digests
+
+
+def _start_long_run(build_dir, run_base, out: Path):
+    p = hil_start(build_dir, "youbot-ptp", "--out", str(out), "--base", run_base,
+                  "--set", "duration_s=600", "--modes", "vramp", "--no-reference", "--quiet")
+    traj = out / "vramp" / "trajectory.csv"
+    try:
+        wait_for(lambda: sim_time(traj) > 0.3 or p.poll() is not None, 60, "the run to start")
+    except AssertionError:
+        kill_tree(p)
+        raise
+    assert p.poll() is None, p.stderr.read() if p.stderr else ""
+    kids = descendants(p.pid)
+    return p, kids
+
+
+def test_kill_joint_node_is_named_and_nothing_survives(bin_path, build_dir, run_base, tmp_path):
+    bin_path("joint_ctrl")
+    out = tmp_path / "kill"
+    p, kids = _start_long_run(build_dir, run_base, out)
+    try:
+        joint3 = [k for k in kids if "joint_ctrl" in " ".join(cmdline(k))
+                  and "--joint\x003" in "\x00".join(cmdline(k))]
+        assert len(joint3) == 1, [cmdline(k) for k in kids]
+        groups = _pgids_of(kids)
+        assert len(groups) == 1  # plant, nodes and host share one process group
+        t0 = time.monotonic()
+        os.kill(joint3[0], signal.SIGKILL)
+        _, err = p.communicate(timeout=30)
+        elapsed = time.monotonic() - t0
+    finally:
+        kill_tree(p)
+    assert p.returncode not in (0, None)
+    line = [ln for ln in err.splitlines() if "error" in ln]
+    assert len(line) == 1, err
+    assert "node joint3" in line[0] and "tick " in line[0] and "signal 9" in line[0], line
+    # the plant watches each participant's pid: detection is immediate, not a timeout
+    assert elapsed < 3.0, elapsed
+    assert all(proc_stat(k) is None or proc_stat(k)[0] == "Z" for k in kids)
+    for g in groups:
+        assert live_in_group(g) == []
+
+
+def test_sigint_tears_down_everything(bin_path, build_dir, run_base, tmp_path):
+    bin_path("joint_ctrl")
+    out = tmp_path / "int"
+    p, kids = _start_long_run(build_dir, run_base, out)
+    try:
+        groups = _pgids_of(kids)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=30)
+    finally:
+        kill_tree(p)
+    assert p.returncode == 130, err
+    assert "interrupted" in err
+    for g in groups:
+        assert live_in_group(g) == []
+    assert descendants(p.pid) == []
+
+
+def test_pytrinamic_drives_a_joint_over_udp_multicast(bin_path, build_dir, run_base, tmp_path):
+    """PyTrinamic's own CanTmclInterface, handed our python-can bus on the monitor."""
+    bin_path("joint_ctrl")
+    scn = tmp_path / "pyt.toml"
+    scn.write_text(
+        'name = "pytrinamic-j1"\nduration_s = 600\n'
+        '[plant]\nmodel = "youbot_arm"\nparams = "plant/params/youbot_arm.params"\n'
+        '[[nodes]]\nnode_id = 1\noptions = { joint = 1 }\n'
+        '[outputs]\nbus_log = "none"\n'
+    )
+    p = hil_start(build_dir, str(scn), "--out", str(tmp_path / "o"), "--base", run_base,
+                  "--quiet")
+    bus = open_bus(derive_channel(run_base, 0))
+    try:
+        wait_for(lambda: sim_time(tmp_path / "o" / "trajectory.csv") > 0.05
+                 or p.poll() is not None, 60, "the run to start")
+        assert p.poll() is None
+        iface = pytrinamic_interface(bus, joint=1)
+        version = iface.get_version_string()
+        assert version.startswith("1610V"), version
+        iface.set_axis_parameter(AP.MAX_POSITIONING_VELOCITY, 0, 1234)
+        assert iface.get_axis_parameter(AP.MAX_POSITIONING_VELOCITY, 0) == 1234
+        iface.set_axis_parameter(AP.COMMAND_TIMEOUT, 0, 0)
+        here = iface.get_axis_parameter(AP.ACTUAL_POSITION, 0, signed=True)
+        target = here - 20000  # joint 1 is inverse: -20000 ticks = +0.2 rad at the joint
+        iface.set_axis_parameter(AP.MAX_POSITIONING_VELOCITY, 0, 2000)
+        iface.move_to(0, target)
+
+        def arrived():
+            pos = iface.get_axis_parameter(AP.ACTUAL_POSITION, 0, signed=True)
+            return abs(pos - target) <= 50 and pos
+
+        pos = wait_for(arrived, 60, f"joint 1 at {target}")
+        assert iface.get_axis_parameter(AP.TARGET_POSITION, 0, signed=True) == target
+        assert abs(pos - target) <= 50
+    finally:
+        bus.shutdown()
+        p.send_signal(signal.SIGINT)
+        try:
+            p.communicate(timeout=30)
+        finally:
+            kill_tree(p)
+    assert p.returncode == 130
