@@ -50,6 +50,20 @@ typedef struct sim {
 } sim_t;
 
 static volatile sig_atomic_t g_stop;
+static long g_watch_pid;
+static uint64_t g_next_watch_us;
+
+/* --watch-pid: true once the watched process (the orchestrator) is gone. */
+static bool watched_gone(uint64_t now_us)
+{
+    if (g_watch_pid <= 0 || now_us < g_next_watch_us) return false;
+    g_next_watch_us = now_us + 200000;
+    if (kill((pid_t)g_watch_pid, 0) < 0 && errno == ESRCH) {
+        fprintf(stderr, PROG ": watched process %ld is gone, exiting\n", g_watch_pid);
+        return true;
+    }
+    return false;
+}
 static void on_signal(int sig) { g_stop = sig; }
 
 static int fail(const char *fmt, ...)
@@ -223,6 +237,7 @@ static int run_lockstep(sim_t *s, jc_t *jc, double hello_ms, double idle_s)
     hal_can_frame_t f;
     while (!g_stop) {
         uint64_t now = mono_us();
+        if (watched_gone(now)) return 3;
         if (!started && now >= next_hello) {
             send_hello(s);
             next_hello = now + (uint64_t)(hello_ms * 1000.0);
@@ -263,6 +278,7 @@ static int run_realtime(sim_t *s, jc_t *jc)
     hal_can_frame_t f;
     while (!g_stop) {
         uint64_t now = mono_us();
+        if (watched_gone(now)) return 3;
         if (now >= next) {
             run_tick(s, jc, now - t0, 1000);
             send_drive(s);
@@ -286,7 +302,7 @@ static void usage(FILE *f)
     fprintf(f,
             "usage: " PROG " [--joint N] [--bus CHANNEL] [--realtime] [--nvm FILE]\n"
             "                  [--winding-r-ohm R] [--winding-l-mh L] [--kt-nm-a KT] [--supply-v V]\n"
-            "                  [--hello-ms MS] [--idle-timeout-s S] [--verbose]\n"
+            "                  [--hello-ms MS] [--idle-timeout-s S] [--watch-pid PID] [--verbose]\n"
             "\n"
             "youBot joint controller (TMCM-1610 fw 2.00 behaviour, TMCL over CAN) as a\n"
             "lockstep participant of the plant (docs/joint_ctrl.md).\n"
@@ -307,6 +323,8 @@ static void usage(FILE *f)
             "  --hello-ms MS        SIM_HELLO repeat interval, wall ms (default 50)\n"
             "  --idle-timeout-s S   lockstep: exit 3 when no frame arrives for S wall\n"
             "                       seconds after the first TICK (default 30; 0 = never)\n"
+            "  --watch-pid PID      exit 3 when process PID is gone (checked every 200 ms;\n"
+            "                       default: not watched)\n"
             "  --verbose            print what the node does on stderr\n"
             "  --help               this text\n"
             "\n"
@@ -333,6 +351,7 @@ int main(int argc, char **argv)
         {"kt-nm-a", required_argument, 0, 'K'},     {"supply-v", required_argument, 0, 'V'},
         {"hello-ms", required_argument, 0, 'H'},    {"idle-timeout-s", required_argument, 0, 'I'},
         {"verbose", no_argument, 0, 'v'},           {"help", no_argument, 0, 'h'},
+        {"watch-pid", required_argument, 0, 'W'},
         {0, 0, 0, 0},
     };
     double joint = 1, r = 0.978, l_mH = 0.573, kt = -1, vs = 24, hello = 50, idle = 30;
@@ -340,7 +359,7 @@ int main(int argc, char **argv)
     bool realtime = false;
     int verbose = 0, c;
     opterr = 0;
-    while ((c = getopt_long(argc, argv, "", lopts, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, ":", lopts, NULL)) != -1) {
         int e = 0;
         switch (c) {
         case 'j': e = parse_double("--joint", optarg, 1, 5, &joint); if (!e && joint != (int)joint) e = fail("--joint: '%s' is not 1..5", optarg); break;
@@ -354,6 +373,12 @@ int main(int argc, char **argv)
         case 'H': e = parse_double("--hello-ms", optarg, 1, 10000, &hello); break;
         case 'I': e = parse_double("--idle-timeout-s", optarg, 0, 1e6, &idle); break;
         case 'v': verbose++; break;
+        case 'W': {
+            double w;
+            e = parse_double("--watch-pid", optarg, 1, 4194304, &w);
+            g_watch_pid = (long)w;
+            break;
+        }
         case 'h': usage(stdout); return 0;
         case ':': return fail("option %s needs a value", argv[optind - 1]);
         default: return fail("unknown option '%s' (see --help)", argv[optind - 1]);
