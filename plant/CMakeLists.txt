@@ -26,6 +26,11 @@ if(PLANT_CORE_SRCS)
     add_executable(plant main.c)
     target_compile_options(plant PRIVATE ${HIL_C_WARNINGS})
     target_link_libraries(plant PRIVATE plant_core)
+    # registry.c references the helicopter weakly; a weak reference does not pull an
+    # archive member, so ask the linker for it when the model is there.
+    if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/ode_models/helicopter.c)
+      target_link_options(plant PRIVATE -Wl,--undefined=pm_helicopter_ops)
+    endif()
   endif()
   # Helper programs (validation probes, echo participant): one executable per file.
   file(GLOB PLANT_TOOLS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tools/*.c)
