@@ -281,6 +281,90 @@ static bool hcan_obj_bool(const msgpack_object *o, bool *v)
     return o->type == MSGPACK_OBJECT_NIL ? (*v = false, true) : false;
 }
 
+static uint32_t hcan_be(const unsigned char *p, int n)
+{
+    uint32_t v = 0;
+    for (int i = 0; i < n; i++) {
+        v = (v << 8) | p[i];
+    }
+    return v;
+}
+
+/* Walk the msgpack bytes without allocating: exactly one well-formed object
+ * and no container claiming more elements than bytes remain. msgpack-c
+ * allocates a container's element table from its header before reading the
+ * elements, so a 5-byte "array of 2^32" would otherwise ask for 64 GB. */
+static bool hcan_mp_sane(const unsigned char *p, size_t len)
+{
+    size_t i = 0;
+    uint64_t pending = 1; /* objects still to read */
+    while (pending > 0) {
+        if (i >= len) {
+            return false;
+        }
+        unsigned char b = p[i++];
+        uint64_t skip = 0, add = 0;
+        int hdr = 0;
+        pending--;
+        if (b <= 0x7f || b >= 0xe0 || b == 0xc0 || b == 0xc2 || b == 0xc3) {
+            continue;
+        } else if (b >= 0x80 && b <= 0x8f) {
+            add = 2u * (b & 0x0fu);
+        } else if (b >= 0x90 && b <= 0x9f) {
+            add = b & 0x0fu;
+        } else if (b >= 0xa0 && b <= 0xbf) {
+            skip = b & 0x1fu;
+        } else {
+            switch (b) {
+            case 0xc4: case 0xd9: hdr = 1; break;            /* bin8, str8 */
+            case 0xc5: case 0xda: hdr = 2; break;            /* bin16, str16 */
+            case 0xc6: case 0xdb: hdr = 4; break;            /* bin32, str32 */
+            case 0xc7: hdr = 1; skip = 1; break;             /* ext8: len, type */
+            case 0xc8: hdr = 2; skip = 1; break;
+            case 0xc9: hdr = 4; skip = 1; break;
+            case 0xca: skip = 4; break;
+            case 0xcb: skip = 8; break;
+            case 0xcc: case 0xd0: skip = 1; break;
+            case 0xcd: case 0xd1: skip = 2; break;
+            case 0xce: case 0xd2: skip = 4; break;
+            case 0xcf: case 0xd3: skip = 8; break;
+            case 0xd4: skip = 2; break;                      /* fixext: type + data */
+            case 0xd5: skip = 3; break;
+            case 0xd6: skip = 5; break;
+            case 0xd7: skip = 9; break;
+            case 0xd8: skip = 17; break;
+            case 0xdc: case 0xdd: case 0xde: case 0xdf: {    /* array/map 16/32 */
+                int n = (b == 0xdc || b == 0xde) ? 2 : 4;
+                if (len - i < (size_t)n) {
+                    return false;
+                }
+                add = hcan_be(p + i, n) * ((b >= 0xde) ? 2u : 1u);
+                i += (size_t)n;
+                break;
+            }
+            default:
+                return false; /* 0xc1: never used */
+            }
+            if (hdr) {
+                if (len - i < (size_t)hdr) {
+                    return false;
+                }
+                skip += hcan_be(p + i, hdr);
+                i += (size_t)hdr;
+            }
+        }
+        if (skip > len - i) {
+            return false;
+        }
+        i += (size_t)skip;
+        pending += add;
+        if (pending > len - i) {
+            return false; /* every element takes at least one byte */
+        }
+    }
+    return i == len; /* trailing bytes: python-can's unpackb rejects them */
+}
+
 /* Decode one datagram with the checks python-can's Message(check=True)
  * applies. 0 and *f filled, or -EBADMSG. Classic frames only: an FD frame
  * is rejected (python-can's fd=False bus drops those too). */
@@ -288,6 +372,9 @@ static int hcan_decode(const char *buf, size_t len, msgpack_zone *zone, hal_can_
 {
     msgpack_object obj;
     size_t off = 0;
+    if (!hcan_mp_sane((const unsigned char *)buf, len)) {
+        return -EBADMSG;
+    }
     msgpack_zone_clear(zone);
     if (msgpack_unpack(buf, len, &off, zone, &obj) != MSGPACK_UNPACK_SUCCESS ||
         obj.type != MSGPACK_OBJECT_MAP) {

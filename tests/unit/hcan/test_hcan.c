@@ -138,6 +138,15 @@ static void test_codec_rejects(void)
         "81ae6172626974726174696f6e5f69640100",
         /* a key that is an int */
         "810101",
+        /* allocation bombs: containers claiming more elements than bytes */
+        "ddffffffff",
+        "dfffffffff",
+        "81a464617461ddffffffff",
+        "81a464617461c6ffffffff00",
+        "81a464617461dc0010",
+        /* a lone reserved byte; nested maps past the bytes */
+        "c1",
+        "8f8f8f8f",
     };
     for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
         n = unhex(bad[i], buf, sizeof buf);
@@ -161,6 +170,23 @@ static void test_codec_rejects(void)
             buf[0] = (char)0x8b; /* start like a map to get deeper into the walker */
         }
         (void)hcan_decode_datagram(buf, len, &d);
+    }
+    /* Mutations of a valid datagram: whatever decodes is a sane classic frame. */
+    char base[256];
+    size_t bn = unhex(vectors[1].hex, base, sizeof base);
+    for (int i = 0; i < 50000; i++) {
+        memcpy(buf, base, bn);
+        for (int m = 0; m < 1 + i % 3; m++) {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            buf[(s >> 8) % bn] = (char)s;
+        }
+        if (hcan_decode_datagram(buf, bn - (size_t)(i % 2), &d) == 0) {
+            CHECK(d.dlc <= 8);
+            CHECK((d.id & HAL_CAN_EFF_FLAG) ? (d.id & 0x1FFFFFFFu) == (d.id & ~0xE0000000u)
+                                            : (d.id & ~0xE0000000u) <= 0x7FF);
+        }
     }
 }
 
