@@ -149,9 +149,11 @@ def test_accelerations_match_at_20_random_states(probe, model) -> None:
 
     Tolerance: 1e-5 of max(|qdd|, 1 rad/s^2) per state. arm_probe's estimate
     (fit over 400 steps of h = 1e-5 s, Richardson in h) has O(h^2) integration
-    error and O(T^4) fit truncation (T = 4 ms); measured <= 3e-7 relative. A
-    mismatch in any mass, centre of mass, inertia, frame or armature shows up
-    at 1e-3 or more, so 1e-5 separates the two by two orders of magnitude."""
+    error and O(T^4) fit truncation (T = 4 ms); measured <= 2e-6 relative. A 1 %
+    change of one link's mass or of the armature, or a 1 mm shift of link 5's
+    centre of mass, changes qdd by 7e-4 .. 1.2e-2 of the same scale on these
+    states (checked with Pinocchio alone), so 1e-5 is 70x below the smallest
+    model error it must catch and 5x above the probe's own error."""
     data = model.createData()
     worst = 0.0
     for q, qd, tau in _random_states(model, seed=1):
