@@ -236,7 +236,7 @@ def test_gravity_torques_at_rest(probe, model) -> None:
 
     Tolerance 1e-6 N*m + 1e-6 relative: at rest one ODE step is exact (no
     velocity products), so only the 1e-10 constraint CFM and rounding remain
-    (measured ~1e-9 N*m)."""
+    (measured 1.1e-8 N*m)."""
     data = model.createData()
     for q, _, _ in _random_states(model, seed=2):
         got = np.array(probe("gravity", "--q", _v(q))["tau_g"])
