@@ -319,8 +319,13 @@ def serve(
     done = False
     sleep_until = 0
 
+    cpu0: list[float] = []
+
     def step(tick: int, frames: list[can.Message]) -> int:
         nonlocal done, sleep_until, result
+        if not cpu0:
+            t = os.times()
+            cpu0.append(t.user + t.system)
         host.tick = tick
         for hook in host.tick_hooks:
             hook(tick)
@@ -345,7 +350,9 @@ def serve(
         return n
 
     ticks = client.run(step)
+    t = os.times()
     result = {**host.result, **result}
+    result["host_cpu_loop_s"] = round(t.user + t.system - (cpu0[0] if cpu0 else 0.0), 4)
     result.setdefault("script_finished", done)
     result["ticks_served"] = ticks
     result["frames_in"] = client.frames_in
@@ -380,6 +387,8 @@ def main(argv: list[str] | None = None) -> int:
         return exc.exit_code
     except KeyboardInterrupt:
         return 130
+    t = os.times()
+    result["host_cpu_s"] = round(t.user + t.system, 4)
     (out / "host_result.json").write_text(json.dumps(result, indent=1, sort_keys=True) + "\n")
     return 0
 

@@ -109,6 +109,9 @@ def run(scn: Scenario, out_dir: Path, args: argparse.Namespace) -> dict[str, Any
         if m not in MODES:
             raise ConfigError(f"--modes: unknown mode {m!r} (pid, vramp)")
     with_ref = not getattr(args, "no_reference", False)
+    if with_ref and not scn.trajectory:
+        raise ConfigError(f"scenario {scn.path}: field 'outputs.trajectory': the comparison "
+                          "needs the trajectory log (or pass --no-reference)")
     hopts = dict(scn.host_options)
     start_deg = hopts.get("start_deg")
     goal_deg = hopts.get("goal_deg")
@@ -134,7 +137,8 @@ def run(scn: Scenario, out_dir: Path, args: argparse.Namespace) -> dict[str, Any
             s = run_processes(p, out_dir / mode)
             s["outputs"] = recorder.finish_outputs(scn, out_dir / mode)
             runs[mode] = s
-            traj[mode] = read_trajectory(out_dir / mode / "trajectory.csv")
+            if with_ref:
+                traj[mode] = read_trajectory(out_dir / mode / "trajectory.csv")
         if with_ref:
             for mode in modes:
                 host = runs[mode]["host"]
