@@ -127,6 +127,8 @@ int jc_init(jc_t *self, const hal_ops_t *ops, void *ctx, const jc_cfg_t *cfg)
 
 /* ---- parameters -------------------------------------------------------- */
 
+static void update_flags(jc_t *s);
+
 static int32_t ap_live(jc_t *s, uint8_t num)
 {
     switch (num) {
@@ -135,7 +137,7 @@ static int32_t ap_live(jc_t *s, uint8_t num)
     case 27: return fx_i2t_sum_A2ms(&s->i2t);
     case 28: return (int32_t)(s->i2t.exceed_count > INT32_MAX ? INT32_MAX : s->i2t.exceed_count);
     case 29: return s->i2t.flag ? 1 : 0;
-    case 156: return (int32_t)s->flags;
+    case 156: update_flags(s); return (int32_t)s->flags; /* fresh after a command */
     case 158: return (s->flags & JC_F_TIMEOUT) ? 1 : 0;
     case 200: return s->pid_cur.e;
     case 201: return fx_pid_esum_i32(&s->pid_cur);
@@ -286,13 +288,14 @@ static void read_sensor(jc_t *s)
         s->have_sensor = true;
     }
     bool ok = s->have_sensor && rc != -HAL_EIO && s->now_us - s->last_sense_us < JC_SENSOR_TIMEOUT_US;
-    if (!ok && s->sensor_ok) {
+    /* One timeout event per loss (also when no frame ever came within the
+     * timeout after boot): count it and stop the motor. */
+    if (!ok && !s->sensor_lost && (s->have_sensor || s->now_us >= JC_SENSOR_TIMEOUT_US)) {
+        s->sensor_lost = true;
         cnt_inc(s, JC_GP_CNT_SENSOR_TIMEOUT);
         motor_off(s);
     }
-    if (!s->have_sensor && !ok && s->now_us >= JC_SENSOR_TIMEOUT_US && !(s->flags & JC_F_ENCODER_ERR)) {
-        cnt_inc(s, JC_GP_CNT_SENSOR_TIMEOUT); /* never had a sensor frame */
-    }
+    if (ok) s->sensor_lost = false;
     s->sensor_ok = ok;
 }
 
@@ -398,8 +401,10 @@ void jc_step_control(jc_t *s, uint64_t now_us)
         uint64_t dt = s->ctrl_started ? now_us - s->last_ctrl_us : (uint64_t)period_us;
         s->ctrl_started = true;
         s->last_ctrl_us = now_us;
-        if (!s->sensor_ok && s->mode != JC_MODE_OFF) motor_off(s);
-        if (s->mode != JC_MODE_OFF) run_loops(s, (int32_t)(dt > 100000u ? 100000u : dt));
+        /* Without a sensor the selected mode is kept (flags show it) but no
+         * loop runs and the bridge stays off (jc_step_current). */
+        if (!s->sensor_ok) reset_loops(s);
+        if (s->mode != JC_MODE_OFF && s->sensor_ok) run_loops(s, (int32_t)(dt > 100000u ? 100000u : dt));
         else {
             s->ap[3] = fx_disder_step(&s->vel_dd, act_pos(s), 60000 / (s->ap[250] > 0 ? s->ap[250] : 4000), 1);
             s->i_set_mA = 0;
@@ -428,7 +433,7 @@ void jc_step_current(jc_t *s)
     if (oc) s->flags |= JC_F_OVERCURRENT;
     else s->flags &= ~JC_F_OVERCURRENT;
 
-    if (s->mode == JC_MODE_OFF) {
+    if (s->mode == JC_MODE_OFF || !s->sensor_ok) {
         en = false;
         fx_pid_reset(&s->pid_cur);
     } else if (s->mode == JC_MODE_PWM) {

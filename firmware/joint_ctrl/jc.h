@@ -122,6 +122,7 @@ typedef struct jc {
     int32_t enc_offset;   /* AP1 = enc_raw + enc_offset */
     bool sensor_ok;
     bool have_sensor;
+    bool sensor_lost;     /* timeout event taken */
     int32_t i_set_mA;     /* velocity-loop output / current-mode target */
     int32_t pwm;
     bool enable;
