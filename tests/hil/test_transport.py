@@ -340,3 +340,24 @@ def test_no_datagram_leaves_lo(bin_path, run_base, tmp_path):
     assert v["leak0_after_hcan"] == v["leak0_before"], r.stdout
     assert v["lo_after"] >= v["lo_before"] + 350, r.stdout
     assert v["leak0_after_control"] >= v["leak0_after_hcan"] + 20, r.stdout
+
+
+def test_send_socket_port_below_group_ports(bin_path, run_base):
+    """hcan's send socket sits below the group ports (43113+), so a python-can bus can
+    always bind a run's port later (the send socket has no SO_REUSEADDR)."""
+    ch = bus.derive_channel(run_base, 8)
+    recv = start_recv(bin_path("hcan_tool"), ch, "--count", "1", "--idle-ms", "5000")
+    try:
+        ss = subprocess.run(["ss", "-uanpH"], capture_output=True, text=True, timeout=10).stdout
+        mine = [ln.split() for ln in ss.splitlines() if f"pid={recv.pid}," in ln]
+        local = sorted(f[3] for f in mine)
+        group_port = bus.parse_channel(ch)[2]
+        assert f"{GROUP}:{group_port}" in local
+        tx = [a for a in local if a.startswith("127.0.0.1:")]
+        assert len(tx) == 1 and 20000 <= int(tx[0].rsplit(":", 1)[1]) < 43113, local
+        with bus.open_bus(ch) as pybus:
+            pybus.send(can.Message(arbitration_id=1, is_extended_id=False, data=b""))
+        recv.communicate(timeout=30)
+    finally:
+        recv.kill()
+    assert recv.returncode == 0

@@ -199,6 +199,8 @@ int hcan_derive_channel(const char *base, int k, char *out, int out_len)
     return 0;
 }
 
+static int64_t hcan_now_us(void);
+
 /* ---- msgpack codec (python-can 4.x udp_multicast) --------------------- */
 
 static int hcan_wbuf_write(void *data, const char *buf, size_t len)
@@ -471,6 +473,27 @@ int hcan_decode_datagram(const char *buf, size_t len, hal_can_frame_t *f)
 
 /* ---- open / close ------------------------------------------------------ */
 
+/* Bind the send socket to 127.0.0.1 on a port below the multicast ports
+ * runs use (43113 and up). A kernel-chosen ephemeral port (32768-60999)
+ * could land on a group port; the send socket has no SO_REUSEADDR, so a
+ * python-can bus binding that port later would fail with EADDRINUSE. */
+static int hcan_bind_tx_port(int fd, struct sockaddr_in *la)
+{
+    const uint32_t lo_port = 20000, n_ports = HCAN_UDP_DEFAULT_PORT - 20000;
+    uint32_t start = ((uint32_t)getpid() * 2654435761u + (uint32_t)hcan_now_us()) % n_ports;
+    for (uint32_t i = 0; i < n_ports; i++) {
+        la->sin_port = htons((uint16_t)(lo_port + (start + i) % n_ports));
+        if (bind(fd, (const struct sockaddr *)la, sizeof *la) == 0) {
+            return 0;
+        }
+        if (errno != EADDRINUSE) {
+            return -errno;
+        }
+    }
+    errno = EADDRINUSE;
+    return -EADDRINUSE;
+}
+
 static int hcan_open_udp(hcan_t *b, const hcan_channel_t *ch, const char **err_msg)
 {
     struct in_addr group;
@@ -548,7 +571,7 @@ static int hcan_open_udp(hcan_t *b, const hcan_channel_t *ch, const char **err_m
         return hcan_fail(err_msg, -errno, "udp_multicast: cannot pin multicast to 127.0.0.1%s",
                          "");
     }
-    if (bind(b->tx_fd, (const struct sockaddr *)&la, sizeof la) < 0 ||
+    if (hcan_bind_tx_port(b->tx_fd, &la) < 0 ||
         getsockname(b->tx_fd, (struct sockaddr *)&la, &sl) < 0) {
         return hcan_fail(err_msg, -errno,
                          "udp_multicast: cannot bind a send socket on 127.0.0.1 (is lo up?)%s", "");
