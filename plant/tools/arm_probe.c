@@ -90,7 +90,7 @@ static double ap_now(void)
  * act through the joint constraints: ODE constrains velocities (J v' = 0), so
  * the first step lacks the J'v (centripetal) part of the constraint forces,
  * which its ERP drift correction only supplies from the next steps on. So
- * instead we step K = 400 steps of h and fit qd(t) = c0 + a t + b t^2 + c t^3
+ * instead we step K = 400 steps of h (default 5 us) and fit qd(t) = c0 + a t + b t^2 + c t^3
  * by least squares over steps 100..K (after the ERP transient, which only
  * shifts c0): a is the acceleration at t = 0, with O(h) integration error that
  * a Richardson combination 2 a(h/2) - a(h) removes to O(h^2). */
@@ -204,7 +204,7 @@ int main(int argc, char **argv)
     int n_opts = 0;
     const char *cmd = NULL;
     double q[YA_N] = {0}, qd[YA_N] = {0}, tau[YA_N] = {0};
-    double h = 1e-5, seconds = 1.0, dt = 1e-3;
+    double h = 5e-6, seconds = 1.0, dt = 1e-3;
     int h_given = 0, steps_given = 0;
     long steps = 100000, every = 1, tick = 0;
     double cur_mA[YA_N] = {0};

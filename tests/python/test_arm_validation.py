@@ -147,13 +147,14 @@ def test_gripper_pose_matches(probe, model) -> None:
 def test_accelerations_match_at_20_random_states(probe, model) -> None:
     """qdd = ABA(q, qd, tau) with armature, 20 seeded states.
 
-    Tolerance: 1e-5 of max(|qdd|, 1 rad/s^2) per state. arm_probe's estimate
-    (fit over 400 steps of h = 1e-5 s, Richardson in h) has O(h^2) integration
-    error and O(T^4) fit truncation (T = 4 ms); measured <= 2e-6 relative. A 1 %
-    change of one link's mass or of the armature, or a 1 mm shift of link 5's
-    centre of mass, changes qdd by 7e-4 .. 1.2e-2 of the same scale on these
-    states (checked with Pinocchio alone), so 1e-5 is 70x below the smallest
-    model error it must catch and 5x above the probe's own error."""
+    Tolerance: 1e-6 of max(|qdd|, 1 rad/s^2) per state. arm_probe's estimate
+    (cubic fit over 400 steps of h = 5 us, Richardson in h) has O(h^2)
+    integration error and O(T^4) fit truncation (T = 2 ms); measured 2.4e-7
+    (h = 10 us: 2e-6, 20 us: 1.5e-5, i.e. it converges). A 1 % change of one
+    link's mass or of the armature, or a 1 mm shift of link 5's centre of
+    mass, changes qdd by 7e-4 .. 1.2e-2 of the same scale on these states
+    (checked with Pinocchio alone), so 1e-6 is 700x below the smallest model
+    error it must catch and 4x above the probe's own error."""
     data = model.createData()
     worst = 0.0
     for q, qd, tau in _random_states(model, seed=1):
@@ -162,13 +163,13 @@ def test_accelerations_match_at_20_random_states(probe, model) -> None:
         scale = max(np.max(np.abs(ref)), 1.0)
         err = np.max(np.abs(got - ref)) / scale
         worst = max(worst, err)
-        assert err < 1e-5, (q, qd, tau, got, ref)
+        assert err < 1e-6, (q, qd, tau, got, ref)
     print(f"accel: worst relative error {worst:.2e} over {N_STATES} states")
 
 
 def test_accelerations_with_payload(bin_path) -> None:
     """payload_kg=0.5 (the arm's payload) moves link 5's mass as in Pinocchio.
-    Same tolerance as above."""
+    Tolerance 1e-6 as above (the payload changes qdd by ~10 %)."""
     model = build_pinocchio(payload_kg=0.5)
     data = model.createData()
     exe = str(bin_path("arm_probe"))
@@ -201,7 +202,7 @@ def test_accelerations_with_payload(bin_path) -> None:
         ).stdout
         got = np.array(json.loads(out)["qdd"])
         ref = pin.aba(model, data, q, qd, tau)
-        assert np.max(np.abs(got - ref)) / max(np.max(np.abs(ref)), 1.0) < 1e-5
+        assert np.max(np.abs(got - ref)) / max(np.max(np.abs(ref)), 1.0) < 1e-6
 
 
 def test_motor_current_path(probe, model) -> None:
@@ -228,7 +229,7 @@ def test_motor_current_path(probe, model) -> None:
     assert np.any(ideal * qd < 0) and np.any(ideal * qd > 0)  # both cases exercised
     got = np.array(probe("accel", "--q", _v(q), "--qd", _v(qd), "--current-mA", _v(i_mA))["qdd"])
     ref = pin.aba(model, data, q, qd, tau)
-    assert np.max(np.abs(got - ref)) / max(np.max(np.abs(ref)), 1.0) < 1e-5
+    assert np.max(np.abs(got - ref)) / max(np.max(np.abs(ref)), 1.0) < 1e-6
 
 
 def test_gravity_torques_at_rest(probe, model) -> None:
