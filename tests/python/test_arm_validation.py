@@ -273,7 +273,7 @@ def test_forward_simulation_1s(probe, model, seed: int) -> None:
     is e(h) ~ C*h and e(h) - e(h/2) ~ C*h/2: the ODE-Pinocchio difference at h
     must be <= 2.5 * |q_ode(h) - q_ode(h/2)| (2 = first order, 25% margin for
     the higher-order terms) + 1e-7 rad; also <= 2e-3 rad absolute (measured
-    ~5e-4 rad after a ~3 rad swing). Stops are off here so the comparison is
+    2.4e-4..6.6e-4 rad after 0.3..1.4 rad of motion). Stops are off so this is
     about the dynamics only; the stop test is separate."""
     rng = np.random.default_rng(100 + seed)
     data = model.createData()
@@ -311,7 +311,7 @@ def test_forward_simulation_1s(probe, model, seed: int) -> None:
 
 def test_energy_conserved_without_friction_and_input(probe) -> None:
     """Friction off, no input, stops off, 10 s at 1 ms from a moving pose:
-    the arm swings through ~3 rad under gravity.
+    the arm tumbles under gravity through several full turns per joint.
 
     Measured drift: max |E(t) - E(0)| ~ 0.023 J of E(0) = 11.8 J (0.2%),
     halving with the step (first-order integrator, not a model leak).
