@@ -277,8 +277,8 @@ def run_with_faults(scn: Scenario, script: FaultScript, out_dir: Path, *,
     return rec
 
 
-def _traj(out_dir: Path) -> dict[str, list[float]] | None:
-    p = out_dir / "trajectory.csv"
+def _traj(out_dir: Path, name: str = "trajectory.csv") -> dict[str, Any] | None:
+    p = out_dir / name
     if not p.is_file():
         return None
     import numpy as np
@@ -294,13 +294,19 @@ def _traj(out_dir: Path) -> dict[str, list[float]] | None:
 
 
 def check_limits(out_dir: Path, scn: Scenario) -> list[str]:
-    """Joint range, joint speed and current limits against the trajectory."""
+    """Joint range, joint speed and current limits against the run's trajectory."""
+    return limit_violations(out_dir / "trajectory.csv",
+                            float(scn.host_options.get("vmax_rpm", 4000)))
+
+
+def limit_violations(traj_path: Path, vmax_rpm: float = 4000.0) -> list[str]:
+    """Joint range (model frame, 1 deg tolerance), joint speed (1.2 x AP 4 at the
+    motor) and winding current (1.2 x AP 6) over a youBot trajectory log."""
     from hil_bridge.youbot import YOUBOT_JOINTS
 
-    tr = _traj(out_dir)
+    tr = _traj(traj_path.parent, traj_path.name)
     if tr is None or "q1_rad" not in tr:
         return []
-    vmax_rpm = float(scn.host_options.get("vmax_rpm", 4000))
     bad = []
     tol_rad = math.radians(1.0)
     for j in YOUBOT_JOINTS:
