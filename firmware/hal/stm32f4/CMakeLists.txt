@@ -45,7 +45,7 @@ function(board_image name)
   target_link_options(${tgt} PRIVATE -T${BOARD_LD} -nostartfiles -Wl,-Map=${BOARD_OUT}/${name}.map
                       -Wl,--print-memory-usage)
   add_custom_command(TARGET ${tgt} POST_BUILD
-    COMMAND ${CMAKE_OBJCOPY} -O binary $<TARGET_FILE:${tgt}> ${BOARD_OUT}/${name}.bin
+    COMMAND ${CMAKE_OBJCOPY} -O binary --gap-fill 0xFF $<TARGET_FILE:${tgt}> ${BOARD_OUT}/${name}.bin
     COMMAND ${CMAKE_OBJCOPY} -O ihex $<TARGET_FILE:${tgt}> ${BOARD_OUT}/${name}.hex
     VERBATIM)
   set(BOARD_ELFS ${BOARD_ELFS} ${BOARD_OUT}/${name}.elf PARENT_SCOPE)
@@ -53,8 +53,10 @@ function(board_image name)
 endfunction()
 
 # ---- joint_ctrl ----
+# Link exactly what the sim executables link (their libraries bring their
+# own dependencies): the same-sources check compares the compiled sets.
 set(JOINT_LIBS board_hal)
-foreach(t joint_ctrl jc_app fx_core hil_proto)
+foreach(t jc_app hil_proto)
   if(TARGET ${t})
     list(APPEND JOINT_LIBS ${t})
   endif()
@@ -72,11 +74,9 @@ endif()
 
 # ---- flight_ctrl ----
 set(FLIGHT_LIBS board_hal)
-foreach(t flight_ctrl fc_app fx_core hil_proto)
-  if(TARGET ${t})
-    list(APPEND FLIGHT_LIBS ${t})
-  endif()
-endforeach()
+if(TARGET flight_ctrl)
+  list(APPEND FLIGHT_LIBS flight_ctrl)
+endif()
 if(TARGET flight_ctrl)
   board_image(flight_ctrl SOURCES main_flight.c LIBS ${FLIGHT_LIBS})
 else()
@@ -87,7 +87,7 @@ endif()
 #      host runner tests/qemu ----
 set(VEC_DIR ${CMAKE_SOURCE_DIR}/tests/qemu)
 board_image(board_vectors SOURCES ${VEC_DIR}/vectors.c ${VEC_DIR}/main_qemu.c semihost.c
-            LIBS ${JOINT_LIBS} ${FLIGHT_LIBS})
+            LIBS ${JOINT_LIBS} ${FLIGHT_LIBS} fx_core)
 target_include_directories(board_board_vectors PRIVATE ${VEC_DIR} ${BOARD_DIR})
 
 # Size and stack-usage reports (build/arm/size_report.txt, stack_usage.txt).
