@@ -172,7 +172,7 @@ static int64_t sig_get(const uint8_t d[8], const flt_sig_t *s)
     uint64_t v = 0;
     uint32_t pos = s->bit;
     for (uint32_t i = 0; i < s->len; i++) {
-        uint64_t b = (uint64_t)((d[pos / 8u] >> (pos % 8u)) & 1u);
+        uint64_t b = (uint64_t)(((unsigned)d[pos / 8u] >> (pos % 8u)) & 1u);
         if (s->be)
             v = (v << 1) | b;
         else
