@@ -1,0 +1,521 @@
+"""The WITAS helicopter on the host side (seed 001 §2, ``docs/helicopter.md``).
+
+* :func:`parse_fcl` / :func:`load_mission`: Flight Command Language files
+  (``FLY-TO-POINT(x,y,z,v,p)``, ``LAND()``), checked with the firmware's
+  grammar and envelope before anything is sent.
+* :func:`isotp_segment` and :class:`IsoTpSender`: ISO 15765-2 over classic
+  CAN driven by lockstep ticks (deterministic: no wall-clock timers).
+* :func:`script_mission`: the lockstep host script (``hil run heli-mission``):
+  sends the mission one command ahead, the host heartbeat, optional bad
+  input, and records every ``FC_EVENT``.
+* :func:`analyse` and :func:`plot_flight`: points reached, deviation from the
+  mission line, landing speed and tilt, the paper's failure classes, and the
+  3D picture (mission boxes and lines, body and tail-rotor paths, shadow).
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Generator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import can
+import numpy as np
+
+from hil_bridge.errors import ConfigError, RunError
+
+ISOTP_REQ_ID = 0x6A0
+ISOTP_RSP_ID = 0x6A8
+EVENT_ID = 0x1A0
+STATUS_ID = 0x2A0
+FLIGHT_HEARTBEAT_ID = 0x710
+HOST_HEARTBEAT_ID = 0x77F
+PAD = 0xCC
+
+EVENTS = {1: "accepted", 2: "rejected", 3: "done", 4: "request_next", 5: "mode_change",
+          6: "landed"}
+MODES = {0: "idle", 1: "fly", 2: "hover", 3: "land", 4: "landed", 5: "sensor_hover",
+         6: "sensor_land", 7: "link_hover", 8: "takeoff"}
+REJECT_CODES = {1: "syntax", 2: "unknown_command", 3: "not_a_number", 4: "out_of_range",
+                5: "wrong_arity", 6: "envelope", 7: "queue_full", 8: "empty",
+                9: "isotp_sequence", 10: "isotp_timeout", 11: "isotp_overflow",
+                12: "isotp_malformed", 13: "too_many", 14: "busy"}
+OUTCOMES = ("success", "lost_horizontal_control", "lost_vertical_or_rotational_control",
+            "too_slow")
+
+#: The firmware's factory envelope (fc_params_default in firmware/flight_ctrl/fc_ctrl.c).
+ENVELOPE = {"xy_max_m": 5000.0, "z_min_m": -100.0, "z_max_m": 1000.0, "v_min_mps": 0.1,
+            "v_max_mps": 15.0, "p_min_m": 0.2, "p_max_m": 200.0}
+
+# ----------------------------------------------------------------------------- FCL
+
+_NUM = r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)"
+_FLY = re.compile(rf"^FLY-TO-POINT\s*\(\s*({_NUM})\s*,\s*({_NUM})\s*,\s*({_NUM})\s*,"
+                  rf"\s*({_NUM})\s*,\s*({_NUM})\s*\)$", re.IGNORECASE)
+_LAND = re.compile(r"^LAND\s*\(\s*\)$", re.IGNORECASE)
+
+
+@dataclass(frozen=True)
+class FclCommand:
+    """One FCL command: ``kind`` is ``"FLY-TO-POINT"`` or ``"LAND"``."""
+
+    kind: str
+    x: float = 0.0
+    y: float = 0.0
+    z: float = 0.0
+    v: float = 0.0
+    p: float = 0.0
+    line: int = 0
+
+    @property
+    def text(self) -> str:
+        """The command as sent to the firmware."""
+        if self.kind == "LAND":
+            return "LAND()"
+        return f"FLY-TO-POINT({_g(self.x)}, {_g(self.y)}, {_g(self.z)}, {_g(self.v)}, {_g(self.p)})"
+
+
+def _g(v: float) -> str:
+    s = f"{v:.4f}".rstrip("0").rstrip(".")
+    return s if s not in ("", "-0") else "0"
+
+
+def parse_fcl(text: str, where: str = "<text>") -> list[FclCommand]:
+    """Parse FCL text: one command per line or ``;``, ``#`` comments.
+
+    :raises ConfigError: ``WHERE:LINE: reason`` for the first bad command.
+    """
+    out: list[FclCommand] = []
+    for lineno, raw in enumerate(text.splitlines(), 1):
+        body = raw.split("#", 1)[0]
+        for part in body.split(";"):
+            s = part.strip()
+            if not s:
+                continue
+            m = _FLY.match(s)
+            if m:
+                x, y, z, v, p = (float(g) for g in m.groups())
+                e = ENVELOPE
+                bad = [name for name, val, lo, hi in (
+                    ("x", x, -e["xy_max_m"], e["xy_max_m"]),
+                    ("y", y, -e["xy_max_m"], e["xy_max_m"]),
+                    ("z", z, e["z_min_m"], e["z_max_m"]), ("v", v, e["v_min_mps"], e["v_max_mps"]),
+                    ("p", p, e["p_min_m"], e["p_max_m"])) if not lo <= val <= hi]
+                if bad:
+                    raise ConfigError(f"{where}:{lineno}: {s!r}: {', '.join(bad)} outside the "
+                                      f"flight envelope (docs/helicopter.md)")
+                out.append(FclCommand("FLY-TO-POINT", x, y, z, v, p, lineno))
+            elif _LAND.match(s):
+                out.append(FclCommand("LAND", line=lineno))
+            else:
+                name = re.match(r"[A-Za-z_-]*", s).group(0).upper()  # type: ignore[union-attr]
+                why = ("unknown command" if name not in ("FLY-TO-POINT", "LAND")
+                       else "want FLY-TO-POINT(x, y, z, v, p) or LAND() with plain decimals")
+                raise ConfigError(f"{where}:{lineno}: {s!r}: {why}")
+    if not out:
+        raise ConfigError(f"{where}: no FCL command")
+    return out
+
+
+def load_mission(path: Path) -> list[FclCommand]:
+    """Read and check an ``.fcl`` file.
+
+    :raises ConfigError: missing file or a bad command (file:line).
+    """
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"mission {path}: cannot read: {exc.strerror}") from None
+    return parse_fcl(text, str(path))
+
+
+# ----------------------------------------------------------------------------- ISO-TP
+
+
+def isotp_segment(payload: bytes) -> list[bytes]:
+    """ISO 15765-2 frames for ``payload`` (classic CAN, normal addressing),
+    padded to 8 bytes: an SF, or an FF followed by the CFs."""
+    n = len(payload)
+    if not 1 <= n <= 4095:
+        raise ValueError(f"ISO-TP payload of {n} bytes (1..4095)")
+    if n <= 7:
+        return [bytes([n]) + payload + bytes([PAD] * (7 - n))]
+    frames = [bytes([0x10 | (n >> 8), n & 0xFF]) + payload[:6]]
+    sn, i = 1, 6
+    while i < n:
+        chunk = payload[i:i + 7]
+        frames.append(bytes([0x20 | sn]) + chunk + bytes([PAD] * (7 - len(chunk))))
+        sn = (sn + 1) & 0xF
+        i += 7
+    return frames
+
+
+class IsoTpSender:
+    """Sends ISO-TP messages on :data:`ISOTP_REQ_ID`, one at a time, waiting
+    for the receiver's flow control; time is the lockstep tick (N_Bs timeout
+    in ticks)."""
+
+    def __init__(self, send: Any, n_bs_ticks: int = 1000) -> None:
+        self._send = send
+        self.queue: list[bytes] = []
+        self._cfs: list[bytes] = []
+        self._wait_since: int | None = None
+        self._block_left = 0
+        self.n_bs_ticks = n_bs_ticks
+        self.sent_messages = 0
+        self.aborted = 0
+
+    def _frame(self, data: bytes) -> None:
+        self._send(can.Message(arbitration_id=ISOTP_REQ_ID, is_extended_id=False, data=data))
+
+    @property
+    def busy(self) -> bool:
+        """A message is being sent."""
+        return self._wait_since is not None or bool(self._cfs)
+
+    def send_text(self, text: str) -> None:
+        """Queue one message (the text's UTF-8 bytes)."""
+        self.queue.append(text.encode())
+
+    def on_frame(self, msg: can.Message) -> None:
+        """Flow control from the receiver."""
+        if msg.arbitration_id != ISOTP_RSP_ID or msg.is_extended_id or not msg.data:
+            return
+        if msg.data[0] >> 4 != 3 or self._wait_since is None:
+            return
+        fs = msg.data[0] & 0xF
+        if fs == 0:
+            self._block_left = msg.data[1] if len(msg.data) > 1 else 0
+            self._wait_since = None
+        elif fs == 2:  # overflow: the receiver will not take it
+            self._cfs = []
+            self._wait_since = None
+            self.aborted += 1
+
+    def step(self, tick: int) -> None:
+        """Send what can be sent now."""
+        if self._wait_since is not None:
+            if tick - self._wait_since > self.n_bs_ticks:
+                self._cfs, self._wait_since = [], None
+                self.aborted += 1
+            return
+        if self._cfs:
+            n = len(self._cfs) if self._block_left == 0 else min(self._block_left, len(self._cfs))
+            for f in self._cfs[:n]:
+                self._frame(f)
+            self._cfs = self._cfs[n:]
+            if self._cfs and self._block_left:
+                self._wait_since = tick
+            return
+        if self.queue:
+            frames = isotp_segment(self.queue.pop(0))
+            self._frame(frames[0])
+            self.sent_messages += 1
+            if len(frames) > 1:
+                self._cfs = frames[1:]
+                self._wait_since = tick
+
+
+# ----------------------------------------------------------------------------- host script
+
+
+def decode_event(data: bytes) -> dict[str, Any]:
+    """FC_EVENT payload (tools/dbc/hil.dbc) as a dict."""
+    d = bytes(data) + bytes(8 - len(data))
+    ev, code, mode = d[0], d[1], d[2]
+    return {"event": EVENTS.get(ev, str(ev)), "code": code,
+            "reason": REJECT_CODES.get(code) if ev == 2 else None,
+            "mode": MODES.get(mode, str(mode)), "seq": d[3] | d[4] << 8,
+            "queue_free": d[5], "detail": d[6] | d[7] << 8}
+
+
+def script_mission(host: Any) -> Generator[int, None, dict[str, Any]]:
+    """Host script: fly ``options.commands`` (FCL texts) over ISO-TP.
+
+    Options: ``commands`` (list of str), ``wake_s`` (host period: heartbeat and
+    sending, default 0.5 s, below the firmware's 1 s link timeout), ``ahead``
+    (commands queued in the firmware beyond the current one, default 1),
+    ``link_loss_at_s`` (stop the heartbeat and stop sending from then), ``inject`` (list of
+    ``{"t_s": T, "text": S}`` or ``{"t_s": T, "frames": ["hex", ...]}``: raw
+    bad input, sent at T).
+    """
+    o = host.options
+    cmds: list[str] = list(o.get("commands", []))
+    ahead = int(o.get("ahead", 1))
+    link_loss = o.get("link_loss_at_s")
+    inject = sorted(o.get("inject", []), key=lambda d: float(d["t_s"]))
+    tx = IsoTpSender(host.send)
+    events: list[dict[str, Any]] = []
+    state = {"sent": 0, "done": 0, "rejected": 0, "landed_t_s": None, "last_status": None}
+
+    def on_frame(msg: can.Message) -> None:
+        if msg.is_extended_id:
+            return
+        if msg.arbitration_id == ISOTP_RSP_ID:
+            tx.on_frame(msg)
+        elif msg.arbitration_id == EVENT_ID:
+            e = decode_event(msg.data)
+            e["t_s"] = round(host.t_s, 3)
+            events.append(e)
+            if e["event"] == "done":
+                state["done"] += 1
+            elif e["event"] == "rejected":
+                state["rejected"] += 1
+            elif e["event"] == "landed" and state["landed_t_s"] is None:
+                state["landed_t_s"] = e["t_s"]
+        elif msg.arbitration_id == STATUS_ID and len(msg.data) >= 8:
+            state["last_status"] = MODES.get(msg.data[0], str(msg.data[0]))
+
+    host.handlers.append(on_frame)
+    # the host wakes every wake_s (heartbeat, next command): each wake is a Python round
+    # trip in lockstep, the costliest participant, so not more often than needed
+    wake_s = float(o.get("wake_s", 0.5))
+    period = max(1, int(round(wake_s / host.tick_s / host.period_ticks))) * host.period_ticks
+    while True:
+        t = host.t_s
+        link_ok = link_loss is None or t < float(link_loss)
+        if link_ok:
+            host.send(can.Message(arbitration_id=HOST_HEARTBEAT_ID, is_extended_id=False,
+                                  data=bytes([5])))
+            # keep `ahead` commands queued beyond the current one, one message at a time
+            if (state["sent"] < len(cmds) and state["sent"] - state["done"] <= ahead
+                    and not tx.busy and not tx.queue):
+                tx.send_text(cmds[state["sent"]])
+                state["sent"] += 1
+        while inject and float(inject[0]["t_s"]) <= t:
+            item = inject.pop(0)
+            if "text" in item:
+                tx.send_text(str(item["text"]))
+            for hx in item.get("frames", []):
+                host.send(can.Message(arbitration_id=ISOTP_REQ_ID, is_extended_id=False,
+                                      data=bytes.fromhex(hx)))
+        tx.step(host.tick)
+        host.result.update({"commands": len(cmds), "commands_sent": state["sent"],
+                            "commands_done": state["done"], "rejected": state["rejected"],
+                            "landed_t_s": state["landed_t_s"], "events": events,
+                            "last_mode": state["last_status"], "isotp_aborted": tx.aborted})
+        # with a message in flight, come back soon for its flow control
+        yield host.period_ticks if tx.busy else period
+
+
+# ----------------------------------------------------------------------------- analysis
+
+
+def read_trajectory(path: Path) -> dict[str, np.ndarray]:
+    """The plant's trajectory CSV (``helicopter.c`` columns) as arrays."""
+    if not path.is_file():
+        raise RunError(f"no trajectory log {path}")
+    d = np.atleast_1d(np.genfromtxt(path, delimiter=",", names=True))
+    if d.size < 2:
+        raise RunError(f"trajectory log {path} has no rows")
+    return {n: np.asarray(d[n], dtype=float) for n in d.dtype.names}
+
+
+def mission_path(cmds: Sequence[FclCommand], start: Sequence[float],
+                 ground_end: float | None = None) -> np.ndarray:
+    """The mission line: start, every FLY-TO-POINT target, and for a LAND the
+    point on the ground below the last target."""
+    pts = [tuple(start)]
+    for c in cmds:
+        if c.kind == "FLY-TO-POINT":
+            pts.append((c.x, c.y, c.z))
+        elif c.kind == "LAND" and ground_end is not None:
+            pts.append((pts[-1][0], pts[-1][1], ground_end))
+    return np.asarray(pts, dtype=float)
+
+
+def distance_to_polyline(p: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """Distance of each row of ``p`` (N, 3) to the polyline ``line`` (M, 3)."""
+    if len(line) == 1:
+        return np.linalg.norm(p - line[0], axis=1)
+    best = np.full(len(p), np.inf)
+    for a, b in zip(line[:-1], line[1:], strict=True):
+        ab = b - a
+        den = float(ab @ ab)
+        t = np.zeros(len(p)) if den == 0 else np.clip((p - a) @ ab / den, 0.0, 1.0)
+        d = np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
+        best = np.minimum(best, d)
+    return best
+
+
+def tilt_deg(roll: np.ndarray, pitch: np.ndarray) -> np.ndarray:
+    """Angle between the body z axis and the vertical."""
+    return np.degrees(np.arccos(np.clip(np.cos(roll) * np.cos(pitch), -1.0, 1.0)))
+
+
+#: Thresholds of the outcome classes (docs/helicopter.md "Outcomes").
+UPRIGHT_DEG = 10.0        # landed "in a normal vertical position"
+LOST_ROT_DEG = 60.0       # any tilt beyond this in flight: rotational control lost
+FLY_AWAY_M = 30.0         # ended this much farther from the target than its best approach
+TOO_SLOW_RTF = 1.0 / 30.0  # the paper: 30 times slower than real time
+
+
+def analyse(tr: dict[str, np.ndarray], cmds: Sequence[FclCommand], host: dict[str, Any],
+            real_time_factor: float | None) -> dict[str, Any]:
+    """The helicopter's figures of one run and its outcome (seed 001 §2.5)."""
+    t = tr["t_s"]
+    pos = np.stack([tr["x_m"], tr["y_m"], tr["z_m"]], axis=1)
+    tilt = tilt_deg(tr["roll_rad"], tr["pitch_rad"])
+    contacts = tr["gear_contacts"]
+    airborne = contacts == 0
+    n_fly = sum(1 for c in cmds if c.kind == "FLY-TO-POINT")
+    done = int(host.get("commands_done", 0))
+    has_land = any(c.kind == "LAND" for c in cmds)
+    landed = host.get("landed_t_s") is not None
+    fly_done = min(done, n_fly)
+    # deviation from the mission line while airborne
+    ground_end = float(tr["ground_m"][-1] + (pos[0, 2] - tr["ground_m"][0]))
+    line = mission_path(cmds, pos[0], ground_end if has_land else None)
+    dev = distance_to_polyline(pos[airborne], line) if airborne.any() else np.zeros(1)
+    # landing: the last touchdown (gear contact 0 -> >0) and the body's vertical speed before it
+    touch = np.flatnonzero((contacts[1:] > 0) & (contacts[:-1] == 0)) + 1
+    touch = touch[t[touch] > 0.5] if touch.size else touch
+    land_vz = float(-tr["vz_mps"][touch[-1] - 1]) if touch.size else None
+    flown = np.flatnonzero(airborne)
+    in_flight_tilt = float(tilt[flown].max()) if flown.size else 0.0
+    res: dict[str, Any] = {
+        "points_total": n_fly,
+        "points_reached": fly_done,
+        "commands_done": done,
+        "landed": landed,
+        "max_deviation_m": round(float(dev.max()), 3),
+        "mean_deviation_m": round(float(dev.mean()), 3),
+        "landing_vertical_speed_mps": None if land_vz is None else round(land_vz, 3),
+        "landing_tilt_deg": round(float(tilt[-1]), 2),
+        "max_tilt_in_flight_deg": round(in_flight_tilt, 2),
+        "hull_contact": bool(tr["hull_contact"].max() > 0),
+        "final_position_m": [round(float(v), 3) for v in pos[-1]],
+        "flight_time_s": round(float(t[flown[-1]] - t[flown[0]]), 2) if flown.size else 0.0,
+    }
+    res["outcome"], res["outcome_reason"] = classify(res, tr, cmds, real_time_factor,
+                                                     has_land)
+    return res
+
+
+def classify(res: dict[str, Any], tr: dict[str, np.ndarray], cmds: Sequence[FclCommand],
+             rtf: float | None, has_land: bool) -> tuple[str, str]:
+    """One of :data:`OUTCOMES` and why."""
+    if res["hull_contact"]:
+        return "lost_vertical_or_rotational_control", "the hull hit the ground (crash)"
+    if res["max_tilt_in_flight_deg"] > LOST_ROT_DEG:
+        return ("lost_vertical_or_rotational_control",
+                f"tilt {res['max_tilt_in_flight_deg']:.0f} deg in flight > {LOST_ROT_DEG:.0f}")
+    if res["landed"] and res["landing_tilt_deg"] >= UPRIGHT_DEG:
+        return ("lost_vertical_or_rotational_control",
+                f"landed tilted {res['landing_tilt_deg']:.1f} deg >= {UPRIGHT_DEG:.0f}")
+    if rtf is not None and rtf < TOO_SLOW_RTF:
+        return "too_slow", f"real-time factor {rtf:.3f} < 1/30"
+    complete = res["points_reached"] == res["points_total"] and (res["landed"] or not has_land)
+    if complete:
+        return "success", "every point reached" + (", landed upright" if has_land else "")
+    # not complete: flying away from the next target, or just not there yet
+    nxt = [c for c in cmds if c.kind == "FLY-TO-POINT"][res["points_reached"]:]
+    if nxt:
+        tgt = np.array([nxt[0].x, nxt[0].y])
+        d = np.hypot(tr["x_m"] - tgt[0], tr["y_m"] - tgt[1])
+        if d[-1] > d.min() + FLY_AWAY_M:
+            return ("lost_horizontal_control",
+                    f"{d[-1]:.0f} m from point {res['points_reached'] + 1}, "
+                    f"was {d.min():.0f} m")
+    return "too_slow", "the mission did not finish within the run's duration"
+
+
+# ----------------------------------------------------------------------------- pictures
+
+
+def _box(ax: Any, c: Sequence[float], h: float, **kw: Any) -> None:
+    """The 12 edges of a cube of half side ``h`` centred on ``c``."""
+    import itertools
+
+    corners = [np.asarray(c) + np.asarray(d) * h for d in itertools.product((-1, 1), repeat=3)]
+    for i, a in enumerate(corners):
+        for b in corners[i + 1:]:
+            if np.count_nonzero(a != b) == 1:
+                ax.plot([a[0], b[0]], [a[1], b[1]], [a[2], b[2]], **kw)
+
+
+def plot_flight(tr: dict[str, np.ndarray], cmds: Sequence[FclCommand], out: Path,
+                title: str = "") -> Path:
+    """The paper's picture (Figs. 9 and 10): mission points as boxes joined by
+    lines, the body trajectory, the tail-rotor trajectory and the shadow on
+    the ground. PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pos = np.stack([tr["x_m"], tr["y_m"], tr["z_m"]], axis=1)
+    tail = np.stack([tr["tail_x_m"], tr["tail_y_m"], tr["tail_z_m"]], axis=1)
+    line = mission_path(cmds, pos[0])
+    fig = plt.figure(figsize=(10, 8))
+    ax = fig.add_subplot(111, projection="3d")
+    ax.plot(line[:, 0], line[:, 1], line[:, 2], color="0.35", lw=1.2, ls="--",
+            label="mission line")
+    span = float(np.ptp(np.vstack([pos, line]), axis=0).max()) or 1.0
+    h = max(0.4, 0.012 * span)
+    for i, c in enumerate(line[1:]):
+        _box(ax, c, h, color="tab:red", lw=1.0)
+        ax.text(c[0], c[1], c[2] + 2 * h, str(i + 1), color="tab:red", fontsize=8)
+    ax.plot(tail[:, 0], tail[:, 1], tail[:, 2], color="tab:orange", lw=0.6, alpha=0.8,
+            label="tail rotor")
+    ax.plot(pos[:, 0], pos[:, 1], pos[:, 2], color="tab:blue", lw=1.5, label="body")
+    ax.plot(pos[:, 0], pos[:, 1], tr["ground_m"], color="0.6", lw=2.5, alpha=0.6,
+            label="shadow")
+    lo = np.minimum(pos.min(axis=0), line.min(axis=0))
+    hi = np.maximum(pos.max(axis=0), line.max(axis=0))
+    mid, half = (lo + hi) / 2, max(float((hi - lo).max()) / 2, 1.0)
+    ax.set_xlim(mid[0] - half, mid[0] + half)
+    ax.set_ylim(mid[1] - half, mid[1] + half)
+    ax.set_zlim(min(0.0, float(tr["ground_m"].min())), max(float(hi[2]) * 1.2, 1.0))
+    ax.set_xlabel("x east (m)")
+    ax.set_ylabel("y north (m)")
+    ax.set_zlabel("z up (m)")
+    ax.view_init(elev=28, azim=-60)
+    ax.legend(loc="upper left", fontsize=8)
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def plot_timeline(tr: dict[str, np.ndarray], out: Path,
+                  events: Sequence[dict[str, Any]] = ()) -> Path:
+    """Height, tilt, heading and the four actuator outputs over time. PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = tr["t_s"]
+    fig, ax = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
+    ax[0].plot(t, tr["z_m"], label="z")
+    ax[0].plot(t, tr["ground_m"], label="ground", color="0.5")
+    ax[0].set_ylabel("m")
+    ax[1].plot(t, np.degrees(tr["roll_rad"]), label="roll")
+    ax[1].plot(t, np.degrees(tr["pitch_rad"]), label="pitch")
+    ax[1].plot(t, np.degrees(tr["yaw_rad"]), label="yaw", lw=0.8)
+    ax[1].set_ylabel("deg")
+    ax[2].plot(t, np.degrees(tr["tilt_x_rad"]), label="rotor tilt x")
+    ax[2].plot(t, np.degrees(tr["tilt_y_rad"]), label="rotor tilt y")
+    ax[2].set_ylabel("deg")
+    ax[3].plot(t, tr["f_main_n"], label="main rotor")
+    ax[3].plot(t, tr["f_tail_n"], label="tail rotor")
+    ax[3].set_ylabel("N")
+    ax[3].set_xlabel("sim time (s)")
+    for e in events:
+        if e.get("event") == "done":
+            for a in ax:
+                a.axvline(float(e["t_s"]), color="0.8", lw=0.6)
+    for a in ax:
+        a.legend(loc="upper right", fontsize=7)
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out, dpi=90)
+    plt.close(fig)
+    return out
+

@@ -1,0 +1,136 @@
+"""Kind ``heli``: fly an FCL mission with the WITAS helicopter (seed 001 §2).
+
+``hil run heli-mission --mission examples/square.fcl --out DIR`` starts the
+plant (model ``helicopter``), ``flight_ctrl`` and the lockstep host script
+:func:`hil_bridge.heli.script_mission`, then writes ``flight3d.png`` (the
+paper's picture), ``timeline.png`` and ``summary.json`` with
+``points_reached``, ``max_deviation_m``, ``landing_vertical_speed_mps``,
+``landing_tilt_deg`` and ``outcome`` (``docs/helicopter.md``).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from hil_bridge import heli, recorder
+from hil_bridge.errors import ConfigError
+from hil_bridge.run import (
+    derive_channel,
+    plan,
+    release_base,
+    run_base,
+    run_processes,
+    write_summary,
+)
+from hil_bridge.scenario import REPO, Scenario
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Options of this kind."""
+    p.add_argument("--mission", type=Path,
+                   help="FCL file (default: the scenario's options.mission)")
+    p.add_argument("--unchecked", action="store_true",
+                   help="send the mission's lines as written, without the host-side FCL check "
+                        "(to see the firmware reject them)")
+    p.add_argument("--terrain", choices=("flat", "table", "slope"))
+    p.add_argument("--wind", choices=("none", "constant", "random", "gusts"))
+    p.add_argument("--load", action="store_true", help="attach the load under the floor")
+    p.add_argument("--seed", type=int, help="plant seed (wind, sensor noise)")
+    p.add_argument("--sensor-loss-at-s", type=float, help="navigation sensors go invalid at T")
+    p.add_argument("--link-loss-at-s", type=float, help="the host goes silent at T")
+    p.add_argument("--inject", action="append", default=[], metavar="T:TEXT",
+                   help="also send TEXT over ISO-TP at sim time T (repeatable)")
+    p.add_argument("--no-plots", action="store_true")
+
+
+def _mission_path(scn: Scenario, args: argparse.Namespace) -> Path:
+    m = getattr(args, "mission", None) or scn.kind_options.get("mission")
+    if not m:
+        raise ConfigError(f"scenario {scn.path}: no mission (give --mission FILE or set "
+                          "options.mission)")
+    path = Path(m)
+    if not path.is_absolute() and not path.is_file():
+        path = REPO / path
+    if not path.is_file():
+        raise ConfigError(f"--mission {m}: no such file")
+    return path
+
+
+def _raw_lines(path: Path) -> list[str]:
+    lines = []
+    for raw in path.read_text().splitlines():
+        s = raw.split("#", 1)[0].strip()
+        if s:
+            lines.append(s)
+    if not lines:
+        raise ConfigError(f"mission {path}: no command")
+    return lines
+
+
+def _inject(specs: list[str]) -> list[dict[str, Any]]:
+    out = []
+    for s in specs:
+        t, sep, text = s.partition(":")
+        try:
+            ts = float(t)
+        except ValueError:
+            ts = -1.0
+        if not sep or ts < 0 or not text:
+            raise ConfigError(f"--inject {s!r}: want T:TEXT with T >= 0 (sim seconds)")
+        out.append({"t_s": ts, "text": text})
+    return out
+
+
+def run(scn: Scenario, out_dir: Path, args: argparse.Namespace) -> dict[str, Any]:
+    """One mission: run, analyse, draw, write ``summary.json``."""
+    path = _mission_path(scn, args)
+    if getattr(args, "unchecked", False):
+        texts = _raw_lines(path)
+        try:
+            cmds = heli.parse_fcl("\n".join(texts), str(path))
+        except ConfigError:
+            cmds = []
+    else:
+        cmds = heli.load_mission(path)
+        texts = [c.text for c in cmds]
+    popts = dict(scn.plant_options)
+    for key in ("terrain", "wind", "seed"):
+        if getattr(args, key, None) is not None:
+            popts[key] = getattr(args, key)
+    if getattr(args, "load", False):
+        popts["load"] = "on"
+    if getattr(args, "sensor_loss_at_s", None) is not None:
+        popts["sensor_loss_at_s"] = args.sensor_loss_at_s
+    hopts = {**scn.host_options, "commands": texts}
+    if getattr(args, "link_loss_at_s", None) is not None:
+        hopts["link_loss_at_s"] = args.link_loss_at_s
+    hopts["inject"] = list(hopts.get("inject", [])) + _inject(getattr(args, "inject", []))
+    own_base = getattr(args, "base", None) is None
+    base = run_base(scn.transport) if own_base else args.base
+    try:
+        p = plan(scn, out_dir, base=base, pin_cpu=getattr(args, "cpu", None),
+                 progress=not getattr(args, "quiet", False), monitor=getattr(args, "monitor", None))
+        p.host_script = p.host_script or "hil_bridge.heli:script_mission"
+        p.host_options = hopts
+        p.plant_options = popts
+        s = run_processes(p)
+    finally:
+        if own_base:
+            release_base(base)
+    s["seed"] = scn.seed
+    s["mission"] = str(path)
+    s["plant_options"] = popts
+    s["outputs"] = recorder.finish_outputs(scn, out_dir)
+    s["monitor_channel"] = p.monitor or derive_channel(base, 0)
+    tr = heli.read_trajectory(out_dir / "trajectory.csv")
+    s.update(heli.analyse(tr, cmds, s.get("host", {}), s.get("real_time_factor")))
+    if scn.plots and not getattr(args, "no_plots", False):
+        title = f"{scn.name}: {path.name} ({s['outcome']})"
+        s["outputs"]["flight3d"] = str(heli.plot_flight(tr, cmds, out_dir / "flight3d.png",
+                                                        title))
+        s["outputs"]["timeline"] = str(heli.plot_timeline(tr, out_dir / "timeline.png",
+                                                          s.get("host", {}).get("events", [])))
+    write_summary(out_dir, s)
+    return s
