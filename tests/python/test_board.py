@@ -215,6 +215,22 @@ def test_stack_frames_bounded(arm_build: Path) -> None:
 
 
 @needs_arm
+@pytest.mark.parametrize("name", sorted(BUDGETS))
+def test_worst_case_stack(arm_build: Path, name: str) -> None:
+    """Call-graph worst case (thread + deepest interrupt + FPU exception
+    frame, stack_worst.txt) fits the main stack, with no recursion."""
+    text = (arm_build / "stack_worst.txt").read_text()
+    m = re.search(rf"^image {name} worst_bytes (-?\d+) stack_bytes (\d+) thread (\d+) isr (\d+)"
+                  rf" exc_frame (\d+)(.*)$", text, re.M)
+    assert m, f"no worst-case line for {name}"
+    worst, stack, thread = int(m.group(1)), int(m.group(2)), int(m.group(3))
+    print(f"{name}: worst-case stack {worst} B of {stack} B")
+    assert "UNBOUNDED" not in m.group(6), f"{name}: recursion in the call graph"
+    assert thread > 200, "thread path implausibly shallow: call graph incomplete?"
+    assert worst <= stack, f"{name}: worst case {worst} B exceeds the {stack} B stack"
+
+
+@needs_arm
 def test_werror_on_app_sources(arm_build: Path) -> None:
     """The board build compiles every application/core source with -Werror
     (proto: generated, -Werror without -Wconversion)."""

@@ -9,6 +9,10 @@ set(BOARD_DIR ${CMAKE_CURRENT_SOURCE_DIR})
 set(BOARD_OUT ${CMAKE_BINARY_DIR})
 set(BOARD_LD ${BOARD_DIR}/stm32f407.ld)
 
+# Per-function stack frames and call graphs for the reports (also for the
+# application subtrees added below).
+add_compile_options(-fstack-usage -fcallgraph-info=su)
+
 # The application and core subtrees, exactly as the host build adds them.
 foreach(dir firmware/proto firmware/core firmware/joint_ctrl firmware/flight_ctrl)
   if(EXISTS ${CMAKE_SOURCE_DIR}/${dir}/CMakeLists.txt)
@@ -90,11 +94,18 @@ board_image(board_vectors SOURCES ${VEC_DIR}/vectors.c ${VEC_DIR}/main_qemu.c se
             LIBS ${JOINT_LIBS} ${FLIGHT_LIBS} fx_core)
 target_include_directories(board_board_vectors PRIVATE ${VEC_DIR} ${BOARD_DIR})
 
-# Size and stack-usage reports (build/arm/size_report.txt, stack_usage.txt).
+# Size and stack-usage reports (build/arm/size_report.txt, stack_usage.txt:
+# every frame; stack_worst.txt: worst-case depth per image from the call
+# graphs).
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
 add_custom_target(board_reports ALL
   COMMAND ${CMAKE_COMMAND} -DBIN=${BOARD_OUT} -DSIZE=${CMAKE_SIZE} "-DELFS=${BOARD_ELFS}"
           -P ${BOARD_DIR}/report.cmake
-  COMMAND ${CMAKE_COMMAND} -E cat ${BOARD_OUT}/size_report.txt
-  DEPENDS ${BOARD_IMAGE_TARGETS}
-  BYPRODUCTS ${BOARD_OUT}/size_report.txt ${BOARD_OUT}/stack_usage.txt
+  COMMAND ${Python3_EXECUTABLE} ${BOARD_DIR}/stack_report.py ${CMAKE_BINARY_DIR}
+          ${BOARD_OUT}/stack_worst.txt 4096 ${BOARD_ELFS}
+  COMMAND ${CMAKE_COMMAND} -E echo "board images (${BOARD_OUT}): size_report.txt stack_usage.txt stack_worst.txt"
+  COMMAND ${CMAKE_SIZE} -B ${BOARD_ELFS}
+  COMMAND grep "^image" ${BOARD_OUT}/stack_worst.txt
+  DEPENDS ${BOARD_IMAGE_TARGETS} ${BOARD_DIR}/stack_report.py
+  BYPRODUCTS ${BOARD_OUT}/size_report.txt ${BOARD_OUT}/stack_usage.txt ${BOARD_OUT}/stack_worst.txt
   VERBATIM)
