@@ -425,11 +425,12 @@ def classify(res: dict[str, Any], tr: dict[str, np.ndarray], cmds: Sequence[FclC
 # ----------------------------------------------------------------------------- pictures
 
 
-def _box(ax: Any, c: Sequence[float], h: float, **kw: Any) -> None:
-    """The 12 edges of a cube of half side ``h`` centred on ``c``."""
+def _box(ax: Any, c: Sequence[float], h: float, hz: float, **kw: Any) -> None:
+    """The 12 edges of a box of half sides ``h, h, hz`` centred on ``c``."""
     import itertools
 
-    corners = [np.asarray(c) + np.asarray(d) * h for d in itertools.product((-1, 1), repeat=3)]
+    half = np.array([h, h, hz])
+    corners = [np.asarray(c) + np.asarray(d) * half for d in itertools.product((-1, 1), repeat=3)]
     for i, a in enumerate(corners):
         for b in corners[i + 1:]:
             if np.count_nonzero(a != b) == 1:
@@ -453,22 +454,26 @@ def plot_flight(tr: dict[str, np.ndarray], cmds: Sequence[FclCommand], out: Path
     ax = fig.add_subplot(111, projection="3d")
     ax.plot(line[:, 0], line[:, 1], line[:, 2], color="0.35", lw=1.2, ls="--",
             label="mission line")
-    span = float(np.ptp(np.vstack([pos, line]), axis=0).max()) or 1.0
-    h = max(0.4, 0.012 * span)
+    lo = np.minimum(pos.min(axis=0), line.min(axis=0))
+    hi = np.maximum(pos.max(axis=0), line.max(axis=0))
+    mid, half = (lo + hi) / 2, max(float((hi[:2] - lo[:2]).max()) / 2, 1.0)
+    z0, z1 = min(0.0, float(tr["ground_m"].min())), max(float(hi[2]) * 1.15, 1.0)
+    aspect_z = min(1.0, max(0.35, (z1 - z0) / (2 * half)))
+    ax.set_box_aspect((1, 1, aspect_z))
+    # boxes that look like cubes on the unequal axes
+    h = max(0.4, 0.015 * 2 * half)
+    hz = h * (z1 - z0) / (2 * half) / aspect_z
     for i, c in enumerate(line[1:]):
-        _box(ax, c, h, color="tab:red", lw=1.0)
-        ax.text(c[0], c[1], c[2] + 2 * h, str(i + 1), color="tab:red", fontsize=8)
+        _box(ax, c, h, hz, color="tab:red", lw=1.0)
+        ax.text(c[0], c[1], c[2] + 2 * hz, str(i + 1), color="tab:red", fontsize=8)
     ax.plot(tail[:, 0], tail[:, 1], tail[:, 2], color="tab:orange", lw=0.6, alpha=0.8,
             label="tail rotor")
     ax.plot(pos[:, 0], pos[:, 1], pos[:, 2], color="tab:blue", lw=1.5, label="body")
     ax.plot(pos[:, 0], pos[:, 1], tr["ground_m"], color="0.6", lw=2.5, alpha=0.6,
             label="shadow")
-    lo = np.minimum(pos.min(axis=0), line.min(axis=0))
-    hi = np.maximum(pos.max(axis=0), line.max(axis=0))
-    mid, half = (lo + hi) / 2, max(float((hi - lo).max()) / 2, 1.0)
     ax.set_xlim(mid[0] - half, mid[0] + half)
     ax.set_ylim(mid[1] - half, mid[1] + half)
-    ax.set_zlim(min(0.0, float(tr["ground_m"].min())), max(float(hi[2]) * 1.2, 1.0))
+    ax.set_zlim(z0, z1)
     ax.set_xlabel("x east (m)")
     ax.set_ylabel("y north (m)")
     ax.set_zlabel("z up (m)")

@@ -46,6 +46,7 @@ typedef struct snap {
 typedef struct heli {
     /* parameters */
     double g, erp, cfm;
+    int merge_rigid; /* 1: the mast is merged into tilt stage Y (no ODE fixed joint) */
     double body_mass, bx, by, bz;
     double tilt_hz, tilt_k, tilt_d, tilt_max;
     double hub_z, spin, rk, rd, kq, thrust_max;
@@ -170,6 +171,7 @@ static int load_params(heli_t *h, const pp_file_t *pf, char *err, size_t err_len
     h->g = P(&g, "solver", "gravity", "m/s^2");
     h->erp = P(&g, "solver", "erp", "-");
     h->cfm = P(&g, "solver", "cfm", "-");
+    h->merge_rigid = P(&g, "solver", "merge_rigid", "-") != 0;
     h->body_mass = P(&g, "body", "mass", "kg") + P(&g, "ref_cylinder", "mass", "kg") +
                    P(&g, "load_platform", "mass", "kg");
     h->bx = P(&g, "body", "size_x", "m");
@@ -309,6 +311,8 @@ static int apply_options(heli_t *h, const char *const *opts, int n, char *err, s
             } else if (!strcmp(key, "slope_deg")) {
                 if (v < 0 || v > 60) { snprintf(err, err_len, "--model-opt slope_deg=%s: want 0..60", val); return -EINVAL; }
                 h->slope = v * M_PI / 180.0;
+            } else if (!strcmp(key, "merge_rigid")) {
+                h->merge_rigid = v != 0;
             } else if (!strcmp(key, "slope_x0")) {
                 h->slope_x0 = v;
             } else if (!strcmp(key, "wind_vx")) {
@@ -322,7 +326,7 @@ static int apply_options(heli_t *h, const char *const *opts, int n, char *err, s
             } else {
                 snprintf(err, err_len,
                          "--model-opt %s: unknown (terrain, wind, wind_vx, wind_vy, load, noise, seed, "
-                         "delay_ms, slope_deg, slope_x0, sensor_loss_at_s, sensor_loss_all)", key);
+                         "delay_ms, slope_deg, slope_x0, sensor_loss_at_s, sensor_loss_all, merge_rigid)", key);
                 return -EINVAL;
             }
         }
@@ -377,8 +381,26 @@ static int build(heli_t *h, const pp_file_t *pf, char *err, size_t err_len)
 
     h->body = box_body(h, h->body_mass, h->bx, h->by, h->bz, x0, y0, z0);
     h->stx = box_body(h, stage_m, 0.1, 0.1, 0.05, x0, y0, z0 + h->tilt_hz);
-    h->sty = box_body(h, stage_m, 0.1, 0.1, 0.05, x0, y0, z0 + h->tilt_hz);
-    h->mast = box_body(h, mast_m, 0.04, 0.04, h->hub_z - h->tilt_hz, x0, y0, z0 + 0.5 * (h->tilt_hz + h->hub_z));
+    double mast_len = h->hub_z - h->tilt_hz, mast_zc = z0 + 0.5 * (h->tilt_hz + h->hub_z);
+    if (h->merge_rigid) {
+        /* stage Y and the mast rigidly joined: one ODE body (ODE's advice for fixed
+         * joints; it saves 6 constraint rows per step), centre of mass between them */
+        dMass ms, mm;
+        dMassSetBoxTotal(&ms, stage_m, 0.1, 0.1, 0.05);
+        dMassSetBoxTotal(&mm, mast_m, 0.04, 0.04, mast_len);
+        double zc = (stage_m * (z0 + h->tilt_hz) + mast_m * mast_zc) / (stage_m + mast_m);
+        dMassTranslate(&ms, 0, 0, z0 + h->tilt_hz - zc);
+        dMassTranslate(&mm, 0, 0, mast_zc - zc);
+        dMassAdd(&ms, &mm);
+        dMassTranslate(&ms, -ms.c[0], -ms.c[1], -ms.c[2]);
+        h->sty = dBodyCreate(h->w);
+        dBodySetMass(h->sty, &ms);
+        dBodySetPosition(h->sty, x0, y0, zc);
+        h->mast = h->sty;
+    } else {
+        h->sty = box_body(h, stage_m, 0.1, 0.1, 0.05, x0, y0, z0 + h->tilt_hz);
+        h->mast = box_body(h, mast_m, 0.04, 0.04, mast_len, x0, y0, mast_zc);
+    }
     h->rotor = box_body(h, rotor_m, 2 * rotor_r, 0.1, 0.02, x0, y0, z0 + h->hub_z);
     h->tail = box_body(h, tail_m, 2 * tail_r, 0.02, 0.05, x0 - h->tail_arm, y0, z0 + h->tail_z);
     h->door = box_body(h, door_m, door_x, 0.02, door_z, x0, y0 + 0.5 * h->by + 0.02, z0);
@@ -390,9 +412,11 @@ static int build(heli_t *h, const pp_file_t *pf, char *err, size_t err_len)
      * mast passes through both hinges, so only inertia loads the tilt servos */
     h->jtx = hinge(h, h->stx, h->body, x0, y0, z0 + h->tilt_hz, 0, 1, 0);
     h->jty = hinge(h, h->sty, h->stx, x0, y0, z0 + h->tilt_hz, 1, 0, 0);
-    h->jmast = dJointCreateFixed(h->w, 0);
-    dJointAttach(h->jmast, h->mast, h->sty);
-    dJointSetFixed(h->jmast);
+    if (!h->merge_rigid) {
+        h->jmast = dJointCreateFixed(h->w, 0);
+        dJointAttach(h->jmast, h->mast, h->sty);
+        dJointSetFixed(h->jmast);
+    }
     h->jrot = hinge(h, h->rotor, h->mast, x0, y0, z0 + h->hub_z, 0, 0, 1);
     h->jtail = hinge(h, h->tail, h->body, x0 - h->tail_arm, y0, z0 + h->tail_z, 0, 1, 0);
     h->jdoor = hinge(h, h->door, h->body, x0 + 0.5 * door_x, y0 + 0.5 * h->by + 0.02, z0, 0, 0, 1);

@@ -1,0 +1,163 @@
+"""The helicopter: a 60 s FCL mission in lockstep beside the bare transport limit.
+
+* ``real_time_factor``: ``hil run heli-mission`` on ``examples/square.fcl`` for 60 s
+  of sim time (plant with the ODE helicopter, ``flight_ctrl`` every 10 ticks, the
+  Python host participant every 0.5 s), sim time / wall time of the plant's tick
+  loop; the median of ``--repeat`` interleaved runs;
+* ``limit_real_time_factor``: ``lockstep_probe --nodes 1 --down 6 --up 2`` (per
+  flight period: 5 sensor frames + SIM_TICK down, HELI_ACT + SIM_ACK up, no work),
+  one probe round trip per 10 ms of sim time; the host's 120 round trips a minute
+  are not in it;
+* ``fraction_of_limit`` = real_time_factor / limit_real_time_factor;
+* ``in_process_real_time_factor``: ``heli_loop`` (flight_ctrl + helicopter linked in
+  one process, no bus): what the control and physics work alone allow.
+
+Runs inside a loopback-only network namespace (re-executes itself there).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from hil_bridge import netns, scenario
+from hil_bridge.bus import release_base, run_base
+from hil_bridge.errors import RunError
+from hil_bridge.run import executable
+
+REPO = Path(__file__).resolve().parents[2]
+MISSION = REPO / "examples" / "square.fcl"
+PARAMS = REPO / "plant" / "params" / "helicopter.params"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """``--duration-s``, ``--repeat``, ``--cpu``."""
+    p.add_argument("--duration-s", type=float, default=60.0, help="sim time of the mission run")
+    p.add_argument("--repeat", type=int, default=3,
+                   help="runs of each measurement, interleaved; the median is reported")
+    p.add_argument("--cpu", type=int, default=None, help="pin every process to this CPU")
+
+
+def _mission_rtf(duration_s: float, cpu: int | None) -> dict[str, Any]:
+    from hil_bridge.kinds import heli as kind
+
+    scn = scenario.load("heli-mission", [f"duration_s={duration_s}", 'outputs.bus_log="none"',
+                                         "outputs.plots=false"])
+    with tempfile.TemporaryDirectory(prefix="hil-bench-heli-") as tmp:
+        args = argparse.Namespace(mission=MISSION, quiet=True, cpu=cpu, base=None, monitor=None,
+                                  inject=[], no_plots=True)
+        s = kind.run(scn, Path(tmp), args)
+    return {"real_time_factor": s["real_time_factor"], "outcome": s["outcome"],
+            "points_reached": s["points_reached"], "sim_time_s": s["sim_time_s"],
+            "wall_time_s": s["wall_time_s"]}
+
+
+def _probe(ticks: int, cpu: int | None) -> dict[str, Any]:
+    base = run_base("udp_multicast")
+    try:
+        argv = [str(executable("lockstep_probe")), "--nodes", "1", "--down", "6", "--up", "2",
+                "--ticks", str(ticks), "--base", base]
+        if cpu is not None:
+            argv += ["--pin-cpu", str(cpu)]
+        r = subprocess.run(argv, capture_output=True, text=True, timeout=120)
+        if r.returncode != 0:
+            raise RunError(f"lockstep_probe failed ({r.returncode}): {r.stderr.strip()}")
+        return json.loads(r.stdout.strip().splitlines()[-1])
+    finally:
+        release_base(base)
+
+
+def _in_process(duration_s: float) -> float | None:
+    try:
+        exe = executable("heli_loop")
+    except Exception:  # noqa: BLE001 - optional figure: the test binary may not be built
+        return None
+    t0 = time.perf_counter()
+    r = subprocess.run([str(exe), "--params", str(PARAMS), "--mission", str(MISSION),
+                        "--duration-s", repr(duration_s)], capture_output=True, text=True,
+                       timeout=300)
+    wall = time.perf_counter() - t0
+    if r.returncode != 0:
+        raise RunError(f"heli_loop failed ({r.returncode}): {r.stderr.strip()}")
+    m = [tok for tok in r.stdout.split() if tok.startswith("t_end=")]
+    sim = float(m[0].split("=")[1]) if m else duration_s
+    return sim / wall
+
+
+def _measure(args: argparse.Namespace) -> dict[str, Any]:
+    rtf: list[float] = []
+    lim: list[float] = []
+    last: dict[str, Any] = {}
+    ticks = int(round(args.duration_s / 0.01))
+    for _ in range(max(1, args.repeat)):
+        last = _mission_rtf(args.duration_s, args.cpu)
+        rtf.append(float(last["real_time_factor"]))
+        lim.append(float(_probe(ticks, args.cpu)["ticks_per_s"]) * 0.010)
+    r = statistics.median(rtf)
+    limit = statistics.median(lim)
+    return {
+        "mission": str(MISSION.relative_to(REPO)),
+        "duration_s": args.duration_s,
+        "repeat": args.repeat,
+        "cpu": args.cpu,
+        "real_time_factor": round(r, 2),
+        "real_time_factor_runs": [round(x, 2) for x in rtf],
+        "limit_real_time_factor": round(limit, 2),
+        "limit_real_time_factor_runs": [round(x, 2) for x in lim],
+        "fraction_of_limit": round(r / limit, 3) if limit > 0 else None,
+        "in_process_real_time_factor": _round(_in_process(args.duration_s)),
+        "outcome_last_run": last.get("outcome"),
+        "target_real_time_factor": 100.0,
+    }
+
+
+def _round(v: float | None) -> float | None:
+    return None if v is None else round(v, 1)
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """Measure (inside a private netns: re-executes itself there when not in one)."""
+    if netns.in_private_netns():
+        return _measure(args)
+    argv = [sys.executable, "-m", "hil_bridge.benches.heli", "--duration-s",
+            repr(args.duration_s), "--repeat", str(args.repeat)]
+    if args.cpu is not None:
+        argv += ["--cpu", str(args.cpu)]
+    r = netns.run_in_netns(argv, capture_output=True, text=True, timeout=900)
+    if r.returncode != 0:
+        raise RunError(f"hil bench heli failed in the netns: {r.stderr.strip()}")
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def describe(r: dict[str, Any]) -> str:
+    """The mission's real-time factor beside the bare limit of the same shape."""
+    return "\n".join([
+        f"helicopter mission {r['mission']}, {r['duration_s']:.0f} s sim, median of {r['repeat']}",
+        f"{'real_time_factor (lockstep, plant + flight_ctrl + host)':58s} "
+        f"{r['real_time_factor']:8.1f}",
+        f"{'limit_real_time_factor (lockstep_probe 1 node, 6 down 2 up)':58s} "
+        f"{r['limit_real_time_factor']:8.1f}",
+        f"{'fraction_of_limit':58s} {r['fraction_of_limit']:8.3f}",
+        f"{'in_process_real_time_factor (heli_loop, no bus)':58s} "
+        f"{r['in_process_real_time_factor'] or float('nan'):8.1f}",
+        f"{'target':58s} {r['target_real_time_factor']:8.1f}",
+    ])
+
+
+def main() -> int:
+    """``python -m hil_bridge.benches.heli``: the measurement as one JSON line."""
+    p = argparse.ArgumentParser(prog="hil bench heli")
+    add_arguments(p)
+    print(json.dumps(_measure(p.parse_args())))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
