@@ -9,7 +9,7 @@ NETNS := tools/in_netns
 JOBS ?= $(shell nproc)
 PYTEST_ARGS ?=
 
-.PHONY: all deps build demo test test-c test-py test-vcan lint firmware bench clean codecs
+.PHONY: all deps build demo test test-c test-py test-vcan test-san lint firmware bench clean codecs
 
 all: build
 
@@ -32,13 +32,17 @@ demo: build
 	$(NETNS) $(HIL) demo --out out
 
 test: build
-	@$(MAKE) --no-print-directory test-c test-py test-vcan lint
+	@$(MAKE) --no-print-directory test-c test-py test-san test-vcan lint
 
 test-c:
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
 
 test-py:
 	$(NETNS) $(VENV)/bin/pytest -q -m "not vcan" $(PYTEST_ARGS) tests
+
+# A short HIL run on the ASan + UBSan build (tests/hil/test_sanitizers.py).
+test-san: build-san
+	HIL_SAN=1 HIL_SAN_BUILD_DIR=$(BUILD)-san $(NETNS) $(VENV)/bin/pytest -q $(PYTEST_ARGS) tests/hil/test_sanitizers.py
 
 test-vcan:
 	$(HIL) vm -- $(VENV)/bin/pytest -q -m vcan $(PYTEST_ARGS) tests
