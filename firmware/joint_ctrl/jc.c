@@ -341,6 +341,7 @@ static void run_loops(jc_t *s, int32_t dt_us)
             v_set = fx_pid_step_i32(&s->pid_pos, &g, e, vmax, JC_POS_K);
             fx_ramp_reset(&s->ramp, v_set, pos);
         }
+        s->ap[2] = v_set; /* the position loop writes the target velocity (AP 2) */
     } else if (s->mode == JC_MODE_VEL) {
         if (s->ap[146])
             v_set = fx_ramp_vel_step(&s->ramp, s->ap[2], vmax, s->ap[11], dt_us);
@@ -446,5 +447,7 @@ void jc_step_current(jc_t *s)
     if (s->i2t.flag || oc) pwm = 0; /* I2t: PWM forced to 0, mode kept */
     s->pwm = pwm;
     s->enable = en;
+    /* AP 157 supply current: the winding current scaled by the duty (mA). */
+    s->ap[157] = fx_abs_sat_i32(fx_muldiv_trunc_i32(s->ap[150], en ? pwm : 0, HAL_JOINT_PWM_FULL));
     if (s->ops->joint_pwm_write) (void)s->ops->joint_pwm_write(s->ctx, pwm, en);
 }
