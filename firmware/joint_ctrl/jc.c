@@ -317,10 +317,19 @@ static void check_timeouts(jc_t *s)
     }
 }
 
+/* Actual velocity (AP 3): DisDer of the encoder, one sample per control
+ * period: rpm = dticks * 60000 / (ticks_per_rev * period_ms * window). */
+static int32_t vel_rpm(jc_t *s, int32_t pos)
+{
+    int32_t tpr = s->ap[250] > 0 ? s->ap[250] : 4000;
+    int32_t period_ms = s->ap[133] < 1 ? 1 : s->ap[133];
+    return fx_disder_step(&s->vel_dd, pos, 60000, tpr * period_ms);
+}
+
 static void run_loops(jc_t *s, int32_t dt_us)
 {
     int32_t pos = act_pos(s);
-    int32_t v = fx_disder_step(&s->vel_dd, pos, 60000 / (s->ap[250] > 0 ? s->ap[250] : 4000), 1);
+    int32_t v = vel_rpm(s, pos);
     s->ap[3] = v;
     int32_t vmax = s->ap[4];
     int32_t v_set = 0;
@@ -407,7 +416,7 @@ void jc_step_control(jc_t *s, uint64_t now_us)
         if (!s->sensor_ok) reset_loops(s);
         if (s->mode != JC_MODE_OFF && s->sensor_ok) run_loops(s, (int32_t)(dt > 100000u ? 100000u : dt));
         else {
-            s->ap[3] = fx_disder_step(&s->vel_dd, act_pos(s), 60000 / (s->ap[250] > 0 ? s->ap[250] : 4000), 1);
+            s->ap[3] = vel_rpm(s, act_pos(s));
             s->i_set_mA = 0;
         }
         fx_i2t_step(&s->i2t, s->ap[150], period_us, s->ap[25], s->ap[26]);

@@ -208,6 +208,21 @@ static void test_velocity_mode(void)
     CHECK(J.flags & JC_F_HALTED || abs(v) <= 15, "halted");
 }
 
+/* Slower loop periods: AP 133 = 2 ms, AP 134 = 2 x 50 us still track. */
+static void test_loop_periods(void)
+{
+    setup(1, false);
+    CHECK(tmcl(JC_TMCL_SAP, 133, 0, 2, NULL) == 100 && tmcl(JC_TMCL_SAP, 134, 0, 2, NULL) == 100, "periods");
+    run_ms(20);
+    CHECK(tmcl(JC_TMCL_ROR, 0, 0, 800, NULL) == 100, "ROR");
+    run_ms(2000);
+    int32_t v = gap(3);
+    CHECK(abs(v - 800) <= 30, "velocity at AP133=2: %d", v);
+    CHECK(tmcl(JC_TMCL_MVP, 0, 0, 30000, NULL) == 100, "MVP");
+    run_ms(4000);
+    CHECK(abs(gap(1) - 30000) <= 5, "position at AP133=2: %d", gap(1));
+}
+
 static void test_position_modes(void)
 {
     for (int pid_mode = 0; pid_mode <= 1; pid_mode++) {
@@ -453,6 +468,7 @@ int main(void)
     test_factory();
     test_velocity_mode();
     test_position_modes();
+    test_loop_periods();
     test_current_pwm_modes();
     test_sensor_timeout();
     test_cmd_timeout();
