@@ -233,7 +233,11 @@ def test_alone_answers_with_sensor_timeout_and_motor_off(node):
     flags = j.gap(156)
     assert flags & (1 << 6), "encoder error (no JOINT_SENSE)"
     assert flags & (1 << 13), "free-running: bridge off"
-    assert j.ggp(209) >= 1  # sensor timeout counter
+    # the sensor timeout event (counter GP 209) comes 10 ms after boot
+    end = time.monotonic() + 5
+    while j.ggp(209) < 1 and time.monotonic() < end:
+        time.sleep(0.01)
+    assert j.ggp(209) == 1
     # a velocity command is accepted but the motor stays off without a sensor
     assert j.ok(ROR, 0, 0, 100) == 100
     assert j.gap(2) == 100
