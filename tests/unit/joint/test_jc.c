@@ -463,6 +463,61 @@ static void test_pd_and_heartbeat(void)
     CHECK(gap(0) == 10000, "bad PD mode changes nothing");
 }
 
+/* Random requests: exactly one reply each; a request answered with an
+ * error status leaves every parameter, the mode and the flags as they were. */
+static void test_random_requests(void)
+{
+    setup(3, false);
+    run_ms(20);
+    uint32_t x = 12345u;
+    int errors = 0, oks = 0;
+    for (int n = 0; n < 20000; n++) {
+        hal_can_frame_t f = {.id = 3};
+        x = x * 1103515245u + 12345u;
+        f.dlc = (uint8_t)((x >> 16) % 10u == 0 ? (x >> 8) % 9u : 7u + ((x >> 20) & 1u));
+        for (int k = 0; k < 8; k++) {
+            x = x * 1103515245u + 12345u;
+            f.data[k] = (uint8_t)(x >> 16);
+        }
+        /* bias toward real commands and small parameter numbers */
+        static const uint8_t cmds[] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 14, 15, 136, 13, 99};
+        f.data[0] = cmds[f.data[0] % sizeof cmds];
+        if (f.data[2] & 0x80) f.data[2] = 0;
+        if (f.data[0] == 9 || f.data[0] == 11) f.data[1] = (uint8_t)(60 + f.data[1] % 170); /* keep GP 70/71 rare */
+        if ((f.data[0] == 9) && (f.data[1] == 70 || f.data[1] == 71)) f.data[1] = 220;
+        if (f.data[3] & 1) f.data[3] = f.data[4] = f.data[5] = 0; /* small values often */
+        if (f.dlc == 8 && (f.data[7] & 1)) f.data[7] = jc_tmcl_checksum(3, f.data);
+        int32_t ap0[JC_NUM_AP], gp0[JC_NUM_GP], uv0[JC_NUM_UV];
+        memcpy(ap0, J.ap, sizeof ap0);
+        memcpy(gp0, J.gp, sizeof gp0);
+        memcpy(uv0, J.uv, sizeof uv0);
+        jc_mode_t m0 = J.mode;
+        K.ntx = 0;
+        jc_on_frame(&J, &f);
+        if (K.ntx != 1) {
+            CHECK(K.ntx == 1, "request %d: %d replies", n, K.ntx);
+            break;
+        }
+        uint8_t st = K.tx[0].dlc == 8 ? 100 : K.tx[0].data[1];
+        if (st == 100) {
+            oks++;
+        } else {
+            errors++;
+            for (int k = JC_GP_CNT_FIRST; k <= JC_GP_CNT_LAST; k++) gp0[k] = J.gp[k];
+            bool same = memcmp(ap0, J.ap, sizeof ap0) == 0 && memcmp(gp0, J.gp, sizeof gp0) == 0 &&
+                        memcmp(uv0, J.uv, sizeof uv0) == 0 && J.mode == m0;
+            if (!same) {
+                CHECK(same, "request %d (cmd %u type %u bank %u dlc %u) status %u changed the state", n,
+                      f.data[0], f.data[1], f.data[2], f.dlc, st);
+                break;
+            }
+        }
+        if ((n & 63) == 0) run_ms(1);
+    }
+    CHECK(errors > 1000 && oks > 1000, "coverage: %d errors, %d ok", errors, oks);
+    printf("random requests: %d errors, %d ok, no state change on errors\n", errors, oks);
+}
+
 int main(void)
 {
     test_factory();
@@ -476,6 +531,7 @@ int main(void)
     test_malformed();
     test_store();
     test_pd_and_heartbeat();
+    test_random_requests();
     if (failures) fprintf(stderr, "%d failures\n", failures);
     else printf("test_jc: all passed\n");
     return failures ? 1 : 0;
