@@ -15,7 +15,9 @@ import fcntl
 import os
 import re
 import shutil
+import socket
 import subprocess
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -303,3 +305,112 @@ def test_golden_vectors_bit_exact(arm_build: Path, host_build: Path, tmp_path: P
         pytest.fail(f"board output differs from host at line {diff + 1}:\n host:  "
                     f"{lines[diff] if diff < len(lines) else '<eof>'}\n board: "
                     f"{blines[diff] if diff < len(blines) else '<eof>'}")
+
+
+# ---------------------------------------------------------------- real images boot
+
+class GdbRemote:
+    """Just enough of the GDB remote protocol to drive qemu's gdbstub:
+    breakpoints, continue, step, registers (ARM: r0..r15 first)."""
+
+    def __init__(self, path: Path, timeout_s: float = 30.0) -> None:
+        self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        self.sock.settimeout(timeout_s)
+        self.sock.connect(str(path))
+        self.buf = b""
+
+    def close(self) -> None:
+        self.sock.close()
+
+    def _byte(self) -> bytes:
+        if not self.buf:
+            data = self.sock.recv(4096)
+            if not data:
+                raise EOFError("gdbstub closed")
+            self.buf = data
+        b, self.buf = self.buf[:1], self.buf[1:]
+        return b
+
+    def cmd(self, data: str) -> str:
+        pkt = f"${data}#{sum(data.encode()) & 0xFF:02x}".encode()
+        self.sock.sendall(pkt)
+        while (c := self._byte()) != b"+":
+            if c == b"-":
+                self.sock.sendall(pkt)
+        while self._byte() != b"$":
+            pass
+        out = bytearray()
+        while (c := self._byte()) != b"#":
+            out += c
+        self._byte()
+        self._byte()
+        self.sock.sendall(b"+")
+        res, i = bytearray(), 0
+        while i < len(out):  # run-length encoding: X*n
+            if out[i:i + 1] == b"*" and res:
+                res += res[-1:] * (out[i + 1] - 29)
+                i += 2
+            else:
+                res += out[i:i + 1]
+                i += 1
+        return res.decode()
+
+    def regs(self) -> list[int]:
+        g = self.cmd("g")
+        return [int.from_bytes(bytes.fromhex(g[8 * i:8 * i + 8]), "little") for i in range(16)]
+
+
+def symbol(elf: Path, name: str) -> int:
+    out = _run(["arm-none-eabi-nm", str(elf)])
+    m = re.search(rf"^([0-9a-f]+) [TtW] {re.escape(name)}$", out, re.M)
+    assert m, f"{name} not in {elf.name}"
+    return int(m.group(1), 16) & ~1
+
+
+@needs_arm
+@pytest.mark.parametrize(("name", "step_fn"), [("joint_ctrl", "jc_step_control"),
+                                               ("flight_ctrl", "fc_app_step")])
+def test_image_boots_under_qemu(arm_build: Path, tmp_path: Path, name: str, step_fn: str) -> None:
+    """The flashable image itself on qemu's STM32F405 (no bxCAN or RCC there:
+    the drivers time out and carry on): reset, startup, SysTick and the
+    application's step function with advancing time, and never a fault
+    (every unused vector is Default_Handler, breakpointed)."""
+    elf = arm_build / f"{name}.elf"
+    step, fault = symbol(elf, step_fn), symbol(elf, "Default_Handler")
+    sock = tmp_path / "gdb.sock"
+    q = subprocess.Popen(
+        ["qemu-system-arm", "-M", "netduinoplus2", "-nographic", "-monitor", "none",
+         "-serial", "none", "-chardev", f"socket,id=g,path={sock},server=on,wait=off",
+         "-gdb", "chardev:g", "-S", "-kernel", str(elf)],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        for _ in range(200):
+            if sock.exists() or q.poll() is not None:
+                break
+            time.sleep(0.05)
+        assert sock.exists(), f"qemu did not start: {q.stderr.read().decode() if q.stderr else ''}"
+        gdb = GdbRemote(sock)
+        assert gdb.cmd(f"Z0,{step:x},2") == "OK"
+        assert gdb.cmd(f"Z0,{fault:x},2") == "OK"
+        times: list[int] = []
+        for i in range(12):
+            if len(set(times)) >= 4:
+                break
+            if i:  # step off the breakpoint before continuing
+                gdb.cmd(f"z0,{step:x},2")
+                gdb.cmd("s")
+                gdb.cmd(f"Z0,{step:x},2")
+            stop = gdb.cmd("c")
+            assert stop.startswith(("T05", "S05")), stop
+            r = gdb.regs()
+            assert r[15] != fault, f"{name}: fault, LR {r[14]:#x} SP {r[13]:#x}"
+            assert r[15] == step, f"stopped at {r[15]:#x}"
+            times.append(r[2] | (r[3] << 32))  # uint64 now_us: r2:r3 (AAPCS)
+        gdb.close()
+    finally:
+        q.kill()
+        q.wait(timeout=10)
+    # A single step can land in an interrupt, which returns onto the same
+    # breakpoint: the same call seen twice. Otherwise time only advances.
+    assert len(set(times)) >= 4, times
+    assert all(b >= a for a, b in zip(times, times[1:], strict=False)), times
