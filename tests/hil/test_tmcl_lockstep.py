@@ -33,9 +33,10 @@ SENSE_ID, SUPPLY_ID, DRIVE_ID = 0x1F010000, 0x1F010100, 0x1F010200
 class Plant:
     """The plant side of one joint node's port."""
 
-    def __init__(self, bus: can.BusABC) -> None:
+    def __init__(self, bus: can.BusABC, tick_us: int = 1000) -> None:
         self.bus = bus
         self.k = 0
+        self.tick_us = tick_us
 
     def send(self, arb_id: int, data: bytes, ext: bool = False) -> None:
         self.bus.send(can.Message(arbitration_id=arb_id, data=data, is_extended_id=ext))
@@ -64,7 +65,7 @@ class Plant:
             self.send(SUPPLY_ID, struct.pack("<Hh", *supply) + bytes([0, 0, 0, JOINT]), True)
         if sense is not None:
             self.send(SENSE_ID, struct.pack("<ihBB", sense[0], sense[1], 0, JOINT), True)
-        self.send(TICK_ID, struct.pack("<II", self.k, 1000), True)
+        self.send(TICK_ID, struct.pack("<II", self.k, self.tick_us), True)
         out: list[can.Message] = []
         end = time.monotonic() + 5
         while time.monotonic() < end:
@@ -244,3 +245,52 @@ def test_deterministic(bin_path, run_base):
     a = _trace(bin_path, run_base)
     b = _trace(bin_path, run_base)
     assert len(a) == 300 and a == b
+
+
+def _velocity_run(bin_path, channel: str, tick_us: int, ms: int) -> list[float]:
+    """ROR 1000 rpm on a rigid motor (J 5e-5 kg m^2, b 1e-5 Nm s, Kt 0.0335)
+    integrated by the test at 50 us with the winding current of the last
+    JOINT_DRIVE; returns the motor speed (rpm) at the end of each ms."""
+    import math
+
+    b = open_bus(channel)
+    p = subprocess.Popen([str(bin_path("joint_ctrl")), "--joint", str(JOINT), "--bus", channel])
+    try:
+        pl = Plant(b, tick_us)
+        pl.wait_hello()
+        theta = w = 0.0
+        out: list[float] = []
+        per_ms = 1000 // tick_us
+        for k in range(ms * per_ms):
+            fr = [tmcl(1, 0, 0, 1000)] if k == 5 * per_ms else None
+            pos = round(theta * 4000 / (2 * math.pi))
+            f = pl.tick(sense=(pos, round(w * 60 / (2 * math.pi))), frames=fr)
+            i_a = drive(f)[0] / 1000.0
+            for _ in range(tick_us // 50):
+                w += (0.0335 * i_a - 1e-5 * w) / 5e-5 * 50e-6
+                theta += w * 50e-6
+            if (k + 1) % per_ms == 0:
+                out.append(w * 60 / (2 * math.pi))
+        pl.send(STOP_ID, b"\x00", True)
+        assert p.wait(5) == 0
+        return out
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait(5)
+        b.shutdown()
+
+
+def test_full_rate_agrees_with_board_model(bin_path, run_base):
+    """The board model running 20 current steps inside each 1 ms tick (the
+    plant sees the current once per ms) against the full-rate mode (a 50 us
+    tick: JOINT_SENSE and JOINT_DRIVE every current step). Over a 1000 rpm
+    velocity ramp the two speed traces agree within 0.5 % of the speed +
+    1 rpm (measured: 0.64 rpm at most, during the ramp)."""
+    import numpy as np
+
+    ms = 300
+    a = np.array(_velocity_run(bin_path, derive_channel(run_base, 3), 1000, ms))
+    b = np.array(_velocity_run(bin_path, derive_channel(run_base, 4), 50, ms))
+    assert a[-1] > 400  # it is ramping (2000 rpm/s from 5 ms)
+    assert np.all(np.abs(a - b) <= 0.005 * np.abs(b) + 1), np.max(np.abs(a - b))

@@ -46,6 +46,8 @@ typedef struct sim {
     int32_t pwm;
     bool enable;
     unsigned frames_sent;
+    bool ctrl_started;
+    uint64_t last_ctrl_us;
     int verbose;
 } sim_t;
 
@@ -212,14 +214,22 @@ static int handle(sim_t *s, jc_t *jc, const hal_can_frame_t *f, bool lockstep,
     return 0;
 }
 
-/* One control tick: the 1 ms work and tick_us/50 current-loop steps. */
+/* One tick of tick_us: the 1 ms control step when one is due (every tick
+ * for tick_us >= 1000; every 1000/tick_us ticks in full-rate mode, e.g.
+ * --tick-us 50 at the plant), then tick_us/50 current-loop steps against
+ * the board model (at least one). */
 static void run_tick(sim_t *s, jc_t *jc, uint64_t now_us, uint32_t tick_us)
 {
-    jc_step_control(jc, now_us);
+    if (!s->ctrl_started || tick_us >= 1000 || now_us - s->last_ctrl_us >= 1000) {
+        jc_step_control(jc, now_us);
+        s->ctrl_started = true;
+        s->last_ctrl_us = now_us;
+    }
     uint32_t n = tick_us / CUR_STEP_US;
+    if (n == 0) n = 1;
     for (uint32_t k = 0; k < n; k++) {
         jc_step_current(jc);
-        jbm_step(&s->board, s->pwm, HAL_JOINT_PWM_FULL, s->enable, CUR_STEP_US * 1e-6);
+        jbm_step(&s->board, s->pwm, HAL_JOINT_PWM_FULL, s->enable, (double)tick_us * 1e-6 / n);
     }
 }
 
