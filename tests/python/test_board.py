@@ -91,12 +91,12 @@ def arm_build() -> Iterator[Path]:
 
 @pytest.fixture(scope="module")
 def host_build() -> Iterator[Path]:
-    """The host build with the sim executables and the host vector runner."""
+    """The host build: its ninja graph (the sim executables' sources) and the
+    host vector runner."""
     with _Lock(HOST_BUILD.parent / f".{HOST_BUILD.name}.lock"):
         if not (HOST_BUILD / "build.ninja").exists():
             _run(["cmake", "-S", str(REPO), "-B", str(HOST_BUILD), "-G", "Ninja"])
-        _run(["cmake", "--build", str(HOST_BUILD), "-j2", "--target", "board_vectors",
-              *(t.split("/")[-1] for t in SIM_EXE.values())])
+        _run(["cmake", "--build", str(HOST_BUILD), "-j2", "--target", "board_vectors"])
     yield HOST_BUILD
 
 
