@@ -128,6 +128,7 @@ typedef struct jc {
     bool enable;
     bool protect_unlocked;
     bool eeprom_locked;
+    bool download_mode;   /* TMCL 132..133: commands answered 101, not run */
     uint32_t flags;
 
     uint64_t now_us;

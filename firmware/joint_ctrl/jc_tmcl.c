@@ -273,6 +273,20 @@ static void on_tmcl(jc_t *s, const hal_can_frame_t *f)
     if (r.has_checksum && jc_tmcl_checksum(maddr, f->data) != r.checksum) {
         st = JC_ST_CHECKSUM;
         v = r.value;
+    } else if (s->download_mode) {
+        /* TMCL download mode: commands would go into the program memory
+         * (status 101). There is no TMCL interpreter here, so they are
+         * acknowledged and discarded; 133 leaves the mode. */
+        v = r.value;
+        st = JC_ST_LOADED;
+        if (r.cmd == JC_TMCL_EXIT_DOWNLOAD) {
+            s->download_mode = false;
+            st = JC_ST_OK;
+        }
+    } else if (r.cmd == JC_TMCL_ENTER_DOWNLOAD) {
+        v = r.value;
+        s->download_mode = true;
+        st = JC_ST_OK;
     } else {
         st = execute(s, &r, &v);
     }

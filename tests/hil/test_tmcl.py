@@ -365,6 +365,18 @@ def test_unknown_and_unavailable_commands(node):
         assert j.req(cmd)[0] == 6
 
 
+def test_download_mode_status_101(node):
+    """132 enters TMCL download mode: commands are answered 101 (loaded) and
+    not executed (no TMCL program interpreter); 133 leaves it."""
+    j, _, _ = node
+    assert j.ok(132, 0, 0, 0) == 0
+    st, echo, v = j.req(SAP, 7, 0, 999)
+    assert (st, echo, v) == (101, SAP, 999)
+    assert j.req(ROR, 0, 0, 100)[0] == 101
+    j.ok(133)
+    assert j.gap(7) == 500 and j.gap(2) == 0
+
+
 def test_checksum_and_dlc(node):
     j, _, _ = node
     before = j.ggp(203)
