@@ -99,3 +99,16 @@ def pytest_runtest_setup(item: pytest.Item) -> None:
         )
     if "vcan" in marks and not _has_vcan():
         pytest.skip("needs vcan interfaces: run with `hil vm -- .venv/bin/pytest -m vcan ...`")
+
+
+def pytest_ignore_collect(collection_path: Path, config: pytest.Config) -> bool | None:
+    """With ``-m vcan`` (the VM run), skip importing test files that never mention
+    vcan: under TCG, importing the whole suite (numpy, pinocchio...) costs minutes."""
+    if (config.getoption("markexpr", "") or "").strip() != "vcan":
+        return None
+    if collection_path.suffix != ".py" or not collection_path.name.startswith("test_"):
+        return None
+    try:
+        return "vcan" not in collection_path.read_text(errors="replace")
+    except OSError:
+        return None
