@@ -978,6 +978,14 @@ static int parse_rule(pctx_t *c, flt_t *flt, char *line)
         r->ticks = 5;
     if (kd == K_CORRUPT && r->nmods == 0)
         return perr(c, "m0", "corrupt needs at least one modification");
+    /* can-gw applies its modifications in a fixed order, AND, OR, XOR, SET,
+     * whatever order they were given in: do the same (stable). */
+    for (int a = 1; a < r->nmods; a++)
+        for (int b = a; b > 0 && r->mods[b - 1].op > r->mods[b].op; b--) {
+            flt_mod_t t = r->mods[b];
+            r->mods[b] = r->mods[b - 1];
+            r->mods[b - 1] = t;
+        }
     if ((kd == K_STUCK || kd == K_NOISE || kd == K_OFFSET) && !seen_sig)
         return perr(c, "bit", "sensor fault needs the signal's bit/len");
     if ((kd == K_ERRSTATE || kd == K_STOP || kd == K_MUTE || kd == K_KILL || kd == K_RESTART) &&

@@ -162,6 +162,12 @@ static void test_corrupt_cangw_ops(void)
     CHECK(out[0].data[7] == ((((0x17 ^ 0x01) & 0x0F) | 0x80) & 0xFF));
     CHECK(out[0].id == 0x123 && out[0].dlc == 4);
     flt_free(flt);
+    /* given SET before XOR, applied as can-gw does: XOR first, then SET */
+    flt = load_ok("HILFLT 1\ncorrupt idx=0 start=0 id=0x101 m0=SET:D:0.0.0100000000000000 "
+                  "m1=XOR:D:0.0.FF00000000000000\n");
+    CHECK(filt(flt, 0, 1, &in, out, d) == 1);
+    CHECK(out[0].data[0] == 0x01);
+    flt_free(flt);
 }
 
 /* TMCL_REQ value: 31|32@0- (Motorola, bytes 3..6 MSB first);
