@@ -24,7 +24,7 @@ static const jc_param_desc_t ap_tab[] = {
     {8, RWS, 0, 200000, ALL(0)},
     {9, RWS, 0, 200000, ALL(5)},
     {10, RWS, 0, 65535, ALL(5)},
-    {11, RWS, 0, 1000000, ALL(2000)},
+    {11, RWS, 1, 1000000, ALL(2000)},       /* 0 would make the position ramp jump */
     {12, RWS, 0, 200000, ALL(0)},
     {13, RO, 0, 0, ALL(0)},
     {14, RWS, 0, 200000, ALL(2000)},
