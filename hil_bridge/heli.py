@@ -15,6 +15,7 @@
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Generator, Sequence
 from dataclasses import dataclass
@@ -257,7 +258,13 @@ def script_mission(host: Any) -> Generator[int, None, dict[str, Any]]:
             tx.on_frame(msg)
         elif msg.arbitration_id == EVENT_ID:
             e = decode_event(msg.data)
-            e["t_s"] = round(host.t_s, 3)
+            e["t_s"] = round(host.t_s, 3)   # when the host saw it
+            if e["event"] != "rejected":
+                # the firmware's time of the event (10 ms units mod 655.36 s)
+                wrap = 655.36
+                tf = e["detail"] * 0.01
+                tf += wrap * math.floor((host.t_s - tf) / wrap + 0.5)
+                e["t_fw_s"] = round(tf, 2)
             events.append(e)
             if e["event"] == "done":
                 state["done"] += 1

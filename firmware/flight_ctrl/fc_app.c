@@ -34,8 +34,11 @@ static void send(fc_app_t *self, uint32_t id, const uint8_t *data, uint8_t dlc)
     (void)self->hal->can_send(self->hal_ctx, &f);
 }
 
+/* detail: the byte offset of the problem for a rejection, else the firmware's
+ * time in 10 ms units (mod 65536) so a host that wakes rarely can still time events. */
 static void event(fc_app_t *self, uint8_t ev, uint8_t code, uint16_t seq, uint16_t detail)
 {
+    if (ev != FC_EV_REJECTED) detail = (uint16_t)((self->now_us / 10000u) & 0xFFFFu);
     struct hil_dbc_fc_event_t m = {
         .event = ev, .code = code, .mode = self->mode, .seq = seq,
         .queue_free = (uint8_t)(FC_QUEUE_LEN - self->q_count), .detail = detail,
@@ -463,7 +466,12 @@ void fc_app_step(fc_app_t *self, uint64_t now_us)
         } else {
             cmd.f_open_n = weight;
         }
-        if (self->mode == FC_MODE_SENSOR_LAND && self->gear_contact) cmd.flags |= FC_CTRL_HOLD_INT;
+        if (self->mode == FC_MODE_SENSOR_LAND && self->gear_contact) {
+            /* on the ground: unload the rotor so the gear does not bounce it back up */
+            cmd.flags |= FC_CTRL_HOLD_INT;
+            cmd.flags &= ~(uint32_t)FC_CTRL_VEL_Z;
+            cmd.f_open_n = M(weight, FC_Q16(0.7));
+        }
         break;
     }
     default:

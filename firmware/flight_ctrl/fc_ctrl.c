@@ -115,6 +115,9 @@ void fc_ctrl_step(fc_ctrl_t *self, const fc_params_t *p, const fc_state_est_t *s
             fc_q16_16_t cy = fc_cos_q16_16(yaw), sy = fc_sin_q16_16(yaw);
             fc_q16_16_t a_fwd = ADD(M(cy, acc[0]), M(sy, acc[1]));
             fc_q16_16_t a_left = SUB(M(cy, acc[1]), M(sy, acc[0]));
+            /* feed-forward: cancel the tail rotor's sideways push (tail-rotor drift),
+             * which matters most when no velocity loop is there to do it */
+            a_left = SUB(a_left, fc_div_sat_q16_16(self->out.f_tail_n, p->mass_kg));
             fc_q16_16_t pitch_des = CLAMP(fc_div_sat_q16_16(a_fwd, p->g_mps2), -p->att_max_rad, p->att_max_rad);
             fc_q16_16_t roll_des = CLAMP(fc_div_sat_q16_16(-a_left, p->g_mps2), -p->att_max_rad, p->att_max_rad);
             /* 4. rotor tilt from attitude PD: the tilted thrust at the hub makes the moment */

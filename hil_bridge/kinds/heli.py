@@ -42,6 +42,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--link-loss-at-s", type=float, help="the host goes silent at T")
     p.add_argument("--inject", action="append", default=[], metavar="T:TEXT",
                    help="also send TEXT over ISO-TP at sim time T (repeatable)")
+    p.add_argument("--inject-frames", action="append", default=[], metavar="T:HEX[,HEX...]",
+                   help="also send raw frames on the ISO-TP id at sim time T (repeatable)")
     p.add_argument("--no-plots", action="store_true")
 
 
@@ -67,6 +69,23 @@ def _raw_lines(path: Path) -> list[str]:
     if not lines:
         raise ConfigError(f"mission {path}: no command")
     return lines
+
+
+def _inject_frames(specs: list[str]) -> list[dict[str, Any]]:
+    out = []
+    for s in specs:
+        t, sep, hexes = s.partition(":")
+        frames = [h for h in hexes.split(",") if h]
+        try:
+            ts = float(t)
+            ok = sep and ts >= 0 and frames and all(1 <= len(bytes.fromhex(h)) <= 8
+                                                   for h in frames)
+        except ValueError:
+            ok = False
+        if not ok:
+            raise ConfigError(f"--inject-frames {s!r}: want T:HEX[,HEX...] (1..8 bytes each)")
+        out.append({"t_s": ts, "frames": frames})
+    return out
 
 
 def _inject(specs: list[str]) -> list[dict[str, Any]]:
@@ -106,7 +125,8 @@ def run(scn: Scenario, out_dir: Path, args: argparse.Namespace) -> dict[str, Any
     hopts = {**scn.host_options, "commands": texts}
     if getattr(args, "link_loss_at_s", None) is not None:
         hopts["link_loss_at_s"] = args.link_loss_at_s
-    hopts["inject"] = list(hopts.get("inject", [])) + _inject(getattr(args, "inject", []))
+    hopts["inject"] = (list(hopts.get("inject", [])) + _inject(getattr(args, "inject", []))
+                       + _inject_frames(getattr(args, "inject_frames", [])))
     own_base = getattr(args, "base", None) is None
     base = run_base(scn.transport) if own_base else args.base
     try:
