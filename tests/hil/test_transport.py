@@ -361,3 +361,15 @@ def test_send_socket_port_below_group_ports(bin_path, run_base):
     finally:
         recv.kill()
     assert recv.returncode == 0
+
+
+def test_unreachable_group_exit_2_one_line(bin_path):
+    """In a namespace whose lo is down the group cannot be joined: one line, exit 2."""
+    for argv in ([str(bin_path("hcan_tool")), "recv", "udp_multicast:239.74.163.2"],
+                 [str(bin_path("hcan_tool")), "send", "udp_multicast:239.74.163.2"],
+                 [str(bin_path("lockstep_probe")), "--nodes", "1"]):
+        r = subprocess.run(["unshare", "--net", *argv], capture_output=True, text=True,
+                           timeout=10)
+        assert r.returncode == 2
+        assert len(r.stderr.splitlines()) == 1
+        assert "cannot join the group on 127.0.0.1 (is lo up?" in r.stderr
