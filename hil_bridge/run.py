@@ -419,6 +419,12 @@ def run_processes(p: RunPlan, run_dir: Path | None = None) -> dict[str, Any]:
                 next_prog = now + 0.2
             time.sleep(0.01)
         t_end = time.monotonic()
+        if failure is None:
+            # the participants end on SIM_STOP by themselves; let them (the host writes
+            # host_result.json then) before the group is signalled
+            while time.monotonic() - t_end < 2.0 and any(c.returncode is None for c in parts):
+                group.poll()
+                time.sleep(0.005)
     finally:
         group.teardown()
         prog.done()
