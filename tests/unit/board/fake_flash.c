@@ -5,15 +5,17 @@
 
 #define SR_CANARY (1u << 2) /* reserved bit: tells a driver write apart */
 
+/* The CPU view follows the cells: every word the driver wrote is put back
+ * to what the cell holds (callers fix words; erase copies the sector). */
 static void publish(fake_flash_t *f)
 {
     f->regs.SR = f->sr | SR_CANARY;
     f->sr_pub = f->regs.SR;
-    memcpy(f->window, f->cells, sizeof(f->cells));
 }
 
 void fake_flash_reboot(fake_flash_t *f)
 {
+    memcpy(f->window, f->cells, sizeof(f->cells));
     memset(&f->regs, 0, sizeof(f->regs));
     f->regs.CR = FLASH_CR_LOCK;
     f->locked = true;
@@ -62,7 +64,13 @@ void fake_flash_poll(void *ctx)
     fake_flash_t *f = ctx;
     flash_regs_t *r = &f->regs;
     if (f->dead) {
-        publish(f); /* no power: nothing the driver does sticks */
+        /* No power: nothing the driver writes sticks. */
+        for (int b = 0; b < 2; b++) {
+            for (uint32_t i = 0; i < FAKE_SECTOR_WORDS; i++) {
+                f->window[b][i] = f->cells[b][i];
+            }
+        }
+        publish(f);
         return;
     }
     /* KEYR: the two-key sequence ends with KEY2 in the register. */
@@ -90,7 +98,11 @@ void fake_flash_poll(void *ctx)
     for (int b = 0; b < 2 && written; b++) {
         for (uint32_t i = 0; i < FAKE_SECTOR_WORDS; i++) {
             uint32_t nw = f->window[b][i];
-            if (nw == f->cells[b][i] || f->dead) {
+            if (nw == f->cells[b][i]) {
+                continue;
+            }
+            if (f->dead) {
+                f->window[b][i] = f->cells[b][i];
                 continue;
             }
             if (f->locked || (cr & FLASH_CR_PG) == 0u) {
@@ -105,6 +117,7 @@ void fake_flash_poll(void *ctx)
                 f->cells[b][i] &= nw | rnd(f); /* torn: some bits not cleared */
                 f->dead = true;
             }
+            f->window[b][i] = f->cells[b][i];
         }
     }
     /* Erase. */
@@ -121,6 +134,9 @@ void fake_flash_poll(void *ctx)
             uint32_t upto = rnd(f) % FAKE_SECTOR_WORDS; /* torn: a prefix erased */
             memset(f->cells[b], 0xFF, upto * 4u);
             f->dead = true;
+        }
+        if (b >= 0) {
+            memcpy(f->window[b], f->cells[b], sizeof(f->cells[b]));
         }
     }
     publish(f);

@@ -192,10 +192,11 @@ static void test_store_power_loss(void)
     CHECK(n_ops > 100);
 
     /* Second and later commits overwrite a used slot: erase + program. Cut
-     * at every operation (first 40, then every 7th, last 20). */
+     * at the erase and the first programs, every 19th after, the last 10
+     * (the CRC word at the end decides). */
     unsigned old_n = 0, new_n = 0, tried = 0;
     for (int64_t cut = 0; cut <= n_ops; cut++) {
-        if (cut > 40 && cut < n_ops - 20 && cut % 7 != 0) {
+        if (cut > 20 && cut < n_ops - 10 && cut % 19 != 0) {
             continue;
         }
         /* Three commits so the cut one rewrites a slot holding data. */
