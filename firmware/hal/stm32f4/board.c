@@ -202,16 +202,29 @@ int board_init(board_t *b, const bxcan_filter_t *filters, uint32_t n_filters)
     can_pins();
     b->can.irq_save = irq_save;
     b->can.irq_restore = irq_restore;
+    b->filters = filters;
+    b->n_filters = n_filters;
+    rc = board_can_set_bitrate(b, BOARD_CAN_BITRATE_BPS);
+    NVIC_ISER0 = (1u << IRQ_CAN1_TX) | (1u << IRQ_CAN1_RX0);
+    return rc;
+}
+
+int board_can_set_bitrate(board_t *b, uint32_t bitrate_bps)
+{
     const bxcan_config_t cfg = {
         .pclk_hz = BOARD_PCLK1_HZ,
-        .bitrate_bps = BOARD_CAN_BITRATE_BPS,
+        .bitrate_bps = bitrate_bps,
         .auto_bus_off_recovery = false,
         .bus_off_holdoff_us = 100000u, /* then rejoin; the app sees the state */
         .loopback = false,
-        .filters = filters,
-        .n_filters = n_filters,
+        .filters = b->filters,
+        .n_filters = b->n_filters,
     };
-    rc = bxcan_init(&b->can, CAN1, &cfg);
-    NVIC_ISER0 = (1u << IRQ_CAN1_TX) | (1u << IRQ_CAN1_RX0);
+    uint32_t st = irq_save(); /* the ISRs must not see a half-reset driver */
+    int rc = bxcan_init(&b->can, CAN1, &cfg);
+    irq_restore(st);
+    if (rc == 0) {
+        b->can_bitrate_bps = bitrate_bps;
+    }
     return rc;
 }

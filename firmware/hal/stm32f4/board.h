@@ -25,6 +25,9 @@ typedef struct board {
     bxcan_t can;
     flash_nvm_t nvm;
     bool hse_ok;          /* false: running from HSI (crystal did not start) */
+    const bxcan_filter_t *filters;
+    uint32_t n_filters;
+    uint32_t can_bitrate_bps;
     bool reset_by_watchdog;
     hal_ops_t ops;
 } board_t;
@@ -33,6 +36,10 @@ typedef struct board {
  *  flash nvm, interrupts on. 0 or a negative errno (CAN init failed: the
  *  caller decides; the watchdog is running either way). */
 int board_init(board_t *b, const bxcan_filter_t *filters, uint32_t n_filters);
+
+/** Re-initialise CAN1 at another bit rate (same filters). 0, -EINVAL (no
+ *  exact timing at 42 MHz), -ETIMEDOUT. */
+int board_can_set_bitrate(board_t *b, uint32_t bitrate_bps);
 
 /** Microseconds since board_init (monotonic, wraps after ~584000 years). */
 uint64_t board_time_us(void);

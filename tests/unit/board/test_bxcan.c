@@ -71,6 +71,16 @@ static void test_bit_timing(void)
     CHECK_EQ(bxcan_bit_timing(42000000u, 125000u, &btr), 0);
     ntq = 1u + ((btr >> 16) & 0xFu) + 1u + ((btr >> 20) & 7u) + 1u;
     CHECK_EQ(42000000u / (((btr & 0x3FFu) + 1u) * ntq), 125000u);
+    /* Every TMCL GP 69 rate (10k..1M) has an exact timing at 42 MHz with a
+     * sample point within 75..90 %. */
+    static const uint32_t rates[] = {10000u, 20000u, 50000u, 100000u, 125000u, 250000u, 500000u, 1000000u};
+    for (unsigned i = 0; i < sizeof(rates) / sizeof(rates[0]); i++) {
+        CHECK_EQ(bxcan_bit_timing(42000000u, rates[i], &btr), 0);
+        uint32_t ts1 = ((btr >> 16) & 0xFu) + 1u, ts2 = ((btr >> 20) & 7u) + 1u, n = 1u + ts1 + ts2;
+        CHECK_EQ(42000000u / (((btr & 0x3FFu) + 1u) * n), rates[i]);
+        CHECK_EQ(42000000u % (((btr & 0x3FFu) + 1u) * n), 0);
+        CHECK(1000u * (1u + ts1) / n >= 750u && 1000u * (1u + ts1) / n <= 900u);
+    }
     CHECK_EQ(bxcan_bit_timing(42000000u, 999999u, &btr), -EINVAL); /* no exact divider */
     CHECK_EQ(bxcan_bit_timing(0u, 1000000u, &btr), -EINVAL);
 }
