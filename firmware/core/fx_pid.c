@@ -22,13 +22,15 @@ int32_t fx_pid_step_i32(fx_pid_t *s, const fx_pid_gains_t *g, int32_t e,
                         int32_t out_lim, int32_t i_div)
 {
     int64_t lim = out_lim < 0 ? 0 : out_lim;
+    /* K in 1..2^24 and ICLIP <= 65535 per mille keep esum_max * I < 2^62. */
     if (i_div <= 0) i_div = 65536;
+    if (i_div > (1 << 24)) i_div = 1 << 24;
 
     /* Integrator: clamp the sum so that the I-term stays within ICLIP. */
     if (g->i <= 0) {
         s->esum = 0;
     } else {
-        int64_t iclip = g->iclip_pm < 0 ? 0 : g->iclip_pm;
+        int64_t iclip = g->iclip_pm < 0 ? 0 : (g->iclip_pm > 65535 ? 65535 : g->iclip_pm);
         int64_t esum_max = iclip * lim / 1000 * (int64_t)i_div / g->i;
         s->esum = fx_clip_i64(s->esum + e, -esum_max, esum_max);
     }

@@ -9,7 +9,8 @@ void fx_ramp_init(fx_ramp_t *r, int32_t ticks_per_rev)
 {
     r->v_mrpm = 0;
     r->pos_pu = 0;
-    r->pu_per_tick = (int64_t)60000000000 / (ticks_per_rev > 0 ? ticks_per_rev : 4000);
+    /* >= 16 ticks/rev keeps +-2^31 ticks in pu inside int64 */
+    r->pu_per_tick = (int64_t)60000000000 / (ticks_per_rev >= 16 ? ticks_per_rev : 16);
 }
 
 void fx_ramp_reset(fx_ramp_t *r, int32_t v_rpm, int32_t pos_ticks)
@@ -22,7 +23,9 @@ static int64_t dv_step(int32_t acc_rpm_s, int32_t dt_us)
 {
     /* rpm/s * us = 1e-6 rpm = 1e-3 mrpm; at least 1 mrpm so a ramp moves. */
     int64_t dv = (int64_t)(acc_rpm_s < 0 ? 0 : acc_rpm_s) * (dt_us < 0 ? 0 : dt_us) / 1000;
-    return dv < 1 ? 1 : dv;
+    /* at least 1 mrpm so a ramp moves; at most twice the velocity range so
+     * the braking arithmetic (dv^2) stays inside 64 bit */
+    return dv < 1 ? 1 : (dv > 2 * FX_RAMP_VMAX_MRPM ? 2 * FX_RAMP_VMAX_MRPM : dv);
 }
 
 int32_t fx_ramp_vel_step(fx_ramp_t *r, int32_t v_target_rpm, int32_t vmax_rpm,
@@ -36,7 +39,10 @@ int32_t fx_ramp_vel_step(fx_ramp_t *r, int32_t v_target_rpm, int32_t vmax_rpm,
         r->v_mrpm = (tgt - r->v_mrpm > dv) ? r->v_mrpm + dv : tgt;
     else if (r->v_mrpm > tgt)
         r->v_mrpm = (r->v_mrpm - tgt > dv) ? r->v_mrpm - dv : tgt;
-    r->pos_pu += (v0 + r->v_mrpm) * (dt_us < 0 ? 0 : dt_us) / 2; /* trapezoidal */
+    /* trapezoidal; kept within the int32 tick range (informational here) */
+    int64_t lim = (int64_t)INT32_MAX * r->pu_per_tick;
+    int64_t dt = dt_us < 0 ? 0 : (dt_us > 100000000 ? 100000000 : dt_us);
+    r->pos_pu = fx_clip_i64(r->pos_pu + (v0 + r->v_mrpm) * dt / 2, -lim, lim);
     return fx_ramp_vel_rpm(r);
 }
 
@@ -62,7 +68,7 @@ static int64_t v_brake_mrpm(int64_t d_pu, int64_t v0, int64_t dt, int32_t acc_rp
 int32_t fx_ramp_pos_step(fx_ramp_t *r, int32_t target_ticks, int32_t vmax_rpm,
                          int32_t acc_rpm_s, int32_t dt_us)
 {
-    int64_t dt = dt_us < 0 ? 0 : dt_us;
+    int64_t dt = dt_us < 0 ? 0 : (dt_us > 100000000 ? 100000000 : dt_us);
     int64_t vmax = fx_clip_i64((int64_t)fx_abs_sat_i32(vmax_rpm) * 1000, 0, FX_RAMP_VMAX_MRPM);
     int64_t tgt = (int64_t)target_ticks * r->pu_per_tick;
     int64_t d = tgt - r->pos_pu;

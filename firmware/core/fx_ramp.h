@@ -25,7 +25,7 @@ typedef struct fx_ramp {
     int64_t pu_per_tick;
 } fx_ramp_t;
 
-/** ticks_per_rev > 0 (AP 250, 4000 on the youBot). */
+/** ticks_per_rev (AP 250, 4000 on the youBot), clipped to >= 16. */
 void fx_ramp_init(fx_ramp_t *r, int32_t ticks_per_rev);
 /** Restart from a velocity (rpm) and position (ticks): no jump on a mode
  *  change. */

@@ -82,7 +82,7 @@ static const jc_param_desc_t ap_tab[] = {
     {245, PROT, 0, 1, ALL(1)},
     {248, JC_P_R | JC_P_W, I32MIN, I32MAX, ALL(0)}, /* password */
     {249, PROT, 0, 7, ALL(1)},
-    {250, PROT, 1, 65535, ALL(4000)},
+    {250, PROT, 16, 65535, ALL(4000)},
     {251, PROT, 0, 1, ALL(1)},
     {253, PROT, 2, 64, {16, 16, 16, 16, 8}},
     {254, PROT, 0, 1, ALL(1)},

@@ -6,6 +6,7 @@
 #include "fx.h"
 #include "fx_crc.h"
 #include "fx_filt.h"
+#include "fx_i2t.h"
 #include "fx_pid.h"
 #include "fx_ramp.h"
 
@@ -67,6 +68,35 @@ int main(void)
     CHECK(fx_pos_end(100, 104, 5, -500, 500) && !fx_pos_end(100, 106, 5, 0, 500) && !fx_pos_end(100, 100, 5, 501, 500));
 
     CHECK(fx_p2v_mV(32767, 32767, 24000) == 24000 && fx_p2v_mV(-16384, 32767, 24000) == -12000);
+
+    /* Extreme arguments: no overflow (this test also runs under UBSan in
+     * the sanitizer build), results stay in range. */
+    static const int32_t ext[] = {INT32_MIN, -200000, -1, 0, 1, 4000, 200000, INT32_MAX};
+    for (unsigned a = 0; a < 8; a++)
+        for (unsigned b = 0; b < 8; b++)
+            for (unsigned c = 0; c < 8; c++) {
+                fx_ramp_init(&r, ext[c] > 0 ? ext[c] : 4000);
+                fx_ramp_reset(&r, ext[a], ext[b]);
+                for (int n = 0; n < 3; n++) {
+                    int32_t v = fx_ramp_pos_step(&r, ext[c], ext[a], ext[b] > 0 ? ext[b] : 1, ext[(a + b) & 7] > 0 ? ext[(a + b) & 7] : 1000);
+                    CHECK(v >= -200000 && v <= 200000);
+                    v = fx_ramp_vel_step(&r, ext[b], ext[a], ext[c] > 0 ? ext[c] : 1, ext[(b + c) & 7] > 0 ? ext[(b + c) & 7] : 1000);
+                    CHECK(v >= -200000 && v <= 200000);
+                }
+                fx_i2t_t it;
+                fx_i2t_reset(&it);
+                for (int n = 0; n < 3; n++) fx_i2t_step(&it, ext[a], ext[b], ext[c], ext[(a + c) & 7]);
+                CHECK(fx_i2t_sum_A2ms(&it) >= 0);
+                fx_pid_t p;
+                fx_pid_reset(&p);
+                fx_pid_gains_t gx = {ext[a], ext[b], ext[c], ext[(a + b) & 7]};
+                for (int n = 0; n < 3; n++) {
+                    int32_t u = fx_pid_step_i32(&p, &gx, ext[((unsigned)n + a) & 7], ext[c] > 0 ? ext[c] : 0, ext[b] > 0 ? ext[b] : 65536);
+                    CHECK(u >= -(ext[c] > 0 ? ext[c] : 0) && u <= (ext[c] > 0 ? ext[c] : 0));
+                }
+                (void)fx_blend_i32(ext[a], ext[b], ext[c], ext[(a + c) & 7]);
+                (void)fx_p2v_mV(ext[a], ext[b], ext[c]);
+            }
 
     if (failures) fprintf(stderr, "%d failures\n", failures);
     else printf("test_fx: all passed\n");
