@@ -200,6 +200,7 @@ int hcan_derive_channel(const char *base, int k, char *out, int out_len)
 }
 
 static int64_t hcan_now_us(void);
+static uint32_t hcan_be(const unsigned char *p, int n);
 
 /* ---- msgpack codec (python-can 4.x udp_multicast) --------------------- */
 
@@ -216,6 +217,65 @@ static int hcan_wbuf_write(void *data, const char *buf, size_t len)
 }
 
 #define HCAN_PACK_KEY(pk, lit) msgpack_pack_str_with_body((pk), (lit), sizeof(lit) - 1)
+
+/* The constant parts of a datagram (keys, in python-can's order), packed
+ * once with libmsgpack. The receive fast path compares against them: the
+ * canonical layout decodes in ~30 ns without msgpack_unpack (~200 ns). */
+enum { HCAN_SEG_HEAD, HCAN_SEG_EXT, HCAN_SEG_RTR, HCAN_SEG_ERR, HCAN_SEG_DLC, HCAN_SEG_DATA,
+       HCAN_SEG_TAIL, HCAN_N_SEGS };
+typedef struct hcan_seg {
+    uint8_t len;
+    char b[64];
+} hcan_seg_t;
+static hcan_seg_t hcan_segs[HCAN_N_SEGS];
+
+static void hcan_seg_pack(int seg, void (*fn)(msgpack_packer *))
+{
+    hcan_wbuf_t w = {hcan_segs[seg].b, 0, sizeof hcan_segs[seg].b, false};
+    msgpack_packer pk;
+    msgpack_packer_init(&pk, &w, hcan_wbuf_write);
+    fn(&pk);
+    hcan_segs[seg].len = (uint8_t)w.len;
+}
+
+/* The keys and constant values, in python-can's pack_message order. */
+static void hcan_pk_head(msgpack_packer *pk)
+{
+    msgpack_pack_map(pk, 11);
+    HCAN_PACK_KEY(pk, "timestamp");
+    msgpack_pack_double(pk, 0.0); /* the receiver substitutes its own */
+    HCAN_PACK_KEY(pk, "arbitration_id");
+}
+static void hcan_pk_ext(msgpack_packer *pk) { HCAN_PACK_KEY(pk, "is_extended_id"); }
+static void hcan_pk_rtr(msgpack_packer *pk) { HCAN_PACK_KEY(pk, "is_remote_frame"); }
+static void hcan_pk_err(msgpack_packer *pk) { HCAN_PACK_KEY(pk, "is_error_frame"); }
+static void hcan_pk_dlc(msgpack_packer *pk)
+{
+    HCAN_PACK_KEY(pk, "channel");
+    msgpack_pack_nil(pk);
+    HCAN_PACK_KEY(pk, "dlc");
+}
+static void hcan_pk_data(msgpack_packer *pk) { HCAN_PACK_KEY(pk, "data"); }
+static void hcan_pk_tail(msgpack_packer *pk)
+{
+    HCAN_PACK_KEY(pk, "is_fd");
+    msgpack_pack_false(pk);
+    HCAN_PACK_KEY(pk, "bitrate_switch");
+    msgpack_pack_false(pk);
+    HCAN_PACK_KEY(pk, "error_state_indicator");
+    msgpack_pack_false(pk);
+}
+
+__attribute__((constructor)) static void hcan_segs_init(void)
+{
+    hcan_seg_pack(HCAN_SEG_HEAD, hcan_pk_head);
+    hcan_seg_pack(HCAN_SEG_EXT, hcan_pk_ext);
+    hcan_seg_pack(HCAN_SEG_RTR, hcan_pk_rtr);
+    hcan_seg_pack(HCAN_SEG_ERR, hcan_pk_err);
+    hcan_seg_pack(HCAN_SEG_DLC, hcan_pk_dlc);
+    hcan_seg_pack(HCAN_SEG_DATA, hcan_pk_data);
+    hcan_seg_pack(HCAN_SEG_TAIL, hcan_pk_tail);
+}
 
 /* Pack one frame exactly as python-can's pack_message does (same 11 keys,
  * same order; timestamp 0.0 because the receiver substitutes its own).
@@ -261,6 +321,98 @@ int hcan_encode(const hal_can_frame_t *f, char *buf, size_t cap)
         return -ENOBUFS;
     }
     return (int)w.len;
+}
+
+/* Fast path for the canonical layout (hcan's and python-can's own): the
+ * keys in pack_message's order with a float64 timestamp. 1 and *f filled,
+ * 0 when the layout differs (the caller falls back to the general decoder),
+ * -EBADMSG for a canonical datagram python-can would reject. */
+static int hcan_decode_canonical(const char *cbuf, size_t len, hal_can_frame_t *f)
+{
+    const unsigned char *p = (const unsigned char *)cbuf, *end = p + len;
+#define SEG(seg)                                                                        \
+    do {                                                                                \
+        if ((size_t)(end - p) < hcan_segs[seg].len ||                                   \
+            memcmp(p, hcan_segs[seg].b, hcan_segs[seg].len) != 0) {                     \
+            return 0;                                                                   \
+        }                                                                               \
+        p += hcan_segs[seg].len;                                                        \
+    } while (0)
+#define BOOL(var)                                                                       \
+    do {                                                                                \
+        if (p >= end || (*p != 0xc2 && *p != 0xc3)) {                                   \
+            return 0;                                                                   \
+        }                                                                               \
+        (var) = *p++ == 0xc3;                                                           \
+    } while (0)
+    /* HEAD ends with timestamp's value then the arbitration_id key; compare the
+     * map header and timestamp key, skip the float64, then the id key. */
+    const size_t ts_key = 1 + 1 + 9; /* 8b, a9 "timestamp" */
+    const size_t ts_val = 9;         /* cb + 8 bytes */
+    if (len < ts_key + ts_val || memcmp(p, hcan_segs[HCAN_SEG_HEAD].b, ts_key) != 0 ||
+        p[ts_key] != 0xcb) {
+        return 0;
+    }
+    p += ts_key + ts_val;
+    const size_t id_key = hcan_segs[HCAN_SEG_HEAD].len - ts_key - ts_val;
+    if ((size_t)(end - p) < id_key ||
+        memcmp(p, hcan_segs[HCAN_SEG_HEAD].b + ts_key + ts_val, id_key) != 0) {
+        return 0;
+    }
+    p += id_key;
+    uint32_t id;
+    if (p >= end) {
+        return 0;
+    }
+    if (*p < 0x80) {
+        id = *p++;
+    } else if (*p == 0xcc && end - p >= 2) {
+        id = p[1];
+        p += 2;
+    } else if (*p == 0xcd && end - p >= 3) {
+        id = hcan_be(p + 1, 2);
+        p += 3;
+    } else if (*p == 0xce && end - p >= 5) {
+        id = hcan_be(p + 1, 4);
+        p += 5;
+    } else {
+        return 0;
+    }
+    bool ext, rtr, err;
+    SEG(HCAN_SEG_EXT);
+    BOOL(ext);
+    SEG(HCAN_SEG_RTR);
+    BOOL(rtr);
+    SEG(HCAN_SEG_ERR);
+    BOOL(err);
+    SEG(HCAN_SEG_DLC);
+    if (p >= end || *p > 0x7f) {
+        return 0;
+    }
+    unsigned dlc = *p++;
+    SEG(HCAN_SEG_DATA);
+    if (end - p < 2 || p[0] != 0xc4 || (size_t)(end - p - 2) < p[1]) {
+        return 0;
+    }
+    unsigned n = p[1];
+    const unsigned char *data = p + 2;
+    p += 2 + n;
+    SEG(HCAN_SEG_TAIL);
+#undef SEG
+#undef BOOL
+    if (p != end) {
+        return 0;
+    }
+    if ((rtr && err) || dlc > 8 || id >= (ext ? 0x20000000u : 0x800u) ||
+        (rtr ? n != 0 : n != dlc)) {
+        return -EBADMSG;
+    }
+    f->id = id | (ext ? HAL_CAN_EFF_FLAG : 0u) | (rtr ? HAL_CAN_RTR_FLAG : 0u) |
+            (err ? HAL_CAN_ERR_FLAG : 0u);
+    f->dlc = (uint8_t)dlc;
+    memset(f->data, 0, sizeof f->data);
+    memcpy(f->data, data, n);
+    return 1;
 }
 
 static bool hcan_key_is(const msgpack_object *k, const char *lit, size_t n)
@@ -374,6 +526,10 @@ static int hcan_decode(const char *buf, size_t len, msgpack_zone *zone, hal_can_
 {
     msgpack_object obj;
     size_t off = 0;
+    int fast = hcan_decode_canonical(buf, len, f);
+    if (fast != 0) {
+        return fast < 0 ? fast : 0;
+    }
     if (!hcan_mp_sane((const unsigned char *)buf, len)) {
         return -EBADMSG;
     }
@@ -425,12 +581,11 @@ static int hcan_decode(const char *buf, size_t len, msgpack_zone *zone, hal_can_
             } else {
                 ok = v->type == MSGPACK_OBJECT_NIL;
             }
-        } else if (HCAN_KEY(k, "timestamp")) {
-            ok = (v->type == MSGPACK_OBJECT_FLOAT64 || v->type == MSGPACK_OBJECT_FLOAT32)
-                     ? (v->via.f64 >= 0.0 && v->via.f64 < 1e300)
-                     : (v->type == MSGPACK_OBJECT_POSITIVE_INTEGER);
-        } else if (HCAN_KEY(k, "channel") || HCAN_KEY(k, "is_rx")) {
-            ok = true; /* informational; python-can accepts any value */
+        } else if (HCAN_KEY(k, "timestamp") || HCAN_KEY(k, "channel") ||
+                   HCAN_KEY(k, "is_rx")) {
+            /* python-can replaces the timestamp with its receive time before
+             * checking, and takes any channel: any value is fine. */
+            ok = true;
         } else {
             ok = false; /* unknown key: python-can raises TypeError */
         }
