@@ -518,3 +518,41 @@ def test_pytrinamic_client(node):
         iface.set_axis_parameter(7, 0, 500)
     finally:
         j.bus.set_filters(None)
+
+
+def test_cli_help_and_bad_options(bin_path, tmp_path):
+    """--help names every option with its default; a bad option is one
+    line on stderr and exit 2."""
+    exe = str(bin_path("joint_ctrl"))
+    r = subprocess.run([exe, "--help"], capture_output=True, text=True, timeout=10)
+    assert r.returncode == 0
+    for opt in (
+        "--joint",
+        "--bus",
+        "--realtime",
+        "--nvm",
+        "--winding-r-ohm",
+        "--winding-l-mh",
+        "--kt-nm-a",
+        "--supply-v",
+        "--hello-ms",
+        "--idle-timeout-s",
+        "--watch-pid",
+        "--verbose",
+    ):
+        assert opt in r.stdout, opt
+    assert r.stdout.count("default") >= 10
+    for argv in (
+        ["--joint", "6"],
+        ["--joint", "x"],
+        ["--joint"],
+        ["--bogus"],
+        ["--bus", "nope:x"],
+        ["--winding-l-mh", "-1"],
+        ["--nvm", str(tmp_path / "no" / "such" / "dir")],
+        ["extra"],
+    ):
+        r = subprocess.run([exe, *argv], capture_output=True, text=True, timeout=10)
+        assert r.returncode == 2, argv
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("joint_ctrl: error: "), (argv, r.stderr)
