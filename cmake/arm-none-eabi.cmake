@@ -22,8 +22,10 @@ set(CMAKE_CXX_FLAGS_INIT "${HIL_ARM_CPU_FLAGS} -ffunction-sections -fdata-sectio
 set(CMAKE_ASM_FLAGS_INIT "${HIL_ARM_CPU_FLAGS}")
 set(CMAKE_EXE_LINKER_FLAGS_INIT "${HIL_ARM_CPU_FLAGS} -Wl,--gc-sections -specs=nano.specs")
 # Size-optimised release by default: flash budgets are stated for it.
-set(CMAKE_C_FLAGS_RELWITHDEBINFO_INIT "-Os -g")
-set(CMAKE_C_FLAGS_MINSIZEREL_INIT "-Os")
+# NDEBUG as in the host's release builds, so the application sees the same
+# macros on both (forced: an older cache must not keep other flags).
+set(CMAKE_C_FLAGS_RELWITHDEBINFO "-Os -g -DNDEBUG" CACHE STRING "board flags" FORCE)
+set(CMAKE_C_FLAGS_MINSIZEREL "-Os -DNDEBUG" CACHE STRING "board flags" FORCE)
 
 set(CMAKE_FIND_ROOT_PATH_MODE_PROGRAM NEVER)
 set(CMAKE_FIND_ROOT_PATH_MODE_LIBRARY ONLY)

@@ -257,6 +257,21 @@ def test_same_sources_as_sim(arm_build: Path, host_build: Path, name: str) -> No
     assert board == sim, f"board-only: {sorted(board - sim)}; sim-only: {sorted(sim - board)}"
 
 
+@needs_arm
+def test_same_macros_as_sim(arm_build: Path, host_build: Path) -> None:
+    """Each application source sees the same -D macros on the board as in the
+    sim build: no fork through the command line either."""
+    def defines(cmd: str) -> set[str]:
+        return set(re.findall(r"\s-D(\S+)", cmd))
+    for name, exe in SIM_EXE.items():
+        sim = compile_flags(host_build, exe)
+        board = compile_flags(arm_build, f"{name}.elf")
+        assert set(sim) == set(board) and sim, f"{name}: no common application sources"
+        for src in sorted(set(sim) & set(board)):
+            assert defines(board[src]) == defines(sim[src]), (
+                f"{src}: board -D {sorted(defines(board[src]))} vs sim {sorted(defines(sim[src]))}")
+
+
 def test_no_platform_ifdefs_in_app_code() -> None:
     bad = platform_conditionals(
         REPO, ("firmware/core", "firmware/joint_ctrl", "firmware/flight_ctrl"))
