@@ -16,6 +16,8 @@
 #define CAN1 ((bxcan_regs_t *)STM32_CAN1_BASE)
 #define NVIC_ISER0 (*(volatile uint32_t *)STM32_NVIC_ISER_BASE)
 #define DBGMCU_APB1_FZ (*(volatile uint32_t *)0xE0042008u)
+#define SCB_ICSR (*(volatile uint32_t *)0xE000ED04u)
+#define SCB_ICSR_PENDSTSET (1u << 26)
 
 #define CLOCK_POLLS 200000u
 #define IRQ_CAN1_TX 19u
@@ -92,12 +94,19 @@ void SysTick_Handler(void)
 uint64_t board_time_us(void)
 {
     uint32_t ms, val;
-    /* Read ms, then the down-counter; retry if a tick came in between. */
+    bool pending;
+    /* Read ms, then the down-counter; retry if a tick came in between. A
+     * wrap whose interrupt is still pending (interrupts masked) counts too. */
     do {
         ms = s_ms;
         val = SYSTICK->VAL;
+        pending = (SCB_ICSR & SCB_ICSR_PENDSTSET) != 0u;
     } while (ms != s_ms);
-    uint32_t elapsed = (SYSTICK->LOAD - val) / s_ticks_per_us;
+    uint32_t load = SYSTICK->LOAD;
+    if (pending && val > load / 2u) {
+        ms++;
+    }
+    uint32_t elapsed = (load - val) / s_ticks_per_us;
     return (uint64_t)ms * 1000u + elapsed;
 }
 

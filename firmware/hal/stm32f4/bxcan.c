@@ -8,6 +8,7 @@
 #include "bxcan.h"
 
 #include <errno.h>
+#include <stdatomic.h>
 #include <string.h>
 
 static void hw_wait_step(bxcan_t *dev)
@@ -328,6 +329,9 @@ void bxcan_isr_rx(bxcan_t *dev)
             dev->stats.rx_ring_drops++;
         } else {
             dev->rx[dev->rx_head & (BXCAN_RX_RING - 1u)] = f;
+            /* The frame is in the ring before the index says so (the
+             * compiler may not move the copy past the volatile store). */
+            atomic_signal_fence(memory_order_seq_cst);
             dev->rx_head++;
             dev->stats.rx_frames++;
         }
@@ -339,7 +343,9 @@ int bxcan_recv(bxcan_t *dev, hal_can_frame_t *frame)
     if (dev->rx_tail == dev->rx_head) {
         return 0;
     }
+    atomic_signal_fence(memory_order_seq_cst); /* read the frame after the index */
     *frame = dev->rx[dev->rx_tail & (BXCAN_RX_RING - 1u)];
+    atomic_signal_fence(memory_order_seq_cst); /* ... and before freeing the slot */
     dev->rx_tail++;
     return 1;
 }
