@@ -167,6 +167,7 @@ uint8_t jc_set_ap(jc_t *s, uint8_t num, int32_t v)
     if ((d->flags & JC_P_PROT) && !s->protect_unlocked) return JC_ST_PROTECTED;
     switch (num) {
     case 0:
+        if (s->ap[60] && (v < s->ap[61] || v > s->ap[62])) return JC_ST_VALUE; /* outside the soft limits */
         s->ap[0] = v;
         set_mode(s, JC_MODE_POS);
         return JC_ST_OK;
@@ -357,6 +358,21 @@ static void run_loops(jc_t *s, int32_t dt_us)
         else {
             v_set = fx_clip_i32(s->ap[2], -vmax, vmax);
             fx_ramp_reset(&s->ramp, v_set, pos);
+        }
+    }
+
+    /* Soft limits (AP 60..62): moving outward beyond a limit in velocity,
+     * current or PWM mode switches to position mode holding the limit. */
+    if (s->ap[60] && s->mode != JC_MODE_POS) {
+        int32_t dir = s->mode == JC_MODE_VEL ? v_set : (s->mode == JC_MODE_CUR ? s->ap[155] : s->ap[154]);
+        bool out_hi = pos > s->ap[62] && dir > 0, out_lo = pos < s->ap[61] && dir < 0;
+        if (out_hi || out_lo) {
+            int32_t lim = out_hi ? s->ap[62] : s->ap[61];
+            cnt_inc(s, JC_GP_CNT_SOFT_LIMIT);
+            s->ap[0] = lim;
+            set_mode(s, JC_MODE_POS);
+            fx_ramp_reset(&s->ramp, 0, lim); /* brake onto the limit with the position PID */
+            v_set = 0;
         }
     }
 

@@ -70,14 +70,15 @@
 #define JC_GP_CNT_I2T 212
 #define JC_GP_CNT_OVERCURRENT 213
 #define JC_GP_CNT_PD_IN 214
+#define JC_GP_CNT_SOFT_LIMIT 215 /* soft-limit stops (AP 60..62) */
 #define JC_GP_HB_PERIOD_MS 220   /* heartbeat producer, 0 = off */
 #define JC_GP_HOST_HB_MS 221     /* host heartbeat consumer, 0 = off; timeout 1.5x */
 #define JC_GP_CNT_FIRST 201
-#define JC_GP_CNT_LAST 214
+#define JC_GP_CNT_LAST 215
 
 /* TMCL status codes. */
 #define JC_ST_OK 100
-#define JC_ST_LOADED 101
+#define JC_ST_LOADED 101 /* STAP/STGP: stored (tools/dbc/hil.dbc) */
 #define JC_ST_CHECKSUM 1
 #define JC_ST_CMD 2
 #define JC_ST_TYPE 3
@@ -128,7 +129,6 @@ typedef struct jc {
     bool enable;
     bool protect_unlocked;
     bool eeprom_locked;
-    bool download_mode;   /* TMCL 132..133: commands answered 101, not run */
     uint32_t flags;
 
     uint64_t now_us;

@@ -34,6 +34,12 @@ static const jc_param_desc_t ap_tab[] = {
     {27, RO, 0, 0, ALL(0)},
     {28, RO, 0, 0, ALL(0)},
     {29, RW, 0, 1, ALL(0)},
+    /* 60..62 (ours): optional soft position limits, off by default as on the
+     * real board (the youBot driver protects the range); the window is the
+     * driver's tick range after calibration (reference section 4, D5). */
+    {60, RWS, 0, 1, ALL(0)},
+    {61, RWS, I32MIN, I32MAX, {-580000, -260000, -320000, -155000, -255000}},
+    {62, RWS, I32MIN, I32MAX, {-1000, -1000, -1000, -1000, -5000}},
     {90, RWS, 0, 65535, ALL(100)},
     {130, RWS, 0, 65535, {200, 200, 200, 200, 50}},
     {131, RWS, 0, 65535, ALL(0)},
@@ -109,6 +115,7 @@ static const jc_param_desc_t gp_tab[] = {
     {212, RW | JC_P_LIVE, 0, 0, ALL(0)},
     {213, RW | JC_P_LIVE, 0, 0, ALL(0)},
     {214, RW | JC_P_LIVE, 0, 0, ALL(0)},
+    {215, RW | JC_P_LIVE, 0, 0, ALL(0)},
     {220, RWS, 0, 65535, ALL(100)},
     {221, RWS, 0, 65535, ALL(0)},
 };

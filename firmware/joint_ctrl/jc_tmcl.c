@@ -85,7 +85,7 @@ static uint8_t store_ap(jc_t *s, uint8_t num)
         cnt(s, JC_GP_CNT_NVM_ERR);
         return JC_ST_LOCKED;
     }
-    return JC_ST_OK;
+    return JC_ST_LOADED; /* 101: stored in the non-volatile memory */
 }
 
 static uint8_t restore_ap(jc_t *s, uint8_t num)
@@ -133,7 +133,7 @@ static uint8_t store_gp(jc_t *s, uint8_t bank, uint8_t num)
         cnt(s, JC_GP_CNT_NVM_ERR);
         return JC_ST_LOCKED;
     }
-    return JC_ST_OK;
+    return JC_ST_LOADED;
 }
 
 static uint8_t restore_gp(jc_t *s, uint8_t bank, uint8_t num)
@@ -240,7 +240,7 @@ static uint8_t execute(jc_t *s, const jc_tmcl_req_t *r, int32_t *reply_v)
             return JC_ST_OK;
         }
         return r->type == 0 ? JC_ST_OK : JC_ST_TYPE;
-    case 13: case 30: case 31: case 32: case 128: case 129: case 131:
+    case 13: case 30: case 31: case 32: case 128: case 129: case 131: case 132: case 133:
         return JC_ST_NA; /* TMCL commands this module does not offer */
     default:
         return JC_ST_CMD;
@@ -273,20 +273,6 @@ static void on_tmcl(jc_t *s, const hal_can_frame_t *f)
     if (r.has_checksum && jc_tmcl_checksum(maddr, f->data) != r.checksum) {
         st = JC_ST_CHECKSUM;
         v = r.value;
-    } else if (s->download_mode) {
-        /* TMCL download mode: commands would go into the program memory
-         * (status 101). There is no TMCL interpreter here, so they are
-         * acknowledged and discarded; 133 leaves the mode. */
-        v = r.value;
-        st = JC_ST_LOADED;
-        if (r.cmd == JC_TMCL_EXIT_DOWNLOAD) {
-            s->download_mode = false;
-            st = JC_ST_OK;
-        }
-    } else if (r.cmd == JC_TMCL_ENTER_DOWNLOAD) {
-        v = r.value;
-        s->download_mode = true;
-        st = JC_ST_OK;
     } else {
         st = execute(s, &r, &v);
     }

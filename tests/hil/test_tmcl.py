@@ -165,6 +165,11 @@ class Joint:
         assert st == 100 and echo == cmd, (cmd, typ, motor, value, st)
         return v
 
+    def stored(self, cmd: int, typ: int = 0, motor: int = 0) -> None:
+        """STAP/STGP: status 101 (stored)."""
+        st, echo, _ = self.req(cmd, typ, motor)
+        assert st == 101 and echo == cmd, (cmd, typ, motor, st)
+
     def gap(self, n: int) -> int:
         return self.ok(GAP, n)
 
@@ -361,20 +366,8 @@ def test_unknown_and_unavailable_commands(node):
     for cmd in (0, 99, 200, 255):
         st, echo, _ = j.req(cmd)
         assert st == 2 and echo == cmd
-    for cmd in (13, 30, 128):
+    for cmd in (13, 30, 128, 132, 133):
         assert j.req(cmd)[0] == 6
-
-
-def test_download_mode_status_101(node):
-    """132 enters TMCL download mode: commands are answered 101 (loaded) and
-    not executed (no TMCL program interpreter); 133 leaves it."""
-    j, _, _ = node
-    assert j.ok(132, 0, 0, 0) == 0
-    st, echo, v = j.req(SAP, 7, 0, 999)
-    assert (st, echo, v) == (101, SAP, 999)
-    assert j.req(ROR, 0, 0, 100)[0] == 101
-    j.ok(133)
-    assert j.gap(7) == 500 and j.gap(2) == 0
 
 
 def test_checksum_and_dlc(node):
@@ -416,19 +409,19 @@ def test_error_counters(node):
 def test_store_restore(node):
     j, _, _ = node
     j.ok(SAP, 4, 0, 3333)
-    assert j.ok(STAP, 4) is not None
+    j.stored(STAP, 4)
     j.ok(SAP, 4, 0, 1111)
     j.ok(RSAP, 4)
     assert j.gap(4) == 3333
     assert j.req(STAP, 0)[0] == 3  # target position is not storable
     assert j.req(STAP, 99)[0] == 3
     j.ok(SGP, 220, 0, 250)
-    j.ok(STGP, 220)
+    j.stored(STGP, 220)
     j.ok(SGP, 220, 0, 100)
     j.ok(RSGP, 220)
     assert j.ggp(220) == 250
     j.ok(SGP, 40, 2, -5)
-    j.ok(STGP, 40, 2)
+    j.stored(STGP, 40, 2)
     j.ok(SGP, 40, 2, 0)
     j.ok(RSGP, 40, 2)
     assert j.ggp(40, 2) == -5
@@ -441,9 +434,9 @@ def test_store_restore(node):
     j.ok(SGP, 73, 0, 4321)
     assert j.ggp(200) == 0  # store status: clean
     j.ok(SAP, 4, 0, 4000)
-    j.ok(STAP, 4)
+    j.stored(STAP, 4)
     j.ok(SGP, 220, 0, 100)
-    j.ok(STGP, 220)
+    j.stored(STGP, 220)
 
 
 def test_process_data_and_heartbeat(node):

@@ -223,6 +223,30 @@ static void test_loop_periods(void)
     CHECK(abs(gap(1) - 30000) <= 5, "position at AP133=2: %d", gap(1));
 }
 
+/* Optional soft limits (AP 60..62, ours): off by default; on, a target
+ * outside is refused (4) and driving out in velocity/current mode ends in
+ * position mode holding the limit. */
+static void test_soft_limits(void)
+{
+    setup(1, false);
+    run_ms(20);
+    CHECK(gap(60) == 0 && gap(61) == -580000 && gap(62) == -1000, "factory window");
+    CHECK(tmcl(JC_TMCL_MVP, 0, 0, 5000, NULL) == 100, "off: anything goes");
+    CHECK(tmcl(JC_TMCL_SAP, 61, 0, -10000, NULL) == 100 && tmcl(JC_TMCL_SAP, 62, 0, 10000, NULL) == 100 &&
+          tmcl(JC_TMCL_SAP, 60, 0, 1, NULL) == 100, "enable");
+    CHECK(tmcl(JC_TMCL_MVP, 0, 0, 10001, NULL) == JC_ST_VALUE && gap(0) == 5000, "refused target");
+    CHECK(tmcl(JC_TMCL_ROR, 0, 0, 1000, NULL) == 100, "ROR");
+    run_ms(3000);
+    int32_t p = gap(1);
+    CHECK(abs(p - 10000) <= 5 && (J.flags & JC_F_POS_MODE), "held at the limit: %d", p);
+    int32_t v;
+    CHECK(tmcl(JC_TMCL_GGP, JC_GP_CNT_SOFT_LIMIT, 0, 0, &v) == 100 && v == 1, "counter %d", v);
+    CHECK(tmcl(JC_TMCL_SAP, 155, 0, -800, NULL) == 100, "current mode outward (down)");
+    run_ms(3000);
+    p = gap(1);
+    CHECK(abs(p + 10000) <= 5 && (J.flags & JC_F_POS_MODE), "held at the lower limit: %d", p);
+}
+
 static void test_position_modes(void)
 {
     for (int pid_mode = 0; pid_mode <= 1; pid_mode++) {
@@ -393,10 +417,10 @@ static void test_store(void)
 {
     setup(2, false);
     CHECK(gap(4) == 4000, "factory");
-    CHECK(tmcl(JC_TMCL_SAP, 4, 0, 1234, NULL) == 100 && tmcl(JC_TMCL_STAP, 4, 0, 0, NULL) == 100, "STAP");
+    CHECK(tmcl(JC_TMCL_SAP, 4, 0, 1234, NULL) == 100 && tmcl(JC_TMCL_STAP, 4, 0, 0, NULL) == JC_ST_LOADED, "STAP");
     CHECK(tmcl(JC_TMCL_SAP, 4, 0, 999, NULL) == 100 && tmcl(JC_TMCL_RSAP, 4, 0, 0, NULL) == 100 && gap(4) == 1234, "RSAP");
-    CHECK(tmcl(JC_TMCL_SGP, 70, 0, 0x99, NULL) == 100 && tmcl(JC_TMCL_STGP, 70, 0, 0, NULL) == 100, "STGP");
-    CHECK(tmcl(JC_TMCL_SGP, 20, 2, 77, NULL) == 100 && tmcl(JC_TMCL_STGP, 20, 2, 0, NULL) == 100, "STGP uv");
+    CHECK(tmcl(JC_TMCL_SGP, 70, 0, 0x99, NULL) == 100 && tmcl(JC_TMCL_STGP, 70, 0, 0, NULL) == JC_ST_LOADED, "STGP");
+    CHECK(tmcl(JC_TMCL_SGP, 20, 2, 77, NULL) == 100 && tmcl(JC_TMCL_STGP, 20, 2, 0, NULL) == JC_ST_LOADED, "STGP uv");
     setup(2, true);
     int32_t v;
     CHECK(gap(4) == 1234, "after reboot %d", gap(4));
@@ -423,7 +447,7 @@ static void test_store(void)
     CHECK(bad == 0, "%d torn writes did not leave the old value", bad);
     CHECK(tmcl(JC_TMCL_GGP, JC_GP_STORE_STATUS, 0, 0, &v) == 100 && ((uint32_t)v & JC_STORE_ST_RECOVERED), "recovered %d", v);
     /* a complete write shows the new value */
-    CHECK(tmcl(JC_TMCL_SAP, 4, 0, 1500, NULL) == 100 && tmcl(JC_TMCL_STAP, 4, 0, 0, NULL) == 100, "STAP");
+    CHECK(tmcl(JC_TMCL_SAP, 4, 0, 1500, NULL) == 100 && tmcl(JC_TMCL_STAP, 4, 0, 0, NULL) == JC_ST_LOADED, "STAP");
     setup(2, true);
     CHECK(gap(4) == 1500, "new value %d", gap(4));
 
@@ -434,7 +458,7 @@ static void test_store(void)
     CHECK(gap(4) == 4000, "factory after corruption");
     CHECK(tmcl(JC_TMCL_GGP, JC_GP_STORE_STATUS, 0, 0, &v) == 100 && ((uint32_t)v & JC_STORE_ST_CORRUPT), "corrupt flag %d", v);
     /* and a store still works afterwards */
-    CHECK(tmcl(JC_TMCL_SAP, 4, 0, 2222, NULL) == 100 && tmcl(JC_TMCL_STAP, 4, 0, 0, NULL) == 100, "STAP after");
+    CHECK(tmcl(JC_TMCL_SAP, 4, 0, 2222, NULL) == 100 && tmcl(JC_TMCL_STAP, 4, 0, 0, NULL) == JC_ST_LOADED, "STAP after");
     setup(2, true);
     CHECK(gap(4) == 2222, "stored after corruption");
 }
@@ -499,7 +523,7 @@ static void test_random_requests(void)
             break;
         }
         uint8_t st = K.tx[0].dlc == 8 ? 100 : K.tx[0].data[1];
-        if (st == 100) {
+        if (st == 100 || st == JC_ST_LOADED) {
             oks++;
         } else {
             errors++;
@@ -524,6 +548,7 @@ int main(void)
     test_velocity_mode();
     test_position_modes();
     test_loop_periods();
+    test_soft_limits();
     test_current_pwm_modes();
     test_sensor_timeout();
     test_cmd_timeout();
