@@ -108,4 +108,5 @@ add_custom_target(board_reports ALL
   COMMAND grep "^image" ${BOARD_OUT}/stack_worst.txt
   DEPENDS ${BOARD_IMAGE_TARGETS} ${BOARD_DIR}/stack_report.py
   BYPRODUCTS ${BOARD_OUT}/size_report.txt ${BOARD_OUT}/stack_usage.txt ${BOARD_OUT}/stack_worst.txt
+  COMMENT "Board size and stack reports"
   VERBATIM)

@@ -11,6 +11,12 @@ target_compile_options(test_board_bxcan PRIVATE ${HIL_C_WARNINGS})
 add_test(NAME board_bxcan COMMAND test_board_bxcan)
 set_tests_properties(board_bxcan PROPERTIES TIMEOUT 30)
 
+add_executable(test_board_iwdg test_iwdg.c ${BOARD_SRC}/iwdg.c)
+target_include_directories(test_board_iwdg PRIVATE ${BOARD_INC})
+target_compile_options(test_board_iwdg PRIVATE ${HIL_C_WARNINGS})
+add_test(NAME board_iwdg COMMAND test_board_iwdg)
+set_tests_properties(board_iwdg PROPERTIES TIMEOUT 30)
+
 set(JC_STORE_SRC ${CMAKE_SOURCE_DIR}/firmware/joint_ctrl/jc_store.c)
 if(EXISTS ${JC_STORE_SRC} AND TARGET fx_core)
   add_executable(test_board_flash test_flash_nvm.c fake_flash.c ${BOARD_SRC}/flash_nvm.c ${JC_STORE_SRC})
