@@ -80,8 +80,6 @@ endif()
 set(FLIGHT_LIBS board_hal)
 if(TARGET flight_ctrl)
   list(APPEND FLIGHT_LIBS flight_ctrl)
-endif()
-if(TARGET flight_ctrl)
   board_image(flight_ctrl SOURCES main_flight.c LIBS ${FLIGHT_LIBS})
 else()
   message(WARNING "flight application missing: no flight_ctrl image")
@@ -102,7 +100,7 @@ add_custom_target(board_reports ALL
   COMMAND ${CMAKE_COMMAND} -DBIN=${BOARD_OUT} -DSIZE=${CMAKE_SIZE} "-DELFS=${BOARD_ELFS}"
           -P ${BOARD_DIR}/report.cmake
   COMMAND ${Python3_EXECUTABLE} ${BOARD_DIR}/stack_report.py ${CMAKE_BINARY_DIR}
-          ${BOARD_OUT}/stack_worst.txt 4096 ${BOARD_ELFS}
+          ${BOARD_OUT}/stack_worst.txt 4096 ${BOARD_ELFS}   # 4096: _stack_size in stm32f407.ld
   COMMAND ${CMAKE_COMMAND} -E echo "board images (${BOARD_OUT}): size_report.txt stack_usage.txt stack_worst.txt"
   COMMAND ${CMAKE_SIZE} -B ${BOARD_ELFS}
   COMMAND grep "^image" ${BOARD_OUT}/stack_worst.txt
