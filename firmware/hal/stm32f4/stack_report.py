@@ -121,7 +121,9 @@ def analyse(defined, edges):
         own, _, where = defined[k]
         best = (0, [])
         # Driver code (board HAL) only reaches hooks through pointers.
-        drv = in_op or "/firmware/hal/stm32f4/" in where and not where.split(":")[0].split("/")[-1].startswith("main_")
+        src = where.split(":")[0]
+        drv = in_op or ("/firmware/hal/stm32f4/" in src
+                        and not src.split("/")[-1].startswith("main_"))
         for c in edges.get(k, []):
             d = depth(c, stack + (k,), drv)
             if d[0] > best[0]:
@@ -138,7 +140,8 @@ def main(argv: list[str]) -> int:
         print(__doc__.strip().splitlines()[-1], file=sys.stderr)
         return 2
     build, out, stack_bytes = Path(argv[1]), Path(argv[2]), int(argv[3])
-    lines = [f"# worst-case stack per image (gcc -fcallgraph-info=su); main stack {stack_bytes} B", ""]
+    lines = [f"# worst-case stack per image (gcc -fcallgraph-info=su); "
+             f"main stack {stack_bytes} B", ""]
     for elf in map(Path, argv[4:]):
         defined, edges = parse(objects_of(build, elf))
         depth, indirect, assumptions, unbounded = analyse(defined, edges)
