@@ -153,11 +153,12 @@ class Row:
     mode: str = "vramp"
     short: bool = False                # part of the short campaign (make test)
     expect: dict[str, Any] = field(default_factory=dict)
+    known_gap: str | None = None       # the system does not give the expected answer yet
     line: int = 0
 
 
-EXPECT_KEYS = ("injected", "detected", "detect_max_ms", "safe_state", "recovered",
-               "limit_violated", "crash")
+EXPECT_KEYS = ("injected", "detected", "detect_max_ms", "safe_state", "safe_max_ms",
+               "recovered", "limit_violated", "crash")
 
 
 def load_campaign(path: Path) -> list[Row]:
@@ -180,7 +181,8 @@ def load_campaign(path: Path) -> list[Row]:
                       detect=r.get("detect", "none"), safe=r.get("safe", "none"),
                       recover=r.get("recover", "none"), sets=list(r.get("sets", [])),
                       mode=r.get("mode", "vramp"), short=bool(r.get("short", False)),
-                      expect=dict(r.get("expect", {})), line=line)
+                      expect=dict(r.get("expect", {})), known_gap=r.get("known_gap"),
+                      line=line)
         except KeyError as exc:
             raise ConfigError(f"{where}.{exc.args[0]}: required") from None
         for k in row.expect:
@@ -203,14 +205,45 @@ def load_campaign(path: Path) -> list[Row]:
 
 
 class _Orchestrator:
-    """Kills (and would restart) node processes at sim times from the script."""
+    """Kills node processes at sim times from the script.
 
-    def __init__(self, actions: list[dict[str, Any]], tick_us: int) -> None:
+    Sim time comes from the monitor channel: the heartbeats of a node the
+    script does not touch (boot-up at t = 0, then every 100 ms, GP 220), so a
+    kill lands within one heartbeat period after its onset (the plant's logs
+    are block-buffered and cannot serve as a clock)."""
+
+    def __init__(self, actions: list[dict[str, Any]], tick_us: int, monitor: str,
+                 clock_node: int) -> None:
         self.pending = list(actions)
         self.tick_s = tick_us * 1e-6
         self.done: list[dict[str, Any]] = []
+        self.monitor = monitor
+        self.clock_id = HB_BASE + clock_node
+        self.beats = 0
+        self._bus = None
+        if self.pending:
+            from hil_bridge.bus import open_bus
 
-    def __call__(self, t_s: float | None, parts: list) -> None:
+            # open before the run starts: the boot-up heartbeat at t = 0 counts
+            self._bus = open_bus(self.monitor)
+
+    def _sim_s(self) -> float | None:
+        if self._bus is None:
+            return None
+        m = self._bus.recv(0)
+        while m is not None:
+            if not m.is_extended_id and m.arbitration_id == self.clock_id:
+                self.beats += 1
+            m = self._bus.recv(0)
+        return None if self.beats == 0 else (self.beats - 1) * HB_PERIOD_MS / 1000.0
+
+    def close(self) -> None:
+        if self._bus is not None:
+            self._bus.shutdown()
+            self._bus = None
+
+    def __call__(self, _t_s: float | None, parts: list) -> None:
+        t_s = self._sim_s()
         if t_s is None:
             return
         while self.pending and t_s >= self.pending[0]["tick"] * self.tick_s:
@@ -223,7 +256,7 @@ class _Orchestrator:
                         pass
                     self.done.append({**a, "at_sim_s": t_s})
                 # "start" needs the hub to re-admit a participant (not supported yet):
-                # recorded as not performed.
+                # not performed, so not in `done`.
 
 
 def _ports(scn: Scenario) -> dict[str, int]:
@@ -253,7 +286,11 @@ def run_with_faults(scn: Scenario, script: FaultScript, out_dir: Path, *,
         start = [math.radians(x) for x in hopts.get("start_deg", [0.0] * 5)]
         p.plant_options = {**scn.plant_options, "q0": ",".join(f"{x:.12g}" for x in start)}
     p.extra_plant_args = ["--faults", str(rules)]
-    orch = _Orchestrator(script.orchestrator_actions(scn.tick_us), scn.tick_us)
+    actions = script.orchestrator_actions(scn.tick_us)
+    touched = {str(a["node"]) for a in actions}
+    clock = next((n.node_id for n in scn.nodes if n.name not in touched
+                  and str(n.node_id) not in touched), 1)
+    orch = _Orchestrator(actions, scn.tick_us, p.monitor, clock)
     if orch.pending:
         p.on_poll = orch
     rec: dict[str, Any] = {"run_dir": str(out_dir), "error": None, "summary": None}
@@ -262,6 +299,7 @@ def run_with_faults(scn: Scenario, script: FaultScript, out_dir: Path, *,
     except HilError as exc:
         rec["error"] = f"{type(exc).__name__}: {exc}"
     finally:
+        orch.close()
         if own:
             runmod.release_base(base)
     rec["orchestrator"] = orch.done
@@ -377,9 +415,10 @@ def evaluate(row: Row, scn: Scenario, script: FaultScript, rec: dict[str, Any]) 
             t_det = int(m.group(2)) * tick_us
     detected = t_det is not None
     safe = None
-    if row.safe == "motor_off" and n is not None and t_det is not None:
-        after = [x for x in pd_out_b(frames, n) if x[0] >= t_det]
-        safe = bool(after) and after[0][3] == 0 and after[0][0] - t_det <= 20_000
+    t_safe: float | None = None
+    if row.safe == "motor_off" and n is not None:
+        t_safe = motor_off_time(out_dir, n, onset_us * 1e-6)
+        safe = t_safe is not None
     elif row.safe == "run_ended":
         err = rec.get("error") or ""
         safe = ("dead participant" in err or "deadline miss" in err) and not crashed(rec)
@@ -406,6 +445,7 @@ def evaluate(row: Row, scn: Scenario, script: FaultScript, rec: dict[str, Any]) 
         "detected_by": row.detect if detected else None,
         "detect_ms": (t_det - onset_us) / 1000.0 if t_det is not None else None,
         "safe_state": safe,
+        "safe_ms": (t_safe * 1000.0 - onset_us / 1000.0) if t_safe is not None else None,
         "recovered": recovered,
         "limit_violated": bool(limits),
         "limits": limits,
@@ -413,6 +453,27 @@ def evaluate(row: Row, scn: Scenario, script: FaultScript, rec: dict[str, Any]) 
         "crashes": crash,
         "run_error": rec.get("error"),
     }
+
+
+def motor_off_time(out_dir: Path, joint: int, onset_s: float,
+                   i_off_mA: float = 5.0) -> float | None:
+    """Sim time (s) at/after onset from which the joint's winding current stays
+    within +-i_off_mA for 5 log rows (bridge off, the firmware's safe state);
+    None if it never does. From the plant's trajectory, i.e. what the motor
+    did, not what the firmware reported."""
+    tr = _traj(out_dir)
+    key = f"i{joint}_mA"
+    if tr is None or key not in tr:
+        return None
+    t, i = tr["t_s"], abs(tr[key])
+    run = 0
+    for k in range(len(t)):
+        if t[k] < onset_s:
+            continue
+        run = run + 1 if i[k] <= i_off_mA else 0
+        if run == 5:
+            return float(t[k - 4])
+    return None
 
 
 def _reached_goal(out_dir: Path, scn: Scenario, tol_deg: float = 2.0) -> bool | None:
@@ -428,10 +489,11 @@ def compare(result: dict[str, Any], expect: dict[str, Any]) -> list[str]:
     """Differences between a row's result and its expected answer."""
     diffs = []
     for k, v in expect.items():
-        if k == "detect_max_ms":
-            got = result.get("detect_ms")
+        if k in ("detect_max_ms", "safe_max_ms"):
+            key = k.replace("_max", "")
+            got = result.get(key)
             if got is None or got > v:
-                diffs.append(f"detect_ms {got} > expected max {v}")
+                diffs.append(f"{key} {got} > expected max {v}")
         elif result.get(k) != v:
             diffs.append(f"{k}: got {result.get(k)!r}, expected {v!r}")
     return diffs
@@ -445,7 +507,9 @@ def run_row(row: Row, out_dir: Path, base: str | None = None) -> dict[str, Any]:
     res = evaluate(row, scn, script, rec)
     res["expected"] = row.expect
     res["diffs"] = compare(res, row.expect)
-    res["ok"] = not res["diffs"]
+    res["known_gap"] = row.known_gap
+    # a known gap is "as expected" while it still differs
+    res["ok"] = (not res["diffs"]) if row.known_gap is None else bool(res["diffs"])
     return res
 
 
@@ -484,7 +548,7 @@ def write_tables(results: list[dict[str, Any]], out_dir: Path) -> tuple[Path, Pa
     jp = out_dir / "campaign.json"
     jp.write_text(json.dumps(results, indent=1, sort_keys=True, default=str) + "\n")
     cols = ("row", "classes", "target", "injected", "onset_ms", "detected", "detected_by",
-            "detect_ms", "safe_state", "recovered", "limit_violated", "crash", "ok")
+            "detect_ms", "safe_state", "safe_ms", "recovered", "limit_violated", "crash", "ok")
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for r in results:
         cells = []

@@ -564,8 +564,6 @@ class FaultScript:
                                                  / tick_us)))]
         elif c in ("node_stop", "node_mute", "node_kill", "node_restart"):
             kv.append(("port", self.port_of(f, "node", ports)))
-            if c == "node_restart" and "duration_ms" not in p:
-                kv.append(("dur", max(1, self._ticks(p.get("restart_ms", 0), tick_us))))
         elif c.startswith("sensor_"):
             if "signal" in p:
                 msg, sig = self._signal(f, "signal")

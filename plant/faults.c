@@ -555,16 +555,16 @@ uint32_t flt_port_state(flt_t *flt, uint64_t tick, int port)
             continue;
         switch (r->kind) {
         case K_STOP:
-        case K_KILL:    /* frozen at onset until the orchestrator's SIGKILL lands, */
-        case K_RESTART: /* so what the node did does not depend on wall timing */
             if (rule_active(r, tick)) {
                 st |= FLT_PORT_STOPPED;
                 note(r, tick);
             }
             break;
         case K_MUTE:
-            if (rule_active(r, tick))
+            if (rule_active(r, tick)) {
                 st |= FLT_PORT_MUTE;
+                note(r, tick); /* the hub drops a muted port's frames itself */
+            }
             break;
         case K_ERRSTATE:
             es_update(r, tick);

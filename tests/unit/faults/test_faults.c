@@ -322,8 +322,7 @@ static void test_node_states_and_actuator(void)
     CHECK(strstr(buf, "\"class\":\"node_stop\"") != NULL);
     CHECK(strstr(buf, "\"class\":\"actuator_loss\",\"script_line\":0,\"onset_tick\":100") != NULL);
     CHECK(strstr(buf, "\"orchestrator\":true") != NULL);
-    CHECK(flt_port_state(flt, 6, 1) == 0);
-    CHECK(flt_port_state(flt, 7, 1) == FLT_PORT_STOPPED); /* kill: frozen first */
+    CHECK(flt_port_state(flt, 7, 1) == 0); /* kill: the orchestrator's, not the hub's */
     free(buf);
     flt_free(flt);
 }

@@ -1,0 +1,60 @@
+"""The fault campaign's short rows (examples/campaign.toml, ``short = true``)
+against youbot-ptp: each row's measured answer must equal its expected one;
+a row marked ``known_gap`` must still differ (strict xfail: it turns red when
+the gap is closed). The full campaign: ``hil campaign --out DIR``.
+
+Also: a bad fault script given to ``hil inject`` starts nothing.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from hil_bridge import campaign
+
+pytestmark = pytest.mark.hil
+REPO = Path(__file__).resolve().parents[2]
+CAMPAIGN = REPO / "examples" / "campaign.toml"
+ROWS = [r for r in campaign.load_campaign(CAMPAIGN) if r.short]
+
+
+@pytest.fixture(autouse=True)
+def _build_env(build_dir, monkeypatch):
+    monkeypatch.setenv("HIL_BUILD", str(build_dir))  # hil_bridge.run's name for it
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("row", ROWS, ids=[r.name for r in ROWS])
+def test_campaign_row(row, tmp_path):
+    res = campaign.run_row(row, tmp_path)
+    (tmp_path / "result.json").write_text(json.dumps(res, indent=1, default=str))
+    assert not res["crash"], res["crashes"]  # never excused by a known gap
+    if row.known_gap:
+        if not res["diffs"]:
+            pytest.fail(f"{row.name}: known gap closed, drop known_gap in {CAMPAIGN.name}")
+        pytest.xfail(f"known gap: {row.known_gap} -- measured: {res['diffs']}")
+    assert not res["diffs"], f"{row.name}: {res['diffs']} ({res.get('limits')})"
+
+
+def test_campaign_file_rows_cover_every_class():
+    from hil_bridge.faults import CLASSES, load
+
+    rows = campaign.load_campaign(CAMPAIGN)
+    covered = {f.cls for r in rows for f in load(r.script).faults}
+    assert set(CLASSES) <= covered
+    assert all(r.expect for r in rows)
+
+
+def test_bad_campaign_file_one_line(tmp_path):
+    p = tmp_path / "c.toml"
+    p.write_text('[[row]]\nname = "x"\nscript = "nope.toml"\n')
+    r = subprocess.run([sys.executable, "-m", "hil_bridge.cli", "campaign", "--file", str(p),
+                        "--out", str(tmp_path / "o")], capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and "c.toml:1: row[0].script: no such file" in r.stderr
