@@ -232,6 +232,44 @@ def test_worst_case_stack(arm_build: Path, name: str) -> None:
     assert worst <= stack, f"{name}: worst case {worst} B exceeds the {stack} B stack"
 
 
+def test_stack_report_analysis(tmp_path: Path) -> None:
+    """stack_report.py on a synthetic call graph: deepest path, library
+    guess, an op behind an indirect call, an interrupt on top, recursion."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(
+        "stack_report", REPO / "firmware" / "hal" / "stm32f4" / "stack_report.py")
+    sr = importlib.util.module_from_spec(spec)
+    assert spec.loader is not None
+    spec.loader.exec_module(sr)
+    obj = tmp_path / "CMakeFiles" / "t.dir"
+    obj.mkdir(parents=True)
+
+    def node(name: str, size: int, where: str = "a.c:1:1") -> str:
+        return f'node: {{ title: "{name}" label: "{name}\\n{where}\\n{size} bytes (static)" }}\n'
+
+    def edge(a: str, b: str) -> str:
+        return f'edge: {{ sourcename: "{a}" targetname: "{b}" label: "x" }}\n'
+
+    (obj / "main.c.ci").write_text(
+        "graph: {\n" + node("Reset_Handler", 8) + node("main", 100) + node("app_step", 40)
+        + node("op_send", 16, "main_x.c:1:1") + node("SysTick_Handler", 24)
+        + edge("Reset_Handler", "main") + edge("main", "app_step")
+        + edge("app_step", "__indirect_call") + edge("op_send", "memcpy") + "}\n")
+    (tmp_path / "img.map").write_text("LOAD CMakeFiles/t.dir/main.c.obj\n")
+    (tmp_path / "img.elf").write_bytes(b"")
+    out = tmp_path / "worst.txt"
+    assert sr.main(["x", str(tmp_path), str(out), "4096", str(tmp_path / "img.elf")]) == 0
+    text = out.read_text()
+    # 8 + 100 + 40 + 16 + memcpy 16 = 180; + SysTick 24 + FPU frame 104
+    assert "image img worst_bytes 308 stack_bytes 4096 thread 180 isr 24 exc_frame 104" in text
+    assert "op_send" in text and "memcpy (lib, 16)" in text
+    (obj / "main.c.ci").write_text(
+        "graph: {\n" + node("Reset_Handler", 8) + node("main", 100) + node("f", 10)
+        + edge("Reset_Handler", "main") + edge("main", "f") + edge("f", "main") + "}\n")
+    assert sr.main(["x", str(tmp_path), str(out), "4096", str(tmp_path / "img.elf")]) == 0
+    assert "UNBOUNDED" in out.read_text()
+
+
 @needs_arm
 def test_werror_on_app_sources(arm_build: Path) -> None:
     """The board build compiles every application/core source with -Werror
