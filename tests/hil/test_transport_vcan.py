@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import socket
 import subprocess
+import time
 
 import can
 import pytest
@@ -40,7 +41,7 @@ def test_c_to_python_and_candump(bin_path, can_base):
             for _ in range(400):
                 if _receivers(iface) >= 2:
                     break
-                subprocess.run(["sleep", "0.05"], check=True)
+                time.sleep(0.05)
             assert _receivers(iface) >= 2, "candump did not start"
             send = subprocess.run(
                 [str(bin_path("hcan_tool")), "send", ch, "--count", str(N_FRAMES), "--mix",
