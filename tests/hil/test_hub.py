@@ -117,9 +117,13 @@ class Monitor(threading.Thread):
 
     def run(self) -> None:
         try:
-            while not self.done.is_set():
-                m = self.bus.recv(0.05)
-                if m is not None and m.arbitration_id not in self.sent_ids:
+            while True:
+                m = self.bus.recv(0.1)
+                if m is None:
+                    if self.done.is_set():  # set after the run: the queue is drained
+                        break
+                    continue
+                if m.arbitration_id not in self.sent_ids:
                     self.frames.append(m)
                     if self.on_frame:
                         self.on_frame(self.bus, m)
