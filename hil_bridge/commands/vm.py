@@ -21,8 +21,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--vcan", type=int, default=64, metavar="N",
                    help="create vcan0..vcan{N-1} (default 64)")
-    p.add_argument("--timeout", type=float, default=900.0, metavar="S",
-                   help="wall-clock limit for boot and command in seconds (default 900)")
+    p.add_argument("--timeout", type=float, default=1800.0, metavar="S",
+                   help="wall-clock limit for boot and command in seconds (default 1800)")
     p.add_argument("--memory", default="2G", help="guest memory (default 2G)")
     p.add_argument("--kvm", action="store_true",
                    help="use KVM if a short probe boot succeeds (TCG otherwise)")

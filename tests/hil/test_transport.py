@@ -373,3 +373,31 @@ def test_unreachable_group_exit_2_one_line(bin_path):
         assert r.returncode == 2
         assert len(r.stderr.splitlines()) == 1
         assert "cannot join the group on 127.0.0.1 (is lo up?" in r.stderr
+
+
+def test_bench_transport_json(bin_path, build_dir):
+    for name in ("hcan_tool", "lockstep_probe"):
+        bin_path(name)  # fails naming the target when not built
+    env = dict(os.environ, HIL_BUILD_DIR=str(build_dir))
+    r = subprocess.run([sys.executable, "-m", "hil_bridge.cli", "bench", "transport", "--json",
+                        "--pings", "100", "--frames", "2000", "--ticks", "200"],
+                       capture_output=True, text=True, timeout=120, env=env)
+    assert r.returncode == 0, r.stderr
+    res = json.loads(r.stdout)
+    udp = res["udp_multicast"]
+    assert udp["one_way_frames"] == 2000 and udp["one_way_lost"] >= 0
+    assert 0 < udp["rtt_median_us"] <= udp["rtt_p99_us"]
+    for k in ("lockstep_n1", "lockstep_n5", "lockstep_n1_cpu0", "lockstep_n5_cpu0"):
+        assert udp[f"{k}_ticks_per_s"] > 0
+    assert isinstance(res["socketcan"], (str, dict))
+
+
+def test_bench_transport_refuses_outside_netns():
+    """With an IP interface besides lo (a veth stands in for eth0) it refuses: exit 2."""
+    script = ("ip link set lo up; ip link add leak0 type veth peer name leak1; "
+              f"exec {sys.executable} -m hil_bridge.cli bench transport")
+    r = subprocess.run(["unshare", "--net", "bash", "-c", script], capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 2
+    assert len(r.stderr.splitlines()) == 1
+    assert "loopback-only network namespace" in r.stderr and "leak0" in r.stderr
