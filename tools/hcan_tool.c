@@ -301,6 +301,12 @@ static int do_recv(hcan_t *bus, const opts_t *o, bool echo)
             return 1;
         }
     }
+    /* Tests send 10,000-frame bursts at a receiver that a loaded machine
+     * may deschedule: a deep queue (root: beyond rmem_max) keeps them. */
+    const int rcvbuf = 64 << 20;
+    if (setsockopt(hcan_fd(bus), SOL_SOCKET, SO_RCVBUFFORCE, &rcvbuf, sizeof rcvbuf) < 0) {
+        (void)setsockopt(hcan_fd(bus), SOL_SOCKET, SO_RCVBUF, &rcvbuf, sizeof rcvbuf);
+    }
     printf("# ready\n");
     fflush(stdout);
     long n = 0;
