@@ -119,6 +119,20 @@ def detect_heartbeat(frames: list[Frame], node: int, onset_us: int,
     return None
 
 
+FC_STATUS_ID = 0x2A0
+#: FC_STATUS.mode values of the flight controller's safe states (DBC VAL_ 672).
+HELI_SAFE_MODES = {5: "sensor_hover", 6: "sensor_land", 7: "link_hover"}
+
+
+def detect_heli_mode(frames: list[Frame], onset_us: int) -> int | None:
+    """First FC_STATUS at/after onset whose mode is a safe mode (sensor_hover,
+    sensor_land, link_hover)."""
+    for f in frames:
+        if f.id == FC_STATUS_ID and f.t_us >= onset_us and f.data and f.data[0] in HELI_SAFE_MODES:
+            return f.t_us
+    return None
+
+
 def heartbeat_back_after(frames: list[Frame], node: int, t_us: int) -> int | None:
     for f in frames:
         if f.id == HB_BASE + node and f.t_us > t_us:
@@ -191,7 +205,8 @@ def load_campaign(path: Path) -> list[Row]:
         if not row.script.is_file():
             raise ConfigError(f"{where}.script: no such file {row.script}")
         d = row.detect.split(":", 1)
-        if d[0] not in ("flag", "heartbeat", "tmcl_error", "plant_dead", "none") or (
+        if d[0] not in ("flag", "heartbeat", "tmcl_error", "plant_dead", "heli_mode",
+                        "none") or (
                 d[0] == "flag" and (len(d) < 2 or d[1] not in FLAGS)):
             raise ConfigError(f"{where}.detect: {row.detect!r} (flag:NAME, heartbeat, "
                               "tmcl_error, plant_dead, none)")
@@ -275,7 +290,8 @@ def run_with_faults(scn: Scenario, script: FaultScript, out_dir: Path, *,
 
     out_dir.mkdir(parents=True, exist_ok=True)
     rules = script.write_rules(out_dir / "faults.flt", ports=_ports(scn), tick_us=scn.tick_us,
-                               bitrate=scn.bitrate)
+                               bitrate=scn.bitrate,
+                               node_ids={n.name: n.node_id for n in scn.nodes})
     (out_dir / "faults.json").write_text(json.dumps(script.to_dict(), indent=1) + "\n")
     own = base is None
     base = base or runmod.run_base(scn.transport)
@@ -285,6 +301,17 @@ def run_with_faults(scn: Scenario, script: FaultScript, out_dir: Path, *,
         p.host_options = {**hopts, "mode": mode}
         start = [math.radians(x) for x in hopts.get("start_deg", [0.0] * 5)]
         p.plant_options = {**scn.plant_options, "q0": ",".join(f"{x:.12g}" for x in start)}
+    cmds = None
+    if scn.kind == "heli":
+        from hil_bridge import heli
+
+        m = scn.kind_options.get("mission")
+        if not m:
+            raise ConfigError(f"scenario {scn.name}: no options.mission")
+        mpath = Path(m) if Path(m).is_absolute() else REPO / m
+        cmds = heli.load_mission(mpath)
+        p.host_script = p.host_script or "hil_bridge.heli:script_mission"
+        p.host_options = {**scn.host_options, "commands": [c.text for c in cmds]}
     p.extra_plant_args = ["--faults", str(rules)]
     actions = script.orchestrator_actions(scn.tick_us)
     touched = {str(a["node"]) for a in actions}
@@ -312,6 +339,15 @@ def run_with_faults(scn: Scenario, script: FaultScript, out_dir: Path, *,
             plant = {}
     rec["faults"] = plant.get("faults", [])
     rec["plant"] = plant
+    if cmds is not None and (out_dir / "trajectory.csv").is_file():
+        from hil_bridge import heli
+
+        host = (rec["summary"] or {}).get("host", {})
+        try:
+            rec["heli"] = heli.analyse(heli.read_trajectory(out_dir / "trajectory.csv"), cmds,
+                                       host, (rec["summary"] or {}).get("real_time_factor"))
+        except (HilError, ValueError, KeyError) as exc:
+            rec["heli"] = {"error": str(exc)}
     return rec
 
 
@@ -408,6 +444,8 @@ def evaluate(row: Row, scn: Scenario, script: FaultScript, rec: dict[str, Any]) 
         t_det = detect_heartbeat(frames, n, onset_us)
     elif kind == "tmcl_error" and n is not None:
         t_det = detect_tmcl_error(frames, n, onset_us)
+    elif kind == "heli_mode":
+        t_det = detect_heli_mode(frames, onset_us)
     elif kind == "plant_dead":
         err = rec.get("error") or ""
         m = re.search(r"(dead participant|deadline miss): node \S+ tick (\d+)", err)
@@ -419,6 +457,9 @@ def evaluate(row: Row, scn: Scenario, script: FaultScript, rec: dict[str, Any]) 
     if row.safe == "motor_off" and n is not None:
         t_safe = motor_off_time(out_dir, n, onset_us * 1e-6)
         safe = t_safe is not None
+    elif row.safe == "heli_landed":
+        h = rec.get("heli") or {}
+        safe = bool(h.get("landed")) and not h.get("hull_contact", True)
     elif row.safe == "run_ended":
         err = rec.get("error") or ""
         safe = ("dead participant" in err or "deadline miss" in err) and not crashed(rec)
@@ -430,7 +471,17 @@ def evaluate(row: Row, scn: Scenario, script: FaultScript, rec: dict[str, Any]) 
         recovered = heartbeat_back_after(frames, n, max(t_det or 0, end_us)) is not None
     elif row.recover == "goal":
         recovered = _reached_goal(out_dir, scn)
-    limits = check_limits(out_dir, scn)
+    elif row.recover == "mission":
+        recovered = (rec.get("heli") or {}).get("outcome") == "success"
+    if scn.kind == "heli":
+        h = rec.get("heli") or {}
+        limits = []
+        if h.get("hull_contact"):
+            limits.append("ground impact: the hull hit the ground")
+        if str(h.get("outcome", "")).startswith("lost_vertical"):
+            limits.append(f"{h.get('outcome')}: {h.get('outcome_reason')}")
+    else:
+        limits = check_limits(out_dir, scn)
     crash = crashed(rec)
     return {
         "row": row.name,

@@ -475,11 +475,14 @@ class FaultScript:
 
     # -- compilation --------------------------------------------------------
     def compile(self, ports: dict[str, int] | None = None, tick_us: int = 1000,
-                bitrate: int = 1_000_000) -> str:
+                bitrate: int = 1_000_000, node_ids: dict[str, int] | None = None) -> str:
         """The rule file text for ``plant --faults FILE`` (docs/faults.md).
 
         :param ports: node name -> hub port (default: jointN -> N, monitor -> 0).
+        :param node_ids: node name -> node id (actuator faults name the model's node id;
+            default: the number a name ends in).
         """
+        self._node_ids = dict(node_ids or {})
         ports = dict(ports or {})
         ports.setdefault("monitor", 0)
         lines = ["HILFLT 1", f"seed {self.seed}", f"tick_us {tick_us}", f"bitrate {bitrate}"]
@@ -584,7 +587,9 @@ class FaultScript:
                 kv.append(("p", repr(float(p.get("probability", 1.0)))))
         elif c == "actuator_loss":
             node = p["node"]
-            if isinstance(node, str):
+            if isinstance(node, str) and node in getattr(self, "_node_ids", {}):
+                node_id = self._node_ids[node]
+            elif isinstance(node, str):
                 m = re.search(r"([0-9]+)$", node)
                 node_id = int(m.group(1)) if m else self.port_of(f, "node", ports)
             else:
