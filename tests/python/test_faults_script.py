@@ -16,6 +16,8 @@ from hil_bridge.faults import CLASSES, FaultScript, load
 
 REPO = Path(__file__).resolve().parents[2]
 EXAMPLES = sorted((REPO / "examples" / "faults").glob("*.toml"))
+# youbot-ptp's ports, and heli-mission's flight controller
+PORTS = {f"joint{i}": i for i in range(1, 6)} | {"host": 6, "fc": 1}
 
 
 def write(tmp_path: Path, text: str) -> Path:
@@ -40,7 +42,7 @@ def test_every_class_has_an_example():
 @pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.stem)
 def test_examples_validate_and_compile(path):
     s = load(path)
-    text = s.compile(ports={f"joint{i}": i for i in range(1, 6)} | {"host": 6})
+    text = s.compile(ports=PORTS)
     assert text.startswith("HILFLT 1\n")
     assert len(text.splitlines()) == 4 + len(s.faults)
 
@@ -143,7 +145,7 @@ def test_c_engine_loads_every_compiled_example(tmp_path, path):
     if not tool.is_file():
         pytest.skip(f"{tool} not built")
     s = load(path)
-    rules = s.write_rules(tmp_path / "r.flt", ports={f"joint{i}": i for i in range(1, 6)})
+    rules = s.write_rules(tmp_path / "r.flt", ports=PORTS)
     r = subprocess.run([str(tool), str(rules)], capture_output=True, text=True, timeout=20)
     assert r.returncode == 0, r.stderr
     rows = [json.loads(x) for x in r.stdout.splitlines()]
