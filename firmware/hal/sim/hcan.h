@@ -65,7 +65,14 @@ int hcan_encode(const hal_can_frame_t *frame, char *buf, size_t cap);
  *  (classic frames only). 0 or -EBADMSG. Allocates: not for the fast path. */
 int hcan_decode_datagram(const char *buf, size_t len, hal_can_frame_t *frame);
 
-/** Thread-local buffer note: hcan_open's *err_msg stays valid until the
- *  next hcan_open in the same thread. */
+/* Notes (see docs/transport.md):
+ * - hcan_open's *err_msg is a thread-local buffer, valid until the next
+ *   hcan_open in the same thread.
+ * - A bus never receives its own frames (CAN semantics; python-can's
+ *   udp_multicast bus does receive its own).
+ * - udp_multicast joins and sends on 127.0.0.1 only, TTL 1; run inside
+ *   tools/in_netns anyway.
+ * - Not thread-safe per bus: one thread sends and receives on a bus (or
+ *   lock around it); separate buses are independent. */
 
 #endif /* HCAN_H */
