@@ -72,7 +72,8 @@ int hcan_decode_datagram(const char *buf, size_t len, hal_can_frame_t *frame);
  *   udp_multicast bus does receive its own).
  * - udp_multicast joins and sends on 127.0.0.1 only, TTL 1; run inside
  *   tools/in_netns anyway.
- * - Not thread-safe per bus: one thread sends and receives on a bus (or
- *   lock around it); separate buses are independent. */
+ * - Threads: one sending thread and one receiving thread per bus are fine
+ *   (separate buffers; the stats counters are then approximate); two
+ *   concurrent senders or two receivers on one bus need a lock. */
 
 #endif /* HCAN_H */
