@@ -68,3 +68,15 @@ def netns_argv(cmd: Sequence[str]) -> list[str]:
 def run_in_netns(cmd: Sequence[str], **kw) -> subprocess.CompletedProcess:
     """Run ``cmd`` in a fresh loopback-only namespace (``subprocess.run`` keywords pass)."""
     return subprocess.run(netns_argv(cmd), **kw)
+
+
+def attach_argv(pid: int, cmd: Sequence[str]) -> list[str]:
+    """``cmd`` wrapped to run in the network namespace of a running process
+    (e.g. a run's plant), so a user's tool sees that run's channels. Needs root.
+
+    :raises ConfigError: no such process.
+    """
+    ns = Path(f"/proc/{int(pid)}/ns/net")
+    if not ns.exists():
+        raise ConfigError(f"no process {pid}: cannot attach to its network namespace")
+    return ["nsenter", f"--net={ns}", "--", *cmd]
