@@ -401,3 +401,27 @@ def test_bench_transport_refuses_outside_netns():
     assert r.returncode == 2
     assert len(r.stderr.splitlines()) == 1
     assert "loopback-only network namespace" in r.stderr and "leak0" in r.stderr
+
+
+def test_attach_to_a_running_namespace(bin_path, run_base):
+    """The documented way in: nsenter into a run's namespace (netns.attach_argv) and
+    talk python-can on its channel."""
+    from hil_bridge import netns
+
+    ch = bus.derive_channel(run_base, 9)
+    script = ("ip link set lo up; ip route add 224.0.0.0/4 dev lo; "
+              f"exec {bin_path('hcan_tool')} recv '{ch}' --count 1 --idle-ms 10000")
+    run = subprocess.Popen(["unshare", "--net", "bash", "-c", script], stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE, text=True)
+    try:
+        assert run.stdout.readline().strip() == "# ready"
+        sender = ("import sys, can; from hil_bridge import bus\n"
+                  "with bus.open_bus(sys.argv[1]) as b:\n"
+                  "    b.send(can.Message(arbitration_id=0x5A, is_extended_id=False, data=b'hi'))")
+        r = subprocess.run(netns.attach_argv(run.pid, [sys.executable, "-c", sender, ch]),
+                           capture_output=True, text=True, timeout=30)
+        assert r.returncode == 0, r.stderr
+        out, err = run.communicate(timeout=30)
+    finally:
+        run.kill()
+    assert frames_of(out) == [f"{short(ch)}  05A   [2]  68 69"], err
