@@ -13,6 +13,10 @@ if(TARGET plant_core)
   add_test(NAME flight_loop_square COMMAND heli_loop --params ${_p} --mission ${_e}/square.fcl --expect success)
   add_test(NAME flight_loop_square_gusts_load COMMAND heli_loop --params ${_p} --mission ${_e}/square.fcl
            --opt wind=gusts --opt load=on --expect success)
+  # navigation sensors lost at 20 s: hover, land upright
   add_test(NAME flight_loop_sensor_loss COMMAND heli_loop --params ${_p} --mission ${_e}/square.fcl
-           --opt sensor_loss_at_s=20 --duration-s 80 --expect no-crash)
+           --opt sensor_loss_at_s=20 --duration-s 90 --expect landed)
+  # host silent from 20 s: finish the command, hover, land
+  add_test(NAME flight_loop_link_loss COMMAND heli_loop --params ${_p} --mission ${_e}/square.fcl
+           --link-loss-at-s 20 --duration-s 90 --expect landed)
 endif()

@@ -6,7 +6,7 @@
  * one command queued ahead and sends the host heartbeat every 100 ms.
  *
  *   heli_loop --params FILE --mission FILE [--opt K=V ...] [--duration-s S]
- *             [--log FILE] [--expect success|no-crash] [--link-loss-at-s S]
+ *             [--log FILE] [--expect success|landed|no-crash] [--link-loss-at-s S]
  *
  * Prints one summary line; with --expect, exits 1 if it does not hold.
  */
@@ -166,5 +166,6 @@ int main(int argc, char **argv)
     pm_helicopter_ops.destroy(model);
     if (expect && !strcmp(expect, "success") && !ok) return 1;
     if (expect && !strcmp(expect, "no-crash") && pr.hull_contact && app.mode != FC_MODE_LANDED) return 1;
+    if (expect && !strcmp(expect, "landed") && !(landed_ev > 0 && !pr.hull_contact && final_tilt < 10)) return 1;
     return 0;
 }
