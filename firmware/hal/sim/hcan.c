@@ -3,9 +3,12 @@
  * udp_multicast wire format (one msgpack map per datagram) behind hcan.h.
  *
  * Fast path: no allocation after hcan_open. Frames are packed with
- * libmsgpack into fixed per-bus buffers and unpacked into a per-bus zone
- * that is cleared, not freed, between datagrams; a frame costs one syscall
- * each way when data is ready.
+ * libmsgpack into fixed per-bus buffers (~60 ns). Received datagrams in the
+ * canonical layout (hcan's and python-can's own) are decoded by comparing
+ * against pre-packed key segments (~30 ns); anything else goes through
+ * msgpack_unpack into a per-bus zone that is cleared, not freed, after a
+ * bounds walk that keeps msgpack-c from allocating for lying headers. A
+ * frame costs one syscall each way when data is ready.
  */
 #include "hcan.h"
 
