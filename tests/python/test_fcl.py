@@ -192,3 +192,25 @@ def test_classify_success_and_failures():
     assert slow["outcome"] == "too_slow"
     slow_sim = heli.analyse(_flight(), CMDS, {"commands_done": 3, "landed_t_s": 39.0}, 0.01)
     assert slow_sim["outcome"] == "too_slow"
+
+
+@pytest.mark.parametrize("args,msg", [
+    pytest.param(["--mission", "/nonexistent.fcl"], "--mission /nonexistent.fcl: no such file",
+                 id="missing"),
+    pytest.param(["--mission", "BAD"], ":2: 'FLY-TO-POINT(1,2)': want FLY-TO-POINT", id="bad"),
+    pytest.param(["--inject", "soon:LAND()"], "--inject 'soon:LAND()': want T:TEXT", id="inject"),
+    pytest.param(["--inject-frames", "1:zz"], "--inject-frames '1:zz': want T:HEX", id="frames"),
+])
+def test_hil_run_heli_bad_input_one_line_exit_2(tmp_path, args, msg):
+    import subprocess
+    import sys
+
+    bad = tmp_path / "bad.fcl"
+    bad.write_text("FLY-TO-POINT(0,0,5,2,1)\nFLY-TO-POINT(1,2)\n")
+    args = [str(bad) if a == "BAD" else a for a in args]
+    r = subprocess.run([sys.executable, "-m", "hil_bridge.cli", "run", "heli-mission",
+                        "--out", str(tmp_path / "o"), *args], capture_output=True, text=True,
+                       timeout=60, cwd=REPO)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("hil run: error: ") and msg in lines[0], lines
