@@ -97,7 +97,8 @@ typedef struct hub_port {
 } hub_port_t;
 
 typedef struct hub_hist {
-    uint32_t bins[HUB_HIST_BINS];
+    uint32_t bins[HUB_HIST_BINS];    /* 1 us bins below 100 ms */
+    uint32_t bins_ms[HUB_HIST_BINS]; /* 1 ms bins from 100 ms (stalls, catch-up) */
     uint64_t n, over;
     double max_us;
 } hub_hist_t;
@@ -227,15 +228,17 @@ static void hist_add(hub_hist_t *h, double us)
     }
     h->n++;
     uint64_t b = (uint64_t)us;
-    if (b >= HUB_HIST_BINS) {
-        h->over++;
-    } else {
+    if (b < HUB_HIST_BINS) {
         h->bins[b]++;
+    } else if (b / 1000u < HUB_HIST_BINS) {
+        h->bins_ms[b / 1000u]++;
+    } else {
+        h->over++;
     }
 }
 
-/* Quantile q of the histogram in us (bin lower edge; the overflow bin
- * reports the maximum). */
+/* Quantile q of the histogram in us (bin lower edge: 1 us below 100 ms,
+ * 1 ms above; beyond 100 s the maximum). */
 static double hist_q(const hub_hist_t *h, double q)
 {
     if (h->n == 0) {
@@ -246,6 +249,12 @@ static double hist_q(const hub_hist_t *h, double q)
         acc += h->bins[i];
         if (acc >= want) {
             return i;
+        }
+    }
+    for (int i = 0; i < HUB_HIST_BINS; i++) {
+        acc += h->bins_ms[i];
+        if (acc >= want) {
+            return 1000.0 * i;
         }
     }
     return h->max_us;
