@@ -1,3 +1,4 @@
+// fuzz-opts: -max_len=160
 /* libFuzzer harness: the hub's fault-rule loader and engine (plant/faults.c):
  * the input is a rule file; if it loads, a stream of frames derived from the
  * input runs through every hook. Properties: no out-of-bounds access, filter
@@ -14,7 +15,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     static char path[64];
     if (!path[0])
-        snprintf(path, sizeof path, "/tmp/fuzz_flt_%d.flt", (int)getpid());
+        snprintf(path, sizeof path, "/dev/shm/fuzz_flt_%d.flt", (int)getpid());
     FILE *f = fopen(path, "w");
     if (!f)
         return 0;

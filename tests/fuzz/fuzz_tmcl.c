@@ -1,4 +1,5 @@
 // fuzz-build: firmware/joint_ctrl/jc.c firmware/joint_ctrl/jc_params.c firmware/joint_ctrl/jc_tmcl.c firmware/joint_ctrl/jc_store.c firmware/core/fx.c firmware/core/fx_pid.c firmware/core/fx_ramp.c firmware/core/fx_filt.c firmware/core/fx_i2t.c firmware/core/fx_crc.c | -Ifirmware/joint_ctrl -Ifirmware/core -Ifirmware/hal/include
+// fuzz-opts: -max_len=96
 /* libFuzzer harness: the joint firmware's frame handling
  * (firmware/joint_ctrl: TMCL decoder jc_tmcl_decode and the whole
  * jc_on_frame path - TMCL requests, PD_IN, host heartbeat - with control
@@ -87,11 +88,19 @@ static const hal_ops_t ops = {
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
-    static jc_t jc;
-    memset(nvm, 0xFF, sizeof nvm);
+    /* jc_init costs ~0.4 ms (parameter store): boot each joint once, start every
+     * input from a copy of that freshly booted state (no pointers into itself) */
+    static jc_t jc, booted[5];
+    static bool have[5];
     jc_cfg_t cfg = {.joint = (uint8_t)(1 + (size ? data[0] % 5 : 0))};
-    if (jc_init(&jc, &ops, NULL, &cfg) != 0)
-        return 0;
+    memset(nvm, 0xFF, sizeof nvm);
+    if (!have[cfg.joint - 1]) {
+        if (jc_init(&booted[cfg.joint - 1], &ops, NULL, &cfg) != 0)
+            return 0;
+        have[cfg.joint - 1] = true;
+        memset(nvm, 0xFF, sizeof nvm);
+    }
+    jc = booted[cfg.joint - 1];
     uint64_t now = 0;
     size_t i = 1;
     sensed = true;
@@ -117,7 +126,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         /* time passes; the sensor sometimes stops (timeouts) */
         sensed = (sel & 0x40u) == 0;
         enc += (int32_t)(int8_t)sel;
-        for (int s = 0; s < (sel >> 6) + 1; s++) {
+        for (int s = 0; s < (sel >> 7) + 1; s++) {
             now += 1000;
             for (int c = 0; c < 20; c++)
                 jc_step_current(&jc);

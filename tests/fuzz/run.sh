@@ -67,9 +67,12 @@ for row in "${HARNESSES[@]}"; do
   rm -rf "$corpus"; mkdir -p "$corpus"
   seeds=()
   [ -d "$ROOT/tests/fuzz/corpus/$name" ] && seeds=("$ROOT/tests/fuzz/corpus/$name")
+  # per-harness libFuzzer options: a line "// fuzz-opts: -max_len=128" in the harness
+  opts=$(grep -m1 '^// fuzz-opts:' "$ROOT/tests/fuzz/fuzz_$name.c" | sed 's|^// fuzz-opts:||' || true)
   t0=$(date +%s.%N)
+  # shellcheck disable=SC2086
   if "$bin" -runs="$RUNS" -seed="$SEED" -max_len=512 -timeout=10 -rss_limit_mb=1024 -malloc_limit_mb=256 \
-       -artifact_prefix="$OUT/crash_${name}_" "$corpus" "${seeds[@]}" >"$OUT/$name.log" 2>&1; then
+       $opts -artifact_prefix="$OUT/crash_${name}_" "$corpus" "${seeds[@]}" >"$OUT/$name.log" 2>&1; then
     t1=$(date +%s.%N)
     cov=$(grep -o 'cov: [0-9]*' "$OUT/$name.log" | tail -1 || true)
     printf 'fuzz %s: ok %s runs, %s, %.1f s\n' "$name" "$RUNS" "${cov:-cov: ?}" "$(echo "$t1 - $t0" | bc)"

@@ -16,10 +16,9 @@ HARNESSES = sorted(p.stem.removeprefix("fuzz_") for p in HERE.glob("fuzz_*.c"))
 
 # Known findings the owners still have to fix: strict, so the test turns red
 # (XPASS) once the bug is gone and this entry must be removed.
-KNOWN = {
-    "hcan_decode": "hcan_decode(): msgpack_unpack allocates what a datagram's map/array "
-                   "header announces; a 5-byte datagram (df 11 ff 0a 85) makes any "
-                   "udp_multicast receiver allocate > 1 GB (tests/fuzz/corpus/hcan_decode)",
+KNOWN: dict[str, str] = {
+    # "hcan_decode" was here: msgpack allocated what a datagram's header announced
+    # (a 5-byte datagram: > 1 GB); fixed in hcan.c, its inputs stay in the corpus.
 }
 
 
