@@ -9,6 +9,7 @@
 #include <errno.h>
 #include <getopt.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -282,29 +283,73 @@ static int run_lockstep(sim_t *s, jc_t *jc, double hello_ms, double idle_s)
     return 130;
 }
 
+/* Real-time lateness of each tick against its schedule, 10 us bins. */
+#define LATE_BINS 1000
+static uint64_t g_late_hist[LATE_BINS + 1];
+static uint64_t g_late_max_us, g_rt_ticks, g_rt_skipped;
+
+static double late_pct(double q)
+{
+    uint64_t want = (uint64_t)(q * (double)g_rt_ticks), acc = 0;
+    for (int k = 0; k <= LATE_BINS; k++) {
+        acc += g_late_hist[k];
+        if (acc > want) return k * 10.0;
+    }
+    return LATE_BINS * 10.0;
+}
+
+static void realtime_summary(void)
+{
+    if (!g_rt_ticks) return;
+    fprintf(stderr,
+            PROG ": realtime: %llu ticks, lateness median %.0f us, p99 %.0f us, max %llu us, "
+            "%llu ticks skipped\n",
+            (unsigned long long)g_rt_ticks, late_pct(0.5), late_pct(0.99),
+            (unsigned long long)g_late_max_us, (unsigned long long)g_rt_skipped);
+}
+
 static int run_realtime(sim_t *s, jc_t *jc)
 {
+    (void)prctl(PR_SET_TIMERSLACK, 1000UL); /* 1 us: wake on time, not 50 us late */
     uint64_t t0 = mono_us(), next = t0;
     hal_can_frame_t f;
+    int rc = 130;
     while (!g_stop) {
         uint64_t now = mono_us();
-        if (watched_gone(now)) return 3;
+        if (watched_gone(now)) {
+            rc = 3;
+            break;
+        }
         if (now >= next) {
+            uint64_t late = now - next;
+            g_late_hist[late / 10 < LATE_BINS ? late / 10 : LATE_BINS]++;
+            if (late > g_late_max_us) g_late_max_us = late;
+            g_rt_ticks++;
             run_tick(s, jc, now - t0, 1000);
             send_drive(s);
             s->frames_sent = 0;
             next += 1000;
-            if (now > next + 100000) next = now + 1000; /* stalled: don't burst */
+            if (now > next + 100000) { /* stalled: don't burst */
+                g_rt_skipped += (now - next) / 1000;
+                next = now + 1000;
+            }
             continue;
         }
-        int rc = hcan_recv(s->bus, &f, (int64_t)(next - now));
-        if (rc < 0 && rc != -EINTR) return fail("bus receive: %s", strerror(-rc)), 3;
-        if (rc == 1) {
+        int r = hcan_recv(s->bus, &f, (int64_t)(next - now));
+        if (r < 0 && r != -EINTR) {
+            realtime_summary();
+            return fail("bus receive: %s", strerror(-r)), 3;
+        }
+        if (r == 1) {
             uint32_t a, b;
-            if (handle(s, jc, &f, false, &a, &b) == 2) return 0;
+            if (handle(s, jc, &f, false, &a, &b) == 2) {
+                rc = 0;
+                break;
+            }
         }
     }
-    return 130;
+    realtime_summary();
+    return rc;
 }
 
 static void usage(FILE *f)
