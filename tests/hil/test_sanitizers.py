@@ -90,3 +90,21 @@ def test_sanitized_run_with_faults_and_fuzz(tmp_path):
     for cls in ("drop", "delay", "duplicate", "corrupt", "sensor_noise", "sensor_stuck",
                 "sensor_offset", "sensor_dropout", "error_state", "node_stop", "flood", "spoof"):
         assert applied.get(cls, 0) > 0, (cls, r["summary"]["faults"])
+
+
+def test_sanitized_youbot_ptp_with_fault(tmp_path, monkeypatch):
+    """The whole youbot-ptp scenario (host participant, lockstep) on the sanitized
+    binaries with a sensor dropout: the campaign row's answer, no sanitizer report."""
+    from hil_bridge import campaign
+
+    san_bin("plant")
+    monkeypatch.setenv("HIL_BUILD", str(SAN))  # hil_bridge.run's executables
+    monkeypatch.setenv("ASAN_OPTIONS", "detect_leaks=1:halt_on_error=1")
+    row = next(r for r in campaign.load_campaign(REPO / "examples" / "campaign.toml")
+               if r.name == "sensor_dropout_j4")
+    res = campaign.run_row(row, tmp_path)
+    assert not res["crash"], res["crashes"]
+    assert res["run_error"] is None, res["run_error"]
+    assert res["detected"] and res["safe_state"] and res["recovered"], res
+    for lf in (tmp_path / row.name / "logs").glob("*.log"):
+        assert not SANITIZER.search(lf.read_text(errors="replace")), lf.name
