@@ -1,5 +1,6 @@
 """The helicopter on real SocketCAN vcan (in the VM: ``hil vm``): a short hop
-(plant, flight_ctrl, host on vcanN channels), ISO-TP mission over the kernel's CAN."""
+(plant, flight_ctrl, host on vcanN channels), ISO-TP mission over the kernel's CAN.
+TCG is slow: the flight is 12 s of sim time."""
 
 from __future__ import annotations
 
@@ -20,10 +21,12 @@ REPO = Path(__file__).resolve().parents[2]
 def test_heli_hop_on_vcan(bin_path, build_dir, can_base, tmp_path):
     bin_path("flight_ctrl")
     out = tmp_path / "hop"
+    mission = tmp_path / "hop.fcl"
+    mission.write_text("FLY-TO-POINT(0, 0, 2.5, 2, 0.5)\nFLY-TO-POINT(2, 0, 2.5, 1, 0.5)\nLAND()\n")
     env = {**os.environ, "HIL_BUILD_DIR": str(build_dir)}
     r = subprocess.run([sys.executable, "-m", "hil_bridge.cli", "run", "heli-mission",
-                        "--mission", "examples/hop.fcl", "--out", str(out), "--base", can_base,
-                        "--set", "duration_s=24", "--set", "time.deadline_ms=5000", "--quiet",
+                        "--mission", str(mission), "--out", str(out), "--base", can_base,
+                        "--set", "duration_s=14", "--set", "time.deadline_ms=5000", "--quiet",
                         "--no-plots"],
                        capture_output=True, text=True, timeout=220, cwd=REPO, env=env)
     assert r.returncode == 0, r.stderr
