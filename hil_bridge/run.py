@@ -249,6 +249,79 @@ def group_pids(pgid: int) -> list[int]:
     return out
 
 
+def _fork_host() -> bool:
+    """Start the Python host participant by fork (imports already loaded: a new
+    interpreter importing python-can takes ~0.2 s natively and ~45 s under the
+    VM's TCG) unless ``HIL_HOST_EXEC=1``."""
+    return os.environ.get("HIL_HOST_EXEC") != "1" and hasattr(os, "fork")
+
+
+class _Forked:
+    """Popen-like handle of a forked child."""
+
+    def __init__(self, pid: int) -> None:
+        self.pid = pid
+        self.returncode: int | None = None
+
+    def poll(self) -> int | None:
+        if self.returncode is None:
+            try:
+                pid, st = os.waitpid(self.pid, os.WNOHANG)
+            except ChildProcessError:
+                self.returncode = -1
+                return self.returncode
+            if pid:
+                self.returncode = os.waitstatus_to_exitcode(st)
+        return self.returncode
+
+    def wait(self, timeout: float | None = None) -> int:
+        end = None if timeout is None else time.monotonic() + timeout
+        while self.poll() is None:
+            if end is not None and time.monotonic() > end:
+                raise subprocess.TimeoutExpired(str(self.pid), timeout or 0)
+            time.sleep(0.005)
+        assert self.returncode is not None
+        return self.returncode
+
+
+def _fork_python(c: Child, pgid: int | None) -> _Forked:
+    """Fork and run ``hil_bridge.lockstep.main(argv)`` in the child (argv after ``-m MOD``)."""
+    args = c.argv[3:]
+    fd = os.open(c.log, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover - the child
+        rc = 1
+        try:
+            os.setpgid(0, pgid or 0)
+            signal.signal(signal.SIGINT, signal.SIG_DFL)
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+            os.dup2(fd, 1)
+            os.dup2(fd, 2)
+            nul = os.open(os.devnull, os.O_RDONLY)
+            os.dup2(nul, 0)
+            from hil_bridge import lockstep
+
+            rc = lockstep.main(args)
+        except BaseException:  # noqa: BLE001 - report anything, then leave
+            import traceback
+
+            traceback.print_exc()
+        finally:
+            try:
+                sys.stdout.flush()
+                sys.stderr.flush()
+            finally:
+                os._exit(rc)
+    os.close(fd)
+    try:
+        os.setpgid(pid, pgid or pid)  # also from the parent: no race with killpg
+    except OSError:
+        pass
+    return _Forked(pid)
+
+
 class _Group:
     """Children in one process group, torn down together."""
 
@@ -259,6 +332,10 @@ class _Group:
 
     def start(self, c: Child) -> None:
         c.log.parent.mkdir(parents=True, exist_ok=True)
+        if c.role == "host" and _fork_host():
+            c.proc = _fork_python(c, self.pgid)  # type: ignore[assignment]
+            self._started(c)
+            return
         f = open(c.log, "wb")  # noqa: SIM115 - closed when the child is reaped
         try:
             c.proc = subprocess.Popen(
@@ -269,6 +346,10 @@ class _Group:
             raise ConfigError(f"cannot start {c.name} ({c.argv[0]}): {exc.strerror}") from None
         finally:
             f.close()
+        self._started(c)
+
+    def _started(self, c: Child) -> None:
+        assert c.proc is not None
         if self.pgid is None:
             self.pgid = c.proc.pid
         if self.pin_cpu is not None:

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from hil_bridge import plots, recorder
+from hil_bridge import recorder
 from hil_bridge.errors import ConfigError, RunError
 from hil_bridge.run import (
     derive_channel,
@@ -243,6 +243,8 @@ def _analyse(
     summary["peak_error_mode"] = primary
     summary["peak_error_sum_by_mode"] = {m: per_mode[m]["peak_error_sum_rad"] for m in modes}
     summary["comparison"] = per_mode
+    from hil_bridge import plots  # matplotlib: only when figures are drawn
+
     ts = summary.pop("_t_err")
     nmin = min(e.shape[0] for e in errors.values())
     figs = {
