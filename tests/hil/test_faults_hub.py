@@ -21,7 +21,7 @@ import pytest
 from hil_bridge.bus import derive_channel
 from hil_bridge.faults import FaultScript
 
-pytestmark = pytest.mark.hil
+pytestmark = pytest.mark.hil  # the vcan variant runs in `hil vm` (make test-vcan)
 WAIT_S = 30
 
 
@@ -77,6 +77,16 @@ def run_hub(bin_path, procs, base: str, tmp: Path, script: FaultScript,
 
 
 def test_hub_applies_every_frame_fault(bin_path, procs, run_base, tmp_path):
+    _every_frame_fault(bin_path, procs, run_base, tmp_path)
+
+
+@pytest.mark.vcan
+def test_hub_applies_every_frame_fault_on_vcan(bin_path, procs, can_base, tmp_path):
+    """The same rules, the same answers, with every port a SocketCAN vcan."""
+    _every_frame_fault(bin_path, procs, can_base, tmp_path)
+
+
+def _every_frame_fault(bin_path, procs, run_base, tmp_path):
     script = FaultScript.build([
         {"class": "drop", "id": 0x101, "at_ms": 50, "duration_ms": 50},
         {"class": "delay", "id": 0x102, "ticks": 5, "at_ms": 150, "duration_ms": 10},
