@@ -712,11 +712,14 @@ static int hcan_open_udp(hcan_t *b, const hcan_channel_t *ch, const char **err_m
                          ch->name);
     }
 
-    /* Send socket: separate, bound to 127.0.0.1:ephemeral. Multicast loop
-     * delivers our own datagrams to our receive socket; the kernel gives
-     * each bound UDP socket a unique port, so "source port == tx port" on
-     * receive identifies exactly our own frames (CAN semantics: a node does
-     * not hear itself). Egress pinned to lo with TTL 1. */
+    /* Send socket: separate, bound to 127.0.0.1 on a port of its own.
+     * Multicast loop delivers our own datagrams to our receive socket; no
+     * other socket can hold the same bound port, so "source port == tx
+     * port" on receive identifies exactly our own frames (CAN semantics: a
+     * node does not hear itself). Egress is pinned to lo twice: by
+     * IP_MULTICAST_IF, and by the 127.0.0.1 source address (Linux routes a
+     * multicast datagram with a bound source out of that address's device);
+     * TTL 1. */
     b->tx_fd = socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
     if (b->tx_fd < 0) {
         return hcan_fail(err_msg, -errno, "udp_multicast: cannot create a UDP socket%s", "");
