@@ -599,12 +599,15 @@ def write_tables(results: list[dict[str, Any]], out_dir: Path) -> tuple[Path, Pa
     jp = out_dir / "campaign.json"
     jp.write_text(json.dumps(results, indent=1, sort_keys=True, default=str) + "\n")
     cols = ("row", "classes", "target", "injected", "onset_ms", "detected", "detected_by",
-            "detect_ms", "safe_state", "safe_ms", "recovered", "limit_violated", "crash", "ok")
+            "detect_ms", "safe_state", "safe_ms", "recovered", "limit_violated", "crash",
+            "known_gap", "ok")
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for r in results:
         cells = []
         for c in cols:
             v = r.get(c)
+            if c == "known_gap":
+                v = v is not None
             cells.append(", ".join(v) if isinstance(v, list) else _cell(v))
         lines.append("| " + " | ".join(cells) + " |")
     notes = [f"* {r['row']}: " + "; ".join(r.get("diffs", []) + r.get("limits", []) +
