@@ -1,6 +1,6 @@
 """The helicopter: a 60 s FCL mission in lockstep beside the bare transport limit.
 
-* ``real_time_factor``: ``hil run heli-mission`` on ``examples/square.fcl`` for 60 s
+* ``real_time_factor``: ``hil run heli-mission`` on ``examples/minute.fcl`` for 60 s
   of sim time (plant with the ODE helicopter, ``flight_ctrl`` every 10 ticks, the
   Python host participant every 0.5 s), sim time / wall time of the plant's tick
   loop; the median of ``--repeat`` interleaved runs;
@@ -33,7 +33,7 @@ from hil_bridge.errors import RunError
 from hil_bridge.run import executable
 
 REPO = Path(__file__).resolve().parents[2]
-MISSION = REPO / "examples" / "square.fcl"
+MISSION = REPO / "examples" / "minute.fcl"
 PARAMS = REPO / "plant" / "params" / "helicopter.params"
 
 
