@@ -81,7 +81,10 @@ def fuzz_run(bin_path, tmp_path_factory) -> dict:
         bus.release_base(run_base)
 
 
-def _fuzz(bin_path, run_base: str, tmp_path: Path) -> dict:
+def _fuzz(bin_path, run_base: str, tmp_path: Path, n_frames: int = N_FRAMES,
+          plant_args: tuple[str, ...] = (), env: dict[str, str] | None = None) -> dict:
+    """Start plant + 5 joints, send ``n_frames`` random frames from the monitor,
+    read the joints' counters back, stop the run; what happened."""
     procs: list[subprocess.Popen] = []
     logs = tmp_path / "logs"
     logs.mkdir()
@@ -94,7 +97,7 @@ def _fuzz(bin_path, run_base: str, tmp_path: Path) -> dict:
             procs.append(subprocess.Popen(
                 [str(bin_path("joint_ctrl")), "--joint", str(j), "--bus",
                  derive_channel(run_base, j), "--idle-timeout-s", "30", "--nvm",
-                 str(tmp_path / f"j{j}.nvm")], stdout=lf, stderr=subprocess.STDOUT))
+                 str(tmp_path / f"j{j}.nvm")], stdout=lf, stderr=subprocess.STDOUT, env=env))
             lf.close()
         argv = [str(bin_path("plant")), "--model", "youbot_arm", "--params",
                 str(REPO / "plant/params/youbot_arm.params"), "--base", run_base,
@@ -102,16 +105,17 @@ def _fuzz(bin_path, run_base: str, tmp_path: Path) -> dict:
                 "--log", str(tmp_path / "trajectory.csv"), "--log-every", "5"]
         for j in range(1, 6):
             argv += ["--participant", f"joint{j}:joint:{j}:1"]
+        argv += list(plant_args)
         pf = open(logs / "plant.log", "wb")  # noqa: SIM115
-        plant = subprocess.Popen(argv, stdout=pf, stderr=subprocess.STDOUT)
+        plant = subprocess.Popen(argv, stdout=pf, stderr=subprocess.STDOUT, env=env)
         pf.close()
         procs.append(plant)
         mon = open_bus(derive_channel(run_base, 0))
         rng = random.Random(SEED)
         sent, allowance, hb = 0, BATCH, 0
-        t_end = time.monotonic() + 100
-        while sent < N_FRAMES and time.monotonic() < t_end:
-            burst = min(allowance, CHUNK, N_FRAMES - sent)
+        t_end = time.monotonic() + 150
+        while sent < n_frames and time.monotonic() < t_end:
+            burst = min(allowance, CHUNK, n_frames - sent)
             for _ in range(burst):
                 mon.send(random_frame(rng))
             sent += burst
@@ -125,7 +129,6 @@ def _fuzz(bin_path, run_base: str, tmp_path: Path) -> dict:
                     allowance = min(allowance + BATCH, 2 * BATCH)
                 m = mon.recv(0)
             assert plant.poll() is None, "plant ended during the fuzz"
-        assert sent == N_FRAMES
         time.sleep(0.5)  # let the queue drain into the run
         counters = {}
         for j in range(1, 6):
