@@ -1891,7 +1891,7 @@ struct hil_phys_heartbeat_flight_t {
 /**
  * Signals in message HELI_AGL.
  *
- * Heli laser altimeter: height of the centre of mass above the terrain below it.
+ * Heli laser altimeter: height of the lowest landing-gear contact point above the terrain below it.
  *
  * All signal values are as on the CAN bus.
  */
