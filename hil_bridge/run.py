@@ -110,6 +110,9 @@ class RunPlan:
     #: reached (None before the first row) and the started children; the fault
     #: orchestrator (hil_bridge.campaign) kills/starts nodes from it.
     on_poll: Any = None
+    #: a threading.Event (or anything with is_set()): when set, the plant is
+    #: asked to stop (SIGTERM) and the run ends normally with what it has
+    stop: Any = None
     monitor_channel: str | None = None
 
     @property
@@ -474,6 +477,7 @@ def run_processes(p: RunPlan, run_dir: Path | None = None) -> dict[str, Any]:
         t_plant = time.monotonic()
         group.start(plant)
         dead_since: dict[str, float] = {}
+        stopping = False
         traj = run_dir / "trajectory.csv"
         next_prog = 0.0
         while True:
@@ -493,6 +497,10 @@ def run_processes(p: RunPlan, run_dir: Path | None = None) -> dict[str, Any]:
                 break
             if p.on_poll is not None:
                 p.on_poll(_traj_time(traj) if scn.trajectory else None, parts)
+            if p.stop is not None and p.stop.is_set() and not stopping:
+                stopping = True
+                assert plant.proc is not None
+                plant.proc.send_signal(signal.SIGTERM)
             if now >= next_prog:
                 t = _traj_time(traj) if scn.trajectory else None
                 if t is not None:
@@ -546,9 +554,12 @@ def _collect(
             what = m.group(1).lower()
             cls = DeadlineMissError if "deadline" in what else RunError
             raise cls(f"{what}: node {node} tick {tick}{how}; plant exit {rc}")
-        if rc == 130:
+        if rc == 130 and p.stop is not None and p.stop.is_set():
+            rc = 0
+        elif rc == 130:
             raise KeyboardInterrupt
-        raise RunError(f"plant exited {rc}: {_tail(plant.log)}")
+        else:
+            raise RunError(f"plant exited {rc}: {_tail(plant.log)}")
     for c in parts:
         if c.returncode not in (0, None, -signal.SIGTERM):
             raise RunError(f"node {c.name} exited {c.returncode}: {_tail(c.log, 3)}")
