@@ -136,8 +136,8 @@ fc_q16_16_t fc_atan2_q16_16(fc_q16_16_t y, fc_q16_16_t x)
     }
     /* Scale up small vectors for precision (values are at most 2^31). */
     while (xx < ((int64_t)1 << 40) && yy < ((int64_t)1 << 40) && yy > -((int64_t)1 << 40)) {
-        xx <<= 1;
-        yy <<= 1;
+        xx *= 2; /* not <<: yy may be negative */
+        yy *= 2;
     }
     for (int i = 0; i < 17; i++) {
         int64_t nx, ny;

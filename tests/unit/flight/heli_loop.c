@@ -54,7 +54,9 @@ static void read_mission(const char *path)
         size_t n = strlen(s);
         while (n && (s[n - 1] == '\n' || s[n - 1] == '\r' || s[n - 1] == ' ')) s[--n] = 0;
         if (n == 0) continue;
-        snprintf(cmds[n_cmds++], sizeof cmds[0], "%s", s);
+        size_t len = strlen(s) < sizeof cmds[0] - 1 ? strlen(s) : sizeof cmds[0] - 1;
+        memcpy(cmds[n_cmds], s, len); /* longer lines are cut: the firmware then rejects them */
+        cmds[n_cmds++][len] = 0;
     }
     fclose(f);
 }
