@@ -567,7 +567,9 @@ class YouBotArm:
     def firmware_versions(self) -> Generator[int, None, list[str]]:
         """Command 136 type 1 on every joint: ``"<type>V<version>"`` strings."""
         rs = yield from self.tmcl_many((j.number, Cmd.FIRMWARE_VERSION, 1, 0) for j in self.joints)
-        return [f"{(r.value >> 16) & 0xFFFF}V{r.value & 0xFFFF}" for r in rs]
+        # binary form [T1]: module type << 16 | major << 8 | minor (2.00 -> 0x0200)
+        return [f"{(r.value >> 16) & 0xFFFF}V{(r.value >> 8) & 0xFF}{r.value & 0xFF:02d}"
+                for r in rs]
 
     # ---- cyclic set-points
 
@@ -724,6 +726,8 @@ class YouBotArm:
         yield from self.tmcl_many((j.number, Cmd.SGP, 16, 1, 2) for j in self.joints)
         for j in self.joints:
             self.tick_offset[j.number] = 0
+        # fresh feedback in the new encoder frame, still at 0 current
+        yield from self.hold(PdMode.CURRENT, [0] * len(self.joints), 3 * self.period_ticks)
 
     def set_reference(self, driver_rad: Sequence[float]) -> Generator[int, None, None]:
         """Tell every joint where it is (SAP 1 = ticks of a known pose), instead of

@@ -187,3 +187,27 @@ def test_pytrinamic_drives_a_joint_over_udp_multicast(bin_path, build_dir, run_b
         finally:
             kill_tree(p)
     assert p.returncode == 130
+
+
+def test_youbot_initialise_and_calibrate(bin_path, build_dir, run_base, tmp_path):
+    """The driver's init + calibration against the firmware: every joint ends at its
+    stop (the plant says so), zeroed, with the calibrated flag set."""
+    import math
+
+    from hil_bridge.kinds.youbot_ptp import joint_cols, read_trajectory
+    from hil_bridge.youbot import YOUBOT_JOINTS
+
+    bin_path("joint_ctrl")
+    out = tmp_path / "cal"
+    r = hil_run(build_dir, "youbot-calibrate", "--out", str(out), "--base", run_base, "--quiet")
+    assert r.returncode == 0, r.stderr
+    host = json.loads((out / "summary.json").read_text())["host"]
+    assert host["script_finished"] and host["firmware"] == ["1610V200"] * 5
+    assert host["calibrated_flag"] == [1] * 5
+    assert host["initialised_tick"] < host["calibrated_tick"]
+    assert all(abs(q) < 0.002 for q in host["positions_after_calibration_rad"]), host
+    tr = read_trajectory(out / "trajectory.csv")
+    k = int(host["calibrated_tick"])
+    q = joint_cols(tr, "q", "_rad")[k]
+    for j, qj in zip(YOUBOT_JOINTS, q, strict=True):
+        assert abs(qj - j.stop_model_rad) < math.radians(1.0), (j.number, qj)

@@ -225,7 +225,7 @@ class FakeJoints:
             elif cmd == Cmd.GAP:
                 val = self.ap.get((n, typ), 0)
             elif cmd == Cmd.FIRMWARE_VERSION:
-                val = (1610 << 16) | 200
+                val = (1610 << 16) | 0x0200
             data = yb._TMCL_REPLY.pack(n, self.status, cmd, val)
             out.append(can.Message(arbitration_id=0x40 + n, data=data, is_extended_id=False))
         self.inbox.clear()
