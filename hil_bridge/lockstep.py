@@ -208,6 +208,51 @@ class LockstepClient:
                 )
             )
 
+    def collect_until(self, deadline: float, frames: list[can.Message]) -> bool:
+        """Real-time mode: collect application frames until the monotonic
+        ``deadline``; False when ``SIM_STOP`` came (there are no TICKs)."""
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return True
+            got = self._recv_any(min(left, 1.0))
+            if got is None:
+                if self.watch_pid is not None and not _alive(self.watch_pid):
+                    raise RunError(f"watched process {self.watch_pid} is gone")
+                continue
+            arb_id, ext, data = got
+            if arb_id < 0 or (self._udp and self._is_own(arb_id, data)):
+                continue
+            if ext and arb_id >= SIM_ID_MIN:
+                if arb_id == SIM_STOP_ID:
+                    self.stopped = True
+                    return False
+                continue
+            self.frames_in += 1
+            frames.append(can.Message(arbitration_id=arb_id, data=data, is_extended_id=ext,
+                                      timestamp=time.monotonic()))
+
+    def run_realtime(self, step: Callable[[int, list[can.Message]], int], tick_s: float) -> int:
+        """Real-time mode: call ``step(tick, frames)`` on the wall clock (tick =
+        elapsed wall time / ``tick_s``), sleeping the ticks it returns; send its
+        frames right away (no HELLO/ACK). Until ``SIM_STOP``."""
+        t0 = time.monotonic()
+        frames: list[can.Message] = []
+        n = 0
+        wake = t0
+        while True:
+            self.tick = int((time.monotonic() - t0) / tick_s)
+            delta = max(1, step(self.tick, frames))
+            frames.clear()
+            for m in self._out:
+                self._send_now(m)
+            self.frames_out += len(self._out)
+            self._out.clear()
+            n += 1
+            wake += delta * tick_s
+            if not self.collect_until(wake, frames):
+                return n
+
     def run(self, step: Callable[[int, list[can.Message]], int]) -> int:
         """Loop: per TICK call ``step(tick, frames) -> next_tick_delta`` and ACK,
         until ``SIM_STOP``. Returns the number of ticks served."""
@@ -306,9 +351,13 @@ def load_script(spec: str) -> Callable[[Host], Generator[int, None, Any]]:
 
 
 def serve(
-    client: LockstepClient, script: Callable[[Host], Generator[int, None, Any]], host: Host
+    client: LockstepClient,
+    script: Callable[[Host], Generator[int, None, Any]],
+    host: Host,
+    realtime: bool = False,
 ) -> dict[str, Any]:
-    """Run a host script on a lockstep client until ``SIM_STOP``.
+    """Run a host script on a lockstep client until ``SIM_STOP`` (in real time:
+    on the wall clock, asynchronous to the plant's ticks).
 
     After the script returns the participant keeps ACKing with the largest
     delta (it sleeps until the end of the run).
@@ -349,7 +398,7 @@ def serve(
         sleep_until = tick + n
         return n
 
-    ticks = client.run(step)
+    ticks = client.run_realtime(step, host.tick_s) if realtime else client.run(step)
     t = os.times()
     result = {**host.result, **result}
     result["host_cpu_loop_s"] = round(t.user + t.system - (cpu0[0] if cpu0 else 0.0), 4)
@@ -371,6 +420,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", required=True, help="output directory (host_result.json)")
     p.add_argument("--watch-pid", type=int, default=None)
     p.add_argument("--tick-s", type=float, default=0.001)
+    p.add_argument("--realtime", action="store_true",
+                   help="wall-clock loop (the plant sends no TICK in real time)")
     a = p.parse_args(argv)
     out = Path(a.out)
     try:
@@ -378,7 +429,7 @@ def main(argv: list[str] | None = None) -> int:
         client = LockstepClient(a.channel, a.node_id, NODE_KIND_HOST, a.period, a.watch_pid)
         host = Host(client.send, json.loads(a.options), out, a.period, a.tick_s)
         try:
-            result = serve(client, script, host)
+            result = serve(client, script, host, a.realtime)
         finally:
             client.close()
     except HilError as exc:

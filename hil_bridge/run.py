@@ -204,6 +204,8 @@ def build_children(p: RunPlan, run_dir: Path) -> tuple[list[Child], Child]:
                 "--script", p.host_script, "--options", json.dumps(p.host_options),
                 "--out", str(run_dir), "--watch-pid", str(me),
                 "--tick-s", str(scn.tick_us * 1e-6)]
+        if scn.time_mode == "realtime":
+            argv.append("--realtime")
         parts.append(Child("host", "host", argv, logs / "host.log"))
         node_specs.append(("host", "host", HOST_NODE_ID, scn.host_period_ticks, ch))
         k += 1
