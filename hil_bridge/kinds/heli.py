@@ -11,6 +11,7 @@ paper's picture), ``timeline.png`` and ``summary.json`` with
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 from typing import Any
 
@@ -102,6 +103,39 @@ def _inject(specs: list[str]) -> list[dict[str, Any]]:
     return out
 
 
+class RealtimeHost:
+    """The mission sender in real time (``--realtime``: no TICK for a host participant):
+    :func:`hil_bridge.heli.script_mission` driven by the wall clock from the run's
+    poll hook, on the monitor channel (frames sent there enter the run)."""
+
+    def __init__(self, channel: str, options: dict[str, Any], out_dir: Path) -> None:
+        from hil_bridge.bus import open_bus
+        from hil_bridge.lockstep import Host
+
+        self.bus = open_bus(channel)
+        self.host = Host(self.bus.send, options, out_dir, period_ticks=10, tick_s=0.001)
+        self.gen = heli.script_mission(self.host)
+        self.t0: float | None = None
+        self.next_tick = 0
+
+    def poll(self, _t_sim: float | None, _parts: Any) -> None:
+        """One wall-clock poll: hand received frames over, run the script when due."""
+        now = time.monotonic()
+        if self.t0 is None:
+            self.t0 = now
+        self.host.tick = int((now - self.t0) * 1000)
+        while (m := self.bus.recv(0)) is not None:
+            for h in self.host.handlers:
+                h(m)
+        if self.host.tick >= self.next_tick:
+            self.next_tick = self.host.tick + next(self.gen)
+
+    def close(self) -> dict[str, Any]:
+        """Stop; the script's results."""
+        self.bus.shutdown()
+        return dict(self.host.result)
+
+
 def run(scn: Scenario, out_dir: Path, args: argparse.Namespace) -> dict[str, Any]:
     """One mission: run, analyse, draw, write ``summary.json``."""
     path = _mission_path(scn, args)
@@ -135,7 +169,18 @@ def run(scn: Scenario, out_dir: Path, args: argparse.Namespace) -> dict[str, Any
         p.host_script = p.host_script or "hil_bridge.heli:script_mission"
         p.host_options = hopts
         p.plant_options = popts
-        s = run_processes(p)
+        rt = None
+        if scn.time_mode == "realtime":
+            rt = RealtimeHost(p.monitor, hopts, out_dir)
+            p.host_script = None
+            p.on_poll = rt.poll
+        try:
+            s = run_processes(p)
+        finally:
+            if rt is not None:
+                host_result = rt.close()
+        if rt is not None:
+            s["host"] = host_result
     finally:
         if own_base:
             release_base(base)
