@@ -6,6 +6,7 @@
  * (bad input -> FC_EVENT rejected, no mode or queue change).
  */
 #include <math.h>
+#include <stdbool.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -266,6 +267,8 @@ static void feed_sensors(fc_app_t *app, uint64_t now, double z)
     fc_app_rx(app, &f, now);
 }
 
+static bool ok_state = true;
+
 static void test_app(void)
 {
     static fc_app_t app;
@@ -342,12 +345,84 @@ static void test_app(void)
     CHECK(count_event(FC_EV_REJECTED, FC_FCL_BUSY) == 1 && app.q_count == 0);
 }
 
+/* ---- fuzz: random and mutated input never breaks an invariant ------------ */
+
+static uint64_t rng = 0x9E3779B97F4A7C15ull;
+static uint32_t rnd(void)
+{
+    rng ^= rng << 13;
+    rng ^= rng >> 7;
+    rng ^= rng << 17;
+    return (uint32_t)(rng >> 11);
+}
+
+static void test_fuzz(void)
+{
+    fc_envelope_t e = env();
+    static const char *seeds[] = { "FLY-TO-POINT(10, -2.5, 7.25, 3, 1)", "LAND()",
+                                   "fly-to-point(1,2,3,4,.5);land()", "FLY-TO-POINT(0,0,5,2,1)\nLAND()" };
+    static const char alphabet[] = "FLY-TOPINTAD(),.;#\n 0123456789+-eENaIf\t";
+    int accepted = 0, bad_accept = 0, bad_rc = 0;
+    for (int it = 0; it < 200000; it++) {
+        char buf[96];
+        const char *sd = seeds[rnd() % 4];
+        size_t n = strlen(sd);
+        memcpy(buf, sd, n);
+        for (int k = (int)(rnd() % 4); k >= 0; k--) {
+            size_t at = n ? rnd() % n : 0;
+            switch (rnd() % 3) {
+            case 0: buf[at] = alphabet[rnd() % (sizeof alphabet - 1)]; break;          /* replace */
+            case 1: if (n < sizeof buf - 1) { memmove(buf + at + 1, buf + at, n - at); buf[at] = alphabet[rnd() % (sizeof alphabet - 1)]; n++; } break;
+            default: if (n > 1) { memmove(buf + at, buf + at + 1, n - at - 1); n--; } break; /* delete */
+            }
+        }
+        fc_cmd_t c[8];
+        size_t off = 0;
+        int rc = fc_fcl_parse(buf, n, &e, c, 8, &off);
+        if (rc < -14 || rc == 0 || rc > 8 || off > n) bad_rc++;
+        for (int i = 0; i < rc; i++) {
+            accepted++;
+            if (c[i].kind == FC_CMD_FLY_TO &&
+                (c[i].z_m > e.z_max_m || c[i].z_m < e.z_min_m || c[i].v_mps < e.v_min_mps ||
+                 c[i].v_mps > e.v_max_mps || c[i].p_m < e.p_min_m || c[i].x_m > e.xy_max_m ||
+                 c[i].x_m < -e.xy_max_m || c[i].y_m > e.xy_max_m || c[i].y_m < -e.xy_max_m))
+                bad_accept++;
+        }
+    }
+    printf("fuzz: 200000 mutated texts, %d commands accepted\n", accepted);
+    CHECK(bad_rc == 0);
+    CHECK(bad_accept == 0);  /* whatever is accepted is inside the envelope */
+    CHECK(accepted > 1000);  /* the mutations do reach the accepting paths */
+
+    /* random ISO-TP frames into the app: state stays consistent, outputs in envelope */
+    static fc_app_t app;
+    fc_app_init(&app, &k_ops, NULL);
+    uint64_t now = 0;
+    for (int it = 0; it < 100000; it++) {
+        hal_can_frame_t f = { .id = FC_ID_ISOTP_REQ, .dlc = (uint8_t)(rnd() % 9) };
+        for (int k = 0; k < 8; k++) f.data[k] = (uint8_t)rnd();
+        f.data[0] = (uint8_t)((f.data[0] & 0x0F) | ((rnd() % 4) << 4)); /* mostly valid PCIs */
+        n_sent = 0;
+        fc_app_rx(&app, &f, now);
+        if (it % 50 == 0) {
+            feed_sensors(&app, now, 0.5);
+            fc_app_step(&app, now);
+            now += 10000;
+        }
+        if (app.isotp.got > app.isotp.len || app.isotp.len > FC_ISOTP_MAX_LEN || app.q_count > FC_QUEUE_LEN) { ok_state = false; break; }
+        if (app.act.f_main_n < 0 || app.act.f_main_n > app.prm.f_main_max_n) { ok_state = false; break; }
+    }
+    CHECK(ok_state);
+    printf("fuzz: 100000 random ISO-TP frames, %u rejected, %u accepted, mode %u\n", app.rejected, app.accepted, app.mode);
+}
+
 int main(void)
 {
     test_fx();
     test_isotp();
     test_fcl();
     test_app();
+    test_fuzz();
     printf("%d checks, %d failures\n", checks, fails);
     return fails ? 1 : 0;
 }
