@@ -13,11 +13,11 @@
 #define I32MAX 2147483647
 
 static const jc_param_desc_t ap_tab[] = {
-    {0, RW, I32MIN, I32MAX, ALL(0)},          /* target position */
-    {1, RW | JC_P_LIVE, I32MIN, I32MAX, ALL(0)}, /* actual position; SAP sets the count */
-    {2, RW, -200000, 200000, ALL(0)},         /* target velocity */
+    {0, RW, -JC_POS_RANGE_TICKS, JC_POS_RANGE_TICKS, ALL(0)}, /* target position */
+    {1, RW | JC_P_LIVE, -JC_POS_RANGE_TICKS, JC_POS_RANGE_TICKS, ALL(0)}, /* actual position; SAP sets the count */
+    {2, RW, -JC_VEL_RANGE_RPM, JC_VEL_RANGE_RPM, ALL(0)}, /* target velocity */
     {3, RO, 0, 0, ALL(0)},                    /* actual velocity */
-    {4, RWS, 0, 200000, ALL(4000)},
+    {4, RWS, 0, JC_VEL_RANGE_RPM, ALL(4000)},
     {5, RWS, 0, 32767, ALL(32767)},           /* PWM limit (fw 1.4x number; ours for fw2) */
     {6, RWS, 0, 20000, {5768, 5768, 3899, 2746, 1750}},
     {7, RWS, 0, 200000, ALL(500)},
@@ -38,8 +38,8 @@ static const jc_param_desc_t ap_tab[] = {
      * real board (the youBot driver protects the range); the window is the
      * driver's tick range after calibration (reference section 4, D5). */
     {60, RWS, 0, 1, ALL(0)},
-    {61, RWS, I32MIN, I32MAX, {-580000, -260000, -320000, -155000, -255000}},
-    {62, RWS, I32MIN, I32MAX, {-1000, -1000, -1000, -1000, -5000}},
+    {61, RWS, -JC_POS_RANGE_TICKS, JC_POS_RANGE_TICKS, {-580000, -260000, -320000, -155000, -255000}},
+    {62, RWS, -JC_POS_RANGE_TICKS, JC_POS_RANGE_TICKS, {-1000, -1000, -1000, -1000, -5000}},
     {90, RWS, 0, 65535, ALL(100)},
     {130, RWS, 0, 65535, {200, 200, 200, 200, 50}},
     {131, RWS, 0, 65535, ALL(0)},

@@ -6,6 +6,14 @@
 
 #include <stdint.h>
 
+/* Value ranges (ours, narrower than the real board's, docs/joint_ctrl.md):
+ * positions (AP 0, 1, 61, 62) within +-1e6 ticks = 250 motor turns (1.6 joint
+ * turns at 156:1, > every joint's range); velocities (ROR/ROL, AP 2, AP 4)
+ * within +-10000 rpm, above every joint motor's 24 V no-load speed
+ * (6840 rpm at Kt 33.5 mNm/A). */
+#define JC_POS_RANGE_TICKS 1000000
+#define JC_VEL_RANGE_RPM 10000
+
 #define JC_P_R 1u      /* readable */
 #define JC_P_W 2u      /* writable */
 #define JC_P_STORE 4u  /* STAP/RSAP allowed */

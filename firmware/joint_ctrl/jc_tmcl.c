@@ -185,7 +185,7 @@ static uint8_t execute(jc_t *s, const jc_tmcl_req_t *r, int32_t *reply_v)
     case JC_TMCL_ROR:
     case JC_TMCL_ROL:
         if (r->motor != 0) return JC_ST_VALUE;
-        if (r->value < -200000 || r->value > 200000) return JC_ST_VALUE;
+        if (r->value < -JC_VEL_RANGE_RPM || r->value > JC_VEL_RANGE_RPM) return JC_ST_VALUE;
         return jc_set_ap(s, 2, r->cmd == JC_TMCL_ROR ? r->value : -r->value);
     case JC_TMCL_MST:
         if (r->motor != 0) return JC_ST_VALUE;

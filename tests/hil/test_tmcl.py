@@ -308,8 +308,8 @@ def test_motion_commands(node):
     assert j.gap(2) == 1500 and j.gap(156) & (1 << 9)
     j.ok(ROL, 0, 0, 700)
     assert j.gap(2) == -700
-    assert j.req(ROR, 0, 0, 200001)[0] == 4
-    assert j.req(ROL, 0, 0, -200001)[0] == 4
+    assert j.req(ROR, 0, 0, 10001)[0] == 4  # beyond the motor's range (+-10000 rpm)
+    assert j.req(ROL, 0, 0, -10001)[0] == 4
     assert j.req(ROR, 0, 1, 5)[0] == 4
     assert j.gap(2) == -700
     j.ok(MST)
@@ -320,6 +320,7 @@ def test_motion_commands(node):
     assert j.gap(0) == 12000
     assert j.req(MVP, 2, 0, 0)[0] == 3  # coordinates: not offered
     assert j.req(MVP, 1, 0, 2**31 - 1)[0] == 4  # overflow
+    assert j.req(MVP, 0, 0, 10_000_000)[0] == 4  # beyond +-1e6 ticks
     assert j.gap(0) == 12000
     j.ok(SAP, 1, 0, 777)  # set the actual position
     assert j.gap(1) == 777

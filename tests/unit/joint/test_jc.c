@@ -208,6 +208,42 @@ static void test_velocity_mode(void)
     CHECK(J.flags & JC_F_HALTED || abs(v) <= 15, "halted");
 }
 
+/* Out-of-range TMCL values: status 4, nothing changes (positions +-1e6 ticks,
+ * velocities +-10000 rpm); a velocity target within range but above AP 4 is
+ * clipped to AP 4. */
+static void snapshot(int32_t *ap, int32_t *gp);
+
+static void test_value_ranges(void)
+{
+    setup(4, false);
+    run_ms(20);
+    CHECK(tmcl(JC_TMCL_MVP, 0, 0, 1000, NULL) == 100, "MVP in range");
+    run_ms(5);
+    int32_t ap0[JC_NUM_AP], gp0[JC_NUM_GP], ap1[JC_NUM_AP], gp1[JC_NUM_GP];
+    static const struct { uint8_t cmd, type; int32_t v; } bad[] = {
+        {JC_TMCL_MVP, 0, 10000000}, {JC_TMCL_MVP, 0, -1000001}, {JC_TMCL_MVP, 1, 999001},
+        {JC_TMCL_ROR, 0, 10001}, {JC_TMCL_ROL, 0, 10001}, {JC_TMCL_ROR, 0, -10001},
+        {JC_TMCL_SAP, 2, 10001}, {JC_TMCL_SAP, 4, 10001}, {JC_TMCL_SAP, 1, 1000001},
+        {JC_TMCL_SAP, 61, -1000001}, {JC_TMCL_SAP, 62, 1000001}, {JC_TMCL_SAP, 0, INT32_MIN},
+    };
+    for (unsigned k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+        snapshot(ap0, gp0);
+        int st = tmcl(bad[k].cmd, bad[k].type, 0, bad[k].v, NULL);
+        snapshot(ap1, gp1);
+        gp1[JC_GP_CNT_RX] = gp0[JC_GP_CNT_RX];
+        gp1[JC_GP_CNT_VALUE] = gp0[JC_GP_CNT_VALUE];
+        CHECK(st == JC_ST_VALUE, "cmd %u type %u value %d: status %d", bad[k].cmd, bad[k].type, bad[k].v, st);
+        CHECK(!memcmp(ap0, ap1, sizeof ap0) && !memcmp(gp0, gp1, sizeof gp0) && J.mode == JC_MODE_POS,
+              "cmd %u value %d changed state", bad[k].cmd, bad[k].v);
+    }
+    CHECK(gap(0) == 1000, "target kept");
+    CHECK(tmcl(JC_TMCL_ROR, 0, 0, 10000, NULL) == 100, "ROR at the range end");
+    CHECK(tmcl(JC_TMCL_SAP, 4, 0, 1500, NULL) == 100, "AP 4 = 1500");
+    run_ms(3000);
+    int32_t v = gap(3), vr = gap(13);
+    CHECK(vr == 1500 && abs(v - 1500) <= 30, "clipped to AP 4: ramp %d actual %d", vr, v);
+}
+
 /* Slower loop periods: AP 133 = 2 ms, AP 134 = 2 x 50 us still track. */
 static void test_loop_periods(void)
 {
@@ -546,6 +582,7 @@ int main(void)
 {
     test_factory();
     test_velocity_mode();
+    test_value_ranges();
     test_position_modes();
     test_loop_periods();
     test_soft_limits();
