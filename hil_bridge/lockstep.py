@@ -36,7 +36,7 @@ from typing import Any
 
 import can
 
-from hil_bridge.bus import open_bus
+from hil_bridge.bus import UDP_DEFAULT_PORT, open_bus, parse_channel
 from hil_bridge.errors import ConfigError, HilError, RunError
 
 SIM_TICK_ID = 0x1F000001
@@ -44,6 +44,9 @@ SIM_ACK_ID = 0x1F000002
 SIM_HELLO_ID = 0x1F000003
 SIM_STOP_ID = 0x1F000004
 SIM_ID_MIN = 0x1F000000
+
+#: a received frame: (arbitration id, extended, data)
+RawFrame = tuple[int, bool, bytes]
 
 NODE_KIND_JOINT = 1
 NODE_KIND_FLIGHT = 2
@@ -96,6 +99,9 @@ class LockstepClient:
             import msgpack
 
             self._unpack = msgpack.unpackb
+            self._pack = msgpack.Packer(use_bin_type=True).pack
+            _, group, port = parse_channel(channel)
+            self._dest = (group, port or UDP_DEFAULT_PORT)
             self._sock = socket.socket(fileno=os.dup(self.bus.fileno()))
             self._sock.setblocking(False)
 
@@ -107,11 +113,27 @@ class LockstepClient:
 
     def _send_now(self, msg: can.Message) -> None:
         if self._udp:
-            self._sent.append((msg.arbitration_id, bytes(msg.data)))
-        self.bus.send(msg)
+            self._send_raw(msg.arbitration_id, msg.is_extended_id, bytes(msg.data))
+        else:
+            self.bus.send(msg)
+
+    def _send_raw(self, arb_id: int, ext: bool, data: bytes) -> None:
+        """python-can's udp_multicast datagram (its pack_message map), sent on the
+        bus's own socket without making a Message first."""
+        self._sent.append((arb_id, data))
+        assert self._sock is not None
+        self._sock.sendto(self._pack({
+            "timestamp": 0.0, "arbitration_id": arb_id, "is_extended_id": ext,
+            "is_remote_frame": False, "is_error_frame": False, "channel": None,
+            "dlc": len(data), "data": data, "is_fd": False, "bitrate_switch": False,
+            "error_state_indicator": False,
+        }), self._dest)
 
     def _sim(self, arb_id: int, data: bytes) -> None:
-        self._send_now(can.Message(arbitration_id=arb_id, data=data, is_extended_id=True))
+        if self._udp:
+            self._send_raw(arb_id, True, data)
+        else:
+            self.bus.send(can.Message(arbitration_id=arb_id, data=data, is_extended_id=True))
 
     def hello(self) -> None:
         """Send one ``SIM_HELLO``."""
@@ -165,9 +187,9 @@ class LockstepClient:
             return None
         return m.arbitration_id, m.is_extended_id, bytes(m.data)
 
-    def wait_tick(self, frames: list[can.Message], idle_timeout_s: float = 1.0) -> bool:
-        """Collect frames into ``frames`` until the next ``SIM_TICK`` (True) or
-        ``SIM_STOP`` (False). Sends HELLO every 50 ms until the first tick.
+    def wait_tick(self, frames: list[RawFrame], idle_timeout_s: float = 1.0) -> bool:
+        """Collect ``(id, extended, data)`` frames into ``frames`` until the next
+        ``SIM_TICK`` (True) or ``SIM_STOP`` (False). Sends HELLO every 50 ms until the first tick.
 
         :raises RunError: when the watched process is gone.
         """
@@ -199,16 +221,9 @@ class LockstepClient:
                     return False
                 continue  # other nodes' sim traffic never reaches us; HELLO/ACK echoes
             self.frames_in += 1
-            frames.append(
-                can.Message(
-                    arbitration_id=arb_id,
-                    data=data,
-                    is_extended_id=ext,
-                    timestamp=(self.tick + 1) * self.tick_us * 1e-6 if self.tick >= 0 else 0.0,
-                )
-            )
+            frames.append((arb_id, ext, data))
 
-    def collect_until(self, deadline: float, frames: list[can.Message]) -> bool:
+    def collect_until(self, deadline: float, frames: list[RawFrame]) -> bool:
         """Real-time mode: collect application frames until the monotonic
         ``deadline``; False when ``SIM_STOP`` came (there are no TICKs)."""
         while True:
@@ -229,15 +244,14 @@ class LockstepClient:
                     return False
                 continue
             self.frames_in += 1
-            frames.append(can.Message(arbitration_id=arb_id, data=data, is_extended_id=ext,
-                                      timestamp=time.monotonic()))
+            frames.append((arb_id, ext, data))
 
-    def run_realtime(self, step: Callable[[int, list[can.Message]], int], tick_s: float) -> int:
+    def run_realtime(self, step: Callable[[int, list[RawFrame]], int], tick_s: float) -> int:
         """Real-time mode: call ``step(tick, frames)`` on the wall clock (tick =
         elapsed wall time / ``tick_s``), sleeping the ticks it returns; send its
         frames right away (no HELLO/ACK). Until ``SIM_STOP``."""
         t0 = time.monotonic()
-        frames: list[can.Message] = []
+        frames: list[RawFrame] = []
         n = 0
         wake = t0
         while True:
@@ -253,11 +267,11 @@ class LockstepClient:
             if not self.collect_until(wake, frames):
                 return n
 
-    def run(self, step: Callable[[int, list[can.Message]], int]) -> int:
+    def run(self, step: Callable[[int, list[RawFrame]], int]) -> int:
         """Loop: per TICK call ``step(tick, frames) -> next_tick_delta`` and ACK,
         until ``SIM_STOP``. Returns the number of ticks served."""
         n = 0
-        frames: list[can.Message] = []
+        frames: list[RawFrame] = []
         while self.wait_tick(frames):
             delta = step(self.tick, frames)
             frames.clear()
@@ -308,7 +322,10 @@ class Host:
         self.period_ticks = period_ticks
         self.tick_s = tick_s
         self.tick = 0
+        #: called with each received frame as a :class:`can.Message`
         self.handlers: list[Callable[[can.Message], None]] = []
+        #: called with each received frame as ``(id, extended, data)`` (no Message made)
+        self.raw_handlers: list[Callable[[int, bool, bytes], None]] = []
         #: results so far (written to ``host_result.json`` at the end of the run)
         self.result: dict[str, Any] = {}
         self.tick_hooks: list[Callable[[int], None]] = []
@@ -370,7 +387,7 @@ def serve(
 
     cpu0: list[float] = []
 
-    def step(tick: int, frames: list[can.Message]) -> int:
+    def step(tick: int, frames: list[RawFrame]) -> int:
         nonlocal done, sleep_until, result
         if not cpu0:
             t = os.times()
@@ -378,9 +395,14 @@ def serve(
         host.tick = tick
         for hook in host.tick_hooks:
             hook(tick)
-        for m in frames:
-            for h in host.handlers:
-                h(m)
+        for f in frames:
+            for rh in host.raw_handlers:
+                rh(*f)
+            if host.handlers:
+                m = can.Message(arbitration_id=f[0], is_extended_id=f[1], data=f[2],
+                                timestamp=tick * host.tick_s)
+                for h in host.handlers:
+                    h(m)
         if done:
             return MAX_DELTA
         if tick < sleep_until:
@@ -406,6 +428,7 @@ def serve(
     result["ticks_served"] = ticks
     result["frames_in"] = client.frames_in
     result["frames_out"] = client.frames_out
+    result["own_echoes_pending"] = len(client._sent)
     return result
 
 

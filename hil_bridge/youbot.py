@@ -443,7 +443,7 @@ class YouBotArm:
     def attach(cls, host: Any, **kw: Any) -> YouBotArm:
         """An arm on a :class:`hil_bridge.lockstep.Host`: frames fed, tick kept."""
         arm = cls(send=host.send, period_ticks=host.period_ticks, tick_s=host.tick_s, **kw)
-        host.handlers.append(arm.feed)
+        host.raw_handlers.append(arm.feed_raw)
         host.tick_hooks.append(arm._set_tick)
         return arm
 
@@ -475,27 +475,30 @@ class YouBotArm:
 
     def feed(self, msg: can.Message) -> None:
         """Take one received frame (TMCL reply or cyclic feedback)."""
-        if msg.is_extended_id:
+        self.feed_raw(msg.arbitration_id, msg.is_extended_id, bytes(msg.data))
+
+    def feed_raw(self, aid: int, ext: bool, data: bytes) -> None:
+        """:meth:`feed` without a :class:`can.Message`."""
+        if ext:
             return
-        aid = msg.arbitration_id
         n = aid - PD_OUT_A_BASE
-        if n in self.feedback and len(msg.data) >= 8:
+        if n in self.feedback and len(data) >= 8:
             fb = self.feedback[n]
-            fb.pos_ticks, fb.vel_rpm = _PD_OUT_A.unpack_from(bytes(msg.data), 0)
+            fb.pos_ticks, fb.vel_rpm = _PD_OUT_A.unpack_from(data, 0)
             fb.tick_a = self.tick
             return
         n = aid - PD_OUT_B_BASE
-        if n in self.feedback and len(msg.data) >= 8:
+        if n in self.feedback and len(data) >= 8:
             fb = self.feedback[n]
-            fb.current_ma, fb.status, fb.pwm = _PD_OUT_B.unpack_from(bytes(msg.data), 0)
+            fb.current_ma, fb.status, fb.pwm = _PD_OUT_B.unpack_from(data, 0)
             fb.tick_b = self.tick
             return
         n = aid - TMCL_REPLY_BASE
         p = self._pending.get(n)
-        if p is not None and p.reply is None:
-            r = decode_tmcl_reply(msg)
-            if r is not None and r.command == p.command:
-                p.reply = r
+        if p is not None and p.reply is None and len(data) >= 7:
+            addr, status, command, value = _TMCL_REPLY.unpack_from(data, 0)
+            if command == p.command:
+                p.reply = TmclReply(n, addr, status, command, value)
 
     # ---- TMCL
 
