@@ -9,6 +9,7 @@
   one probe round trip per 10 ms of sim time; the host's 120 round trips a minute
   are not in it;
 * ``fraction_of_limit`` = real_time_factor / limit_real_time_factor;
+* ``*_one_cpu``: the same with every process pinned to ``--cpu`` (default 0);
 * ``in_process_real_time_factor``: ``heli_loop`` (flight_ctrl + helicopter linked in
   one process, no bus): what the control and physics work alone allow.
 
@@ -42,7 +43,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration-s", type=float, default=60.0, help="sim time of the mission run")
     p.add_argument("--repeat", type=int, default=3,
                    help="runs of each measurement, interleaved; the median is reported")
-    p.add_argument("--cpu", type=int, default=None, help="pin every process to this CPU")
+    p.add_argument("--cpu", type=int, default=0,
+                   help="the CPU of the one-CPU measurement (default 0)")
 
 
 def _mission_rtf(duration_s: float, cpu: int | None) -> dict[str, Any]:
@@ -92,30 +94,32 @@ def _in_process(duration_s: float) -> float | None:
 
 
 def _measure(args: argparse.Namespace) -> dict[str, Any]:
-    rtf: list[float] = []
-    lim: list[float] = []
-    last: dict[str, Any] = {}
     ticks = int(round(args.duration_s / 0.01))
-    for _ in range(max(1, args.repeat)):
-        last = _mission_rtf(args.duration_s, args.cpu)
-        rtf.append(float(last["real_time_factor"]))
-        lim.append(float(_probe(ticks, args.cpu)["ticks_per_s"]) * 0.010)
-    r = statistics.median(rtf)
-    limit = statistics.median(lim)
-    return {
+    out: dict[str, Any] = {
         "mission": str(MISSION.relative_to(REPO)),
         "duration_s": args.duration_s,
         "repeat": args.repeat,
         "cpu": args.cpu,
-        "real_time_factor": round(r, 2),
-        "real_time_factor_runs": [round(x, 2) for x in rtf],
-        "limit_real_time_factor": round(limit, 2),
-        "limit_real_time_factor_runs": [round(x, 2) for x in lim],
-        "fraction_of_limit": round(r / limit, 3) if limit > 0 else None,
-        "in_process_real_time_factor": _round(_in_process(args.duration_s)),
-        "outcome_last_run": last.get("outcome"),
         "target_real_time_factor": 100.0,
     }
+    # unpinned, then every process on one CPU (cross-CPU wake-ups dominate on this VM)
+    for tag, cpu in (("", None), ("_one_cpu", args.cpu)):
+        rtf: list[float] = []
+        lim: list[float] = []
+        last: dict[str, Any] = {}
+        for _ in range(max(1, args.repeat)):  # interleaved: load changes hit both
+            last = _mission_rtf(args.duration_s, cpu)
+            rtf.append(float(last["real_time_factor"]))
+            lim.append(float(_probe(ticks, cpu)["ticks_per_s"]) * 0.010)
+        r, limit = statistics.median(rtf), statistics.median(lim)
+        out[f"real_time_factor{tag}"] = round(r, 2)
+        out[f"real_time_factor_runs{tag}"] = [round(x, 2) for x in rtf]
+        out[f"limit_real_time_factor{tag}"] = round(limit, 2)
+        out[f"limit_real_time_factor_runs{tag}"] = [round(x, 2) for x in lim]
+        out[f"fraction_of_limit{tag}"] = round(r / limit, 3) if limit > 0 else None
+        out[f"outcome_last_run{tag}"] = last.get("outcome")
+    out["in_process_real_time_factor"] = _round(_in_process(args.duration_s))
+    return out
 
 
 def _round(v: float | None) -> float | None:
@@ -127,9 +131,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if netns.in_private_netns():
         return _measure(args)
     argv = [sys.executable, "-m", "hil_bridge.benches.heli", "--duration-s",
-            repr(args.duration_s), "--repeat", str(args.repeat)]
-    if args.cpu is not None:
-        argv += ["--cpu", str(args.cpu)]
+            repr(args.duration_s), "--repeat", str(args.repeat), "--cpu", str(args.cpu)]
     r = netns.run_in_netns(argv, capture_output=True, text=True, timeout=900)
     if r.returncode != 0:
         raise RunError(f"hil bench heli failed in the netns: {r.stderr.strip()}")
@@ -138,17 +140,20 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
 def describe(r: dict[str, Any]) -> str:
     """The mission's real-time factor beside the bare limit of the same shape."""
-    return "\n".join([
-        f"helicopter mission {r['mission']}, {r['duration_s']:.0f} s sim, median of {r['repeat']}",
-        f"{'real_time_factor (lockstep, plant + flight_ctrl + host)':58s} "
-        f"{r['real_time_factor']:8.1f}",
-        f"{'limit_real_time_factor (lockstep_probe 1 node, 6 down 2 up)':58s} "
-        f"{r['limit_real_time_factor']:8.1f}",
-        f"{'fraction_of_limit':58s} {r['fraction_of_limit']:8.3f}",
-        f"{'in_process_real_time_factor (heli_loop, no bus)':58s} "
-        f"{r['in_process_real_time_factor'] or float('nan'):8.1f}",
-        f"{'target':58s} {r['target_real_time_factor']:8.1f}",
-    ])
+    rows = [("real_time_factor (lockstep: plant + flight_ctrl + host)", "real_time_factor"),
+            ("limit_real_time_factor (lockstep_probe 1 node, 6 down 2 up)",
+             "limit_real_time_factor"),
+            ("fraction_of_limit", "fraction_of_limit")]
+    lines = [f"helicopter mission {r['mission']}, {r['duration_s']:.0f} s sim, median of "
+             f"{r['repeat']}",
+             f"{'':60s} {'unpinned':>9s} {'one CPU':>9s}"]
+    for label, key in rows:
+        lines.append(f"{label:60s} {r[key]:9.3g} {r[key + '_one_cpu']:9.3g}")
+    ip = r["in_process_real_time_factor"]
+    lines.append(f"{'in_process_real_time_factor (heli_loop, no bus)':60s} "
+                 f"{ip if ip is not None else float('nan'):9.3g}")
+    lines.append(f"{'target':60s} {r['target_real_time_factor']:9.3g}")
+    return "\n".join(lines)
 
 
 def main() -> int:

@@ -32,6 +32,7 @@
 
 #include "hil_phys.h"
 #include "helicopter.h"
+#include "hub.h"
 #include "model.h"
 
 #define HK_FLIGHT 2
@@ -82,6 +83,7 @@ typedef struct heli {
     unsigned delay_steps;
     double dt_last;
     uint64_t act_frames;
+    int fc_node; /* node id of the flight controller (hub_actuator_gain) */
 } heli_t;
 
 /* ---- random numbers: xorshift64*, Box-Muller ----------------------------- */
@@ -624,6 +626,7 @@ static void heli_actuate(void *self, int node_kind, int node_id, const hal_can_f
     h->tilt_x = fmax(-h->tilt_max, fmin(h->tilt_max, m.tilt_x * 1e-4));
     h->tilt_y = fmax(-h->tilt_max, fmin(h->tilt_max, m.tilt_y * 1e-4));
     h->act_frames++;
+    h->fc_node = node_id;
 }
 
 static void heli_safe_default(void *self, int node_kind, int node_id)
@@ -661,12 +664,14 @@ static int heli_step(void *self, double dt)
     const dReal *Rm = dBodyGetRotation(h->mast);
     double ax[3] = { Rm[2], Rm[6], Rm[10] }; /* mast z axis in the world */
     const dReal *hub = dBodyGetPosition(h->rotor);
-    double F = fmax(0, h->f_main);
+    /* actuator_loss: channel 0 main rotor, 1 tail rotor (docs/faults.md) */
+    double F = fmax(0, h->f_main) * hub_actuator_gain(h->fc_node, 0);
     dBodyAddForceAtPos(h->rotor, F * ax[0], F * ax[1], F * ax[2], hub[0], hub[1], hub[2]);
     double q = -h->kq * F * (rr > 0 ? 1 : (rr < 0 ? -1 : 0));
     dBodyAddTorque(h->rotor, q * ax[0], q * ax[1], q * ax[2]);
     /* tail rotor force along body +y at the tail */
-    dBodyAddRelForceAtRelPos(h->body, 0, h->f_tail, 0, -h->tail_arm, 0, h->tail_z);
+    dBodyAddRelForceAtRelPos(h->body, 0, h->f_tail * hub_actuator_gain(h->fc_node, 1), 0,
+                             -h->tail_arm, 0, h->tail_z);
     /* landing gear springs */
     for (int s = 0; s < 2; s++) {
         double x = dJointGetSliderPosition(h->jgear[s]), v = dJointGetSliderPositionRate(h->jgear[s]);
@@ -681,6 +686,13 @@ static int heli_step(void *self, double dt)
     dBodyAddTorque(h->body, -h->ang_drag * wv[0] + tq[0], -h->ang_drag * wv[1] + tq[1], -h->ang_drag * wv[2] + tq[2]);
     /* ground contacts: 4 gear points (the paper's), hull points for crashes */
     h->contacts = 0;
+    /* far above the ground no point can touch it: skip the contact tests (a third of
+     * the step's cost besides dWorldStep) */
+    double nn[3];
+    const dReal *pc = dBodyGetPosition(h->body);
+    double clear = pc[2] - terrain_h(h, pc[0], pc[1], nn);
+    double reach = 3.0 + (h->terrain == 2 ? 3.0 * tan(h->slope) : (h->terrain == 1 ? fabs(h->tab_h) : 0.0));
+    if (clear > reach && !h->load) goto integrate;
     for (int g = 0; g < 2; g++) {
         h->contacts += contact(h, h->gear[g], h->gear_xf, 0, 0);
         h->contacts += contact(h, h->gear[g], h->gear_xr, 0, 0);
@@ -711,6 +723,7 @@ static int heli_step(void *self, double dt)
             contact(h, h->load, lx, ly, -hz);
         }
     }
+integrate:
     dWorldStep(h->w, dt);
     h->rot_q += dJointGetHingeAngleRate(h->jrot) * dt;
     h->tail_q += dJointGetHingeAngleRate(h->jtail) * dt;
