@@ -825,7 +825,9 @@ def script_ptp(host: Any) -> Generator[int, None, dict]:
     Options: ``start_deg``, ``goal_deg`` (5 each), ``mode``, ``vmax_rpm``
     (AP 4), ``accel_rpm_s`` (AP 11), ``settle_s`` (hold at the start before
     the move), ``initialise`` (the firmware-2.0 init sequence first),
-    ``encoder`` (``absolute``: the plant's encoder is absolute; ``calibrate``).
+    ``encoder`` (``absolute``: the plant's encoder is absolute; ``calibrate``),
+    ``keepalive_s`` (set-point period after every joint has arrived, default
+    0.05 s: under the 100 ms AP 90 command timeout).
     """
     o = host.options
     arm = YouBotArm.attach(host)
@@ -885,10 +887,12 @@ def script_ptp(host: Any) -> Generator[int, None, dict]:
                             for j in arm.joints}
         if len(reached) == n or arm.tick > result["move_tick"] + timeout_ticks:
             break
-    # keep the goal alive until the plant stops the run (AP 90 command timeout)
+    # keep the goal alive until the plant stops the run: one PD_IN per joint
+    # every keepalive_s (< AP 90, 100 ms) is enough once the move is over
+    keep = max(1, int(round(float(o.get("keepalive_s", 0.05)) / arm.tick_s)))
     while True:
         arm.command_model_positions(goal)
-        yield arm.period_ticks
+        yield keep
 
 
 def script_calibrate(host: Any) -> Generator[int, None, dict]:
