@@ -156,6 +156,7 @@ def run(scn: Scenario, out_dir: Path, args: argparse.Namespace) -> dict[str, Any
                 write_trace(rdir / "replay.csv", t, qd)
                 rs = copy.copy(scn)
                 rs.nodes = []
+                rs.bus_log = "none"  # nothing on the bus: no nodes, no host
                 p = plan(rs, out_dir, base=base, tag=f"ref_{mode}", pin_cpu=pin,
                          progress=progress)
                 p.with_nodes = False
