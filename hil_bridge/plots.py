@@ -56,7 +56,8 @@ def end_effector_paths(paths: Mapping[str, np.ndarray], out: Path, title: str = 
 
 
 def angle_error(
-    t: np.ndarray, errors: Mapping[str, np.ndarray], out: Path, title: str = ""
+    t: np.ndarray, errors: Mapping[str, np.ndarray], out: Path, title: str = "",
+    xlabel: str = "time [s]",
 ) -> Path:
     """Fig. 13: per-joint angle difference to the reference and the summed |error|.
 
@@ -76,7 +77,7 @@ def angle_error(
     axes[0].legend(ncol=2, fontsize=7)
     axes[0].grid(True, alpha=0.3)
     axes[1].set_ylabel("sum over joints of |difference| [rad]")
-    axes[1].set_xlabel("time [s]")
+    axes[1].set_xlabel(xlabel)
     axes[1].legend()
     axes[1].grid(True, alpha=0.3)
     fig.suptitle(title or "Joint angle difference, firmware + plant vs ideal replay")
@@ -87,7 +88,8 @@ def angle_error(
 
 
 def joint_velocities(
-    t: Mapping[str, np.ndarray], dq: Mapping[str, np.ndarray], out: Path, title: str = ""
+    t: Mapping[str, np.ndarray], dq: Mapping[str, np.ndarray], out: Path, title: str = "",
+    xlabel: str = "time [s]",
 ) -> Path:
     """Fig. 14: joint velocity comparison, one panel per joint.
 
@@ -104,7 +106,7 @@ def joint_velocities(
         axes[j].set_ylabel(f"J{j + 1} [rad/s]")
         axes[j].grid(True, alpha=0.3)
     axes[0].legend(fontsize=8, ncol=3)
-    axes[-1].set_xlabel("time [s]")
+    axes[-1].set_xlabel(xlabel)
     fig.suptitle(title or "Joint velocity comparison")
     fig.tight_layout()
     fig.savefig(out, dpi=110)

@@ -254,10 +254,12 @@ def _analyse(
             "youbot-ptp: end-effector paths, firmware+plant vs ideal replay (Fig. 12)")),
         "angle_error": str(plots.angle_error(
             ts[:nmin], {m: e[:nmin] for m, e in errors.items()}, out_dir / "angle_error.png",
-            "youbot-ptp: joint angle difference to the ideal replay (Fig. 13)")),
+            "youbot-ptp: joint angle difference to the ideal replay (Fig. 13)",
+            xlabel="time after the move command [s]")),
         "joint_velocity": str(plots.joint_velocities(
             vel_t, vel, out_dir / "joint_velocity.png",
-            "youbot-ptp: joint velocities, firmware+plant vs ideal replay (Fig. 14)")),
+            "youbot-ptp: joint velocities, firmware+plant vs ideal replay (Fig. 14)",
+            xlabel="time after the move command [s]")),
     }
     summary["figures"] = figs
     return summary
