@@ -20,6 +20,7 @@
 #include <ode/ode.h>
 
 #include "hil_phys.h"
+#include "hub.h"
 
 #define YA_PI 3.14159265358979323846
 #define YA_HIST 128              /* encoder delay ring (ticks of 1 step) */
@@ -55,6 +56,7 @@ struct ya_arm {
     double grip_t_m[3], grip_rxyz_rad[3];
     double g_ms2, erp, cfm, stop_erp, stop_cfm;
     double supply_V, temp_C;
+    double drive_timeout_s;  /* [board] drive_timeout: bridge off without JOINT_DRIVE */
     int friction;
     int stops;
     double payload_kg;
@@ -68,7 +70,12 @@ struct ya_arm {
     dWorldID world;
     dBodyID body[YA_N];
     dJointID hinge[YA_N], inertia_row[YA_N], coulomb_row[YA_N];
-    double i_A[YA_N];
+    double i_A[YA_N];        /* winding current commanded (last JOINT_DRIVE) */
+    double i_eff_A[YA_N];    /* current that flowed in the last step (phase fault, timeout) */
+    double phase_gain[YA_N]; /* phase U path gain: 1 intact, 0 open (actuator_loss) */
+    double drive_age_s[YA_N];/* sim time since the last JOINT_DRIVE */
+    int drive_seen[YA_N];
+    int node_of[YA_N];       /* node id that drives joint i (hub_actuator_gain) */
     double extra_Nm[YA_N];
     double tau_motor_Nm[YA_N];
     double q_unwrapped[YA_N], q_last_raw[YA_N];
@@ -203,7 +210,10 @@ static int ya_read_params(ya_arm_t *a, const pp_file_t *pf, char *err, size_t n)
         ya_get(pf, "solver", "stop_erp", "-", 1.0, &a->stop_erp, err, n) ||
         ya_get(pf, "solver", "stop_cfm", "-", 1.0, &a->stop_cfm, err, n) ||
         ya_get(pf, "supply", "voltage", "V", 1.0, &a->supply_V, err, n) ||
-        ya_get(pf, "supply", "temperature", "degC", 1.0, &a->temp_C, err, n))
+        ya_get(pf, "supply", "temperature", "degC", 1.0, &a->temp_C, err, n) ||
+        ya_get(pf, "board", "drive_timeout", "ms", 1e-3, &a->drive_timeout_s, err, n))
+        return -EINVAL;
+    if (ya_positive(pf, "board", "drive_timeout", a->drive_timeout_s, err, n))
         return -EINVAL;
     if (a->erp < 0 || a->erp > 1)
         return pp_error(pf, "solver", "erp", err, n, "must be in [0, 1]");
@@ -442,6 +452,17 @@ static int ya_parse_options(ya_arm_t *a, const char *const *opt, int n_opt, char
                 a->noise_ticks = (int)x;
             else
                 a->delay_ticks = (int)x;
+        } else if (YA_IS("drive_timeout_ms")) {
+            /* probe runs that hold one current for seconds: "off" */
+            double t = strtod(v, &end);
+            if (!strcmp(v, "off"))
+                a->drive_timeout_s = INFINITY;
+            else if (end == v || *end || !(t > 0)) {
+                snprintf(err, n, "option drive_timeout_ms=%s: expected a time > 0 in ms or off",
+                         v);
+                return -EINVAL;
+            } else
+                a->drive_timeout_s = t * 1e-3;
         } else if (YA_IS("q0")) {
             const char *p = v;
             for (int i = 0; i < YA_N; i++) {
@@ -456,7 +477,7 @@ static int ya_parse_options(ya_arm_t *a, const char *const *opt, int n_opt, char
         } else {
             snprintf(err, n,
                      "option '%.*s': unknown (known: friction, stops, payload_kg, replay, "
-                     "encoder_noise_ticks, encoder_delay_ticks, seed, q0)",
+                     "encoder_noise_ticks, encoder_delay_ticks, seed, q0, drive_timeout_ms)",
                      (int)kl, o);
             return -EINVAL;
         }
@@ -641,6 +662,10 @@ int ya_create(const pp_file_t *params, const char *const *options, int n_options
     }
     a->friction = 1;
     a->stops = 1;
+    for (int i = 0; i < YA_N; i++) {
+        a->phase_gain[i] = 1.0;
+        a->node_of[i] = i + 1;
+    }
     a->rng = 0x9E3779B97F4A7C15ull + 1u;
     if (ya_read_params(a, params, err, err_len) ||
         ya_parse_options(a, options, n_options, err, err_len)) {
@@ -722,6 +747,49 @@ static double ya_motor_joint_torque(const ya_joint_t *j, double i_A, double qd)
     return ideal * j->eta;
 }
 
+void ya_set_phase_gain(ya_arm_t *a, int j, double gain)
+{
+    if (j >= 0 && j < YA_N)
+        a->phase_gain[j] = gain < 0 ? 0 : (gain > 1 ? 1 : gain);
+}
+
+void ya_winding_current(const ya_arm_t *a, double i_A[YA_N])
+{
+    memcpy(i_A, a->i_eff_A, sizeof(a->i_eff_A));
+}
+
+/** Measure of [0, x] (electrical rad) inside the sectors where phase U floats
+ *  under six-step commutation: [60, 120) and [240, 300) deg, i.e. [pi/3, 2pi/3)
+ *  of every half turn. */
+static double ya_float_measure(double x)
+{
+    double k = floor(x / YA_PI);
+    double r = x - k * YA_PI - YA_PI / 3.0;
+    return k * (YA_PI / 3.0) + (r < 0 ? 0 : (r > YA_PI / 3.0 ? YA_PI / 3.0 : r));
+}
+
+/** Share of the commanded current that flows over a step with phase U's path
+ *  at `gain` (0 = open phase). Six-step commutation drives two of the three
+ *  phases per 60-deg sector; U is one of them in 4 of 6 sectors (there the
+ *  current path through U has the gain), in the 2 others it floats and the
+ *  V-W path is intact. Averaged over the electrical angle the rotor sweeps in
+ *  the step (e0 -> e1), so a fast motor gets the mean (1 + 2 gain) / 3 and a
+ *  motor at rest the value of its sector. */
+static double ya_phase_share(double gain, double e0, double e1)
+{
+    if (gain >= 1.0)
+        return 1.0;
+    double lo = fmin(e0, e1), hi = fmax(e0, e1);
+    double f_float;
+    if (hi - lo < 1e-9) {
+        double x = lo - floor(lo / YA_PI) * YA_PI;
+        f_float = (x >= YA_PI / 3.0 && x < 2.0 * YA_PI / 3.0) ? 1.0 : 0.0;
+    } else {
+        f_float = (ya_float_measure(hi) - ya_float_measure(lo)) / (hi - lo);
+    }
+    return f_float + (1.0 - f_float) * gain;
+}
+
 int ya_step(ya_arm_t *a, double h)
 {
     if (!(h > 0))
@@ -729,7 +797,18 @@ int ya_step(ya_arm_t *a, double h)
     for (int i = 0; i < YA_N; i++) {
         ya_joint_t *j = &a->j[i];
         double qd = dJointGetHingeAngleRate(a->hinge[i]);
-        double tau = ya_motor_joint_torque(j, a->i_A[i], qd);
+        /* Board power stage: no JOINT_DRIVE for drive_timeout -> bridge off
+         * (a hung MCU stops refreshing the drive; docs/plant.md). */
+        double i_cmd = a->i_A[i];
+        if (a->drive_seen[i]) {
+            if (a->drive_age_s[i] + 1e-9 >= a->drive_timeout_s)
+                i_cmd = 0.0;
+            a->drive_age_s[i] += h;
+        }
+        double pp = j->poles / 2.0 * j->dir * j->ratio;
+        double e0 = pp * a->q_unwrapped[i];
+        a->i_eff_A[i] = i_cmd * ya_phase_share(a->phase_gain[i], e0, e0 + pp * qd * h);
+        double tau = ya_motor_joint_torque(j, a->i_eff_A[i], qd);
         a->tau_motor_Nm[i] = tau;
         if (a->replay.n) {
             /* System.Dummy: the joint follows the trace. The average of the
@@ -969,6 +1048,9 @@ static void ya_op_actuate(void *self, int node_kind, int node_id, const hal_can_
     if (j < 1 || j > YA_N)
         return;
     a->i_A[j - 1] = d.motor_enable ? d.winding_current_m_a / 1000.0 : 0.0;
+    a->drive_age_s[j - 1] = 0.0;
+    a->drive_seen[j - 1] = 1;
+    a->node_of[j - 1] = node_id;
 }
 
 static void ya_op_safe_default(void *self, int node_kind, int node_id)
@@ -980,7 +1062,11 @@ static void ya_op_safe_default(void *self, int node_kind, int node_id)
 
 static int ya_op_step(void *self, double dt_s)
 {
-    return ya_step(self, dt_s);
+    ya_arm_t *a = self;
+    /* actuator_loss channel 0 = an open (gain 0) or degraded motor phase */
+    for (int i = 0; i < YA_N; i++)
+        ya_set_phase_gain(a, i, hub_actuator_gain(a->node_of[i], 0));
+    return ya_step(a, dt_s);
 }
 
 static void ya_op_log_header(void *self, FILE *f)
@@ -1010,7 +1096,7 @@ static void ya_op_log_row(void *self, FILE *f, double t_s)
     for (int i = 0; i < YA_N; i++)
         fprintf(f, ",%.9g", qd[i]);
     for (int i = 0; i < YA_N; i++)
-        fprintf(f, ",%.0f", a->i_A[i] * 1000.0);
+        fprintf(f, ",%.0f", a->i_eff_A[i] * 1000.0);
     for (int i = 0; i < YA_N; i++)
         fprintf(f, ",%.6g", a->tau_motor_Nm[i]);
     fprintf(f, ",%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f\n", p[0], p[1], p[2], quat[0], quat[1],

@@ -17,7 +17,10 @@
  *                                            JOINT_SENSE/JOINT_SUPPLY of joints 1..5
  *                                            (after N steps of DT under T)
  *   --current-mA I (accel, sim): winding currents sent as JOINT_DRIVE frames
- *   through the model's actuate(), i.e. the plant's motor path.
+ *   through the model's actuate(), i.e. the plant's motor path (once, at
+ *   t = 0: the board's drive timeout applies; --opt drive_timeout_ms=off).
+ *   --phase-gain G (sim): motor phase U gain per joint (actuator_loss).
+ *   sim rows also give i_mA (current that flowed) and tau (motor torque).
  *   Q, QD, T: five comma-separated numbers (rad, rad/s, N*m).
  * Bad input: one line "arm_probe: error: ..." on stderr, exit 2.
  */
@@ -208,6 +211,7 @@ int main(int argc, char **argv)
     int h_given = 0, steps_given = 0;
     long steps = 100000, every = 1, tick = 0;
     double cur_mA[YA_N] = {0};
+    double phase_gain[YA_N] = {1, 1, 1, 1, 1};
     int have_current = 0;
     for (int k = 1; k < argc; k++) {
         const char *a = argv[k];
@@ -250,7 +254,9 @@ int main(int argc, char **argv)
             else if (!strcmp(a, "--current-mA")) {
                 ap_vec(a, v, cur_mA);
                 have_current = 1;
-            } else if (!strcmp(a, "--tick"))
+            } else if (!strcmp(a, "--phase-gain"))
+                ap_vec(a, v, phase_gain);
+            else if (!strcmp(a, "--tick"))
                 tick = (long)ap_num(a, v, -0.5);
             else if (!strcmp(a, "--steps")) {
                 steps = (long)ap_num(a, v, 0.5);
@@ -281,6 +287,8 @@ int main(int argc, char **argv)
         ap_die(err);
 
     void *self = arm;
+    for (int i = 0; i < YA_N; i++)
+        ya_set_phase_gain(arm, i, phase_gain[i]);
     if (have_current)
         for (int i = 0; i < YA_N; i++) {
             struct hil_phys_joint_drive_t d = {0};
@@ -371,7 +379,14 @@ int main(int argc, char **argv)
             if (!energy && (k % every == 0 || k == n)) {
                 printf("%s{\"t\": %.9g, ", first ? "" : ", ", (double)k * dt);
                 ap_print_vec("q", qq, 1);
-                ap_print_vec("qd", qqd, 0);
+                ap_print_vec("qd", qqd, 1);
+                double iw[YA_N], tm[YA_N];
+                ya_winding_current(arm, iw);
+                ya_motor_torque(arm, tm);
+                for (int i = 0; i < YA_N; i++)
+                    iw[i] *= 1000.0;
+                ap_print_vec("i_mA", iw, 1);
+                ap_print_vec("tau", tm, 0);
                 printf("}");
                 first = 0;
             }
