@@ -23,6 +23,8 @@ void fc_params_default(fc_params_t *p)
     p->tail_arm_m = FC_Q16(1.6);
     p->rotor_torque_m = FC_Q16(0.04);
     p->izz_kgm2 = FC_Q16(12.0);
+    p->rotor_momentum_nms = FC_Q16(19.2);
+    p->hub_height_m = FC_Q16(0.6);
     p->k_pos_ps = FC_Q16(0.6);
     p->k_cross_ps = FC_Q16(0.6);
     p->a_brake_mps2 = FC_Q16(1.0);
@@ -123,6 +125,15 @@ void fc_ctrl_step(fc_ctrl_t *self, const fc_params_t *p, const fc_state_est_t *s
             /* 4. rotor tilt from attitude PD: the tilted thrust at the hub makes the moment */
             want.tilt_x_rad = SUB(M(p->k_pitch_p, SUB(pitch_des, pitch)), M(p->k_pitch_d_s, s->rate_rps[1]));
             want.tilt_y_rad = SUB(M(p->k_roll_p, SUB(roll_des, roll)), M(p->k_roll_d_s, s->rate_rps[0]));
+            /* gyroscopic feed-forward: the spinning rotor (momentum H along body z) needs
+             * the extra moment w x H = (q H, -p H, 0) for the body to turn as asked; the
+             * moment of a tilt is h F tilt */
+            fc_q16_16_t hf = M(p->hub_height_m, want.f_main_n);
+            if (hf > FC_Q16(30.0)) {
+                fc_q16_16_t k = fc_div_sat_q16_16(p->rotor_momentum_nms, hf);
+                want.tilt_y_rad = ADD(want.tilt_y_rad, M(k, s->rate_rps[1]));
+                want.tilt_x_rad = SUB(want.tilt_x_rad, M(k, s->rate_rps[0]));
+            }
         }
         /* 5. heading: PD on the wrapped error plus counter-torque feed-forward */
         fc_q16_16_t tq = M(p->rotor_torque_m, want.f_main_n);

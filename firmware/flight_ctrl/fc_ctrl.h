@@ -38,6 +38,8 @@ typedef struct fc_params {
     fc_q16_16_t tail_arm_m;          /* tail rotor behind the centre of mass */
     fc_q16_16_t rotor_torque_m;      /* rotor drag torque per newton of thrust */
     fc_q16_16_t izz_kgm2;
+    fc_q16_16_t rotor_momentum_nms;  /* main rotor angular momentum (gyroscopic feed-forward) */
+    fc_q16_16_t hub_height_m;        /* hub above the centre of mass */
     /* guidance */
     fc_q16_16_t k_pos_ps;            /* position hold, 1/s */
     fc_q16_16_t k_cross_ps;          /* cross-track correction, 1/s */
