@@ -40,12 +40,12 @@ test-c:
 test-py:
 	$(NETNS) $(VENV)/bin/pytest -q -m "not vcan" $(PYTEST_ARGS) tests
 
-# A short HIL run on the ASan + UBSan build (tests/hil/test_sanitizers.py);
+# Short HIL runs on the ASan + UBSan build (tests/hil/test_sanitizers.py, test_heli_san.py);
 # builds only what that run needs in build-san/ (make build-san: everything).
 test-san: deps
 	@cmake -S . -B $(BUILD)-san -G Ninja -DCMAKE_BUILD_TYPE=Debug -DHIL_SANITIZE=ON >/dev/null
-	@cmake --build $(BUILD)-san -j $(JOBS) --target plant joint_ctrl
-	HIL_SAN=1 HIL_SAN_BUILD_DIR=$(BUILD)-san $(NETNS) $(VENV)/bin/pytest -q $(PYTEST_ARGS) tests/hil/test_sanitizers.py
+	@cmake --build $(BUILD)-san -j $(JOBS) --target plant joint_ctrl flight_ctrl_node
+	HIL_SAN=1 HIL_SAN_BUILD_DIR=$(BUILD)-san $(NETNS) $(VENV)/bin/pytest -q $(PYTEST_ARGS) tests/hil/test_sanitizers.py tests/hil/test_heli_san.py
 
 test-vcan:
 	$(HIL) vm -- $(VENV)/bin/pytest -q -m vcan $(PYTEST_ARGS) tests
