@@ -29,6 +29,7 @@ static void usage(FILE *f)
             "             [--deadline-ms N] [--hello-timeout-s S] [--realtime]\n"
             "             [--log FILE] [--log-every N] [--bus-log FILE] [--summary FILE]\n"
             "             [--faults FILE] [--monitor-sim] [--watch-pid NAME=PID ...] [--cpu N]\n"
+            "             [--allow-restart NAME ...] [--progress FILE] [--progress-every N]\n"
             "\n"
             "The plant: physics model + simulated CAN bus hub + lockstep time master\n"
             "(protocol: docs/architecture.md, options and outputs: docs/plant.md).\n"
@@ -62,6 +63,10 @@ static void usage(FILE *f)
             "  --faults FILE         compiled fault rule file (hil_bridge.faults)\n"
             "  --monitor-sim         also mirror simulation frames to the monitor\n"
             "  --watch-pid NAME=PID  end the run (exit 3) when that participant's process exits\n"
+            "  --allow-restart NAME  that participant's exit is not fatal: it is not ticked and\n"
+            "                        its actuators are safe until a new SIM_HELLO on its port\n"
+            "  --progress FILE       rewrite FILE in place with 'TICK SIM_S run|end' every\n"
+            "                        --progress-every ticks (default 10) and at the end\n"
             "  --cpu N               pin the plant to CPU N\n"
             "  --help                this text\n"
             "\n"
@@ -207,7 +212,7 @@ enum {
     OPT_MODEL = 256, OPT_PARAMS, OPT_MODEL_OPT, OPT_BASE, OPT_MONITOR, OPT_PARTICIPANT,
     OPT_TICK_US, OPT_DURATION, OPT_BITRATE, OPT_STUFFING, OPT_DEADLINE, OPT_HELLO, OPT_REALTIME,
     OPT_LOG, OPT_LOG_EVERY, OPT_BUS_LOG, OPT_SUMMARY, OPT_FAULTS, OPT_MONITOR_SIM, OPT_WATCH,
-    OPT_CPU, OPT_HELP,
+    OPT_CPU, OPT_HELP, OPT_ALLOW_RESTART, OPT_PROGRESS, OPT_PROGRESS_EVERY,
 };
 
 static hub_cfg_t cfg;
@@ -237,6 +242,9 @@ int main(int argc, char **argv)
         {"monitor-sim", no_argument, 0, OPT_MONITOR_SIM},
         {"watch-pid", required_argument, 0, OPT_WATCH},
         {"cpu", required_argument, 0, OPT_CPU},
+        {"allow-restart", required_argument, 0, OPT_ALLOW_RESTART},
+        {"progress", required_argument, 0, OPT_PROGRESS},
+        {"progress-every", required_argument, 0, OPT_PROGRESS_EVERY},
         {"help", no_argument, 0, OPT_HELP},
         {0, 0, 0, 0},
     };
@@ -246,6 +254,8 @@ int main(int argc, char **argv)
     int n_model_opts = 0;
     const char *watch[MAX_WATCH];
     int n_watch = 0;
+    const char *restartable[MAX_WATCH];
+    int n_restartable = 0;
     double duration_s = 0, hello_s = 10;
     long v;
     cfg.tick_us = 1000;
@@ -254,6 +264,7 @@ int main(int argc, char **argv)
     cfg.deadline_ms = 1000;
     cfg.log_every = 1;
     cfg.cpu = -1;
+    cfg.progress_every = 10;
     opterr = 0;
     int c;
     while ((c = getopt_long(argc, argv, ":h", opts, NULL)) != -1) {
@@ -332,6 +343,19 @@ int main(int argc, char **argv)
                 return fail("too many --watch-pid");
             }
             watch[n_watch++] = optarg;
+            break;
+        case OPT_ALLOW_RESTART:
+            if (n_restartable == MAX_WATCH) {
+                return fail("too many --allow-restart");
+            }
+            restartable[n_restartable++] = optarg;
+            break;
+        case OPT_PROGRESS: cfg.progress_path = optarg; break;
+        case OPT_PROGRESS_EVERY:
+            if (parse_long(optarg, 1, 1000000000, &v)) {
+                return fail("--progress-every '%s': want ticks >= 1", optarg);
+            }
+            cfg.progress_every = (uint32_t)v;
             break;
         case OPT_CPU:
             if (parse_long(optarg, 0, 1023, &v)) {
@@ -415,6 +439,18 @@ int main(int argc, char **argv)
         }
         if (!found) {
             return fail("--watch-pid '%s': want NAME=PID of a --participant", watch[w]);
+        }
+    }
+    for (int r = 0; r < n_restartable; r++) {
+        int found = 0;
+        for (int i = 0; i < cfg.n_parts; i++) {
+            if (!strcmp(cfg.parts[i].name, restartable[r])) {
+                cfg.parts[i].allow_restart = true;
+                found = 1;
+            }
+        }
+        if (!found) {
+            return fail("--allow-restart '%s': not a --participant name", restartable[r]);
         }
     }
     cfg.duration_ticks = (uint64_t)llround(duration_s * 1e6 / cfg.tick_us);

@@ -8,6 +8,7 @@
 #include "hub.h"
 
 #include <errno.h>
+#include <fcntl.h>
 #include <inttypes.h>
 #include <sched.h>
 #include <signal.h>
@@ -94,6 +95,8 @@ typedef struct hub_port {
     uint64_t ticks_sent, acks, stale_acks, ack_count_mismatch;
     uint64_t io_down, io_up, app_in, app_out, dropped_mute, rx_overflow, tx_errors;
     uint64_t late_hello;
+    bool gone;           /* restartable participant exited: not ticked until SIM_HELLO */
+    uint64_t exits, rejoins;
 } hub_port_t;
 
 typedef struct hub_hist {
@@ -137,6 +140,7 @@ static struct hub {
     uint64_t wall_t0_ns;
     uint64_t wall_end_ns;
     const char *end_reason;
+    int progress_fd;     /* -1: no --progress */
 } H;
 
 static volatile sig_atomic_t hub_signal;
@@ -327,6 +331,14 @@ static void handle_hello(hub_port_t *p, const hal_can_frame_t *f, int *bad)
     }
     p->hello = true;
     p->period = period;
+    if (p->gone) {
+        /* a restarted participant: ticked from the next tick on */
+        p->gone = false;
+        p->next_due = H.tick + 1;
+        p->rejoins++;
+        fprintf(stderr, "plant: participant rejoined: node %s (port %d) at tick %" PRIu64 "\n",
+                p->name, (int)(p - H.ports), H.tick + 1);
+    }
 }
 
 /* One frame from port i during the current tick. */
@@ -343,6 +355,10 @@ static void handle_frame(int i, const hal_can_frame_t *f, int *bad)
                 p->rx_overflow++;
             }
         }
+        return;
+    }
+    if (p->gone && f->id != SIM_HELLO_ID) {
+        p->stale_acks++; /* a left participant's last datagrams, or a restart's early ones */
         return;
     }
     if (is_sim(f->id)) {
@@ -639,7 +655,7 @@ static int send_ticks(uint64_t k, bool lockstep)
         hub_port_t *p = &H.ports[i];
         p->due = false;
         p->acked = false;
-        if (k < p->next_due || (p->state & FLT_PORT_STOPPED)) {
+        if (p->gone || k < p->next_due || (p->state & FLT_PORT_STOPPED)) {
             continue;
         }
         int ns = H.cfg->model->sense(H.cfg->model_self, p->cfg->kind, p->cfg->node_id, t_s, k,
@@ -773,9 +789,10 @@ static void write_summary(uint64_t ticks)
         fprintf(f,
                 ", \"dropped_mute\": %" PRIu64 ", \"rx_overflow\": %" PRIu64
                 ", \"stale_acks\": %" PRIu64 ", \"ack_count_mismatch\": %" PRIu64
-                ", \"tx_errors\": %" PRIu64 ", \"rx_invalid\": %" PRIu64 "}",
+                ", \"tx_errors\": %" PRIu64 ", \"rx_invalid\": %" PRIu64
+                ", \"exits\": %" PRIu64 ", \"rejoins\": %" PRIu64 ", \"gone_at_end\": %s}",
                 p->dropped_mute, p->rx_overflow, p->stale_acks, p->ack_count_mismatch,
-                p->tx_errors, st.rx_invalid);
+                p->tx_errors, st.rx_invalid, p->exits, p->rejoins, p->gone ? "true" : "false");
     }
     fprintf(f, "\n  ]");
     if (c->flt) {
@@ -875,6 +892,38 @@ static void report_dead(int i, uint64_t k, uint64_t since_ns)
     }
 }
 
+/* A watched participant with allow_restart exited: not fatal. Its pidfd is
+ * closed (the restarted process has another pid), its actuators go to the
+ * safe default, it is not ticked (no deadline) until a SIM_HELLO arrives on
+ * its port (handle_hello re-admits it at the next tick). Returns 1 when
+ * handled, 0 when the exit is fatal. */
+static int port_leave(int i, uint64_t k, bool lockstep)
+{
+    hub_port_t *p = &H.ports[i];
+    if (!p->cfg->allow_restart) {
+        return 0;
+    }
+    fprintf(stderr,
+            "plant: participant left: node %s (port %d) pid %d exited at tick %" PRIu64
+            "; restart allowed, waiting for its SIM_HELLO\n",
+            p->name, i, p->cfg->watch_pid, k);
+    if (p->pidfd >= 0) {
+        (void)epoll_ctl(H.ep, EPOLL_CTL_DEL, p->pidfd, NULL);
+        close(p->pidfd);
+        p->pidfd = -1;
+    }
+    p->exits++;
+    p->n_io = 0; /* what it sent before dying does not outlive it */
+    H.cfg->model->safe_default(H.cfg->model_self, p->cfg->kind, p->cfg->node_id);
+    if (lockstep) {
+        p->gone = true;
+        p->hello = false;
+        p->due = false;
+        p->acked = false;
+    }
+    return 1;
+}
+
 /* Registration: every participant's SIM_HELLO within the timeout. */
 static int wait_hello(void)
 {
@@ -941,6 +990,9 @@ static int collect_acks(uint64_t k, int n_due)
         if (waiting == 0) {
             /* Nobody due (or all done): still pick up tool frames and exits. */
             int dead = n_due > 0 ? 0 : wait_events(0, &bad);
+            if (dead && port_leave(dead, k, true)) {
+                continue;
+            }
             if (dead) {
                 report_dead(dead, k, t0);
                 H.end_reason = "dead";
@@ -970,6 +1022,9 @@ static int collect_acks(uint64_t k, int n_due)
         }
         uint64_t left_ms = (end - now + 999999u) / 1000000u;
         int dead = wait_events((int)(left_ms < HUB_SLICE_MS ? left_ms : HUB_SLICE_MS), &bad);
+        if (dead && port_leave(dead, k, true)) {
+            continue;
+        }
         if (dead) {
             report_dead(dead, k, t0);
             H.cfg->model->safe_default(H.cfg->model_self, H.ports[dead].cfg->kind,
@@ -977,6 +1032,22 @@ static int collect_acks(uint64_t k, int n_due)
             H.end_reason = "dead";
             return HUB_EXIT_PARTICIPANT;
         }
+    }
+}
+
+/* --progress: one fixed-width line rewritten in place (pwrite at 0), so a
+ * reader always sees a whole line: "TICK SIM_S STATE" (run / end). */
+static void progress_write(uint64_t k, const char *state)
+{
+    if (H.progress_fd < 0) {
+        return;
+    }
+    char line[64];
+    int n = snprintf(line, sizeof line, "%012" PRIu64 " %16.6f %s\n", k,
+                     (double)k * (double)H.cfg->tick_us * 1e-6, state);
+    if (n > 0 && pwrite(H.progress_fd, line, (size_t)n, 0) < 0) {
+        /* progress is advisory: a full disk must not end the run */
+        H.progress_fd = -1;
     }
 }
 
@@ -996,6 +1067,9 @@ static int pace(uint64_t k, uint64_t t0_ns)
     hist_add(&H.hist, (double)(now - target) / 1000.0);
     int bad = 0;
     int dead = wait_events(0, &bad);
+    while (dead && port_leave(dead, k, false)) {
+        dead = wait_events(0, &bad);
+    }
     if (dead) {
         report_dead(dead, k, now);
         H.cfg->model->safe_default(H.cfg->model_self, H.ports[dead].cfg->kind,
@@ -1032,6 +1106,15 @@ int hub_run(const hub_cfg_t *cfg)
     memset(&H, 0, sizeof H);
     H.cfg = cfg;
     H.ep = -1;
+    H.progress_fd = -1;
+    if (cfg->progress_path) {
+        H.progress_fd = open(cfg->progress_path, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+        if (H.progress_fd < 0) {
+            fprintf(stderr, "plant: error: --progress %s: %s\n", cfg->progress_path,
+                    strerror(errno));
+            return HUB_EXIT_CONFIG;
+        }
+    }
     hub_signal = 0;
     H.budget_bits = (uint64_t)cfg->tick_us * cfg->bitrate_bps / 1000000u;
     if (H.budget_bits == 0) {
@@ -1070,6 +1153,8 @@ int hub_run(const hub_cfg_t *cfg)
         }
     }
     uint64_t k = 0;
+    uint32_t prog_every = cfg->progress_every ? cfg->progress_every : 1;
+    progress_write(0, "run");
     H.wall_t0_ns = hub_now_ns();
     double dt_s = (double)cfg->tick_us * 1e-6;
     while (rc == 0 && (cfg->duration_ticks == 0 || k < cfg->duration_ticks)) {
@@ -1097,6 +1182,9 @@ int hub_run(const hub_cfg_t *cfg)
             break;
         }
         k++;
+        if (k % prog_every == 0) {
+            progress_write(k, "run");
+        }
         if (cfg->traj_log && k % cfg->log_every == 0) {
             cfg->model->log_row(cfg->model_self, cfg->traj_log, (double)k * dt_s);
         }
@@ -1121,6 +1209,10 @@ int hub_run(const hub_cfg_t *cfg)
         fflush(cfg->traj_log);
     }
     write_summary(k);
+    progress_write(k, "end"); /* after the summary: "end" means the summary is there */
+    if (H.progress_fd >= 0) {
+        close(H.progress_fd);
+    }
     close_ports();
     H.cfg = NULL;
     return rc;

@@ -57,6 +57,7 @@ typedef struct hub_participant_cfg {
     int period_ticks;       /* 0: take it from SIM_HELLO */
     char channel[HUB_CHANNEL_MAX];
     int watch_pid;          /* 0: none; else the run ends when this process exits */
+    bool allow_restart;     /* its exit is not fatal: port kept, re-admitted on SIM_HELLO */
 } hub_participant_cfg_t;
 
 typedef struct hub_cfg {
@@ -79,6 +80,8 @@ typedef struct hub_cfg {
     const char *summary_path;    /* may be NULL */
     flt_t *flt;                  /* may be NULL: every fault hook passes through */
     int cpu;                     /* -1: not pinned */
+    const char *progress_path;   /* may be NULL: sim-time progress file (docs/plant.md) */
+    uint32_t progress_every;     /* ticks between progress updates (>= 1) */
 } hub_cfg_t;
 
 /** Run to the end. Prints `plant: ...` lines to stderr for failures and

@@ -492,3 +492,135 @@ def test_determinism(bin_path, procs, run_base, tmp_path):
     assert summary(tmp_path / "a")["frames_delayed_by_bitrate"] > 0
     rows = a[1].splitlines()
     assert len(rows) > 300 and rows[-1].split(",")[1:11] != rows[2].split(",")[1:11]  # it moves
+
+
+class _Lines:
+    """Reads a process's stderr in a thread; ``wait_for(regex)`` returns the match."""
+
+    def __init__(self, stream) -> None:
+        self.lines: list[str] = []
+        self.cv = threading.Condition()
+        self.t = threading.Thread(target=self._run, args=(stream,), daemon=True)
+        self.t.start()
+
+    def _run(self, stream) -> None:
+        for line in stream:
+            with self.cv:
+                self.lines.append(line)
+                self.cv.notify_all()
+
+    def wait_for(self, pattern: str, timeout: float = WAIT_S) -> re.Match:
+        rx = re.compile(pattern)
+        end = time.monotonic() + timeout
+        with self.cv:
+            while True:
+                for ln in self.lines:
+                    m = rx.search(ln)
+                    if m:
+                        return m
+                left = end - time.monotonic()
+                if left <= 0:
+                    raise AssertionError(f"no {pattern!r} in plant stderr: {''.join(self.lines)}")
+                self.cv.wait(left)
+
+    def text(self) -> str:
+        self.t.join(timeout=WAIT_S)
+        return "".join(self.lines)
+
+
+def progress_tick(path: Path) -> tuple[int, float, str] | None:
+    """The plant's --progress line (tick, sim s, run|end), None before the first."""
+    try:
+        f = path.read_text().split()
+    except OSError:
+        return None
+    return (int(f[0]), float(f[1]), f[2]) if len(f) == 3 else None
+
+
+def wait_progress(path: Path, tick: int) -> int:
+    end = time.monotonic() + WAIT_S
+    while time.monotonic() < end:
+        pr = progress_tick(path)
+        if pr and pr[0] >= tick:
+            return pr[0]
+        time.sleep(0.005)
+    raise AssertionError(f"progress never reached tick {tick}: {progress_tick(path)}")
+
+
+def test_restart_participant(bin_path, procs, run_base, tmp_path):
+    """--allow-restart: a watched participant's exit is not fatal; it is not
+    ticked while gone, and a new process that says SIM_HELLO on its port is
+    ticked from the next tick on; the others never stop."""
+    e1 = echo(bin_path, procs, run_base, 1, 1)
+    e2 = echo(bin_path, procs, run_base, 2, 2)
+    prog = tmp_path / "progress"
+    p = plant(bin_path, procs, run_base, ["j1:echo:1:1", "j2:echo:2:1"], tmp_path,
+              "--watch-pid", f"j1={e1.pid}", "--allow-restart", "j1", "--progress", str(prog),
+              "--progress-every", "1", duration=None)
+    err = _Lines(p.stderr)
+    wait_progress(prog, 200)
+    e1.kill()
+    e1.wait()
+    left = int(err.wait_for(rf"participant left: node j1 \(port 1\) pid {e1.pid} exited at "
+                            r"tick (\d+); restart allowed").group(1))
+    # gone: j2 keeps the run going, j1 gets no TICK
+    wait_progress(prog, left + 100)
+    e1b = echo(bin_path, procs, run_base, 1, 1)
+    back = int(err.wait_for(r"participant rejoined: node j1 \(port 1\) at tick (\d+)").group(1))
+    assert back > left + 100
+    wait_progress(prog, back + 200)
+    p.send_signal(signal.SIGTERM)
+    assert p.wait(timeout=WAIT_S) == 130, err.text()
+    assert "dead participant" not in err.text()
+    s = summary(tmp_path)
+    j1, j2 = port(s, "j1"), port(s, "j2")
+    assert (j1["exits"], j1["rejoins"], j1["gone_at_end"]) == (1, 1, False)
+    assert (j2["exits"], j2["rejoins"]) == (0, 0)
+    # ticks 0..left (the one it died in ACKed or not), then back..end (the
+    # tick in progress at SIGTERM sent, maybe not ACKed)
+    n = s["ticks"]
+    assert j1["ticks_sent"] - ((left + 1) + (n - back)) in (0, 1)
+    assert j1["ticks_sent"] - j1["acks"] in (0, 1, 2)
+    assert j2["ticks_sent"] - n in (0, 1) and j2["acks"] - n in (0, 1)
+    assert progress_tick(prog) == (n, pytest.approx(n * 1e-3), "end")
+    assert e1b.wait(timeout=WAIT_S) == 0 and e2.wait(timeout=WAIT_S) == 0
+
+
+def test_restart_not_allowed_still_ends_run(bin_path, procs, run_base, tmp_path):
+    """--allow-restart names one participant: another's exit still ends the run."""
+    echo(bin_path, procs, run_base, 1, 1)
+    e2 = echo(bin_path, procs, run_base, 2, 2)
+    p = plant(bin_path, procs, run_base, ["j1:echo:1:1", "j2:echo:2:1"], tmp_path,
+              "--watch-pid", f"j2={e2.pid}", "--allow-restart", "j1", duration=None)
+    time.sleep(0.3)
+    e2.kill()
+    e2.wait()
+    rc, err = finish(p)
+    assert rc == 3 and "dead participant: node j2" in err, err
+
+
+def test_progress_file(bin_path, procs, run_base, tmp_path):
+    """--progress: a whole 'TICK SIM_S STATE' line at every --progress-every
+    ticks while running, 'end' with the final tick after the summary."""
+    echo(bin_path, procs, run_base, 1, 1)
+    prog = tmp_path / "progress"
+    p = plant(bin_path, procs, run_base, ["j1:echo:1:1"], tmp_path, "--progress", str(prog),
+              duration=None)
+    t = wait_progress(prog, 50)
+    assert t % 10 == 0 and progress_tick(prog)[2] in ("run", "end")
+    p.send_signal(signal.SIGINT)
+    assert finish(p)[0] == 130
+    s = summary(tmp_path)
+    assert progress_tick(prog) == (s["ticks"], pytest.approx(s["ticks"] * 1e-3), "end")
+    assert len(prog.read_text()) == 12 + 1 + 16 + 1 + 3 + 1  # fixed width: rewritten in place
+
+
+@pytest.mark.parametrize(("args", "msg"), [
+    (["--allow-restart", "nobody"], "--allow-restart 'nobody': not a --participant name"),
+    (["--progress", "/nonexistent/dir/p"], "--progress /nonexistent/dir/p: No such file"),
+    (["--progress-every", "0"], "--progress-every '0': want ticks >= 1"),
+])
+def test_restart_progress_bad_input(bin_path, procs, run_base, tmp_path, args, msg):
+    p = plant(bin_path, procs, run_base, ["j1:echo:1:1"], tmp_path, *args)
+    rc, err = finish(p)
+    assert rc == 2 and err.startswith(f"plant: error: {msg}") and err.count("\n") == 1, err
