@@ -143,4 +143,6 @@ def test_same_seed_same_flight(bin_path, build_dir, run_base, tmp_path):
     ta = (tmp_path / "a" / "trajectory.csv").read_bytes()
     tb = (tmp_path / "b" / "trajectory.csv").read_bytes()
     assert ta == tb
+    # the bus log (candump format, sim time) is byte-identical too
+    assert (tmp_path / "a" / "bus.log").read_bytes() == (tmp_path / "b" / "bus.log").read_bytes()
     assert a["host"]["events"] == b["host"]["events"]
