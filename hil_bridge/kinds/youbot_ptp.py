@@ -121,6 +121,15 @@ def run(scn: Scenario, out_dir: Path, args: argparse.Namespace) -> dict[str, Any
                           " want 5 angles each (degrees, model frame)")
     start = np.radians(np.asarray(start_deg, dtype=float))
     goal = np.radians(np.asarray(goal_deg, dtype=float))
+    # the host refuses targets outside the joint ranges: say so before starting
+    for name, pose in (("start_deg", start), ("goal_deg", goal)):
+        for j, q in zip(YOUBOT_JOINTS, pose, strict=True):
+            lo, hi = j.model_limits_rad
+            if not lo <= q <= hi:
+                raise ConfigError(
+                    f"scenario {scn.path}: field 'host.options.{name}': joint {j.number} at "
+                    f"{math.degrees(q):.1f} deg is outside its range "
+                    f"{math.degrees(lo):.1f}..{math.degrees(hi):.1f} deg")
     own_base = getattr(args, "base", None) is None
     base = args.base if not own_base else run_base(scn.transport)
     tick_s = scn.tick_us * 1e-6

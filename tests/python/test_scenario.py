@@ -149,3 +149,15 @@ def test_hil_run_needs_out_and_rejects_unknown_option(tmp_path):
 def test_hil_run_help_lists_kind_options():
     r = _hil("run", "youbot-ptp", "--help")
     assert r.returncode == 0 and "--modes" in r.stdout and "--out" in r.stdout
+
+
+def test_ptp_pose_outside_joint_range_is_a_field_error(tmp_path):
+    import argparse
+
+    from hil_bridge.kinds import youbot_ptp
+
+    s = scenario.load("youbot-ptp", ["host.options.goal_deg=[45, 120, 45, 45, 45]"])
+    args = argparse.Namespace(base="udp_multicast:239.74.163.2?port=43113", cpu=None,
+                              quiet=True, modes="vramp", no_reference=True, monitor=None)
+    with pytest.raises(ConfigError, match=r"'host.options.goal_deg': joint 2 at 120.0 deg"):
+        youbot_ptp.run(s, tmp_path, args)
