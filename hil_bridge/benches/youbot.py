@@ -85,6 +85,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                     "limit_us_per_tick_p50": lim["us_per_tick_p50"],
                     "fraction_of_limit": round(yb["real_time_factor"] / limit_rtf, 3),
                     "app_frames_per_port_per_tick": round(yb["app_frames_per_port_per_tick"], 3),
+                    # medians: the typical tick, without the machine's tail (other load)
+                    "fraction_of_limit_p50": round(
+                        lim["us_per_tick_p50"] / float((yb["tick_wall_us"] or {}).get("median")
+                                                       or yb["us_per_tick"]), 3),
                     "limit_shape": f"lockstep_probe --nodes 5 --down {down} --up 2",
                 }
     finally:
@@ -95,6 +99,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "real_time_factor": b["real_time_factor"],
         "limit_real_time_factor": b["limit_real_time_factor"],
         "fraction_of_limit": b["fraction_of_limit"],
+        "fraction_of_limit_p50": b["fraction_of_limit_p50"],
         "us_per_tick": b["us_per_tick"],
         "limit_us_per_tick": b["limit_us_per_tick"],
         "configuration": best,
