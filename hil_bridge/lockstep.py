@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Any
 
 import can
+from can.interfaces.udp_multicast import UdpMulticastBus
 
 from hil_bridge.bus import UDP_DEFAULT_PORT, open_bus, parse_channel
 from hil_bridge.errors import ConfigError, HilError, RunError
@@ -85,7 +86,8 @@ class LockstepClient:
         self.period_ticks = period_ticks
         self.watch_pid = watch_pid
         self.bus = open_bus(channel)
-        self._udp = type(self.bus).__name__ == "UdpMulticastBus"
+        # python-can's udp_multicast (or hil_bridge.bus's loopback-pinned subclass)
+        self._udp = isinstance(self.bus, UdpMulticastBus)
         self._sent: collections.deque[tuple[int, bytes]] = collections.deque()
         self._out: list[can.Message] = []
         self.tick = -1
