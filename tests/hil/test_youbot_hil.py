@@ -211,3 +211,30 @@ def test_youbot_initialise_and_calibrate(bin_path, build_dir, run_base, tmp_path
     q = joint_cols(tr, "q", "_rad")[k]
     for j, qj in zip(YOUBOT_JOINTS, q, strict=True):
         assert abs(qj - j.stop_model_rad) < math.radians(1.0), (j.number, qj)
+
+
+def test_frozen_joint_node_is_a_deadline_miss(bin_path, build_dir, run_base, tmp_path):
+    """SIGSTOP a joint: the plant's ACK deadline names it and the tick; the stopped
+    process is killed with the rest of the group."""
+    bin_path("joint_ctrl")
+    out = tmp_path / "stop"
+    p = hil_start(build_dir, "youbot-ptp", "--out", str(out), "--base", run_base,
+                  "--set", "duration_s=600", "--set", "time.deadline_ms=300",
+                  "--modes", "vramp", "--no-reference", "--quiet")
+    try:
+        wait_for(lambda: sim_time(out / "vramp" / "trajectory.csv") > 0.3 or p.poll() is not None,
+                 60, "the run to start")
+        assert p.poll() is None
+        kids = descendants(p.pid)
+        j4 = [k for k in kids if "--joint\x004" in "\x00".join(cmdline(k))]
+        assert len(j4) == 1
+        groups = _pgids_of(kids)
+        os.kill(j4[0], signal.SIGSTOP)
+        _, err = p.communicate(timeout=30)
+    finally:
+        kill_tree(p)
+    assert p.returncode == 1, err
+    line = [ln for ln in err.splitlines() if "error" in ln]
+    assert len(line) == 1 and "deadline miss: node joint4 tick " in line[0], err
+    for g in groups:
+        assert live_in_group(g) == []
