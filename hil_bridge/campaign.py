@@ -106,17 +106,21 @@ def flag_cleared_after(frames: list[Frame], joint: int, bit: int, t_us: int) -> 
 def detect_heartbeat(frames: list[Frame], node: int, onset_us: int,
                      period_ms: float = HB_PERIOD_MS) -> int | None:
     """A CANopen consumer (timeout 1.5 x period) on ``0x700 + node``: the sim time
-    it would fire at/after onset, or None."""
+    it would fire at/after onset, or that of a boot-up message (state 0x00: the
+    node was reset, a state change the consumer reports, CiA 301) at/after
+    onset, whichever is first; or None."""
     limit = int(period_ms * 1500)
-    times = [f.t_us for f in frames if f.id == HB_BASE + node]
+    hb = [f for f in frames if f.id == HB_BASE + node]
+    times = [f.t_us for f in hb]
     end = frames[-1].t_us if frames else 0
     if not times:
         return None
+    boot = next((f.t_us for f in hb if f.t_us >= onset_us and f.data[:1] == b"\x00"), None)
     for a, b in zip(times, times[1:] + [end + limit + 1], strict=True):
         fire = a + limit
         if b > fire and fire >= onset_us and fire <= end:
-            return fire
-    return None
+            return fire if boot is None else min(fire, boot)
+    return boot
 
 
 FC_STATUS_ID = 0x2A0
@@ -220,58 +224,70 @@ def load_campaign(path: Path) -> list[Row]:
 
 
 class _Orchestrator:
-    """Kills node processes at sim times from the script.
+    """Kills and restarts node processes at sim times from the script.
 
-    Sim time comes from the monitor channel: the heartbeats of a node the
-    script does not touch (boot-up at t = 0, then every 100 ms, GP 220), so a
-    kill lands within one heartbeat period after its onset (the plant's logs
-    are block-buffered and cannot serve as a clock)."""
+    Sim time comes from the plant's ``--progress`` file (rewritten every tick,
+    docs/plant.md), polled every ~10 ms wall by ``run_processes``, so an action
+    lands within one poll after its tick (a few tens of sim ms at the usual
+    real-time factors). A restart starts the node's argv again in the run's
+    process group (log appended); the plant was told ``--allow-restart`` for
+    it and re-admits it at its first SIM_HELLO."""
 
-    def __init__(self, actions: list[dict[str, Any]], tick_us: int, monitor: str,
-                 clock_node: int) -> None:
+    def __init__(self, actions: list[dict[str, Any]], progress: Path) -> None:
         self.pending = list(actions)
-        self.tick_s = tick_us * 1e-6
         self.done: list[dict[str, Any]] = []
-        self.monitor = monitor
-        self.clock_id = HB_BASE + clock_node
-        self.beats = 0
-        self._bus = None
-        if self.pending:
-            from hil_bridge.bus import open_bus
+        self.progress = progress
 
-            # open before the run starts: the boot-up heartbeat at t = 0 counts
-            self._bus = open_bus(self.monitor)
-
-    def _sim_s(self) -> float | None:
-        if self._bus is None:
+    def _tick(self) -> int | None:
+        try:
+            f = self.progress.read_text().split()
+        except OSError:
             return None
-        m = self._bus.recv(0)
-        while m is not None:
-            if not m.is_extended_id and m.arbitration_id == self.clock_id:
-                self.beats += 1
-            m = self._bus.recv(0)
-        return None if self.beats == 0 else (self.beats - 1) * HB_PERIOD_MS / 1000.0
+        return int(f[0]) if len(f) == 3 else None
 
     def close(self) -> None:
-        if self._bus is not None:
-            self._bus.shutdown()
-            self._bus = None
+        """Nothing held open (kept for the callers' try/finally)."""
+
+    def _start(self, c: Any, parts: list) -> bool:
+        import subprocess
+
+        pgid = None
+        for o in parts:
+            if o is not c and o.proc is not None and o.proc.poll() is None:
+                try:
+                    pgid = os.getpgid(o.proc.pid)
+                    break
+                except ProcessLookupError:
+                    continue
+        with open(c.log, "ab") as f:
+            try:
+                c.proc = subprocess.Popen(c.argv, stdin=subprocess.DEVNULL, stdout=f,
+                                          stderr=subprocess.STDOUT,
+                                          process_group=0 if pgid is None else pgid)
+            except OSError:
+                return False
+        c.returncode = None
+        return True
 
     def __call__(self, _t_s: float | None, parts: list) -> None:
-        t_s = self._sim_s()
-        if t_s is None:
+        tick = self._tick()
+        if tick is None:
             return
-        while self.pending and t_s >= self.pending[0]["tick"] * self.tick_s:
+        while self.pending and tick >= self.pending[0]["tick"]:
             a = self.pending.pop(0)
             for c in parts:
-                if c.name == a["node"] and c.proc is not None and a["action"] == "kill":
+                if c.name != a["node"] or c.proc is None:
+                    continue
+                if a["action"] == "kill":
                     try:
                         os.kill(c.proc.pid, signal.SIGKILL)
                     except ProcessLookupError:
                         pass
-                    self.done.append({**a, "at_sim_s": t_s})
-                # "start" needs the hub to re-admit a participant (not supported yet):
-                # not performed, so not in `done`.
+                    c.proc.wait()
+                    c.returncode = c.proc.returncode
+                    self.done.append({**a, "at_tick": tick})
+                elif a["action"] == "start" and self._start(c, parts):
+                    self.done.append({**a, "at_tick": tick})
 
 
 def _ports(scn: Scenario) -> dict[str, int]:
@@ -314,12 +330,14 @@ def run_with_faults(scn: Scenario, script: FaultScript, out_dir: Path, *,
         p.host_options = {**scn.host_options, "commands": [c.text for c in cmds]}
     p.extra_plant_args = ["--faults", str(rules)]
     actions = script.orchestrator_actions(scn.tick_us)
-    touched = {str(a["node"]) for a in actions}
-    clock = next((n.node_id for n in scn.nodes if n.name not in touched
-                  and str(n.node_id) not in touched), 1)
-    orch = _Orchestrator(actions, scn.tick_us, p.monitor, clock)
+    progress = out_dir / "progress"
+    progress.unlink(missing_ok=True)  # a reused out dir: an old run's clock must not act
+    orch = _Orchestrator(actions, progress)
     if orch.pending:
         p.on_poll = orch
+        p.extra_plant_args += ["--progress", str(progress), "--progress-every", "1"]
+        for node in sorted({str(a["node"]) for a in actions if a["action"] == "start"}):
+            p.extra_plant_args += ["--allow-restart", node]
     rec: dict[str, Any] = {"run_dir": str(out_dir), "error": None, "summary": None}
     try:
         rec["summary"] = runmod.run_processes(p, out_dir)

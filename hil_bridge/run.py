@@ -490,6 +490,8 @@ def run_processes(p: RunPlan, run_dir: Path | None = None) -> dict[str, Any]:
             for c in parts:
                 if c.returncode is not None and c.name not in dead_since:
                     dead_since[c.name] = now
+                elif c.returncode is None:
+                    dead_since.pop(c.name, None)  # restarted by on_poll (node_restart)
             # the plant names a dead node within its deadline; give it 1.5 s
             for name, since in dead_since.items():
                 if now - since > 1.5:

@@ -58,3 +58,22 @@ def test_bad_campaign_file_one_line(tmp_path):
                        timeout=60)
     assert r.returncode == 2
     assert r.stderr.count("\n") == 1 and "c.toml:1: row[0].script: no such file" in r.stderr
+
+
+def _hb(t_ms: float, state: int) -> campaign.Frame:
+    return campaign.Frame(t_us=int(t_ms * 1000), port="joint1", id=0x701, data=bytes([state]))
+
+
+def test_heartbeat_detection_timeout_or_bootup():
+    """The consumer fires 1.5 x 100 ms after the last heartbeat, or at a
+    boot-up (state 0: the node was reset) after onset, whichever is first."""
+    beats = [_hb(t, 5) for t in (0, 100, 200, 300)]
+    end = [_hb(1000, 5)]
+    # silent after 300: fires at 450
+    assert campaign.detect_heartbeat(beats + end, 1, 250_000) == 450_000
+    # restarted at 380 (boot-up before the timeout): the boot-up is the detection
+    restart = [_hb(380, 0), _hb(480, 5)]
+    assert campaign.detect_heartbeat(beats + restart + end, 1, 250_000) == 380_000
+    # a boot-up before onset is the normal start, not a detection
+    assert campaign.detect_heartbeat([_hb(0, 0)] + beats[1:] + [_hb(400, 5), _hb(500, 5)],
+                                     1, 50_000) is None
