@@ -165,7 +165,7 @@ class Row:
     scenario: str
     target: int | None = None          # joint / node number the detection looks at
     detect: str = "none"               # flag:NAME | heartbeat | tmcl_error | plant_dead | none
-    safe: str = "none"                 # motor_off | run_ended | none
+    safe: str = "none"                 # motor_off | hold | brake | run_ended | none
     recover: str = "none"              # flag_clear | heartbeat | goal | none
     sets: list[str] = field(default_factory=list)
     mode: str = "vramp"
@@ -475,6 +475,9 @@ def evaluate(row: Row, scn: Scenario, script: FaultScript, rec: dict[str, Any]) 
     if row.safe == "motor_off" and n is not None:
         t_safe = motor_off_time(out_dir, n, onset_us * 1e-6)
         safe = t_safe is not None
+    elif row.safe in ("hold", "brake") and n is not None:
+        t_safe = (held_time if row.safe == "hold" else braking_time)(out_dir, n, onset_us * 1e-6)
+        safe = t_safe is not None
     elif row.safe == "heli_landed":
         h = rec.get("heli") or {}
         safe = bool(h.get("landed")) and not h.get("hull_contact", True)
@@ -542,6 +545,43 @@ def motor_off_time(out_dir: Path, joint: int, onset_s: float,
         run = run + 1 if i[k] <= i_off_mA else 0
         if run == 5:
             return float(t[k - 4])
+    return None
+
+
+def held_time(out_dir: Path, joint: int, onset_s: float,
+              qd_max_rad_s: float = 0.05) -> float | None:
+    """Sim time (s) at/after onset from which the joint stands still (|qd| <=
+    qd_max_rad_s) for 5 log rows (the firmware's hold safe state, AP 91 = 2);
+    None if it never does. From the plant's trajectory."""
+    tr = _traj(out_dir)
+    key = f"qd{joint}_rad_s"
+    if tr is None or key not in tr:
+        return None
+    return _first_run(tr["t_s"], abs(tr[key]) <= qd_max_rad_s, onset_s)
+
+
+def braking_time(out_dir: Path, joint: int, onset_s: float,
+                 qd_still_rad_s: float = 0.05) -> float | None:
+    """Sim time (s) at/after onset from which, for 5 log rows, the motor only
+    takes energy out of the joint (torque against the motion, tau * qd <= 0)
+    or the joint stands still: the brake safe state (windings shorted, or a
+    hold); None if never. From the plant's trajectory."""
+    tr = _traj(out_dir)
+    kq, kt = f"qd{joint}_rad_s", f"tau{joint}_Nm"
+    if tr is None or kq not in tr or kt not in tr:
+        return None
+    qd, tau = tr[kq], tr[kt]
+    return _first_run(tr["t_s"], (tau * qd <= 0) | (abs(qd) <= qd_still_rad_s), onset_s)
+
+
+def _first_run(t, ok, onset_s: float, rows: int = 5) -> float | None:
+    run = 0
+    for k in range(len(t)):
+        if t[k] < onset_s:
+            continue
+        run = run + 1 if ok[k] else 0
+        if run == rows:
+            return float(t[k - rows + 1])
     return None
 
 

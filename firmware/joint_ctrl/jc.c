@@ -44,14 +44,17 @@ static void reset_loops(jc_t *s)
     fx_pid_reset(&s->pid_pos);
     fx_pid_reset(&s->pid_vel);
     fx_pid_reset(&s->pid_cur);
+    s->cur_init = true;
     s->i_set_mA = 0;
 }
 
 /* Enter a mode; restart the ramp from the present state so there is no jump. */
 static void set_mode(jc_t *s, jc_mode_t m)
 {
+    s->hold_pending = false; /* a command ends the safe hold's braking phase */
     if (m != s->mode) {
-        if (s->mode == JC_MODE_OFF || s->mode == JC_MODE_CUR || s->mode == JC_MODE_PWM)
+        if (s->mode == JC_MODE_OFF || s->mode == JC_MODE_CUR || s->mode == JC_MODE_PWM ||
+            s->mode == JC_MODE_BRAKE)
             reset_loops(s);
         if (m == JC_MODE_POS || m == JC_MODE_VEL) {
             int32_t v0 = (s->mode == JC_MODE_POS || s->mode == JC_MODE_VEL) ? fx_ramp_vel_rpm(&s->ramp) : s->ap[3];
@@ -66,11 +69,33 @@ static void set_mode(jc_t *s, jc_mode_t m)
 
 static void motor_off(jc_t *s)
 {
+    s->hold_pending = false;
     s->mode = JC_MODE_OFF;
     reset_loops(s);
     s->pwm = 0;
     s->enable = false;
     s->ap[2] = 0;
+}
+
+/* The safe state after a detected fault (AP 91): bridge off, brake, or hold
+ * the present position. Hold needs the encoder: after a sensor fault it is
+ * a brake. A joint that was off stays off (nothing was commanded). */
+static void safe_stop(jc_t *s, bool sensor_fault)
+{
+    int32_t st = s->ap[JC_AP_SAFE_STATE];
+    if (s->mode == JC_MODE_OFF || st == JC_SAFE_OFF) {
+        motor_off(s);
+    } else if (st == JC_SAFE_HOLD && !sensor_fault && s->sensor_ok) {
+        /* brake at AP 6 with the velocity loop (no ramp), then hold where
+         * the joint stopped (run_loops): no swing back to the onset point */
+        set_mode(s, JC_MODE_VEL);
+        s->ap[2] = 0;
+        s->hold_pending = true;
+    } else {
+        reset_loops(s);
+        s->mode = JC_MODE_BRAKE;
+        s->ap[2] = 0;
+    }
 }
 
 static void load_factory(jc_t *s)
@@ -174,6 +199,7 @@ uint8_t jc_set_ap(jc_t *s, uint8_t num, int32_t v)
     case 1: /* set the actual position: re-zero the encoder */
         s->enc_offset = fx_sub_sat_i32(v, s->enc_raw);
         fx_disder_reset(&s->vel_dd);
+        s->vel_gap = true; /* AP 3 held, no jump across the re-zero */
         if (s->mode == JC_MODE_POS) {
             s->ap[0] = v; /* hold where we are instead of jumping */
             fx_ramp_reset(&s->ramp, 0, v);
@@ -277,12 +303,49 @@ static void read_supply(jc_t *s)
     }
 }
 
+/* Encoder plausibility: the back-EMF the bridge sees (V - R i averaged over
+ * the last control period, so L di/dt cancels) says the motor turns faster
+ * than JC_ENC_STUCK_RPM, but the count has not moved for JC_ENC_STUCK_MS:
+ * the encoder is stuck. A joint held against gravity or pushing on a stop
+ * has V = R i (no back-EMF) and is not flagged. Cleared when the count moves. */
+static void check_plausible(jc_t *s, bool ok)
+{
+    int64_t emf_mV = s->emf_n > 0 ? s->emf_acc_mV / s->emf_n : 0;
+    s->emf_acc_mV = 0;
+    s->emf_n = 0;
+    if (s->enc_stuck) {
+        if (!ok || s->enc_raw != s->stuck_pos) {
+            s->enc_stuck = false; /* moving again (or lost: the timeout handles it) */
+            s->stuck_ms = 0;
+            s->stuck_pos = s->enc_raw;
+            fx_disder_reset(&s->vel_dd);
+        }
+        return;
+    }
+    int64_t ke = s->ap[JC_AP_KE];
+    int64_t w_rpm = ke > 0 ? emf_mV * 1000 / ke : 0;
+    if (ok && (w_rpm > JC_ENC_STUCK_RPM || w_rpm < -JC_ENC_STUCK_RPM) && s->enc_raw == s->stuck_pos) {
+        s->stuck_ms++;
+    } else {
+        s->stuck_ms = 0;
+        s->stuck_pos = s->enc_raw;
+    }
+    if (s->stuck_ms >= JC_ENC_STUCK_MS) {
+        s->enc_stuck = true;
+        cnt_inc(s, JC_GP_CNT_ENC_STUCK);
+        s->sensor_ok = false;
+        safe_stop(s, true);
+    }
+}
+
 static void read_sensor(jc_t *s)
 {
     int32_t pos = 0;
     uint8_t hall = 0;
     int rc = s->ops->joint_encoder_read ? s->ops->joint_encoder_read(s->ctx, &pos, &hall) : -HAL_EIO;
     if (rc == 0) {
+        s->enc_new = true;
+        if (s->sensor_lost) fx_disder_reset(&s->vel_dd); /* no velocity across the gap */
         s->enc_raw = pos;
         s->last_sense_us = s->now_us;
         if (!s->have_sensor) fx_disder_reset(&s->vel_dd);
@@ -294,10 +357,12 @@ static void read_sensor(jc_t *s)
     if (!ok && !s->sensor_lost && (s->have_sensor || s->now_us >= JC_SENSOR_TIMEOUT_US)) {
         s->sensor_lost = true;
         cnt_inc(s, JC_GP_CNT_SENSOR_TIMEOUT);
-        motor_off(s);
+        s->sensor_ok = false;
+        safe_stop(s, true);
     }
     if (ok) s->sensor_lost = false;
-    s->sensor_ok = ok;
+    check_plausible(s, ok);
+    s->sensor_ok = ok && !s->enc_stuck;
 }
 
 static void check_timeouts(jc_t *s)
@@ -308,13 +373,13 @@ static void check_timeouts(jc_t *s)
         s->now_us - s->last_cmd_us >= (uint64_t)s->ap[90] * 1000u) {
         s->flags |= JC_F_TIMEOUT;
         cnt_inc(s, JC_GP_CNT_CMD_TIMEOUT);
-        motor_off(s);
+        safe_stop(s, false);
     }
     int32_t hb = s->gp[JC_GP_HOST_HB_MS];
     if (hb > 0 && !(s->flags & JC_F_HOST_HB_LOST) && s->now_us - s->host_hb_us >= (uint64_t)hb * 1500u) {
         s->flags |= JC_F_HOST_HB_LOST | JC_F_TIMEOUT;
         cnt_inc(s, JC_GP_CNT_HOST_HB_TIMEOUT);
-        motor_off(s);
+        safe_stop(s, false);
     }
 }
 
@@ -327,10 +392,31 @@ static int32_t vel_rpm(jc_t *s, int32_t pos)
     return fx_disder_step(&s->vel_dd, pos, 60000, tpr * period_ms);
 }
 
+/* AP 3 once per control period. A period without a new sample holds the
+ * last estimate (a stale count would read as a stop: the velocity loop
+ * would push and the back-EMF window would be wrong); the DisDer restarts
+ * with the next sample. */
+static int32_t update_vel(jc_t *s, int32_t pos)
+{
+    bool fresh = s->enc_new;
+    s->enc_new = false;
+    if (!fresh) {
+        s->vel_gap = true;
+        return s->ap[3];
+    }
+    if (s->vel_gap) {
+        s->vel_gap = false;
+        fx_disder_reset(&s->vel_dd);
+        (void)vel_rpm(s, pos);
+        return s->ap[3];
+    }
+    return vel_rpm(s, pos);
+}
+
 static void run_loops(jc_t *s, int32_t dt_us)
 {
     int32_t pos = act_pos(s);
-    int32_t v = vel_rpm(s, pos);
+    int32_t v = update_vel(s, pos);
     s->ap[3] = v;
     int32_t vmax = s->ap[4];
     int32_t v_set = 0;
@@ -352,6 +438,15 @@ static void run_loops(jc_t *s, int32_t dt_us)
             fx_ramp_reset(&s->ramp, v_set, pos);
         }
         s->ap[2] = v_set; /* the position loop writes the target velocity (AP 2) */
+    } else if (s->mode == JC_MODE_VEL && s->hold_pending) {
+        v_set = 0;
+        fx_ramp_reset(&s->ramp, 0, pos);
+        if (fx_abs_sat_i32(v) <= JC_HOLD_RPM) {
+            s->mode = JC_MODE_POS; /* the velocity PID keeps its state (the load) */
+            s->hold_pending = false;
+            s->ap[0] = pos;
+            fx_pid_reset(&s->pid_pos);
+        }
     } else if (s->mode == JC_MODE_VEL) {
         if (s->ap[146])
             v_set = fx_ramp_vel_step(&s->ramp, s->ap[2], vmax, s->ap[11], dt_us);
@@ -363,7 +458,7 @@ static void run_loops(jc_t *s, int32_t dt_us)
 
     /* Soft limits (AP 60..62): moving outward beyond a limit in velocity,
      * current or PWM mode switches to position mode holding the limit. */
-    if (s->ap[60] && s->mode != JC_MODE_POS) {
+    if (s->ap[60] && (s->mode == JC_MODE_VEL || s->mode == JC_MODE_CUR || s->mode == JC_MODE_PWM)) {
         int32_t dir = s->mode == JC_MODE_VEL ? v_set : (s->mode == JC_MODE_CUR ? s->ap[155] : s->ap[154]);
         bool out_hi = pos > s->ap[62] && dir > 0, out_lo = pos < s->ap[61] && dir < 0;
         if (out_hi || out_lo) {
@@ -432,7 +527,7 @@ void jc_step_control(jc_t *s, uint64_t now_us)
         if (!s->sensor_ok) reset_loops(s);
         if (s->mode != JC_MODE_OFF && s->sensor_ok) run_loops(s, (int32_t)(dt > 100000u ? 100000u : dt));
         else {
-            s->ap[3] = vel_rpm(s, act_pos(s));
+            s->ap[3] = update_vel(s, act_pos(s));
             s->i_set_mA = 0;
         }
         fx_i2t_step(&s->i2t, s->ap[150], period_us, s->ap[25], s->ap[26]);
@@ -443,33 +538,85 @@ void jc_step_control(jc_t *s, uint64_t now_us)
     jc_tmcl_send_cyclic(s);
 }
 
+/* Phase voltage (mV) -> PWM counts at the measured supply, saturated. */
+static int32_t mv_to_pwm(const jc_t *s, int64_t mV)
+{
+    int64_t sup_cV = s->ap[151] > 100 ? s->ap[151] : 100;
+    return fx_sat_i32(mV * JC_PWM_FULL / (sup_cV * 10));
+}
+
+static int64_t pwm_to_mv(const jc_t *s, int32_t pwm)
+{
+    return (int64_t)pwm * s->ap[151] * 10 / JC_PWM_FULL;
+}
+
 void jc_step_current(jc_t *s)
 {
     int32_t i = 0;
     if (s->ops->joint_current_read && s->ops->joint_current_read(s->ctx, &i) == 0) s->ap[150] = i;
+    /* back-EMF seen by the bridge: the last applied voltage minus R i */
+    if (s->enable) {
+        s->emf_acc_mV += pwm_to_mv(s, s->pwm) - (int64_t)s->ap[240] * s->ap[150] / 1000;
+        s->emf_n++;
+    }
     int32_t div = s->ap[134] < 1 ? 1 : s->ap[134];
     if (++s->cur_div < div) return;
     s->cur_div = 0;
 
     int32_t pwm_lim = s->ap[5];
+    int32_t i_lim = s->ap[6];
+    int32_t i_abs = fx_abs_sat_i32(s->ap[150]);
     int32_t pwm = 0;
     bool en = true;
-    bool oc = fx_abs_sat_i32(s->ap[150]) > s->ap[6] + s->ap[6] / 4; /* 125 % of AP 6 */
+    /* Fast overcurrent cut: above AP 6 + 1/16 the bridge opens for this step
+     * (the current then decays through the diodes), status bit 0. */
+    bool oc = i_abs > i_lim + i_lim / 16;
     if (oc && !(s->flags & JC_F_OVERCURRENT)) cnt_inc(s, JC_GP_CNT_OVERCURRENT);
     if (oc) s->flags |= JC_F_OVERCURRENT;
     else s->flags &= ~JC_F_OVERCURRENT;
 
-    if (s->mode == JC_MODE_OFF || !s->sensor_ok) {
+    /* PWM window that keeps the predicted current (V - Ke w) / R within
+     * AP 6, from the encoder velocity: a bridge enabled on a moving joint
+     * cannot drive more than AP 6 against (or with) the back-EMF. */
+    bool vel_ok = s->sensor_ok && s->ap[JC_AP_KE] > 0;
+    int32_t emf_pwm = 0, lo = -pwm_lim, hi = pwm_lim;
+    if (vel_ok) {
+        emf_pwm = mv_to_pwm(s, (int64_t)s->ap[JC_AP_KE] * s->ap[3] / 1000);
+        int32_t band = mv_to_pwm(s, (int64_t)s->ap[240] * i_lim / 1000);
+        lo = fx_clip_i32(fx_sub_sat_i32(emf_pwm, band), -pwm_lim, pwm_lim);
+        hi = fx_clip_i32(fx_add_sat_i32(emf_pwm, band), -pwm_lim, pwm_lim);
+        if (emf_pwm - band > pwm_lim || emf_pwm + band < -pwm_lim) en = false; /* faster than the supply can hold */
+    }
+
+    jc_mode_t m = s->mode;
+    if (m != JC_MODE_OFF && !s->sensor_ok)
+        m = s->ap[JC_AP_SAFE_STATE] >= JC_SAFE_BRAKE && s->have_sensor ? JC_MODE_BRAKE : JC_MODE_OFF; /* never sensed: off */
+    if (m == JC_MODE_OFF) {
         en = false;
         fx_pid_reset(&s->pid_cur);
-    } else if (s->mode == JC_MODE_PWM) {
-        pwm = fx_clip_i32(s->ap[154], -pwm_lim, pwm_lim);
+        s->cur_init = true;
+    } else if (m == JC_MODE_BRAKE || s->i2t.flag) {
+        /* Windings shorted (V = 0), the PWM window bounds the current. With
+         * no velocity: short while |I| <= AP 6 / 2, open above (a chopper:
+         * the current rises up to ~1 A per 50 us step at 13 V back-EMF). */
+        pwm = fx_clip_i32(0, lo, hi);
+        if (!vel_ok && i_abs > i_lim / 2) en = false;
+        fx_pid_reset(&s->pid_cur);
+        s->cur_init = true;
+    } else if (m == JC_MODE_PWM) {
+        pwm = fx_clip_i32(s->ap[154], lo, hi);
     } else {
         fx_pid_gains_t g = {s->ap[172], s->ap[173], s->ap[174], s->ap[175]};
-        int32_t e = fx_pid_error_i32(s->i_set_mA, s->ap[6], s->ap[150]);
-        pwm = fx_pid_step_i32(&s->pid_cur, &g, e, pwm_lim, JC_CURRENT_I_DIV);
+        if (s->cur_init) {
+            /* bumpless start: the I-term begins at the back-EMF */
+            s->cur_init = false;
+            if (g.i > 0) s->pid_cur.esum = (int64_t)fx_clip_i32(emf_pwm, lo, hi) * JC_CURRENT_I_DIV / g.i;
+        }
+        int32_t e = fx_pid_error_i32(s->i_set_mA, i_lim, s->ap[150]);
+        pwm = fx_clip_i32(fx_pid_step_i32(&s->pid_cur, &g, e, pwm_lim, JC_CURRENT_I_DIV), lo, hi);
     }
-    if (s->i2t.flag || oc) pwm = 0; /* I2t: PWM forced to 0, mode kept */
+    if (oc) en = false;
+    if (!en) pwm = 0;
     s->pwm = pwm;
     s->enable = en;
     /* AP 157 supply current: the winding current scaled by the duty (mA). */

@@ -71,10 +71,11 @@
 #define JC_GP_CNT_OVERCURRENT 213
 #define JC_GP_CNT_PD_IN 214
 #define JC_GP_CNT_SOFT_LIMIT 215 /* soft-limit stops (AP 60..62) */
+#define JC_GP_CNT_ENC_STUCK 216  /* encoder implausible (back-EMF without counts) */
 #define JC_GP_HB_PERIOD_MS 220   /* heartbeat producer, 0 = off */
 #define JC_GP_HOST_HB_MS 221     /* host heartbeat consumer, 0 = off; timeout 1.5x */
 #define JC_GP_CNT_FIRST 201
-#define JC_GP_CNT_LAST 215
+#define JC_GP_CNT_LAST 216
 
 /* TMCL status codes. */
 #define JC_ST_OK 100
@@ -92,12 +93,28 @@
 #define JC_CURRENT_I_DIV 65536     /* current-loop K: the 1630 fw 2.x value */
 #define JC_VEL_WINDOW_MS 2         /* DisDer window for the actual velocity */
 
+/* AP 91 (ours): the safe state a detected fault leaves the joint in. */
+#define JC_AP_SAFE_STATE 91
+#define JC_SAFE_OFF 0   /* bridge off, the joint free-wheels (the real board) */
+#define JC_SAFE_BRAKE 1 /* windings shorted (bridge on, V = 0), current limited to AP 6 */
+#define JC_SAFE_HOLD 2  /* hold the position; brake when the encoder is not valid */
+/* AP 92 (ours): back-EMF constant, uV/rpm (Kt 33.5 mNm/A = 3508 uV/rpm); 0 =
+ * no back-EMF bound on the PWM. */
+#define JC_AP_KE 92
+#define JC_HOLD_RPM 30 /* safe hold: position held from below this speed */
+/* Encoder plausibility: a back-EMF (V - R i, averaged over a control period)
+ * worth more than JC_ENC_STUCK_RPM while the count has not moved for
+ * JC_ENC_STUCK_MS -> encoder error (bit 6), the sensor-loss safe state. */
+#define JC_ENC_STUCK_RPM 500
+#define JC_ENC_STUCK_MS 20
+
 typedef enum jc_mode {
     JC_MODE_OFF = 0, /* bridge disabled (fault stop, boot) */
     JC_MODE_POS,
     JC_MODE_VEL,
     JC_MODE_CUR,
     JC_MODE_PWM,
+    JC_MODE_BRAKE, /* safe state: windings shorted, current limited to AP 6 */
 } jc_mode_t;
 
 typedef struct jc_cfg {
@@ -142,6 +159,17 @@ typedef struct jc {
     uint64_t host_hb_us;  /* last host heartbeat (or enable time) */
     uint16_t cur_div;
     bool pd_pending;
+
+    bool cur_init;        /* next current step: start the PID at the back-EMF */
+    bool bridge_prev;     /* bridge enabled in the last current step */
+    int64_t emf_acc_mV;   /* sum of V - R i over the current steps of a period */
+    int32_t emf_n;
+    int32_t stuck_ms;     /* ms the count has not moved with a back-EMF present */
+    int32_t stuck_pos;
+    bool enc_stuck;       /* encoder implausible until the count moves again */
+    bool enc_new;         /* a new encoder sample since the last control period */
+    bool vel_gap;         /* a period without one: velocity held, DisDer restarts */
+    bool hold_pending;    /* safe hold: braking with v_set 0, then hold the position */
 
     jc_store_t store;
 } jc_t;

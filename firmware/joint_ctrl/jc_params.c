@@ -41,6 +41,11 @@ static const jc_param_desc_t ap_tab[] = {
     {61, RWS, -JC_POS_RANGE_TICKS, JC_POS_RANGE_TICKS, {-580000, -260000, -320000, -155000, -255000}},
     {62, RWS, -JC_POS_RANGE_TICKS, JC_POS_RANGE_TICKS, {-1000, -1000, -1000, -1000, -5000}},
     {90, RWS, 0, 65535, ALL(100)},
+    /* 91, 92 (ours): safe state (0 off, 1 brake, 2 hold; factory hold, not
+     * the real board's bridge-off) and the back-EMF constant in uV/rpm
+     * (Kt * 2 pi / 60: 33.5 / 51 / 49 mNm/A, reference section 4). */
+    {91, RWS, 0, 2, ALL(2)},
+    {92, RWS, 0, 100000, {3508, 3508, 3508, 5341, 5131}},
     {130, RWS, 0, 65535, {200, 200, 200, 200, 50}},
     {131, RWS, 0, 65535, ALL(0)},
     {132, RWS, 0, 65535, ALL(0)},
@@ -116,6 +121,7 @@ static const jc_param_desc_t gp_tab[] = {
     {213, RW | JC_P_LIVE, 0, 0, ALL(0)},
     {214, RW | JC_P_LIVE, 0, 0, ALL(0)},
     {215, RW | JC_P_LIVE, 0, 0, ALL(0)},
+    {216, RW | JC_P_LIVE, 0, 0, ALL(0)},
     {220, RWS, 0, 65535, ALL(100)},
     {221, RWS, 0, 65535, ALL(0)},
 };

@@ -139,7 +139,8 @@ def test_hello_ack_and_stop(plant):
 
 def test_sensor_timeout_exact_tick(plant):
     pl, _ = plant
-    for _ in range(20):
+    assert reply(pl.tick(frames=[tmcl(5, 91, 0, 0)]))[0] == 100  # safe state: bridge off
+    for _ in range(19):
         pl.tick()
     f = pl.tick(frames=[tmcl(1, 0, 0, 300)])  # ROR 300 before TICK 20
     assert reply(f) == (100, 300)
@@ -160,7 +161,8 @@ def test_sensor_timeout_exact_tick(plant):
 
 def test_command_timeout_exact_tick(plant):
     pl, _ = plant
-    for _ in range(100):
+    assert reply(pl.tick(frames=[tmcl(5, 91, 0, 0)]))[0] == 100  # safe state: bridge off
+    for _ in range(99):
         pl.tick()
     pd = can.Message(
         arbitration_id=0x100 + JOINT, data=struct.pack("<iB", 300, 2), is_extended_id=False
@@ -183,6 +185,7 @@ def test_command_timeout_exact_tick(plant):
 def test_host_heartbeat_timeout_exact_tick(plant):
     pl, _ = plant
     assert reply(pl.tick(frames=[tmcl(9, 221, 0, 100)]))[0] == 100  # tick 0: armed at t = 0
+    assert reply(pl.tick(frames=[tmcl(5, 91, 0, 0)]))[0] == 100  # safe state: bridge off
     assert reply(pl.tick(frames=[tmcl(1, 0, 0, 200)]))[0] == 100
     hb = can.Message(arbitration_id=0x77F, data=b"\x05", is_extended_id=False)
     en = {}
@@ -193,6 +196,24 @@ def test_host_heartbeat_timeout_exact_tick(plant):
     st, flags = reply(pl.tick(frames=[tmcl(6, 156)]))
     assert flags & (1 << 18) and flags & (1 << 16)
     assert reply(pl.tick(frames=[tmcl(10, 210)])) == (100, 1)
+
+
+def test_command_timeout_factory_hold(plant):
+    """Factory AP 91 = 2: the command timeout at the same tick flags bit 16 but
+    keeps the bridge on (hold: velocity 0, then the position), bit 13 clear."""
+    pl, _ = plant
+    assert reply(pl.tick(frames=[tmcl(6, 91)])) == (100, 2)
+    for _ in range(99):
+        pl.tick()
+    pd = can.Message(
+        arbitration_id=0x100 + JOINT, data=struct.pack("<iB", 300, 2), is_extended_id=False
+    )
+    pl.tick(frames=[pd])
+    en = {k: drive(pl.tick(sense=(0, 0)))[3] for k in range(101, 230)}
+    assert all(en[k] == 1 for k in range(101, 230)), [k for k in en if not en[k]][:3]
+    st, flags = reply(pl.tick(frames=[tmcl(6, 156)]))
+    assert flags & (1 << 16) and not flags & (1 << 13) and flags & (1 << 10), hex(flags)
+    assert reply(pl.tick(frames=[tmcl(10, 208)])) == (100, 1)
 
 
 def test_board_model_current_and_back_emf(plant):
@@ -207,8 +228,10 @@ def test_board_model_current_and_back_emf(plant):
         f = pl.tick()
     i, pwm, mv, en = drive(f)
     assert en == 1 and abs(i - 1000) <= 10 and abs(mv - 978) <= 30, (i, mv)
-    for _ in range(600):  # the current PI's integrator takes the back-EMF step slowly
-        f = pl.tick(sense=(0, 1000))
+    for k in range(600):  # the current PI's integrator takes the back-EMF step slowly
+        # a count that moves with the reported speed (1000 rpm = 66.7 ticks/ms):
+        # the PWM window and the encoder plausibility check use it
+        f = pl.tick(sense=(k * 200 // 3, 1000))
     i, pwm, mv, en = drive(f)
     emf = 0.0335 * 1000 * 2 * 3.141592653589793 / 60 * 1000
     assert abs(i - 1000) <= 10 and abs(mv - (978 + emf)) <= 40, (i, mv, emf)

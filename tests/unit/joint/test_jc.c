@@ -244,6 +244,102 @@ static void test_value_ranges(void)
     CHECK(vr == 1500 && abs(v - 1500) <= 30, "clipped to AP 4: ramp %d actual %d", vr, v);
 }
 
+/* Peak |winding current| (mA) over ms milliseconds, optionally with a
+ * constant load torque on the motor (a falling arm). */
+static double run_peak_ms(int ms, double load_Nm)
+{
+    double peak = 0;
+    for (int t = 0; t < ms; t++) {
+        K.now_us += 1000;
+        jc_step_control(&J, K.now_us);
+        for (int k = 0; k < 20; k++) {
+            jc_step_current(&J);
+            K.board.speed_rpm = K.w_rad_s * 60.0 / (2.0 * M_PI);
+            jbm_step(&K.board, K.pwm, HAL_JOINT_PWM_FULL, K.enable, 50e-6);
+            if (fabs(K.board.i_A) * 1000 > peak) peak = fabs(K.board.i_A) * 1000;
+            double tau = K.kt * K.board.i_A - K.b_Nms * K.w_rad_s + load_Nm;
+            K.w_rad_s += tau / K.j_kgm2 * 50e-6;
+            K.theta_rad += K.w_rad_s * 50e-6;
+        }
+    }
+    return peak;
+}
+
+/* The bridge re-enabled on a joint spinning at 5000 rpm (back-EMF 17.5 V:
+ * 17.9 A through the shorted winding) holds AP 6 in every mode: the PWM
+ * window from the back-EMF estimate, the I-term started at the back-EMF,
+ * the fast cut above AP 6 + 1/16. Also the brake (AP 91 = 1) and the brake
+ * without an encoder (chopper at 3/4 AP 6). */
+static void test_reenable_moving(void)
+{
+    for (int c = 0; c < 6; c++) {
+        setup(2, false);
+        K.j_kgm2 = 5e-4; /* heavier: the joint keeps its speed for a while */
+        run_ms(20);
+        hal_can_frame_t pd = {.id = 0x102, .dlc = 5, .data = {0x2c, 0x01, 0, 0, 2}}; /* 300 rpm */
+        if (c == 4) CHECK(tmcl(JC_TMCL_SAP, JC_AP_SAFE_STATE, 0, JC_SAFE_BRAKE, NULL) == 100, "AP 91 = 1");
+        jc_on_frame(&J, &pd);
+        run_ms(50);
+        double load = 0.03; /* Nm at the motor, towards + */
+        if (c >= 3) {
+            /* at 4000 rpm (reached) when the command stops */
+            K.j_kgm2 = 1e-4;
+            hal_can_frame_t fast = {.id = 0x102, .dlc = 5, .data = {0xa0, 0x0f, 0, 0, 2}};
+            for (int t = 0; t < 25; t++) {
+                jc_on_frame(&J, &fast);
+                run_peak_ms(90, load); /* inside AP 90 */
+            }
+            CHECK(abs(gap(3) - 4000) < 60, "at speed: %d rpm", gap(3));
+            pd = fast;
+        }
+        CHECK(tmcl(JC_TMCL_SAP, 90, 0, 20, NULL) == 100, "AP 90 = 20 ms");
+        jc_on_frame(&J, &pd);
+        if (c < 3) K.w_rad_s = 5000.0 * 2 * M_PI / 60; /* pushed by the load while off */
+        double peak;
+        const char *what;
+        if (c == 0) {
+            what = "5000 rpm, bridge off, re-enabled in velocity mode";
+            CHECK(tmcl(JC_TMCL_SAP, JC_AP_SAFE_STATE, 0, JC_SAFE_OFF, NULL) == 100, "AP 91 = 0");
+            run_ms(30); /* command timeout: bridge off, the joint runs on */
+            CHECK(!K.enable, "off");
+            jc_on_frame(&J, &pd);
+            peak = run_peak_ms(300, load);
+        } else if (c == 1) {
+            what = "5000 rpm, bridge off, re-enabled in position mode";
+            CHECK(tmcl(JC_TMCL_SAP, JC_AP_SAFE_STATE, 0, JC_SAFE_OFF, NULL) == 100, "AP 91 = 0");
+            run_ms(30);
+            CHECK(tmcl(JC_TMCL_MVP, 1, 0, 0, NULL) == 100, "MVP");
+            peak = run_peak_ms(300, load);
+        } else if (c == 2) {
+            what = "5000 rpm, bridge off, re-enabled in current mode -5 A";
+            CHECK(tmcl(JC_TMCL_SAP, JC_AP_SAFE_STATE, 0, JC_SAFE_OFF, NULL) == 100, "AP 91 = 0");
+            run_ms(30);
+            CHECK(tmcl(JC_TMCL_SAP, 155, 0, -5000, NULL) == 100, "SAP 155");
+            peak = run_peak_ms(300, load);
+        } else if (c == 3) {
+            what = "4000 rpm, command timeout: hold (AP 91 = 2)";
+            peak = run_peak_ms(1000, load);
+            /* stopped at AP 6 (~0.26 s), then held where it stopped */
+            CHECK(J.mode == JC_MODE_POS && abs(gap(1) - gap(0)) < 1500, "held: %d, target %d", gap(1), gap(0));
+        } else if (c == 4) {
+            what = "4000 rpm, command timeout: brake (AP 91 = 1)";
+            peak = run_peak_ms(500, load);
+            peak = fmax(peak, run_peak_ms(500, load));
+            /* terminal speed: load = Kt^2 w / R (shorted winding) */
+            double w_t = load * 0.978 / (K.kt * K.kt);
+            CHECK(J.mode == JC_MODE_BRAKE && fabs(K.w_rad_s - w_t) < 0.1 * w_t, "brake: %g rad/s, terminal %g",
+                  K.w_rad_s, w_t);
+        } else {
+            what = "4000 rpm, command timeout, no encoder: brake";
+            K.sensor_on = false;
+            peak = run_peak_ms(500, load);
+            CHECK(J.mode == JC_MODE_BRAKE && K.w_rad_s < 0.5 * 4000 * 2 * M_PI / 60, "brake: %g rad/s", K.w_rad_s);
+        }
+        printf("%s: peak %.0f mA (AP 6 = %d)\n", what, peak, J.ap[6]);
+        CHECK(peak <= 1.1 * J.ap[6], "%s: peak %.0f mA > 1.1 x AP 6 %d", what, peak, J.ap[6]);
+    }
+}
+
 /* Slower loop periods: AP 133 = 2 ms, AP 134 = 2 x 50 us still track. */
 static void test_loop_periods(void)
 {
@@ -335,11 +431,29 @@ static void test_sensor_timeout(void)
     CHECK(K.enable, "running");
     K.sensor_on = false;
     run_ms(9);
-    CHECK(K.enable, "still running at 9 ms");
+    CHECK(K.enable && J.mode == JC_MODE_VEL, "still running at 9 ms");
     run_ms(2);
-    CHECK(!K.enable && (J.flags & JC_F_ENCODER_ERR), "stopped, flags %x", J.flags);
+    /* factory AP 91 = 2 (hold) falls back to the brake without an encoder */
+    CHECK(J.mode == JC_MODE_BRAKE && (J.flags & JC_F_ENCODER_ERR) && !(J.flags & JC_F_FREERUNNING),
+          "brake, flags %x", J.flags);
     int32_t v;
     CHECK(tmcl(JC_TMCL_GGP, JC_GP_CNT_SENSOR_TIMEOUT, 0, 0, &v) == 100 && v == 1, "counter %d", v);
+    double w0 = K.w_rad_s;
+    run_ms(100);
+    CHECK(fabs(K.w_rad_s) < 0.2 * fabs(w0) && fabs(K.board.i_A) * 1000 <= J.ap[6], "braked: %g -> %g rad/s",
+          w0, K.w_rad_s);
+    K.sensor_on = true;
+    run_ms(5);
+    CHECK(J.mode == JC_MODE_BRAKE && !(J.flags & JC_F_ENCODER_ERR), "brakes until commanded");
+    /* AP 91 = 0: bridge off, as the real board */
+    setup(1, false);
+    run_ms(20);
+    CHECK(tmcl(JC_TMCL_SAP, JC_AP_SAFE_STATE, 0, JC_SAFE_OFF, NULL) == 100, "AP 91 = 0");
+    CHECK(tmcl(JC_TMCL_ROR, 0, 0, 300, NULL) == 100, "ROR");
+    run_ms(200);
+    K.sensor_on = false;
+    run_ms(11);
+    CHECK(!K.enable && (J.flags & JC_F_ENCODER_ERR) && (J.flags & JC_F_FREERUNNING), "off, flags %x", J.flags);
     K.sensor_on = true;
     run_ms(5);
     CHECK(!K.enable && !(J.flags & JC_F_ENCODER_ERR), "stays off until commanded");
@@ -355,7 +469,16 @@ static void test_cmd_timeout(void)
     run_ms(99);
     CHECK(K.enable && !(J.flags & JC_F_TIMEOUT), "running before AP 90");
     run_ms(2);
-    CHECK(!K.enable && (J.flags & JC_F_TIMEOUT), "timeout flags %x", J.flags);
+    /* factory safe state: hold where it is (AP 91 = 2) */
+    int32_t p_stop = gap(1);
+    CHECK(K.enable && (J.flags & JC_F_TIMEOUT) && J.mode == JC_MODE_VEL && J.hold_pending && gap(2) == 0,
+          "timeout flags %x mode %d", J.flags, J.mode);
+    run_ms(300);
+    int32_t p_held = gap(1);
+    CHECK(J.mode == JC_MODE_POS && abs(gap(3)) <= 15 && abs(p_held - p_stop) < 200 && abs(gap(0) - p_held) <= 40,
+          "held: %d -> %d", p_stop, p_held);
+    run_ms(300);
+    CHECK(abs(gap(1) - p_held) <= 5, "still held: %d", gap(1));
     CHECK(tmcl(JC_TMCL_SAP, 158, 0, 1, NULL) == 100, "SAP 158");
     run_ms(1);
     CHECK(!(J.flags & JC_F_TIMEOUT), "cleared");
@@ -372,7 +495,17 @@ static void test_cmd_timeout(void)
     run_ms(149);
     CHECK(K.enable, "before 1.5x");
     run_ms(2);
-    CHECK(!K.enable && (J.flags & JC_F_HOST_HB_LOST) && (J.flags & JC_F_TIMEOUT), "hb lost %x", J.flags);
+    CHECK(K.enable && J.hold_pending && (J.flags & JC_F_HOST_HB_LOST) && (J.flags & JC_F_TIMEOUT),
+          "hb lost %x", J.flags);
+    /* AP 91 = 1: brake; 0: bridge off */
+    for (int st = 1; st >= 0; st--) {
+        setup(1, false);
+        CHECK(tmcl(JC_TMCL_SAP, JC_AP_SAFE_STATE, 0, st, NULL) == 100, "AP 91");
+        jc_on_frame(&J, &pd);
+        run_ms(101);
+        CHECK((J.flags & JC_F_TIMEOUT) && J.mode == (st ? JC_MODE_BRAKE : JC_MODE_OFF) && K.enable == (st == 1),
+              "safe state %d: mode %d", st, J.mode);
+    }
 }
 
 static void test_i2t(void)
@@ -505,6 +638,7 @@ static void test_pd_and_heartbeat(void)
     K.ntx = 0;
     run_ms(1);
     CHECK(K.ntx == 1 && K.tx[0].id == 0x703 && K.tx[0].data[0] == 0, "boot-up heartbeat");
+    CHECK(tmcl(JC_TMCL_SAP, 90, 0, 0, NULL) == 100, "no command timeout");
     hal_can_frame_t pd = {.id = 0x103, .dlc = 5, .data = {0x10, 0x27, 0, 0, 1}}; /* pos 10000 */
     jc_on_frame(&J, &pd);
     K.ntx = 0;
@@ -589,6 +723,7 @@ int main(void)
     test_current_pwm_modes();
     test_sensor_timeout();
     test_cmd_timeout();
+    test_reenable_moving();
     test_i2t();
     test_malformed();
     test_store();
