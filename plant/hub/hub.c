@@ -45,6 +45,7 @@
 #define HUB_FLT_PORT_STATE(fl, t, p) flt_port_state(fl, t, p)
 #define HUB_FLT_GAIN(fl, t, n, c) flt_actuator_gain(fl, t, n, c)
 #define HUB_FLT_REPORT(fl, f) flt_report(fl, f)
+#define HUB_FLT_COUNTERS(fl, p, t, r) flt_port_counters(fl, p, t, r)
 #else
 /* faults.c not built yet: only the NULL (no rules) path exists. */
 #define HUB_FLT_FILTER(fl, t, p, in, out, d, m) ((void)(fl), (void)(t), (void)(p), -ENOSYS)
@@ -52,7 +53,17 @@
 #define HUB_FLT_PORT_STATE(fl, t, p) 0u
 #define HUB_FLT_GAIN(fl, t, n, c) 1.0
 #define HUB_FLT_REPORT(fl, f) ((void)(fl), (void)(f))
+#define HUB_FLT_COUNTERS(fl, p, t, r) ((void)(fl), (void)(p), *(t) = 0, *(r) = 0, 0)
 #endif
+
+/* SocketCAN error frame classes and controller bits (linux/can/error.h):
+ * what a node's controller reports when it changes error state. */
+#define HUB_ERR_CRTL 0x004u
+#define HUB_ERR_BUSOFF 0x040u
+#define HUB_ERR_RESTARTED 0x100u
+#define HUB_ERR_CNT 0x200u           /* data[6] TEC, data[7] REC */
+#define HUB_ERR_CRTL_TX_PASSIVE 0x20u
+#define HUB_ERR_CRTL_ACTIVE 0x40u
 
 typedef struct hub_entry {
     hal_can_frame_t f;
@@ -95,6 +106,8 @@ typedef struct hub_port {
     uint64_t ticks_sent, acks, stale_acks, ack_count_mismatch;
     uint64_t io_down, io_up, app_in, app_out, dropped_mute, rx_overflow, tx_errors;
     uint64_t late_hello;
+    uint32_t err_state;  /* FLT_PORT_ERR_PASSIVE / _BUS_OFF as last reported */
+    uint64_t error_frames;
     bool gone;           /* restartable participant exited: not ticked until SIM_HELLO */
     uint64_t exits, rejoins;
 } hub_port_t;
@@ -790,9 +803,11 @@ static void write_summary(uint64_t ticks)
                 ", \"dropped_mute\": %" PRIu64 ", \"rx_overflow\": %" PRIu64
                 ", \"stale_acks\": %" PRIu64 ", \"ack_count_mismatch\": %" PRIu64
                 ", \"tx_errors\": %" PRIu64 ", \"rx_invalid\": %" PRIu64
-                ", \"exits\": %" PRIu64 ", \"rejoins\": %" PRIu64 ", \"gone_at_end\": %s}",
+                ", \"exits\": %" PRIu64 ", \"rejoins\": %" PRIu64 ", \"gone_at_end\": %s"
+                ", \"error_frames\": %" PRIu64 "}",
                 p->dropped_mute, p->rx_overflow, p->stale_acks, p->ack_count_mismatch,
-                p->tx_errors, st.rx_invalid, p->exits, p->rejoins, p->gone ? "true" : "false");
+                p->tx_errors, st.rx_invalid, p->exits, p->rejoins, p->gone ? "true" : "false",
+                p->error_frames);
     }
     fprintf(f, "\n  ]");
     if (c->flt) {
@@ -1080,6 +1095,41 @@ static int pace(uint64_t k, uint64_t t0_ns)
     return hub_signal ? (H.end_reason = "signal", HUB_EXIT_SIGNAL) : 0;
 }
 
+/* A port whose error state the fault engine changed: a SocketCAN error
+ * frame on the monitor (the node's controller reporting it; candump on vcan,
+ * python-can is_error_frame): error-passive = CRTL + TX_PASSIVE, bus-off =
+ * BUSOFF, back to error-active = CRTL + ACTIVE (+ RESTARTED after bus-off);
+ * CNT with TEC/REC in data[6..7]; data[5] (controller-specific) = the port. */
+static void error_frames(void)
+{
+    const uint32_t es = FLT_PORT_ERR_PASSIVE | FLT_PORT_BUS_OFF;
+    for (int i = 1; i < H.n_ports; i++) {
+        hub_port_t *p = &H.ports[i];
+        uint32_t now = p->state & es, was = p->err_state;
+        if (now == was) {
+            continue;
+        }
+        p->err_state = now;
+        hal_can_frame_t f = {.id = HAL_CAN_ERR_FLAG | HUB_ERR_CNT, .dlc = 8};
+        if (now & FLT_PORT_BUS_OFF) {
+            f.id |= HUB_ERR_BUSOFF;
+        } else if (now & FLT_PORT_ERR_PASSIVE) {
+            f.id |= HUB_ERR_CRTL;
+            f.data[1] = HUB_ERR_CRTL_TX_PASSIVE;
+        } else {
+            f.id |= HUB_ERR_CRTL | ((was & FLT_PORT_BUS_OFF) ? HUB_ERR_RESTARTED : 0u);
+            f.data[1] = HUB_ERR_CRTL_ACTIVE;
+        }
+        int tec = 0, rec = 0;
+        (void)HUB_FLT_COUNTERS(H.cfg->flt, i, &tec, &rec);
+        f.data[5] = (uint8_t)i;
+        f.data[6] = (uint8_t)(tec > 255 ? 255 : (tec < 0 ? 0 : tec));
+        f.data[7] = (uint8_t)(rec > 255 ? 255 : (rec < 0 ? 0 : rec));
+        port_put(&H.ports[0], &f);
+        p->error_frames++;
+    }
+}
+
 static void inject(uint64_t k)
 {
     if (H.cfg->flt == NULL) {
@@ -1163,6 +1213,7 @@ int hub_run(const hub_cfg_t *cfg)
         for (int i = 0; i < H.n_ports; i++) {
             H.ports[i].state = cfg->flt ? HUB_FLT_PORT_STATE(cfg->flt, k, i) : 0u;
         }
+        error_frames();
         inject(k);
         route(k);
         int n_due = send_ticks(k, lockstep);

@@ -624,3 +624,42 @@ def test_restart_progress_bad_input(bin_path, procs, run_base, tmp_path, args, m
     p = plant(bin_path, procs, run_base, ["j1:echo:1:1"], tmp_path, *args)
     rc, err = finish(p)
     assert rc == 2 and err.startswith(f"plant: error: {msg}") and err.count("\n") == 1, err
+
+
+def test_error_state_changes_are_error_frames_on_monitor(bin_path, procs, run_base, tmp_path):
+    """The fault engine's error states reach the monitor as SocketCAN error
+    frames (linux/can/error.h): error-passive CRTL/TX_PASSIVE, bus-off BUSOFF,
+    back to error-active CRTL/ACTIVE (+ RESTARTED after bus-off); CNT with
+    TEC in data[6]; data[5] = the port."""
+    from hil_bridge.faults import FaultScript
+
+    script = FaultScript.build([
+        {"class": "error_state", "node": "j2", "state": "bus_off", "at_ms": 20,
+         "duration_ms": 40},
+        {"class": "error_state", "node": "j1", "state": "error_passive", "at_ms": 100,
+         "duration_ms": 50},
+    ], seed=1)
+    rules = script.write_rules(tmp_path / "rules.flt", ports={"j1": 1, "j2": 2})
+    mon = Monitor(derive_channel(run_base, 0))
+    mon.start()
+    echo(bin_path, procs, run_base, 1, 1, "--app-id", "0x101")
+    echo(bin_path, procs, run_base, 2, 2, "--app-id", "0x102")
+    p = plant(bin_path, procs, run_base, ["j1:echo:1:1", "j2:echo:2:1"], tmp_path,
+              "--faults", str(rules), duration=0.3)
+    rc, err = finish(p)
+    mon.done.set()
+    mon.join(WAIT_S)
+    assert rc == 0, err
+    errs = [(m.arbitration_id, m.data[1], m.data[5], m.data[6]) for m in mon.frames
+            if m.is_error_frame]
+    CRTL, BUSOFF, RESTARTED, CNT = 0x004, 0x040, 0x100, 0x200
+    j2 = [e for e in errs if e[2] == 2]
+    j1 = [e for e in errs if e[2] == 1]
+    assert [e[:3] for e in j2] == [(CNT | CRTL, 0x20, 2), (CNT | BUSOFF, 0, 2),
+                                   (CNT | CRTL | RESTARTED, 0x40, 2)], errs
+    assert j2[0][3] >= 128 and j2[1][3] == 255 and j2[2][3] == 0
+    assert [e[:3] for e in j1] == [(CNT | CRTL, 0x20, 1), (CNT | CRTL, 0x40, 1)], errs
+    assert j1[0][3] >= 128 and j1[1][3] < 128
+    assert all(m.dlc == 8 for m in mon.frames if m.is_error_frame)
+    s = summary(tmp_path)
+    assert (port(s, "j1")["error_frames"], port(s, "j2")["error_frames"]) == (2, 3)
