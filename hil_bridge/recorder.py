@@ -21,10 +21,17 @@ import can
 from hil_bridge.errors import ConfigError
 
 
-def read_candump(path: Path) -> Iterator[can.Message]:
-    """Frames of a candump ``-l`` log (``(sec.usec) CHANNEL ID#DATA``)."""
+def read_candump(path: Path, channels: dict[str, int] | None = None) -> Iterator[can.Message]:
+    """Frames of a candump ``-l`` log (``(sec.usec) CHANNEL ID#DATA``).
+
+    :param channels: port name -> channel number (ASC/BLF channels are numbers;
+        without it python-can derives one from the name's digits).
+    """
     with can.CanutilsLogReader(str(path)) as r:
-        yield from r
+        for m in r:
+            if channels is not None and m.channel in channels:
+                m.channel = channels[m.channel]
+            yield m
 
 
 def write(messages: Iterable[can.Message], out: Path) -> int:
@@ -52,10 +59,22 @@ def write(messages: Iterable[can.Message], out: Path) -> int:
     return n
 
 
-def convert(src: Path, fmt: str) -> tuple[Path, int]:
+def convert(src: Path, fmt: str, channels: dict[str, int] | None = None) -> tuple[Path, int]:
     """``bus.log`` (candump) -> ``bus.asc`` / ``bus.blf`` beside it."""
     out = src.with_suffix(f".{fmt}")
-    return out, write(read_candump(src), out)
+    return out, write(read_candump(src, channels), out)
+
+
+def port_channels(plant_summary: Path) -> dict[str, int] | None:
+    """Port name -> python-can channel number = the plant's port index (the ASC
+    writer prints it 1-based: monitor 1, nodes 2.., host last), from the plant's summary."""
+    import json
+
+    try:
+        ports = json.loads(plant_summary.read_text()).get("ports") or []
+    except (OSError, ValueError):
+        return None
+    return {p["name"]: int(p["port"]) for p in ports if "name" in p and "port" in p}
 
 
 def body_lines(path: Path) -> list[str]:
@@ -83,7 +102,9 @@ def finish_outputs(scn: Any, run_dir: Path) -> dict[str, Any]:
     out: dict[str, Any] = {}
     src = run_dir / "bus.log"
     if src.is_file() and scn.bus_log in ("asc", "blf"):
-        path, n = convert(src, scn.bus_log)
+        path, n = convert(src, scn.bus_log, port_channels(run_dir / "plant_summary.json"))
+        out["bus_log_channels"] = ("ASC/BLF channel = plant port + 1: 1 monitor, 2.. the "
+                                   "nodes in order, then the host")
         out["bus_log"] = str(path)
         out["bus_log_frames"] = n
         out["bus_log_candump"] = str(src)
