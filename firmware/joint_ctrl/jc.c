@@ -197,6 +197,7 @@ uint8_t jc_set_ap(jc_t *s, uint8_t num, int32_t v)
         set_mode(s, JC_MODE_POS);
         return JC_ST_OK;
     case 1: /* set the actual position: re-zero the encoder */
+        if (s->ap[60]) return JC_ST_VALUE; /* would move the soft-limit window: disable it first */
         s->enc_offset = fx_sub_sat_i32(v, s->enc_raw);
         fx_disder_reset(&s->vel_dd);
         s->vel_gap = true; /* AP 3 held, no jump across the re-zero */
@@ -209,6 +210,16 @@ uint8_t jc_set_ap(jc_t *s, uint8_t num, int32_t v)
         s->ap[2] = v;
         set_mode(s, JC_MODE_VEL);
         return JC_ST_OK;
+    case 60:
+    case 61:
+    case 62: {
+        /* the window must stay ordered while enabled */
+        int32_t en = num == 60 ? v : s->ap[60];
+        int32_t lo = num == 61 ? v : s->ap[61], hi = num == 62 ? v : s->ap[62];
+        if (en && lo > hi) return JC_ST_VALUE;
+        s->ap[num] = v;
+        return JC_ST_OK;
+    }
     case 15:
         s->ap[15] = v; /* commutation init: nothing to do in this model */
         return JC_ST_OK;
@@ -456,18 +467,39 @@ static void run_loops(jc_t *s, int32_t dt_us)
         }
     }
 
-    /* Soft limits (AP 60..62): moving outward beyond a limit in velocity,
-     * current or PWM mode switches to position mode holding the limit. */
-    if (s->ap[60] && (s->mode == JC_MODE_VEL || s->mode == JC_MODE_CUR || s->mode == JC_MODE_PWM)) {
+    /* Soft limits (AP 60..62) in velocity, current and PWM mode: commanded
+     * outward and the ramp's stopping distance at AP 11 from the present
+     * speed (v^2 tpr / (120 a) ticks, plus two periods of travel) reaches a
+     * limit, or already past it -> position mode targeting the limit; the
+     * ramp starts at the present speed and stops there. With AP 60 on also
+     * the speed guard: current or PWM mode faster than AP 4 ->
+     * velocity mode at AP 4 (the real board has neither). */
+    if (s->ap[60] && !s->hold_pending &&
+        (s->mode == JC_MODE_VEL || s->mode == JC_MODE_CUR || s->mode == JC_MODE_PWM)) {
         int32_t dir = s->mode == JC_MODE_VEL ? v_set : (s->mode == JC_MODE_CUR ? s->ap[155] : s->ap[154]);
-        bool out_hi = pos > s->ap[62] && dir > 0, out_lo = pos < s->ap[61] && dir < 0;
+        int64_t tpr = s->ap[250] > 0 ? s->ap[250] : 4000, acc = s->ap[11] > 0 ? s->ap[11] : 1;
+        int64_t per_ms = s->ap[133] < 1 ? 1 : s->ap[133];
+        int64_t d = (int64_t)v * v * tpr / (120 * acc) + (v < 0 ? -(int64_t)v : v) * tpr * per_ms * 2 / 60000;
+        bool out_hi = dir > 0 && (pos > s->ap[62] || (v > 0 && pos + d >= s->ap[62]));
+        bool out_lo = dir < 0 && (pos < s->ap[61] || (v < 0 && pos - d <= s->ap[61]));
         if (out_hi || out_lo) {
             int32_t lim = out_hi ? s->ap[62] : s->ap[61];
+            bool past = out_hi ? pos > lim : pos < lim;
             cnt_inc(s, JC_GP_CNT_SOFT_LIMIT);
-            s->ap[0] = lim;
+            int32_t v0 = s->mode == JC_MODE_VEL ? fx_ramp_vel_rpm(&s->ramp) : v;
             set_mode(s, JC_MODE_POS);
-            fx_ramp_reset(&s->ramp, 0, lim); /* brake onto the limit with the position PID */
-            v_set = 0;
+            s->ap[0] = lim;
+            /* past the limit: brake onto it with the position PID */
+            fx_ramp_reset(&s->ramp, past ? 0 : v0, past ? lim : pos);
+            fx_pid_reset(&s->pid_pos);
+            v_set = past ? 0 : fx_clip_i32(v0, -vmax, vmax);
+        } else if (s->mode != JC_MODE_VEL && fx_abs_sat_i32(v) > vmax) {
+            cnt_inc(s, JC_GP_CNT_SOFT_LIMIT);
+            int32_t vt = v > 0 ? vmax : -vmax;
+            set_mode(s, JC_MODE_VEL);
+            s->ap[2] = vt;
+            fx_ramp_reset(&s->ramp, vt, pos);
+            v_set = vt;
         }
     }
 

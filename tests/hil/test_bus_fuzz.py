@@ -11,6 +11,7 @@ HIL_BUS_FUZZ_FRAMES overrides the count (default 100000).
 from __future__ import annotations
 
 import json
+import math
 import os
 import random
 import signal
@@ -38,6 +39,8 @@ def random_frame(rng: random.Random) -> can.Message:
     """Uniform ids, plus a share aimed at the ids the joints listen to."""
     r = rng.random()
     ext = False
+    if r < 0.05:
+        return well_formed_frame(rng)
     if r < 0.45:
         aid = rng.randrange(0x800)
     elif r < 0.80:
@@ -53,6 +56,49 @@ def random_frame(rng: random.Random) -> can.Message:
     data = bytes(rng.randrange(256) for _ in range(dlc)) if not rtr else b""
     return can.Message(arbitration_id=aid, is_extended_id=ext, dlc=dlc, data=data,
                        is_remote_frame=rtr)
+
+
+def well_formed_frame(rng: random.Random) -> can.Message:
+    """A valid command with a value near the firmware's ranges (both sides of
+    them): PD_IN in every mode, TMCL ROR/ROL/MVP/MST. What a confused host
+    could send; the soft limits and value ranges must keep the arm safe."""
+    joint = rng.randrange(1, 6)
+    if rng.random() < 0.5:
+        mode = rng.randrange(8)
+        span = {1: 1_200_000, 2: 12_000, 4: 1_200_000, 5: 40_000, 6: 25_000}.get(mode, 1000)
+        data = rng.randrange(-span, span + 1).to_bytes(4, "little", signed=True) + bytes([mode])
+        return can.Message(arbitration_id=0x100 + joint, is_extended_id=False, data=data)
+    cmd = rng.choice([1, 2, 3, 4])
+    value = rng.randrange(-1_200_000, 1_200_001) if cmd == 4 else rng.randrange(-12_000, 12_001)
+    data = bytes([cmd, 0 if cmd != 4 else rng.randrange(2), 0]) + value.to_bytes(4, "big", signed=True)
+    return can.Message(arbitration_id=joint, is_extended_id=False, data=data)
+
+
+def soft_limit_window(j) -> tuple[int, int]:
+    """AP 61/62 for a joint: its model-frame range less a 3 deg margin (the
+    braking distance at 4000 rpm) in the plant's encoder frame (ticks =
+    direction x ratio x q x 4000 / 2 pi, 0 at q = 0, where the run starts)."""
+    from hil_bridge.youbot import TICKS_PER_REV
+
+    lo, hi = j.model_limits_rad
+    m = math.radians(3.0)
+    k = -j.gear_ratio * TICKS_PER_REV / (2 * math.pi) if j.inverse else \
+        j.gear_ratio * TICKS_PER_REV / (2 * math.pi)
+    a, b = round(k * (lo + m)), round(k * (hi - m))
+    return min(a, b), max(a, b)
+
+
+def sap(bus: can.BusABC, joint: int, num: int, value: int, timeout_s: float = 2.0) -> int | None:
+    """TMCL SAP num to a joint over the monitor: the reply status or None."""
+    req = bytes([5, num, 0]) + value.to_bytes(4, "big", signed=True)
+    bus.send(can.Message(arbitration_id=joint, is_extended_id=False, data=req))
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        m = bus.recv(0.05)
+        if (m is not None and not m.is_extended_id and m.arbitration_id == 0x40 + joint
+                and len(m.data) >= 7 and m.data[2] == 5):
+            return m.data[1]
+    return None
 
 
 def ggp(bus: can.BusABC, joint: int, num: int, timeout_s: float = 2.0) -> int | None:
@@ -82,7 +128,8 @@ def fuzz_run(bin_path, tmp_path_factory) -> dict:
 
 
 def _fuzz(bin_path, run_base: str, tmp_path: Path, n_frames: int = N_FRAMES,
-          plant_args: tuple[str, ...] = (), env: dict[str, str] | None = None) -> dict:
+          plant_args: tuple[str, ...] = (), env: dict[str, str] | None = None,
+          soft_limits: bool = True) -> dict:
     """Start plant + 5 joints, send ``n_frames`` random frames from the monitor,
     read the joints' counters back, stop the run; what happened."""
     procs: list[subprocess.Popen] = []
@@ -111,6 +158,24 @@ def _fuzz(bin_path, run_base: str, tmp_path: Path, n_frames: int = N_FRAMES,
         pf.close()
         procs.append(plant)
         mon = open_bus(derive_channel(run_base, 0))
+        if soft_limits:
+            # DESIGN 4: joint-limit safety in the firmware (AP 60-62, as the
+            # youBot driver sets them after calibration)
+            from hil_bridge.youbot import YOUBOT_JOINTS
+
+            seen: set[int] = set()  # the run is up: a heartbeat from every joint
+            t_up = time.monotonic() + 30
+            while len(seen) < 5 and time.monotonic() < t_up:
+                m = mon.recv(0.05)
+                if m is not None and not m.is_extended_id and 0x701 <= m.arbitration_id <= 0x705:
+                    seen.add(m.arbitration_id)
+            assert len(seen) == 5, f"heartbeats seen: {sorted(map(hex, seen))}"
+            for j in YOUBOT_JOINTS:
+                lo, hi = soft_limit_window(j)
+                # and hold the start position (SAP 0 = 0), as a host's init does
+                st = [sap(mon, j.number, 61, lo), sap(mon, j.number, 62, hi),
+                      sap(mon, j.number, 60, 1), sap(mon, j.number, 0, 0)]
+                assert st == [100] * 4, f"joint{j.number} soft limits, hold: {st}"
         rng = random.Random(SEED)
         sent, allowance, hb = 0, BATCH, 0
         t_end = time.monotonic() + 150
@@ -179,10 +244,9 @@ def test_bus_fuzz_error_counters_moved(fuzz_run):
     assert all(v > 0 for v in moved.values()), counters
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "joint_ctrl has no joint-range or speed clamp of its own (DESIGN 4: 'joint-limit "
-    "... limits' in the firmware): random but well-formed TMCL SAP/MVP/ROR and PD_IN "
-    "frames drive joints past their range, AP 4 speed and AP 6 current"))
 def test_bus_fuzz_no_joint_beyond_limits(fuzz_run):
+    """With the firmware's soft limits on (AP 60-62, set before the fuzz), its
+    value ranges (status 4), the hold safe state on command loss and the AP 6
+    bound against back-EMF: no joint beyond its range, speed or current."""
     bad = limit_violations(fuzz_run["dir"] / "trajectory.csv")
     assert not bad, bad

@@ -367,6 +367,13 @@ static void test_soft_limits(void)
     CHECK(tmcl(JC_TMCL_SAP, 61, 0, -10000, NULL) == 100 && tmcl(JC_TMCL_SAP, 62, 0, 10000, NULL) == 100 &&
           tmcl(JC_TMCL_SAP, 60, 0, 1, NULL) == 100, "enable");
     CHECK(tmcl(JC_TMCL_MVP, 0, 0, 10001, NULL) == JC_ST_VALUE && gap(0) == 5000, "refused target");
+    CHECK(tmcl(JC_TMCL_SAP, 1, 0, 0, NULL) == JC_ST_VALUE, "no re-zero while the window is on");
+    CHECK(tmcl(JC_TMCL_SAP, 61, 0, 10001, NULL) == JC_ST_VALUE && gap(61) == -10000, "window stays ordered");
+    hal_can_frame_t pd4 = {.id = 0x101, .dlc = 5, .data = {0, 0, 0, 0, 4}}; /* PD: set position 0 */
+    int32_t p0 = gap(1);
+    CHECK(tmcl(JC_TMCL_SAP, 90, 0, 0, NULL) == 100, "no command timeout");
+    jc_on_frame(&J, &pd4);
+    CHECK(gap(1) == p0, "PD re-zero refused too");
     CHECK(tmcl(JC_TMCL_ROR, 0, 0, 1000, NULL) == 100, "ROR");
     run_ms(3000);
     int32_t p = gap(1);
