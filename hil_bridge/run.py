@@ -180,6 +180,22 @@ def _node_argv(n: Node, channel: str, scn: Scenario, run_dir: Path, me: int) -> 
     return argv
 
 
+def _joint_port_filter(n: Node) -> str | None:
+    """The hub's acceptance filter for a joint_ctrl port: the frames jc_on_frame acts on.
+
+    Its TMCL request id (module id = joint number on a fresh NVM image), its
+    ``PD_IN`` (0x100 + joint) and the host heartbeat (0x77F); every other
+    application frame the firmware would drop anyway, so the run computes the
+    same and the hub sends fewer datagrams. None (accept all) for other
+    programs and for a joint given its own NVM image (its module id may
+    differ).
+    """
+    if n.program != "joint_ctrl" or "nvm" in n.options:
+        return None
+    j = int(n.options.get("joint", n.node_id))
+    return f"{j:X}:7FF,{0x100 + j:X}:7FF,77F:7FF"
+
+
 def build_children(p: RunPlan, run_dir: Path) -> tuple[list[Child], Child]:
     """The participant children (nodes, host) and the plant child, with argv."""
     scn = p.scenario
@@ -188,6 +204,7 @@ def build_children(p: RunPlan, run_dir: Path) -> tuple[list[Child], Child]:
     logs.mkdir(parents=True, exist_ok=True)
     parts: list[Child] = []
     node_specs: list[tuple[str, str, int, int, str]] = []  # name, kind, id, period, channel
+    port_filters: list[str] = []
     k = 1
     if p.with_nodes:
         for n in scn.nodes:
@@ -196,6 +213,9 @@ def build_children(p: RunPlan, run_dir: Path) -> tuple[list[Child], Child]:
             parts.append(Child(n.name, "node", _node_argv(n, ch, scn, run_dir, me),
                                logs / f"{n.name}.log"))
             node_specs.append((n.name, kind, n.node_id, n.period_ticks, ch))
+            pf = _joint_port_filter(n)
+            if pf:
+                port_filters.append(f"{n.name}={pf}")
             k += 1
     if p.host_script:
         ch = derive_channel(p.base, k)
@@ -220,6 +240,9 @@ def build_children(p: RunPlan, run_dir: Path) -> tuple[list[Child], Child]:
         argv += ["--model-opt", f"{key}={_opt_str(val)}"]
     for name, kind, nid, period, ch in node_specs:
         argv += ["--participant", f"{name}:{kind}:{nid}:{period}:{ch}"]
+    if port_filters and supports(executable("plant"), "--port-filter"):
+        for pf in port_filters:
+            argv += ["--port-filter", pf]
     if scn.trajectory:
         argv += ["--log", str(run_dir / "trajectory.csv"), "--log-every", str(scn.log_every)]
     if scn.bus_log != "none":

@@ -30,6 +30,7 @@ static void usage(FILE *f)
             "             [--log FILE] [--log-every N] [--bus-log FILE] [--summary FILE]\n"
             "             [--faults FILE] [--monitor-sim] [--watch-pid NAME=PID ...] [--cpu N]\n"
             "             [--allow-restart NAME ...] [--progress FILE] [--progress-every N]\n"
+            "             [--port-filter NAME=ID:MASK[,ID:MASK...] ...]\n"
             "\n"
             "The plant: physics model + simulated CAN bus hub + lockstep time master\n"
             "(protocol: docs/architecture.md, options and outputs: docs/plant.md).\n"
@@ -67,6 +68,11 @@ static void usage(FILE *f)
             "                        its actuators are safe until a new SIM_HELLO on its port\n"
             "  --progress FILE       rewrite FILE in place with 'TICK SIM_S run|end' every\n"
             "                        --progress-every ticks (default 10) and at the end\n"
+            "  --port-filter NAME=ID:MASK[,ID:MASK...]\n"
+            "                        acceptance filters (hex) on the application frames the\n"
+            "                        hub delivers to that participant, like a CAN controller's\n"
+            "                        filter; an ID above 7FF is extended; default accept all;\n"
+            "                        the monitor always gets everything\n"
             "  --cpu N               pin the plant to CPU N\n"
             "  --help                this text\n"
             "\n"
@@ -193,6 +199,52 @@ static int parse_participant(const char *spec, hub_participant_cfg_t *p)
     return 0;
 }
 
+static hub_cfg_t cfg;
+
+/* NAME=ID:MASK[,ID:MASK...], hex; an ID above 0x7FF is extended. The mask
+ * always covers the EFF flag, so a standard filter passes no extended frame. */
+static int parse_port_filter(const char *spec)
+{
+    const char *eq = strchr(spec, '=');
+    hub_participant_cfg_t *p = NULL;
+    for (int i = 0; eq && i < cfg.n_parts; i++) {
+        if (strlen(cfg.parts[i].name) == (size_t)(eq - spec) &&
+            !strncmp(cfg.parts[i].name, spec, (size_t)(eq - spec))) {
+            p = &cfg.parts[i];
+        }
+    }
+    if (p == NULL) {
+        return fail("--port-filter '%s': want NAME=ID:MASK[,ID:MASK...] of a --participant",
+                    spec);
+    }
+    const char *s = eq + 1;
+    p->n_filters = 0;
+    for (;;) {
+        char *end;
+        errno = 0;
+        unsigned long id = strtoul(s, &end, 16);
+        if (end == s || *end != ':' || errno || id > 0x1FFFFFFFul) {
+            return fail("--port-filter '%s': bad ID at '%s' (hex, up to 1FFFFFFF)", spec, s);
+        }
+        s = end + 1;
+        unsigned long mask = strtoul(s, &end, 16);
+        if (end == s || (*end != ',' && *end != 0) || errno || mask > 0x1FFFFFFFul) {
+            return fail("--port-filter '%s': bad MASK at '%s' (hex, up to 1FFFFFFF)", spec, s);
+        }
+        if (p->n_filters == HUB_PORT_FILTERS_MAX) {
+            return fail("--port-filter '%s': more than %d filters", spec, HUB_PORT_FILTERS_MAX);
+        }
+        uint32_t eff = id > 0x7FFul ? HAL_CAN_EFF_FLAG : 0u;
+        p->filter_id[p->n_filters] = (uint32_t)id | eff;
+        p->filter_mask[p->n_filters] = (uint32_t)mask | HAL_CAN_EFF_FLAG;
+        p->n_filters++;
+        if (*end == 0) {
+            return 0;
+        }
+        s = end + 1;
+    }
+}
+
 static FILE *open_out(const char *opt, const char *path, int *rc)
 {
     FILE *f = fopen(path, "w");
@@ -212,10 +264,9 @@ enum {
     OPT_MODEL = 256, OPT_PARAMS, OPT_MODEL_OPT, OPT_BASE, OPT_MONITOR, OPT_PARTICIPANT,
     OPT_TICK_US, OPT_DURATION, OPT_BITRATE, OPT_STUFFING, OPT_DEADLINE, OPT_HELLO, OPT_REALTIME,
     OPT_LOG, OPT_LOG_EVERY, OPT_BUS_LOG, OPT_SUMMARY, OPT_FAULTS, OPT_MONITOR_SIM, OPT_WATCH,
-    OPT_CPU, OPT_HELP, OPT_ALLOW_RESTART, OPT_PROGRESS, OPT_PROGRESS_EVERY,
+    OPT_CPU, OPT_HELP, OPT_ALLOW_RESTART, OPT_PROGRESS, OPT_PROGRESS_EVERY, OPT_PORT_FILTER,
 };
 
-static hub_cfg_t cfg;
 static pp_file_t params;
 
 int main(int argc, char **argv)
@@ -245,6 +296,7 @@ int main(int argc, char **argv)
         {"allow-restart", required_argument, 0, OPT_ALLOW_RESTART},
         {"progress", required_argument, 0, OPT_PROGRESS},
         {"progress-every", required_argument, 0, OPT_PROGRESS_EVERY},
+        {"port-filter", required_argument, 0, OPT_PORT_FILTER},
         {"help", no_argument, 0, OPT_HELP},
         {0, 0, 0, 0},
     };
@@ -256,6 +308,8 @@ int main(int argc, char **argv)
     int n_watch = 0;
     const char *restartable[MAX_WATCH];
     int n_restartable = 0;
+    const char *pfilters[MAX_WATCH];
+    int n_pfilters = 0;
     double duration_s = 0, hello_s = 10;
     long v;
     cfg.tick_us = 1000;
@@ -349,6 +403,12 @@ int main(int argc, char **argv)
                 return fail("too many --allow-restart");
             }
             restartable[n_restartable++] = optarg;
+            break;
+        case OPT_PORT_FILTER:
+            if (n_pfilters == MAX_WATCH) {
+                return fail("too many --port-filter");
+            }
+            pfilters[n_pfilters++] = optarg;
             break;
         case OPT_PROGRESS: cfg.progress_path = optarg; break;
         case OPT_PROGRESS_EVERY:
@@ -451,6 +511,11 @@ int main(int argc, char **argv)
         }
         if (!found) {
             return fail("--allow-restart '%s': not a --participant name", restartable[r]);
+        }
+    }
+    for (int r = 0; r < n_pfilters; r++) {
+        if (parse_port_filter(pfilters[r])) {
+            return 2;
         }
     }
     cfg.duration_ticks = (uint64_t)llround(duration_s * 1e6 / cfg.tick_us);

@@ -55,11 +55,15 @@ def _youbot(base: str, duration: float, cpu: int | None, out: Path) -> dict[str,
     s = run_processes(p, out)
     ps = s["plant"]
     # application frames (TMCL, PD, heartbeats) the hub delivered to each joint's
-    # port per tick on top of JOINT_SENSE and SIM_TICK: every routed frame goes to
-    # every port but its source's
-    routed = float(ps.get("frames_routed", 0)) / max(1, s["ticks"])
+    # port per tick on top of JOINT_SENSE and SIM_TICK (after its acceptance
+    # filters: a joint port takes only its own TMCL, PD_IN and the host heartbeat)
+    joints = [q for q in ps.get("ports", []) if q.get("kind") == "joint"]
+    if joints:
+        per_port = sum(float(q["app_out"]) for q in joints) / len(joints) / max(1, s["ticks"])
+    else:  # a plant without per-port counters: every routed frame to every port but its source
+        per_port = float(ps.get("frames_routed", 0)) / max(1, s["ticks"]) * 5 / 6
     return {"real_time_factor": s["real_time_factor"], "ticks": s["ticks"],
-            "app_frames_per_port_per_tick": routed * 5 / 6,
+            "app_frames_per_port_per_tick": per_port,
             "us_per_tick": 1e6 * s["wall_time_s"] / max(1, s["ticks"]),
             "tick_wall_us": ps.get("tick_wall_us"),
             "wall_time_with_startup_s": s["wall_time_with_startup_s"]}

@@ -104,7 +104,7 @@ typedef struct hub_port {
     int n_out;
     /* counters */
     uint64_t ticks_sent, acks, stale_acks, ack_count_mismatch;
-    uint64_t io_down, io_up, app_in, app_out, dropped_mute, rx_overflow, tx_errors;
+    uint64_t io_down, io_up, app_in, app_out, app_filtered, dropped_mute, rx_overflow, tx_errors;
     uint64_t late_hello;
     uint32_t err_state;  /* FLT_PORT_ERR_PASSIVE / _BUS_OFF as last reported */
     uint64_t error_frames;
@@ -499,6 +499,21 @@ static void bus_log_frame(const hal_can_frame_t *f, int src, uint64_t end_bits)
     fputc('\n', lf);
 }
 
+/* The port's acceptance filter on a routed frame (the monitor takes all). */
+static bool port_accepts(const hub_port_t *p, uint32_t id)
+{
+    const hub_participant_cfg_t *c = p->cfg;
+    if (c == NULL || c->n_filters == 0 || (id & HAL_CAN_ERR_FLAG)) {
+        return true; /* error frames bypass id filters, as on SocketCAN */
+    }
+    for (int i = 0; i < c->n_filters; i++) {
+        if ((id & c->filter_mask[i]) == (c->filter_id[i] & c->filter_mask[i])) {
+            return true;
+        }
+    }
+    return false;
+}
+
 /* Step 1: frames waiting since earlier ticks take the bus in arbitration
  * order until the tick's bit budget is used. */
 static void route(uint64_t k)
@@ -534,10 +549,15 @@ static void route(uint64_t k)
         H.bus_busy_bits = start + bits;
         used += bits;
         for (int d = 0; d < H.n_ports; d++) {
-            if (d != e->src) {
-                port_put(&H.ports[d], &e->f);
-                H.ports[d].app_out++;
+            if (d == e->src) {
+                continue;
             }
+            if (!port_accepts(&H.ports[d], e->f.id)) {
+                H.ports[d].app_filtered++;
+                continue;
+            }
+            port_put(&H.ports[d], &e->f);
+            H.ports[d].app_out++;
         }
         bus_log_frame(&e->f, e->src, H.bus_busy_bits);
         H.frames_routed++;
@@ -797,8 +817,10 @@ static void write_summary(uint64_t ticks)
                 p->period);
         fprintf(f,
                 ", \"ticks_sent\": %" PRIu64 ", \"acks\": %" PRIu64 ", \"io_down\": %" PRIu64
-                ", \"io_up\": %" PRIu64 ", \"app_in\": %" PRIu64 ", \"app_out\": %" PRIu64,
-                p->ticks_sent, p->acks, p->io_down, p->io_up, p->app_in, p->app_out);
+                ", \"io_up\": %" PRIu64 ", \"app_in\": %" PRIu64 ", \"app_out\": %" PRIu64
+                ", \"app_filtered\": %" PRIu64,
+                p->ticks_sent, p->acks, p->io_down, p->io_up, p->app_in, p->app_out,
+                p->app_filtered);
         fprintf(f,
                 ", \"dropped_mute\": %" PRIu64 ", \"rx_overflow\": %" PRIu64
                 ", \"stale_acks\": %" PRIu64 ", \"ack_count_mismatch\": %" PRIu64

@@ -24,6 +24,7 @@
 #define HUB_MAX_PORTS 33        /* monitor + 32 participants */
 #define HUB_NAME_MAX 32
 #define HUB_CHANNEL_MAX 160
+#define HUB_PORT_FILTERS_MAX 16 /* acceptance filters per participant port */
 
 /* Exit codes of a run (docs/architecture.md "Errors"). */
 #define HUB_EXIT_OK 0
@@ -58,6 +59,14 @@ typedef struct hub_participant_cfg {
     char channel[HUB_CHANNEL_MAX];
     int watch_pid;          /* 0: none; else the run ends when this process exits */
     bool allow_restart;     /* its exit is not fatal: port kept, re-admitted on SIM_HELLO */
+    /* Acceptance filters on the routed (application) frames this port gets,
+     * like a CAN controller's hardware filter: pass when
+     * (id & mask) == (filter_id & mask), id with HAL_CAN_EFF_FLAG for
+     * extended frames. 0 filters: accept all. Sense, SIM and error frames
+     * the hub makes for the port are never filtered; the monitor gets all. */
+    int n_filters;
+    uint32_t filter_id[HUB_PORT_FILTERS_MAX];
+    uint32_t filter_mask[HUB_PORT_FILTERS_MAX];
 } hub_participant_cfg_t;
 
 typedef struct hub_cfg {
