@@ -34,7 +34,7 @@ FLAGS = {
     "TIMEOUT": 16, "I2T": 17, "HOST_HB_LOST": 18,
 }
 HB_BASE = 0x700
-PD_OUT_B_BASE = 0x1C0
+PD_OUT_B_BASE = 0x1A0
 TMCL_REPLY_BASE = 0x40
 HB_PERIOD_MS = 100  # GP 220 factory value (firmware/joint_ctrl/jc_params.c)
 SANITIZER = re.compile(r"ERROR: (Address|Leak|Memory|Thread)Sanitizer|runtime error:")

@@ -26,7 +26,7 @@
 
 #define JC_ID_PD_IN 0x100u
 #define JC_ID_PD_OUT_A 0x180u
-#define JC_ID_PD_OUT_B 0x1C0u
+#define JC_ID_PD_OUT_B 0x1A0u
 #define JC_ID_HEARTBEAT 0x700u
 #define JC_ID_HOST_HB 0x77Fu
 

@@ -72,11 +72,11 @@ extern "C" {
 #define HIL_PHYS_PD_OUT_A_J3_FRAME_ID (0x183u)
 #define HIL_PHYS_PD_OUT_A_J4_FRAME_ID (0x184u)
 #define HIL_PHYS_PD_OUT_A_J5_FRAME_ID (0x185u)
-#define HIL_PHYS_PD_OUT_B_J1_FRAME_ID (0x1c1u)
-#define HIL_PHYS_PD_OUT_B_J2_FRAME_ID (0x1c2u)
-#define HIL_PHYS_PD_OUT_B_J3_FRAME_ID (0x1c3u)
-#define HIL_PHYS_PD_OUT_B_J4_FRAME_ID (0x1c4u)
-#define HIL_PHYS_PD_OUT_B_J5_FRAME_ID (0x1c5u)
+#define HIL_PHYS_PD_OUT_B_J1_FRAME_ID (0x1a1u)
+#define HIL_PHYS_PD_OUT_B_J2_FRAME_ID (0x1a2u)
+#define HIL_PHYS_PD_OUT_B_J3_FRAME_ID (0x1a3u)
+#define HIL_PHYS_PD_OUT_B_J4_FRAME_ID (0x1a4u)
+#define HIL_PHYS_PD_OUT_B_J5_FRAME_ID (0x1a5u)
 #define HIL_PHYS_HEARTBEAT_J1_FRAME_ID (0x701u)
 #define HIL_PHYS_HEARTBEAT_J2_FRAME_ID (0x702u)
 #define HIL_PHYS_HEARTBEAT_J3_FRAME_ID (0x703u)
@@ -1296,7 +1296,7 @@ struct hil_phys_pd_out_a_j5_t {
 /**
  * Signals in message PD_OUT_B_J1.
  *
- * Cyclic feedback: current, status flags (youBot bit layout), PWM.
+ * Cyclic feedback: current, status flags (youBot bit layout), PWM. 0x1A0+n: under the TMCL host mask 0x7F it is 0x20+n, no reply id 0x40+n.
  *
  * All signal values are as on the CAN bus.
  */
@@ -1326,7 +1326,7 @@ struct hil_phys_pd_out_b_j1_t {
 /**
  * Signals in message PD_OUT_B_J2.
  *
- * Cyclic feedback: current, status flags (youBot bit layout), PWM.
+ * Cyclic feedback: current, status flags (youBot bit layout), PWM. 0x1A0+n: under the TMCL host mask 0x7F it is 0x20+n, no reply id 0x40+n.
  *
  * All signal values are as on the CAN bus.
  */
@@ -1356,7 +1356,7 @@ struct hil_phys_pd_out_b_j2_t {
 /**
  * Signals in message PD_OUT_B_J3.
  *
- * Cyclic feedback: current, status flags (youBot bit layout), PWM.
+ * Cyclic feedback: current, status flags (youBot bit layout), PWM. 0x1A0+n: under the TMCL host mask 0x7F it is 0x20+n, no reply id 0x40+n.
  *
  * All signal values are as on the CAN bus.
  */
@@ -1386,7 +1386,7 @@ struct hil_phys_pd_out_b_j3_t {
 /**
  * Signals in message PD_OUT_B_J4.
  *
- * Cyclic feedback: current, status flags (youBot bit layout), PWM.
+ * Cyclic feedback: current, status flags (youBot bit layout), PWM. 0x1A0+n: under the TMCL host mask 0x7F it is 0x20+n, no reply id 0x40+n.
  *
  * All signal values are as on the CAN bus.
  */
@@ -1416,7 +1416,7 @@ struct hil_phys_pd_out_b_j4_t {
 /**
  * Signals in message PD_OUT_B_J5.
  *
- * Cyclic feedback: current, status flags (youBot bit layout), PWM.
+ * Cyclic feedback: current, status flags (youBot bit layout), PWM. 0x1A0+n: under the TMCL host mask 0x7F it is 0x20+n, no reply id 0x40+n.
  *
  * All signal values are as on the CAN bus.
  */

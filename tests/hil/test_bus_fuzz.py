@@ -45,7 +45,7 @@ def random_frame(rng: random.Random) -> can.Message:
         aid = rng.randrange(0x800)
     elif r < 0.80:
         aid = rng.choice([1, 2, 3, 4, 5, 0x101, 0x102, 0x103, 0x104, 0x105, 0x77F,
-                          0x702, 0x181, 0x1C1, 0x41, 0x100, 0x000])
+                          0x702, 0x181, 0x1A1, 0x41, 0x100, 0x000])
     else:
         ext = True
         aid = rng.randrange(0x20000000)

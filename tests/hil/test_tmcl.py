@@ -451,11 +451,11 @@ def test_process_data_and_heartbeat(node):
     end = time.monotonic() + RX_TIMEOUT_S
     while len(got) < 3 and time.monotonic() < end:
         m = j.bus.recv(0.2)
-        if m is not None and m.arbitration_id in (0x180 + JOINT, 0x1C0 + JOINT, 0x700 + JOINT):
+        if m is not None and m.arbitration_id in (0x180 + JOINT, 0x1A0 + JOINT, 0x700 + JOINT):
             got.setdefault(m.arbitration_id, m)
-    assert set(got) == {0x180 + JOINT, 0x1C0 + JOINT, 0x700 + JOINT}, got
+    assert set(got) == {0x180 + JOINT, 0x1A0 + JOINT, 0x700 + JOINT}, got
     pos, vel = struct.unpack("<ii", bytes(got[0x180 + JOINT].data))
-    cur, flags, pwm = struct.unpack("<hIh", bytes(got[0x1C0 + JOINT].data))
+    cur, flags, pwm = struct.unpack("<hIh", bytes(got[0x1A0 + JOINT].data))
     assert flags & (1 << 6) and flags & (1 << 10)  # encoder error, position mode
     assert got[0x700 + JOINT].data[0] in (0, 5)
     assert j.gap(0) == 2000

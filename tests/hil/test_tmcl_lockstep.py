@@ -169,7 +169,7 @@ def test_command_timeout_exact_tick(plant):
     )
     f = pl.tick(frames=[pd])  # tick 100: handled at the time of tick 99
     ids = {m.arbitration_id for m in f}
-    assert {0x180 + JOINT, 0x1C0 + JOINT} <= ids
+    assert {0x180 + JOINT, 0x1A0 + JOINT} <= ids
     en = {k: drive(pl.tick())[3] for k in range(101, 210)}
     assert en[198] == 1 and all(en[k] == 0 for k in range(199, 210)), [k for k in en if not en[k]][
         :3

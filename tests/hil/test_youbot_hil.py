@@ -67,7 +67,7 @@ def test_youbot_ptp_full(bin_path, build_dir, run_base, tmp_path):
     # the bus log: ASC readable by python-can, TMCL and cyclic frames of every joint
     asc = out / "vramp" / "bus.asc"
     ids = {m.arbitration_id for m in can.ASCReader(str(asc))}
-    assert {1, 2, 3, 4, 5, 0x41, 0x45, 0x101, 0x105, 0x181, 0x1C5} <= ids
+    assert {1, 2, 3, 4, 5, 0x41, 0x45, 0x101, 0x105, 0x181, 0x1A5} <= ids
     assert (out / "vramp" / "trajectory.csv").read_text().startswith("t_s,q1_rad")
 
 

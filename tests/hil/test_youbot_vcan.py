@@ -50,7 +50,7 @@ def test_youbot_ptp_on_vcan(can_base, tmp_path):
     assert len(host["firmware"]) == 5 and host["firmware"][0].startswith("1610V")
     assert "move_tick" in host
     ids = {m.arbitration_id for m in can.ASCReader(str(tmp_path / "vramp" / "bus.asc"))}
-    assert {0x101, 0x181, 0x1C1, 0x105, 0x185, 0x1C5} <= ids
+    assert {0x101, 0x181, 0x1A1, 0x105, 0x185, 0x1A5} <= ids
 
 
 def _one_joint(tmp_path, base, monitor=None):

@@ -193,7 +193,7 @@ def test_pd_frames_match_dbc():
     b = DBC.get_message_by_name("PD_OUT_B_J4").encode(
         {"actual_current_mA": -321, "status_flags": (1 << 15) | 1, "pwm": -77})
     arm.feed(can.Message(arbitration_id=0x184, data=a, is_extended_id=False))
-    arm.feed(can.Message(arbitration_id=0x1C4, data=b, is_extended_id=False))
+    arm.feed(can.Message(arbitration_id=0x1A4, data=b, is_extended_id=False))
     fb = arm.feedback[4]
     assert (fb.pos_ticks, fb.vel_rpm, fb.current_ma, fb.status, fb.pwm) == (
         -5000, 1234, -321, (1 << 15) | 1, -77)

@@ -650,7 +650,7 @@ static void test_pd_and_heartbeat(void)
     jc_on_frame(&J, &pd);
     K.ntx = 0;
     run_ms(1);
-    CHECK(K.ntx == 2 && K.tx[0].id == 0x183 && K.tx[1].id == 0x1C3, "PD_OUT %d", K.ntx);
+    CHECK(K.ntx == 2 && K.tx[0].id == 0x183 && K.tx[1].id == 0x1A3, "PD_OUT %d", K.ntx);
     CHECK(gap(0) == 10000 && (J.flags & JC_F_POS_MODE), "PD position");
     int n = 0;
     for (int t = 0; t < 300; t++) {
