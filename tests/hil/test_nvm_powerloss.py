@@ -102,7 +102,7 @@ def test_kill9_during_stores_leaves_old_or_new(bin_path, chan, tmp_path):
             assert st == 100 and v == stored, (rnd, v, stored)
             st, status = _ask(b, 10, 200)
             assert not status & 1, f"round {rnd}: store reported corrupt ({status})"
-            values = [10000 + rnd * 100 + k for k in range(1, BURST + 1)]
+            values = [1000 + rnd * 100 + k for k in range(1, BURST + 1)]  # AP 4 <= 10000 rpm
             while b.recv(0) is not None:
                 pass
             for v in values:
