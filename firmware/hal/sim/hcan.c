@@ -35,6 +35,8 @@
 #define HCAN_BATCH_MAX 64     /* frames per sendmmsg call */
 #define HCAN_IFNAME_MAX 16    /* IFNAMSIZ */
 #define HCAN_FILTERS_MAX 64
+#define HCAN_RX_MAX 65536     /* batched ports: any UDP datagram */
+#define HCAN_TX_BATCH_BYTES 16384 /* batched ports: bytes per datagram (~100 frames) */
 
 enum hcan_kind { HCAN_UDP = 1, HCAN_SOCKETCAN = 2 };
 
@@ -55,7 +57,10 @@ struct hcan {
     int n_filters;       /* udp software filters */
     hcan_filter_t filters[HCAN_FILTERS_MAX];
     msgpack_zone zone;   /* udp: unpack zone, cleared per datagram */
-    char rx_buf[HCAN_DGRAM_MAX];
+    bool batch;          /* udp ?batch=1: many maps per datagram both ways */
+    size_t rx_off, rx_len; /* batched: frames of the last datagram not yet returned */
+    char rx_buf[HCAN_RX_MAX];
+    char tx_flat[HCAN_TX_BATCH_BYTES];
     char tx_buf[HCAN_BATCH_MAX][HCAN_DGRAM_MAX];
     struct mmsghdr tx_msgs[HCAN_BATCH_MAX];
     struct iovec tx_iov[HCAN_BATCH_MAX];
@@ -83,6 +88,7 @@ typedef struct hcan_channel {
     char name[64];   /* group address or interface name */
     int port;        /* udp only; default 43113 */
     bool has_port;
+    bool batch;      /* udp only: ?batch=1 */
 } hcan_channel_t;
 
 static int hcan_parse_port(const char *s, int *port)
@@ -149,14 +155,34 @@ static int hcan_parse(const char *s, hcan_channel_t *ch, const char **err_msg)
                              "'%.100s': socketcan takes no options (only udp_multicast has ?port=N)",
                              s);
         }
-        if (strncmp(q, "?port=", 6) != 0) {
-            return hcan_fail(err_msg, -EINVAL,
-                             "malformed option in '%.100s': only ?port=N is understood", s);
+        /* "?port=N", "?batch=0|1", or both joined by '&' */
+        const char *o = q + 1;
+        for (;;) {
+            const char *amp = strchr(o, '&');
+            size_t olen = amp ? (size_t)(amp - o) : strlen(o);
+            char val[16];
+            if (olen >= 5 && strncmp(o, "port=", 5) == 0) {
+                size_t vlen = olen - 5 < sizeof val ? olen - 5 : sizeof val - 1;
+                memcpy(val, o + 5, vlen);
+                val[vlen] = '\0';
+                if (ch->has_port || olen - 5 >= sizeof val || hcan_parse_port(val, &ch->port) < 0) {
+                    return hcan_fail(err_msg, -EINVAL, "bad port in '%.100s': want 1..65535", s);
+                }
+                ch->has_port = true;
+            } else if (olen == 7 && (strncmp(o, "batch=0", 7) == 0 ||
+                                     strncmp(o, "batch=1", 7) == 0)) {
+                ch->batch = o[6] == '1';
+            } else {
+                return hcan_fail(err_msg, -EINVAL,
+                                 "malformed option in '%.100s': only ?port=N and batch=0|1 are "
+                                 "understood",
+                                 s);
+            }
+            if (amp == NULL) {
+                break;
+            }
+            o = amp + 1;
         }
-        if (hcan_parse_port(q + 6, &ch->port) < 0) {
-            return hcan_fail(err_msg, -EINVAL, "bad port in '%.100s': want 1..65535", s);
-        }
-        ch->has_port = true;
     }
     if (ch->kind == HCAN_SOCKETCAN && nlen >= HCAN_IFNAME_MAX) {
         return hcan_fail(err_msg, -ENAMETOOLONG,
@@ -447,17 +473,17 @@ static uint32_t hcan_be(const unsigned char *p, int n)
     return v;
 }
 
-/* Walk the msgpack bytes without allocating: exactly one well-formed object
- * and no container claiming more elements than bytes remain. msgpack-c
- * allocates a container's element table from its header before reading the
+/* Walk the msgpack bytes without allocating: one well-formed object (its
+ * length returned, 0 if malformed or truncated) and no container claiming
+ * more elements than bytes remain. msgpack-c allocates a container's element table from its header before reading the
  * elements, so a 5-byte "array of 2^32" would otherwise ask for 64 GB. */
-static bool hcan_mp_sane(const unsigned char *p, size_t len)
+static size_t hcan_mp_walk(const unsigned char *p, size_t len)
 {
     size_t i = 0;
     uint64_t pending = 1; /* objects still to read */
     while (pending > 0) {
         if (i >= len) {
-            return false;
+            return 0;
         }
         unsigned char b = p[i++];
         uint64_t skip = 0, add = 0;
@@ -493,33 +519,40 @@ static bool hcan_mp_sane(const unsigned char *p, size_t len)
             case 0xdc: case 0xdd: case 0xde: case 0xdf: {    /* array/map 16/32 */
                 int n = (b == 0xdc || b == 0xde) ? 2 : 4;
                 if (len - i < (size_t)n) {
-                    return false;
+                    return 0;
                 }
                 add = hcan_be(p + i, n) * ((b >= 0xde) ? 2u : 1u);
                 i += (size_t)n;
                 break;
             }
             default:
-                return false; /* 0xc1: never used */
+                return 0; /* 0xc1: never used */
             }
             if (hdr) {
                 if (len - i < (size_t)hdr) {
-                    return false;
+                    return 0;
                 }
                 skip += hcan_be(p + i, hdr);
                 i += (size_t)hdr;
             }
         }
         if (skip > len - i) {
-            return false;
+            return 0;
         }
         i += (size_t)skip;
         pending += add;
         if (pending > len - i) {
-            return false; /* every element takes at least one byte */
+            return 0; /* every element takes at least one byte */
         }
     }
-    return i == len; /* trailing bytes: python-can's unpackb rejects them */
+    return i;
+}
+
+/* Exactly one well-formed object (trailing bytes: python-can's unpackb
+ * rejects them). */
+static bool hcan_mp_sane(const unsigned char *p, size_t len)
+{
+    return len > 0 && hcan_mp_walk(p, len) == len;
 }
 
 /* Decode one datagram with the checks python-can's Message(check=True)
@@ -627,6 +660,35 @@ int hcan_decode_datagram(const char *buf, size_t len, hal_can_frame_t *f)
     int rc = hcan_decode(buf, len, &zone, f);
     msgpack_zone_destroy(&zone);
     return rc;
+}
+
+int hcan_decode_batch(const char *buf, size_t len, hal_can_frame_t *frames, int max,
+                      int *n_invalid)
+{
+    msgpack_zone zone;
+    int n = 0, bad = 0;
+    size_t off = 0;
+    if (buf == NULL || frames == NULL || max < 0 || !msgpack_zone_init(&zone, 1024)) {
+        return -EINVAL;
+    }
+    while (off < len && n < max) {
+        size_t ol = hcan_mp_walk((const unsigned char *)buf + off, len - off);
+        if (ol == 0) {
+            bad++; /* not msgpack: the rest is dropped, as on a bus */
+            break;
+        }
+        if (hcan_decode(buf + off, ol, &zone, &frames[n]) == 0) {
+            n++;
+        } else {
+            bad++;
+        }
+        off += ol;
+    }
+    msgpack_zone_destroy(&zone);
+    if (n_invalid) {
+        *n_invalid = bad;
+    }
+    return n;
 }
 
 /* ---- open / close ------------------------------------------------------ */
@@ -756,6 +818,7 @@ static int hcan_open_udp(hcan_t *b, const hcan_channel_t *ch, const char **err_m
         b->tx_msgs[i].msg_hdr.msg_iovlen = 1;
     }
     b->kind = HCAN_UDP;
+    b->batch = ch->batch;
     return 0;
 }
 
@@ -870,6 +933,60 @@ static bool hcan_frame_ok(const hal_can_frame_t *f)
     return (f->id & HAL_CAN_EFF_FLAG) ? true : (f->id & ~(HAL_CAN_RTR_FLAG)) <= HAL_CAN_SFF_MASK;
 }
 
+/* One datagram on the connected send socket. 0 or negative errno. */
+static int hcan_send_dgram(hcan_t *bus, const char *buf, size_t len)
+{
+    for (;;) {
+        ssize_t w = send(bus->tx_fd, buf, len, 0);
+        if (w == (ssize_t)len) {
+            return 0;
+        }
+        if (w < 0 && errno == EINTR) {
+            continue;
+        }
+        return w < 0 ? -errno : -EIO;
+    }
+}
+
+/* Batched port: the frames as concatenated maps, as few datagrams as fit
+ * HCAN_TX_BATCH_BYTES (one per call in a lockstep tick). */
+static int hcan_send_batched(hcan_t *bus, const hal_can_frame_t *frames, int n)
+{
+    int sent = 0, in_buf = 0;
+    size_t len = 0;
+    for (int i = 0; i < n; i++) {
+        if (!hcan_frame_ok(&frames[i])) {
+            break;
+        }
+        int l = hcan_encode(&frames[i], bus->tx_flat + len, sizeof bus->tx_flat - len);
+        if (l == -ENOBUFS && in_buf > 0) {
+            int rc = hcan_send_dgram(bus, bus->tx_flat, len);
+            if (rc < 0) {
+                return sent ? sent : rc;
+            }
+            sent += in_buf;
+            bus->stats.tx_frames += (uint64_t)in_buf;
+            in_buf = 0;
+            len = 0;
+            l = hcan_encode(&frames[i], bus->tx_flat, sizeof bus->tx_flat);
+        }
+        if (l < 0) {
+            break;
+        }
+        len += (size_t)l;
+        in_buf++;
+    }
+    if (in_buf > 0) {
+        int rc = hcan_send_dgram(bus, bus->tx_flat, len);
+        if (rc < 0) {
+            return sent ? sent : rc;
+        }
+        sent += in_buf;
+        bus->stats.tx_frames += (uint64_t)in_buf;
+    }
+    return sent == 0 && n > 0 ? -EINVAL : sent;
+}
+
 int hcan_send_many(hcan_t *bus, const hal_can_frame_t *frames, int n)
 {
     if (bus == NULL || (frames == NULL && n > 0) || n < 0) {
@@ -904,6 +1021,9 @@ int hcan_send_many(hcan_t *bus, const hal_can_frame_t *frames, int n)
         }
         bus->stats.tx_frames += (uint64_t)sent;
         return sent;
+    }
+    if (bus->batch) {
+        return hcan_send_batched(bus, frames, n);
     }
     while (sent < n) {
         int batch = n - sent < HCAN_BATCH_MAX ? n - sent : HCAN_BATCH_MAX;
@@ -946,17 +1066,11 @@ int hcan_send(hcan_t *bus, const hal_can_frame_t *frame)
     if (len < 0) {
         return len;
     }
-    for (;;) {
-        ssize_t w = send(bus->tx_fd, bus->tx_buf[0], (size_t)len, 0);
-        if (w == len) {
-            bus->stats.tx_frames++;
-            return 0;
-        }
-        if (w < 0 && errno == EINTR) {
-            continue;
-        }
-        return w < 0 ? -errno : -EIO;
+    int rc = hcan_send_dgram(bus, bus->tx_buf[0], (size_t)len);
+    if (rc == 0) {
+        bus->stats.tx_frames++;
     }
+    return rc;
 }
 
 /* ---- receive ------------------------------------------------------------- */
@@ -974,11 +1088,45 @@ static bool hcan_pass_filters(const hcan_t *b, uint32_t id)
     return false;
 }
 
+/* Batched port: the next frame of the buffered datagram. 1 frame, 0 when
+ * it is used up (or the rest was skipped). A map that is not a valid frame
+ * is counted invalid and skipped; a tail that is not msgpack at all is
+ * counted once and dropped. */
+static int hcan_next_buffered(hcan_t *b, hal_can_frame_t *f)
+{
+    while (b->rx_off < b->rx_len) {
+        const unsigned char *p = (const unsigned char *)b->rx_buf + b->rx_off;
+        size_t left = b->rx_len - b->rx_off;
+        size_t ol = hcan_mp_walk(p, left);
+        if (ol == 0) {
+            b->stats.rx_invalid++;
+            b->rx_off = b->rx_len = 0;
+            return 0;
+        }
+        b->rx_off += ol;
+        if (hcan_decode((const char *)p, ol, &b->zone, f) < 0) {
+            b->stats.rx_invalid++;
+            continue;
+        }
+        if (!hcan_pass_filters(b, f->id)) {
+            b->stats.rx_filtered++;
+            continue;
+        }
+        b->stats.rx_frames++;
+        return 1;
+    }
+    b->rx_off = b->rx_len = 0;
+    return 0;
+}
+
 /* One non-blocking read attempt: 1 frame, 0 nothing usable (skipped or
  * -EAGAIN via *again), or negative errno. */
 static int hcan_try_recv(hcan_t *b, hal_can_frame_t *f, bool *again)
 {
     *again = false;
+    if (b->rx_len > 0 && hcan_next_buffered(b, f) == 1) {
+        return 1;
+    }
     if (b->kind == HCAN_SOCKETCAN) {
         struct can_frame cf;
         ssize_t r = read(b->fd, &cf, sizeof cf);
@@ -1006,8 +1154,8 @@ static int hcan_try_recv(hcan_t *b, hal_can_frame_t *f, bool *again)
     socklen_t sl = sizeof src;
     /* MSG_TRUNC: r is the real length, so an oversize datagram is seen as
      * invalid rather than decoded from its first bytes. */
-    ssize_t r = recvfrom(b->fd, b->rx_buf, sizeof b->rx_buf, MSG_TRUNC, (struct sockaddr *)&src,
-                         &sl);
+    const size_t cap = b->batch ? sizeof b->rx_buf : HCAN_DGRAM_MAX;
+    ssize_t r = recvfrom(b->fd, b->rx_buf, cap, MSG_TRUNC, (struct sockaddr *)&src, &sl);
     if (r < 0) {
         if (errno == EAGAIN || errno == EINTR) {
             *again = true;
@@ -1018,7 +1166,12 @@ static int hcan_try_recv(hcan_t *b, hal_can_frame_t *f, bool *again)
     if (src.sin_port == b->tx_port_be && src.sin_addr.s_addr == htonl(INADDR_LOOPBACK)) {
         return 0; /* our own frame looped back */
     }
-    if ((size_t)r > sizeof b->rx_buf || hcan_decode(b->rx_buf, (size_t)r, &b->zone, f) < 0) {
+    if (b->batch && (size_t)r <= cap) {
+        b->rx_off = 0;
+        b->rx_len = (size_t)r;
+        return hcan_next_buffered(b, f);
+    }
+    if ((size_t)r > cap || hcan_decode(b->rx_buf, (size_t)r, &b->zone, f) < 0) {
         b->stats.rx_invalid++;
         return 0;
     }
@@ -1106,6 +1259,11 @@ int hcan_set_filters(hcan_t *bus, const hcan_filter_t *filters, int n)
     memcpy(bus->filters, filters, (size_t)n * sizeof *filters);
     bus->n_filters = n;
     return 0;
+}
+
+int hcan_pending(const hcan_t *bus)
+{
+    return bus != NULL && bus->rx_off < bus->rx_len;
 }
 
 int hcan_fd(const hcan_t *bus)

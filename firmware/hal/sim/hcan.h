@@ -6,6 +6,7 @@
  * Channel strings use python-can's words, "interface:channel[?port=N]":
  *   udp_multicast:239.74.163.2            (port 43113, python-can's default)
  *   udp_multicast:239.74.163.2?port=43120
+ *   udp_multicast:239.74.163.2?port=43120&batch=1   (see below)
  *   socketcan:vcan0
  */
 #ifndef HCAN_H
@@ -46,8 +47,13 @@ int hcan_recv(hcan_t *bus, hal_can_frame_t *frame, int64_t timeout_us);
 /** Set acceptance filters (kernel filters on socketcan, software on
  *  udp_multicast). n = 0 accepts everything. */
 int hcan_set_filters(hcan_t *bus, const hcan_filter_t *filters, int n);
-/** The file descriptor to poll()/epoll on for readability. */
+/** The file descriptor to poll()/epoll on for readability. On a batched
+ *  port frames of an earlier datagram may be buffered: check hcan_pending
+ *  before waiting on the fd. */
 int hcan_fd(const hcan_t *bus);
+/** 1 when hcan_recv may return a buffered frame without reading the socket
+ *  (batched udp_multicast ports only), else 0. */
+int hcan_pending(const hcan_t *bus);
 void hcan_get_stats(const hcan_t *bus, hcan_stats_t *stats);
 
 /** Derive channel k of a run from a base channel string (see
@@ -64,8 +70,23 @@ int hcan_encode(const hal_can_frame_t *frame, char *buf, size_t cap);
 /** Decode one datagram with python-can's Message(check=True) rules
  *  (classic frames only). 0 or -EBADMSG. Allocates: not for the fast path. */
 int hcan_decode_datagram(const char *buf, size_t len, hal_can_frame_t *frame);
+/** Decode a batched datagram (concatenated maps) as a ?batch=1 port does:
+ *  up to max frames into frames[], in order; *n_invalid (if non-NULL) counts
+ *  maps that are not valid frames (skipped) plus 1 for a non-msgpack tail
+ *  (dropped). Returns the number of frames or -EINVAL. Allocates. */
+int hcan_decode_batch(const char *buf, size_t len, hal_can_frame_t *frames, int max,
+                      int *n_invalid);
 
-/* Notes (see docs/transport.md):
+/* Batching (udp_multicast only, ?batch=1; docs/transport.md "Batched ports"):
+ * hcan_send_many packs all frames of the call into one datagram, python-can's
+ * per-frame maps concatenated; hcan_recv decodes every map of a datagram and
+ * returns them one per call, in order (a map that is not a valid frame counts
+ * in rx_invalid and is skipped; a tail that is not msgpack counts once and is
+ * dropped). Both ends of a port must agree; python-can's own udp_multicast
+ * bus cannot read a batched port (it decodes one map per datagram). hcan_send
+ * and single-frame datagrams stay python-can's format.
+ *
+ * Notes (see docs/transport.md):
  * - hcan_open's *err_msg is a thread-local buffer, valid until the next
  *   hcan_open in the same thread.
  * - A bus never receives its own frames (CAN semantics; python-can's

@@ -2,9 +2,14 @@
  * test_hcan - channel strings, derivation and the udp_multicast codec.
  * Expected datagrams are python-can 4.6.1's pack_message output (hex below),
  * so a byte drift from python-can fails here. No sockets are opened for
- * udp_multicast (ctest runs outside the test netns).
+ * udp_multicast unless run as `test_hcan --sockets` (ctest does that inside
+ * tools/in_netns for the batched-port test).
  */
+#include <arpa/inet.h>
 #include <errno.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -215,6 +220,10 @@ static void test_parser(void)
     expect_open_error("udp_multicast:239.74.163.2?port=70000", -EINVAL, "bad port");
     expect_open_error("udp_multicast:239.74.163.2?port=12ab", -EINVAL, "bad port");
     expect_open_error("udp_multicast:239.74.163.2?ttl=3", -EINVAL, "only ?port=N");
+    expect_open_error("udp_multicast:239.74.163.2?batch=2", -EINVAL, "batch=0|1");
+    expect_open_error("udp_multicast:239.74.163.2?port=43113&batch", -EINVAL, "batch=0|1");
+    expect_open_error("udp_multicast:239.74.163.2?port=43113&port=1", -EINVAL, "bad port");
+    expect_open_error("socketcan:vcan0?batch=1", -EINVAL, "socketcan takes no options");
     expect_open_error("udp_multicast:10.1.2.3", -EINVAL, "not a multicast group");
     expect_open_error("udp_multicast:eth0", -EINVAL, "not an IPv4 address");
     expect_open_error("udp_multicast:ff15::1", -EAFNOSUPPORT, "IPv6");
@@ -248,8 +257,129 @@ static void test_derive(void)
     CHECK(hcan_derive_channel("socketcan:vcan0", 1, tiny, sizeof tiny) == -ENAMETOOLONG);
 }
 
-int main(void)
+static hal_can_frame_t mkframe(uint32_t id, uint8_t dlc, uint8_t seed)
 {
+    hal_can_frame_t f;
+    memset(&f, 0, sizeof f);
+    f.id = id;
+    f.dlc = dlc;
+    for (int i = 0; i < dlc; i++) {
+        f.data[i] = (uint8_t)(seed + i);
+    }
+    return f;
+}
+
+static int same(const hal_can_frame_t *a, const hal_can_frame_t *b)
+{
+    return a->id == b->id && a->dlc == b->dlc && memcmp(a->data, b->data, 8) == 0;
+}
+
+/* A batched datagram (python-can maps concatenated) decodes to every frame
+ * in order; an invalid map is counted and skipped; a non-msgpack tail is
+ * counted once and dropped. */
+static void test_batch_codec(void)
+{
+    hal_can_frame_t in[3] = {mkframe(0x101, 5, 1), mkframe(HAL_CAN_EFF_FLAG | 0x9F000001u, 8, 7),
+                             mkframe(0x7FF, 0, 0)};
+    hal_can_frame_t out[8];
+    char buf[2048];
+    size_t len = 0;
+    for (int i = 0; i < 3; i++) {
+        int l = hcan_encode(&in[i], buf + len, sizeof buf - len);
+        CHECK(l > 0);
+        len += (size_t)l;
+    }
+    int bad = -1;
+    CHECK(hcan_decode_batch(buf, len, out, 8, &bad) == 3 && bad == 0);
+    for (int i = 0; i < 3; i++) {
+        CHECK(same(&in[i], &out[i]));
+    }
+    /* a well-formed map that is no frame ({"x": 1}) between two frames */
+    size_t l1 = (size_t)hcan_encode(&in[0], buf, sizeof buf);
+    memcpy(buf + l1, "\x81\xa1x\x01", 4);
+    int l2 = hcan_encode(&in[1], buf + l1 + 4, sizeof buf - l1 - 4);
+    CHECK(hcan_decode_batch(buf, l1 + 4 + (size_t)l2, out, 8, &bad) == 2 && bad == 1);
+    CHECK(same(&out[0], &in[0]) && same(&out[1], &in[1]));
+    /* a garbage tail (0xc1 is never msgpack) after one frame */
+    memcpy(buf + l1, "\xc1garbage", 8);
+    CHECK(hcan_decode_batch(buf, l1 + 8, out, 8, &bad) == 1 && bad == 1 && same(&out[0], &in[0]));
+    /* a truncated last map */
+    CHECK(hcan_decode_batch(buf, l1 + (size_t)l2 / 2, out, 8, &bad) == 1 && bad == 1);
+    /* max bounds the output */
+    CHECK(hcan_decode_batch(buf, l1, out, 0, &bad) == 0);
+}
+
+/* Sockets (inside tools/in_netns): a batched port delivers the frames of one
+ * hcan_send_many in one datagram; buffered frames come before the next
+ * datagram; a garbage tail is counted invalid and skipped. */
+static void test_batch_sockets(void)
+{
+    const char *ch = "udp_multicast:239.74.163.9?port=43990&batch=1";
+    hcan_t *a = NULL, *b = NULL, *plain = NULL;
+    const char *err = NULL;
+    CHECK(hcan_open(&a, ch, &err) == 0);
+    CHECK(hcan_open(&b, ch, &err) == 0);
+    CHECK(hcan_open(&plain, "udp_multicast:239.74.163.9?port=43990", &err) == 0);
+    if (!a || !b || !plain) {
+        fprintf(stderr, "  cannot open %s: %s\n", ch, err ? err : "?");
+        return;
+    }
+    hal_can_frame_t f[4] = {mkframe(0x001, 8, 1), mkframe(0x101, 5, 2),
+                            mkframe(HAL_CAN_EFF_FLAG | 0x9F000002u, 8, 3), mkframe(0x77F, 1, 4)};
+    hal_can_frame_t g;
+    CHECK(hcan_send_many(a, f, 3) == 3);
+    hcan_stats_t st;
+    hcan_get_stats(a, &st);
+    CHECK(st.tx_frames == 3);
+    CHECK(hcan_pending(b) == 0);
+    CHECK(hcan_recv(b, &g, 1000000) == 1 && same(&g, &f[0]));
+    CHECK(hcan_pending(b) == 1); /* the other two came in the same datagram */
+    CHECK(hcan_send(a, &f[3]) == 0);
+    CHECK(hcan_recv(b, &g, 1000000) == 1 && same(&g, &f[1]));
+    CHECK(hcan_recv(b, &g, 1000000) == 1 && same(&g, &f[2]));
+    CHECK(hcan_pending(b) == 0);
+    CHECK(hcan_recv(b, &g, 1000000) == 1 && same(&g, &f[3]));
+    CHECK(hcan_recv(b, &g, 0) == 0);
+    /* an unbatched receiver sees the batched datagram as one invalid datagram
+     * and the single frame as a frame */
+    CHECK(hcan_recv(plain, &g, 0) == 0 || same(&g, &f[3]));
+    hcan_get_stats(plain, &st);
+    CHECK(st.rx_invalid == 1);
+    /* one frame plus a garbage tail, sent by a plain socket */
+    char buf[512];
+    int l = hcan_encode(&f[1], buf, sizeof buf);
+    memcpy(buf + l, "\xc1garbage", 8);
+    int s = socket(AF_INET, SOCK_DGRAM, 0);
+    struct sockaddr_in ga = {.sin_family = AF_INET, .sin_port = htons(43990)};
+    inet_pton(AF_INET, "239.74.163.9", &ga.sin_addr);
+    struct in_addr lo = {htonl(INADDR_LOOPBACK)};
+    CHECK(s >= 0 && setsockopt(s, IPPROTO_IP, IP_MULTICAST_IF, &lo, sizeof lo) == 0);
+    CHECK(sendto(s, buf, (size_t)l + 8, 0, (struct sockaddr *)&ga, sizeof ga) == l + 8);
+    CHECK(sendto(s, buf, (size_t)l, 0, (struct sockaddr *)&ga, sizeof ga) == l);
+    close(s);
+    hcan_get_stats(b, &st);
+    uint64_t inv0 = st.rx_invalid;
+    CHECK(hcan_recv(b, &g, 1000000) == 1 && same(&g, &f[1]));
+    CHECK(hcan_recv(b, &g, 1000000) == 1 && same(&g, &f[1])); /* the next datagram */
+    hcan_get_stats(b, &st);
+    CHECK(st.rx_invalid == inv0 + 1);
+    hcan_close(a);
+    hcan_close(b);
+    hcan_close(plain);
+}
+
+int main(int argc, char **argv)
+{
+    if (argc > 1 && strcmp(argv[1], "--sockets") == 0) {
+        test_batch_sockets();
+        if (failures) {
+            fprintf(stderr, "test_hcan --sockets: %d failure(s)\n", failures);
+            return 1;
+        }
+        printf("test_hcan --sockets: ok\n");
+        return 0;
+    }
+    test_batch_codec();
     test_codec_vectors();
     test_codec_roundtrip();
     test_codec_rejects();
