@@ -70,7 +70,8 @@ def well_formed_frame(rng: random.Random) -> can.Message:
         return can.Message(arbitration_id=0x100 + joint, is_extended_id=False, data=data)
     cmd = rng.choice([1, 2, 3, 4])
     value = rng.randrange(-1_200_000, 1_200_001) if cmd == 4 else rng.randrange(-12_000, 12_001)
-    data = bytes([cmd, 0 if cmd != 4 else rng.randrange(2), 0]) + value.to_bytes(4, "big", signed=True)
+    typ = rng.randrange(2) if cmd == 4 else 0  # MVP absolute or relative
+    data = bytes([cmd, typ, 0]) + value.to_bytes(4, "big", signed=True)
     return can.Message(arbitration_id=joint, is_extended_id=False, data=data)
 
 
