@@ -61,12 +61,15 @@ def parse_channel(s: str) -> tuple[str, str, int | None]:
     if sep:
         if iface != "udp_multicast":
             raise ConfigError(f"{s!r}: socketcan takes no options (only udp_multicast has ?port=N)")
-        if not query.startswith("port="):
-            raise ConfigError(f"malformed option in {s!r}: only ?port=N is understood")
-        digits = query[5:]
-        if not digits.isdigit() or not 1 <= int(digits) <= 65535:
-            raise ConfigError(f"bad port in {s!r}: want 1..65535")
-        port = int(digits)
+        for opt in query.split("&"):
+            if opt.startswith("port="):
+                digits = opt[5:]
+                if port is not None or not digits.isdigit() or not 1 <= int(digits) <= 65535:
+                    raise ConfigError(f"bad port in {s!r}: want 1..65535")
+                port = int(digits)
+            elif opt not in ("batch=0", "batch=1"):
+                raise ConfigError(
+                    f"malformed option in {s!r}: only ?port=N and batch=0|1 are understood")
     if iface == "socketcan" and not _IFNAME_RE.match(name):
         raise ConfigError(f"bad interface name in {s!r} (max 15 characters)")
     if iface == "udp_multicast":
@@ -88,6 +91,27 @@ def parse_channel(s: str) -> tuple[str, str, int | None]:
                 f"{UDP_DEFAULT_GROUP})"
             )
     return iface, name, port
+
+
+def is_batched(s: str) -> bool:
+    """True for a batched udp_multicast port (``...&batch=1``): many frames per
+    datagram, python-can's maps concatenated (docs/transport.md "Batched ports").
+    A python-can bus cannot read such a port.
+
+    :raises ConfigError: on a malformed channel string.
+    """
+    iface, _, _ = parse_channel(s)
+    _, _, query = s.partition("?")
+    return iface == "udp_multicast" and "batch=1" in query.split("&")
+
+
+def batched(ch: str) -> str:
+    """``ch`` as a batched port (udp_multicast only; socketcan is returned as is:
+    one frame per write is the kernel's unit there)."""
+    iface, _, _ = parse_channel(ch)
+    if iface != "udp_multicast" or is_batched(ch):
+        return ch
+    return ch + ("&batch=1" if "?" in ch else "?batch=1")
 
 
 def derive_channel(base: str, k: int) -> str:

@@ -37,7 +37,7 @@ from typing import Any
 import can
 from can.interfaces.udp_multicast import UdpMulticastBus
 
-from hil_bridge.bus import UDP_DEFAULT_PORT, open_bus, parse_channel
+from hil_bridge.bus import UDP_DEFAULT_PORT, is_batched, open_bus, parse_channel
 from hil_bridge.errors import ConfigError, HilError, RunError
 
 SIM_TICK_ID = 0x1F000001
@@ -97,9 +97,15 @@ class LockstepClient:
         self.frames_in = 0
         self.frames_out = 0
         self._sock: socket.socket | None = None
+        # a batched port (?batch=1): a tick's output in one datagram, and every
+        # map of a received datagram decoded (the rest queued in _rxq)
+        self._batch = self._udp and is_batched(channel)
+        self._rxq: collections.deque[tuple[int, bool, bytes]] = collections.deque()
+        self._txb: list[bytes] = []
         if self._udp:
             import msgpack
 
+            self._msgpack = msgpack
             self._unpack = msgpack.unpackb
             self._pack = msgpack.Packer(use_bin_type=True).pack
             _, group, port = parse_channel(channel)
@@ -119,17 +125,29 @@ class LockstepClient:
         else:
             self.bus.send(msg)
 
-    def _send_raw(self, arb_id: int, ext: bool, data: bytes) -> None:
+    def _send_raw(self, arb_id: int, ext: bool, data: bytes, hold: bool = False) -> None:
         """python-can's udp_multicast datagram (its pack_message map), sent on the
-        bus's own socket without making a Message first."""
+        bus's own socket without making a Message first. ``hold`` (batched port):
+        keep the map for :meth:`_flush_batch` instead of sending it now."""
         self._sent.append((arb_id, data))
         assert self._sock is not None
-        self._sock.sendto(self._pack({
+        raw = self._pack({
             "timestamp": 0.0, "arbitration_id": arb_id, "is_extended_id": ext,
             "is_remote_frame": False, "is_error_frame": False, "channel": None,
             "dlc": len(data), "data": data, "is_fd": False, "bitrate_switch": False,
             "error_state_indicator": False,
-        }), self._dest)
+        })
+        if hold:
+            self._txb.append(raw)
+        else:
+            self._sock.sendto(raw, self._dest)
+
+    def _flush_batch(self) -> None:
+        """Send the held maps as one datagram (concatenated, as hcan's batched ports)."""
+        if self._txb:
+            assert self._sock is not None
+            self._sock.sendto(b"".join(self._txb), self._dest)
+            self._txb.clear()
 
     def _sim(self, arb_id: int, data: bytes) -> None:
         if self._udp:
@@ -147,12 +165,21 @@ class LockstepClient:
     def ack(self, next_tick_delta: int = 0) -> None:
         """Send the queued frames, then ``SIM_ACK`` for the current tick."""
         n = len(self._out)
+        delta = max(0, min(MAX_DELTA, int(next_tick_delta)))
+        ack = _ACK.pack(self.tick & 0xFFFFFFFF, min(n, 0xFFFF), delta)
+        if self._batch:
+            for m in self._out:
+                self._send_raw(m.arbitration_id, m.is_extended_id, bytes(m.data), hold=True)
+            self._send_raw(SIM_ACK_ID, True, ack, hold=True)
+            self._flush_batch()
+            self.frames_out += n
+            self._out.clear()
+            return
         for m in self._out:
             self._send_now(m)
         self.frames_out += n
         self._out.clear()
-        delta = max(0, min(MAX_DELTA, int(next_tick_delta)))
-        self._sim(SIM_ACK_ID, _ACK.pack(self.tick & 0xFFFFFFFF, min(n, 0xFFFF), delta))
+        self._sim(SIM_ACK_ID, ack)
 
     # ---- receiving
 
@@ -163,23 +190,44 @@ class LockstepClient:
         return False
 
     def _recv_udp(self, timeout: float) -> tuple[int, bool, bytes] | None:
+        if self._rxq:
+            return self._rxq.popleft()
         sock = self._sock
         assert sock is not None
+        cap = 65536 if self._batch else 256
         try:
-            raw = sock.recv(256)
+            raw = sock.recv(cap)
         except BlockingIOError:
             r, _, _ = select.select([sock], [], [], timeout)
             if not r:
                 return None
             try:
-                raw = sock.recv(256)
+                raw = sock.recv(cap)
             except BlockingIOError:
                 return None
+        if self._batch:
+            self._decode_batch(raw)
+            return self._rxq.popleft() if self._rxq else (-1, False, b"")
         try:
             d = self._unpack(raw, raw=False)
             return int(d["arbitration_id"]), bool(d["is_extended_id"]), bytes(d["data"])
         except Exception:  # noqa: BLE001 - a foreign datagram: skip it
             return (-1, False, b"")
+
+    def _decode_batch(self, raw: bytes) -> None:
+        """Queue every frame of a batched datagram in order; a map that is no frame
+        is skipped, a tail that is not msgpack dropped (as hcan does)."""
+        up = self._msgpack.Unpacker(raw=False)
+        up.feed(raw)
+        try:
+            for d in up:
+                try:
+                    self._rxq.append((int(d["arbitration_id"]), bool(d["is_extended_id"]),
+                                      bytes(d["data"])))
+                except Exception:  # noqa: BLE001 - not a frame: skip it
+                    continue
+        except Exception:  # noqa: BLE001 - not msgpack: the rest is dropped
+            return
 
     def _recv_any(self, timeout: float) -> tuple[int, bool, bytes] | None:
         if self._udp:

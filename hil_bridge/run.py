@@ -30,7 +30,7 @@ from hil_bridge.errors import ConfigError, DeadlineMissError, HilError, RunError
 from hil_bridge.scenario import REPO, Node, Scenario
 
 try:
-    from hil_bridge.bus import derive_channel, release_base, run_base
+    from hil_bridge.bus import batched, derive_channel, release_base, run_base
 except ImportError:  # pragma: no cover - the rule of docs/architecture.md, until bus.py lands
 
     def derive_channel(base: str, k: int) -> str:  # type: ignore[misc]
@@ -49,6 +49,9 @@ except ImportError:  # pragma: no cover - the rule of docs/architecture.md, unti
 
     def release_base(base: str) -> None:  # type: ignore[misc]
         return None
+
+    def batched(ch: str) -> str:  # type: ignore[misc]
+        return ch
 
 
 HOST_NODE_ID = 127
@@ -114,6 +117,14 @@ class RunPlan:
     #: asked to stop (SIGTERM) and the run ends normally with what it has
     stop: Any = None
     monitor_channel: str | None = None
+    #: node and host ports batched on udp_multicast (one datagram per port per tick
+    #: each way; docs/transport.md "Batched ports"); the monitor never is
+    batch: bool = True
+
+    def node_channel(self, k: int) -> str:
+        """Channel of participant *k*: the base's channel k, batched on udp_multicast."""
+        ch = derive_channel(self.base, k)
+        return batched(ch) if self.batch else ch
 
     @property
     def monitor(self) -> str:
@@ -208,7 +219,7 @@ def build_children(p: RunPlan, run_dir: Path) -> tuple[list[Child], Child]:
     k = 1
     if p.with_nodes:
         for n in scn.nodes:
-            ch = derive_channel(p.base, k)
+            ch = p.node_channel(k)
             kind = {"joint_ctrl": "joint", "flight_ctrl": "flight", "echo": "echo"}[n.program]
             parts.append(Child(n.name, "node", _node_argv(n, ch, scn, run_dir, me),
                                logs / f"{n.name}.log"))
@@ -218,7 +229,7 @@ def build_children(p: RunPlan, run_dir: Path) -> tuple[list[Child], Child]:
                 port_filters.append(f"{n.name}={pf}")
             k += 1
     if p.host_script:
-        ch = derive_channel(p.base, k)
+        ch = p.node_channel(k)
         argv = [sys.executable, "-m", "hil_bridge.lockstep", "--channel", ch,
                 "--node-id", str(HOST_NODE_ID), "--period", str(scn.host_period_ticks),
                 "--script", p.host_script, "--options", json.dumps(p.host_options),

@@ -31,6 +31,8 @@
 /* Kt per joint, Nm/A (reference section 4: D5, M1). */
 static const double kt_default[5] = {0.0335, 0.0335, 0.0335, 0.051, 0.049};
 
+#define OUT_MAX 64
+
 typedef struct sim {
     hcan_t *bus;
     nvm_file_t nvm;
@@ -47,6 +49,11 @@ typedef struct sim {
     int32_t pwm;
     bool enable;
     unsigned frames_sent;
+    /* lockstep: a tick's output (app frames, JOINT_DRIVE, SIM_ACK) goes out
+     * with one hcan_send_many (one datagram on a batched port) */
+    bool queue;
+    int n_out;
+    hal_can_frame_t out[OUT_MAX];
     bool ctrl_started;
     uint64_t last_ctrl_us;
     int verbose;
@@ -82,10 +89,26 @@ static int fail(const char *fmt, ...)
 
 /* ---- hal ops ------------------------------------------------------------ */
 
+static void out_flush(sim_t *s)
+{
+    if (s->n_out > 0) {
+        (void)hcan_send_many(s->bus, s->out, s->n_out);
+        s->n_out = 0;
+    }
+}
+
+static int out_put(sim_t *s, const hal_can_frame_t *f)
+{
+    if (!s->queue) return hcan_send(s->bus, f);
+    if (s->n_out == OUT_MAX) out_flush(s);
+    s->out[s->n_out++] = *f;
+    return 0;
+}
+
 static int op_can_send(void *ctx, const hal_can_frame_t *f)
 {
     sim_t *s = ctx;
-    int rc = hcan_send(s->bus, f);
+    int rc = out_put(s, f);
     if (rc == 0) s->frames_sent++;
     return rc;
 }
@@ -146,7 +169,7 @@ static void send_sim(sim_t *s, uint32_t id, const uint8_t *d, uint8_t dlc)
 {
     hal_can_frame_t f = {.id = id | HAL_CAN_EFF_FLAG, .dlc = dlc};
     memcpy(f.data, d, dlc);
-    (void)hcan_send(s->bus, &f);
+    (void)out_put(s, &f);
 }
 
 static void send_hello(sim_t *s)
@@ -246,15 +269,22 @@ static int run_lockstep(sim_t *s, jc_t *jc, double hello_ms, double idle_s)
     bool started = false;
     uint64_t next_hello = 0, last_rx = mono_us();
     hal_can_frame_t f;
+    s->queue = true;
     while (!g_stop) {
         uint64_t now = mono_us();
         if (watched_gone(now)) return 3;
         if (!started && now >= next_hello) {
             send_hello(s);
+            out_flush(s);
             next_hello = now + (uint64_t)(hello_ms * 1000.0);
         }
         int64_t wait = started ? 100000 : (int64_t)(next_hello > now ? next_hello - now : 0);
-        int rc = hcan_recv(s->bus, &f, wait);
+        /* queued output goes out before we block, not per received frame */
+        int rc = s->n_out > 0 ? hcan_recv(s->bus, &f, 0) : 0;
+        if (rc == 0) {
+            out_flush(s);
+            rc = hcan_recv(s->bus, &f, wait);
+        }
         if (rc < 0 && rc != -EINTR) return fail("bus receive: %s", strerror(-rc)), 3;
         if (rc <= 0) {
             if (idle_s > 0 && (double)(mono_us() - last_rx) > idle_s * 1e6) {
@@ -266,7 +296,10 @@ static int run_lockstep(sim_t *s, jc_t *jc, double hello_ms, double idle_s)
         last_rx = mono_us();
         uint32_t tick = 0, tick_us = 0;
         int what = handle(s, jc, &f, true, &tick, &tick_us);
-        if (what == 2) return 0;
+        if (what == 2) {
+            out_flush(s);
+            return 0;
+        }
         if (what == 1) {
             started = true;
             run_tick(s, jc, (uint64_t)tick * tick_us, tick_us);
@@ -277,9 +310,11 @@ static int run_lockstep(sim_t *s, jc_t *jc, double hello_ms, double idle_s)
             uint8_t d[8];
             int n = hil_dbc_sim_ack_pack(d, &a, sizeof d);
             if (n > 0) send_sim(s, HIL_DBC_SIM_ACK_FRAME_ID, d, (uint8_t)n);
+            out_flush(s);
             s->frames_sent = 0;
         }
     }
+    out_flush(s);
     return 130;
 }
 
