@@ -631,6 +631,16 @@ def test_error_state_changes_are_error_frames_on_monitor(bin_path, procs, run_ba
     frames (linux/can/error.h): error-passive CRTL/TX_PASSIVE, bus-off BUSOFF,
     back to error-active CRTL/ACTIVE (+ RESTARTED after bus-off); CNT with
     TEC in data[6]; data[5] = the port."""
+    _error_frames(bin_path, procs, run_base, tmp_path)
+
+
+@pytest.mark.vcan
+def test_error_frames_on_vcan_monitor(bin_path, procs, can_base, tmp_path):
+    """The same on SocketCAN vcan ports (what candump -e shows; in ``hil vm``)."""
+    _error_frames(bin_path, procs, can_base, tmp_path)
+
+
+def _error_frames(bin_path, procs, run_base: str, tmp_path: Path) -> None:
     from hil_bridge.faults import FaultScript
 
     script = FaultScript.build([
