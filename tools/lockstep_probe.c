@@ -7,13 +7,15 @@
  * result is what the transport alone costs for that shape in this run.
  *
  *   lockstep_probe [--nodes N] [--down D] [--up U] [--ticks T]
- *                  [--base CHANNEL] [--pin-cpu C] [--dlc L] [--warmup W]
+ *                  [--base CHANNEL] [--pin-cpu C] [--dlc L] [--warmup W] [--batch 0|1]
  *
  * Defaults: N 5, D 1, U 1, T 5000, base udp_multicast:239.74.163.2?port=43113,
  * L 8, W 200 warm-up ticks (not timed). --pin-cpu C puts every process on
- * CPU C. Prints one JSON object: nodes, down, up, ticks, ticks_per_s,
+ * CPU C. --batch 1 makes every child's channel a batched port (?batch=1 on
+ * udp_multicast: the D and U frames of a tick go as one datagram each way, as
+ * in a lockstep run whose node channels are batched). Prints one JSON object: nodes, down, up, ticks, ticks_per_s,
  * us_per_tick (mean), us_per_tick_p50, us_per_tick_p99, frames_per_s, base,
- * pin_cpu. Exit 0 ok, 1 runtime failure (e.g. a child stopped answering
+ * pin_cpu, batch. Exit 0 ok, 1 runtime failure (e.g. a child stopped answering
  * for 2 s), 2 bad usage or channel.
  */
 #include <errno.h>
@@ -42,7 +44,7 @@
 static const char *prog = "lockstep_probe";
 
 typedef struct opts {
-    int nodes, down, up, dlc, pin_cpu;
+    int nodes, down, up, dlc, pin_cpu, batch;
     long ticks, warmup;
     const char *base;
 } opts_t;
@@ -98,6 +100,20 @@ static uint32_t get_u32(const uint8_t *p)
     return v;
 }
 
+/* Channel k of the run: derived from the base, batched with --batch 1. */
+static int probe_channel(const opts_t *o, int k, char *ch, int len)
+{
+    int r = hcan_derive_channel(o->base, k, ch, len);
+    if (r == 0 && o->batch && strncmp(ch, "udp_multicast:", 14) == 0) {
+        size_t n = strlen(ch);
+        if (n + 8 >= (size_t)len) {
+            return -ENAMETOOLONG;
+        }
+        memcpy(ch + n, "&batch=1", 9);
+    }
+    return r;
+}
+
 /* Child k: HELLO every 10 ms until the first down frame; then per tick read
  * D frames and answer U frames carrying the tick number. */
 static int child_main(const opts_t *o, int k)
@@ -106,7 +122,7 @@ static int child_main(const opts_t *o, int k)
     hcan_t *bus;
     const char *msg = NULL;
     prctl(PR_SET_PDEATHSIG, SIGKILL);
-    if (hcan_derive_channel(o->base, k, ch, sizeof ch) < 0 || hcan_open(&bus, ch, &msg) < 0) {
+    if (probe_channel(o, k, ch, sizeof ch) < 0 || hcan_open(&bus, ch, &msg) < 0) {
         fprintf(stderr, "%s: error: child %d: %s\n", prog, k, msg ? msg : "bad channel");
         return 1;
     }
@@ -173,7 +189,7 @@ static void kill_children(const pid_t *pids, int n)
 
 int main(int argc, char **argv)
 {
-    opts_t o = {5, 1, 1, 8, -1, 5000, 200, "udp_multicast:239.74.163.2?port=43113"};
+    opts_t o = {5, 1, 1, 8, -1, 0, 5000, 200, "udp_multicast:239.74.163.2?port=43113"};
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         const char *v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -195,6 +211,8 @@ int main(int argc, char **argv)
             o.dlc = (int)parse_long(a, v, 4, 8);
         } else if (!strcmp(a, "--pin-cpu")) {
             o.pin_cpu = (int)parse_long(a, v, 0, 1023);
+        } else if (!strcmp(a, "--batch")) {
+            o.batch = (int)parse_long(a, v, 0, 1);
         } else if (!strcmp(a, "--base")) {
             o.base = v;
         } else {
@@ -210,7 +228,7 @@ int main(int argc, char **argv)
     for (int k = 1; k <= o.nodes; k++) {
         char ch[128];
         const char *msg = NULL;
-        if (hcan_derive_channel(o.base, k, ch, sizeof ch) < 0) {
+        if (probe_channel(&o, k, ch, sizeof ch) < 0) {
             usage_error("cannot derive a channel from --base", o.base);
         }
         int r = hcan_open(&bus[k - 1], ch, &msg);
@@ -289,14 +307,19 @@ int main(int argc, char **argv)
         }
         int done = 0;
         while (done < o.nodes && rc == 0) {
-            int pr = poll(pfd, (nfds_t)o.nodes, STALL_US / 1000);
-            if (pr <= 0) {
+            /* frames a batched port already holds count as readable */
+            bool buffered = false;
+            for (int k = 0; k < o.nodes; k++) {
+                buffered = buffered || (got[k] < o.up && hcan_pending(bus[k]));
+            }
+            int pr = poll(pfd, (nfds_t)o.nodes, buffered ? 0 : STALL_US / 1000);
+            if (pr < 0 || (pr == 0 && !buffered)) {
                 fprintf(stderr, "%s: error: tick %ld: a child stopped answering\n", prog, t);
                 rc = 1;
                 break;
             }
             for (int k = 0; k < o.nodes; k++) {
-                if (!(pfd[k].revents & POLLIN)) {
+                if (!(pfd[k].revents & POLLIN) && !hcan_pending(bus[k])) {
                     continue;
                 }
                 hal_can_frame_t f;
@@ -336,10 +359,11 @@ int main(int argc, char **argv)
         long p99 = (long)((double)(o.ticks - 1) * 0.99 + 0.5);
         printf("{\"nodes\": %d, \"down\": %d, \"up\": %d, \"ticks\": %ld, \"ticks_per_s\": %.1f, "
                "\"us_per_tick\": %.2f, \"us_per_tick_p50\": %.2f, \"us_per_tick_p99\": %.2f, "
-               "\"frames_per_s\": %.1f, \"base\": \"%s\", \"pin_cpu\": %d}\n",
+               "\"frames_per_s\": %.1f, \"base\": \"%s\", \"pin_cpu\": %d, \"batch\": %d}\n",
                o.nodes, o.down, o.up, o.ticks, (double)o.ticks / secs, secs * 1e6 / (double)o.ticks,
                (double)dt[o.ticks / 2] / 1e3, (double)dt[p99] / 1e3,
-               (double)o.ticks * o.nodes * (o.down + o.up) / secs, o.base, o.pin_cpu);
+               (double)o.ticks * o.nodes * (o.down + o.up) / secs, o.base, o.pin_cpu,
+               o.batch);
     }
     free(dt);
     for (int k = 0; k < o.nodes; k++) {

@@ -4,7 +4,7 @@
   of sim time (plant with the ODE helicopter, ``flight_ctrl`` every 10 ticks, the
   Python host participant every 0.5 s), sim time / wall time of the plant's tick
   loop; the median of ``--repeat`` interleaved runs;
-* ``limit_real_time_factor``: ``lockstep_probe --nodes 1 --down 6 --up 2`` (per
+* ``limit_real_time_factor``: ``lockstep_probe --nodes 1 --down 6 --up 2 --batch 1`` (per
   flight period: 5 sensor frames + SIM_TICK down, HELI_ACT + SIM_ACK up, no work),
   one probe round trip per 10 ms of sim time; the host's 120 round trips a minute
   are not in it;
@@ -65,7 +65,7 @@ def _probe(ticks: int, cpu: int | None) -> dict[str, Any]:
     base = run_base("udp_multicast")
     try:
         argv = [str(executable("lockstep_probe")), "--nodes", "1", "--down", "6", "--up", "2",
-                "--ticks", str(ticks), "--base", base]
+                "--ticks", str(ticks), "--base", base, "--batch", "1"]  # as the run's ports
         if cpu is not None:
             argv += ["--pin-cpu", str(cpu)]
         r = subprocess.run(argv, capture_output=True, text=True, timeout=120)

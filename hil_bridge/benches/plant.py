@@ -4,7 +4,7 @@ Measured in one run, unpinned and with everything on one CPU, each figure the
 median of ``--repeat`` interleaved runs (the machine is shared: single runs vary):
 
 * ``physics_steps_per_s``: ``arm_probe bench`` (the ODE arm alone, no hub);
-* ``transport_limit_ticks_per_s``: ``lockstep_probe --nodes N --down 2 --up 2``, the
+* ``transport_limit_ticks_per_s``: ``lockstep_probe --nodes N --down 2 --up 2 --batch 1``, the
   bare transport cost of the lockstep shape (per tick and node: JOINT_SENSE +
   SIM_TICK down, JOINT_DRIVE + SIM_ACK up), no work;
 * ``lockstep_null_ticks_per_s``: ``plant --model null`` (the hub, no physics) with N
@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from hil_bridge import netns
-from hil_bridge.bus import derive_channel, release_base, run_base
+from hil_bridge.bus import batched, derive_channel, release_base, run_base
 from hil_bridge.errors import RunError
 from hil_bridge.run import executable
 
@@ -67,7 +67,7 @@ def _lockstep(model: str, nodes: int, ticks: int, cpu: int | None) -> dict[str, 
         with tempfile.TemporaryDirectory(prefix="hil-bench-plant-") as tmp:
             for k in range(1, nodes + 1):
                 echoes.append(subprocess.Popen(
-                    [str(executable("echo_node")), "--channel", derive_channel(base, k),
+                    [str(executable("echo_node")), "--channel", batched(derive_channel(base, k)),
                      "--node-id", str(k), "--kind", "joint", "--idle-timeout-s", "30"],
                     preexec_fn=_pin(cpu)))
             summary = Path(tmp) / "summary.json"
@@ -76,7 +76,7 @@ def _lockstep(model: str, nodes: int, ticks: int, cpu: int | None) -> dict[str, 
             if model != "null":
                 argv += ["--params", str(PARAMS)]
             for k in range(1, nodes + 1):
-                argv += ["--participant", f"j{k}:joint:{k}:1"]
+                argv += ["--participant", f"j{k}:joint:{k}:1:{batched(derive_channel(base, k))}"]
             if cpu is not None:
                 argv += ["--cpu", str(cpu)]
             r = subprocess.run(argv, capture_output=True, text=True, timeout=300)
@@ -98,7 +98,7 @@ def _probe(nodes: int, ticks: int, cpu: int | None) -> dict[str, Any]:
     base = run_base("udp_multicast")
     try:
         argv = [str(executable("lockstep_probe")), "--nodes", str(nodes), "--down", "2",
-                "--up", "2", "--ticks", str(ticks), "--base", base]
+                "--up", "2", "--ticks", str(ticks), "--base", base, "--batch", "1"]
         if cpu is not None:
             argv += ["--pin-cpu", str(cpu)]
         return _run_json(argv)

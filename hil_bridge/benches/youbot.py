@@ -7,7 +7,8 @@ plant's tick loop (first TICK to STOP). The limit is ``lockstep_probe`` in the
 same run with the same shape: 1 master + 5 processes, 2 frames down
 (``JOINT_SENSE``, ``SIM_TICK``) and 2 up (``JOINT_DRIVE``, ``SIM_ACK``) per
 tick, plus as many frames down as the run's hub delivered application frames
-(TMCL, process data, heartbeats) to each port per tick, rounded; no work.
+(TMCL, process data, heartbeats) to each joint's port per tick, rounded; no
+work. Both on batched ports (one datagram per port per tick each way).
 Both are measured unpinned and with every process on one CPU; the figures
 reported are the faster configuration of the run.
 """
@@ -36,7 +37,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def _probe(base: str, ticks: int, cpu: int | None, down: int) -> dict[str, Any]:
     argv = [str(executable("lockstep_probe")), "--nodes", "5", "--down", str(down), "--up", "2",
-            "--ticks", str(ticks), "--base", base]
+            "--ticks", str(ticks), "--base", base, "--batch", "1"]  # as the run's node ports
     if cpu is not None:
         argv += ["--pin-cpu", str(cpu)]
     r = subprocess.run(argv, capture_output=True, text=True, timeout=120)
@@ -93,7 +94,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                     "fraction_of_limit_p50": round(
                         lim["us_per_tick_p50"] / float((yb["tick_wall_us"] or {}).get("median")
                                                        or yb["us_per_tick"]), 3),
-                    "limit_shape": f"lockstep_probe --nodes 5 --down {down} --up 2",
+                    "limit_shape": f"lockstep_probe --nodes 5 --down {down} --up 2 --batch 1",
                 }
     finally:
         release_base(base)
