@@ -673,3 +673,43 @@ def _error_frames(bin_path, procs, run_base: str, tmp_path: Path) -> None:
     assert all(m.dlc == 8 for m in mon.frames if m.is_error_frame)
     s = summary(tmp_path)
     assert (port(s, "j1")["error_frames"], port(s, "j2")["error_frames"]) == (2, 3)
+
+
+def test_arm_actuator_loss_and_drive_timeout_through_hub(bin_path, procs, run_base, tmp_path):
+    """The arm model reads the fault engine's actuator gain per step
+    (hub_actuator_gain, channel 0 = motor phase) and turns a joint's bridge
+    off [board] drive_timeout (10 ms) after its last JOINT_DRIVE. A Python
+    joint 3 drives 1000 mA at ticks 0..99 and then goes quiet; phase U of
+    joint 3 is open at 30..59 ms. Trajectory column i3_mA (current that
+    flowed; the row at t = (k+1) ms is step k)."""
+    import csv
+
+    from hil_bridge.faults import FaultScript
+
+    script = FaultScript.build([{"class": "actuator_loss", "node": 3, "channel": "motor_phase",
+                                 "gain": 0.0, "at_ms": 30, "duration_ms": 30}], seed=1)
+    rules = script.write_rules(tmp_path / "rules.flt", ports={"j3": 1})
+    drive = struct.pack("<hhhBB", 1000, 0, 0, 1, 3)
+
+    def on_tick(k: int) -> tuple[list[can.Message], int]:
+        if k >= 100:
+            return [], 0
+        return [can.Message(arbitration_id=0x1F010200, is_extended_id=True, data=drive)], 0
+
+    j3 = PyParticipant(derive_channel(run_base, 1), 3, kind=KIND["joint"], on_tick=on_tick)
+    j3.start()
+    p = plant(bin_path, procs, run_base, ["j3:joint:3:1"], tmp_path, "--faults", str(rules),
+              "--params", str(ARM_PARAMS), "--log", str(tmp_path / "traj.csv"), duration=0.2,
+              model="youbot_arm")
+    rc, err = finish(p)
+    j3.join(WAIT_S)
+    assert rc == 0 and j3.error is None, (err, j3.error)
+    rows = {round(float(r["t_s"]) * 1000): float(r["i3_mA"])
+            for r in csv.DictReader(open(tmp_path / "traj.csv"))}
+    assert all(rows[t] == 1000 for t in range(1, 31)), rows
+    window = [rows[t] for t in range(31, 61)]
+    assert all(0 <= i <= 1000 for i in window) and sum(window) / len(window) < 900, window
+    assert all(rows[t] == 1000 for t in range(61, 110)), rows
+    assert all(rows[t] == 0 for t in range(110, 201)), rows
+    act = next(f for f in summary(tmp_path)["faults"] if f["class"] == "actuator_loss")
+    assert act["first_tick"] == 30 and act["last_tick"] == 59
