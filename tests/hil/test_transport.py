@@ -425,3 +425,128 @@ def test_attach_to_a_running_namespace(bin_path, run_base):
     finally:
         run.kill()
     assert frames_of(out) == [f"{short(ch)}  05A   [2]  68 69"], err
+
+
+# ---- batched ports (?batch=1, docs/transport.md "Batched ports")
+
+
+def _listener(port: int) -> socket.socket:
+    """A plain socket on the group's port: sees the datagrams as sent."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
+    s.bind(("", port))
+    s.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP,
+                 socket.inet_aton(GROUP) + socket.inet_aton("127.0.0.1"))
+    s.settimeout(5.0)
+    return s
+
+
+def test_batched_c_datagrams_are_python_can_maps(bin_path, run_base):
+    """hcan's batched send: one datagram per send_many call, each a run of maps
+    that python-can's own unpack_message reads frame by frame."""
+    import msgpack
+    from can.interfaces.udp_multicast.utils import unpack_message
+
+    ch = bus.batched(bus.derive_channel(run_base, 9))
+    assert bus.is_batched(ch) and not bus.is_batched(bus.derive_channel(run_base, 9))
+    _, _, port = bus.parse_channel(ch)
+    lst = _listener(port)
+    try:
+        send = subprocess.run(
+            [str(bin_path("hcan_tool")), "send", ch, "--count", "80", "--mix", "--seed", "3",
+             "--batch", "8", "--print"], capture_output=True, text=True, timeout=60)
+        assert send.returncode == 0, send.stderr
+        sent = frames_of(send.stdout)
+        got, dgrams = [], 0
+        while len(got) < 80:
+            raw = lst.recv(65536)
+            dgrams += 1
+            up = msgpack.Unpacker(raw=False)
+            up.feed(raw)
+            for d in up:
+                got.append(fmt(short(ch), unpack_message(msgpack.packb(d, use_bin_type=True),
+                                                         check=True)))
+    finally:
+        lst.close()
+    assert dgrams == 10
+    assert got == sent
+
+
+def test_batched_python_lockstep_client_with_c(bin_path, run_base):
+    """LockstepClient on a batched port: its tick output (frames + SIM_ACK) is one
+    datagram that hcan decodes in order; it decodes hcan's batched datagrams."""
+    from hil_bridge.lockstep import SIM_ACK_ID, LockstepClient
+
+    ch = bus.batched(bus.derive_channel(run_base, 10))
+    msgs = py_messages(40, seed=5)
+    msgs = [m for m in msgs if not m.is_remote_frame]
+    recv = start_recv(bin_path("hcan_tool"), ch, "--count", str(len(msgs) + 1),
+                      "--idle-ms", "5000")
+    client = LockstepClient(ch, node_id=9)
+    try:
+        client.tick = 77
+        for m in msgs:
+            client.send(m)
+        client.ack()
+        out, err = recv.communicate(timeout=60)
+        assert recv.returncode == 0, err
+        got = frames_of(out)
+        ack = can.Message(arbitration_id=SIM_ACK_ID, is_extended_id=True,
+                          data=bytes([77, 0, 0, 0, len(msgs), 0, 0, 0]))
+        assert got == [fmt(short(ch), m) for m in msgs] + [fmt(short(ch), ack)]
+        assert stats_of(out)["rx_invalid"] == 0
+        # C -> Python: 60 frames in batches of 6 (10 datagrams)
+        send = subprocess.run(
+            [str(bin_path("hcan_tool")), "send", ch, "--count", "60", "--mix", "--seed", "9",
+             "--batch", "6", "--gap-us", "200", "--print"],
+            capture_output=True, text=True, timeout=60)
+        assert send.returncode == 0, send.stderr
+        rx = []
+        while True:
+            r = client._recv_any(2.0)
+            if r is None:
+                break
+            arb, ext, data = r
+            if arb < 0 or client._is_own(arb, data):
+                continue
+            rx.append((arb, ext, data))
+        want = []
+        for line in frames_of(send.stdout):
+            _, ident, dlc, *rest = line.split(None, 3)
+            if "remote" in line:
+                want.append((int(ident, 16), len(ident) == 8, b""))
+            else:
+                want.append((int(ident, 16), len(ident) == 8, bytes.fromhex("".join(rest))))
+        assert rx == want
+    finally:
+        recv.kill()
+        client.close()
+
+
+def test_python_can_on_unbatched_port_of_batched_hcan(bin_path, run_base):
+    """A python-can bus reads an unbatched port as before even when the sender's
+    frames went out through send_many (one datagram per frame there)."""
+    ch = bus.derive_channel(run_base, 11)
+    with bus.open_bus(ch) as pybus:
+        send = subprocess.run(
+            [str(bin_path("hcan_tool")), "send", ch, "--count", "50", "--mix", "--seed", "4",
+             "--batch", "10", "--print"], capture_output=True, text=True, timeout=60)
+        assert send.returncode == 0, send.stderr
+        got = []
+        while len(got) < 50:
+            m = pybus.recv(timeout=5.0)
+            if m is None:
+                break
+            got.append(fmt(short(ch), m))
+    assert got == frames_of(send.stdout)
+
+
+def test_lockstep_probe_batched(bin_path, run_base):
+    r = subprocess.run(
+        [str(bin_path("lockstep_probe")), "--nodes", "2", "--down", "3", "--up", "2",
+         "--ticks", "300", "--warmup", "20", "--base", run_base, "--batch", "1"],
+        capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    res = json.loads(r.stdout)
+    assert (res["nodes"], res["down"], res["up"], res["batch"]) == (2, 3, 2, 1)
