@@ -713,3 +713,48 @@ def test_arm_actuator_loss_and_drive_timeout_through_hub(bin_path, procs, run_ba
     assert all(rows[t] == 0 for t in range(110, 201)), rows
     act = next(f for f in summary(tmp_path)["faults"] if f["class"] == "actuator_loss")
     assert act["first_tick"] == 30 and act["last_tick"] == 59
+
+
+def test_port_filter(bin_path, procs, run_base, tmp_path):
+    """--port-filter: the port gets only the routed frames its filters pass (a standard
+    filter passes no extended frame); the bus log and the monitor still get all."""
+    a_frames = [frame(0x100), frame(0x101), frame(0x200), frame(0x100, ext=True),
+                frame(0x00100000, ext=True)]
+    a = PyParticipant(derive_channel(run_base, 1), 10,
+                      on_tick=lambda k: (a_frames if k == 3 else [], 0))
+    b = PyParticipant(derive_channel(run_base, 2), 11, on_tick=lambda k: ([], 0))
+    mon = Monitor(derive_channel(run_base, 0))
+    for t in (a, b, mon):
+        t.start()
+    time.sleep(0.2)
+    p = plant(bin_path, procs, run_base, ["a:host:10:1", "b:host:11:1"], tmp_path,
+              "--port-filter", "b=100:7FE,100000:1FFFFFFF", duration=0.01)
+    rc, err = finish(p)
+    a.join(WAIT_S)
+    b.join(WAIT_S)
+    time.sleep(0.1)
+    mon.done.set()
+    mon.join(WAIT_S)
+    assert rc == 0, err
+    assert a.error is None and b.error is None
+    assert sorted((m.arbitration_id, m.is_extended_id) for m in b.received) == [
+        (0x100, False), (0x101, False), (0x00100000, True)]
+    assert len(read_buslog(tmp_path / "bus.log")) == 5
+    assert len(mon.frames) == 5
+    s = summary(tmp_path)
+    assert (port(s, "b")["app_out"], port(s, "b")["app_filtered"]) == (3, 2)
+    assert (port(s, "a")["app_out"], port(s, "a")["app_filtered"]) == (0, 0)
+
+
+@pytest.mark.parametrize("spec,msg", [
+    ("nope=100:7FF", "of a --participant"),
+    ("a=100", "bad ID"),
+    ("a=100:7FG", "bad MASK"),
+    ("a=20000000:7FF", "bad ID"),
+])
+def test_port_filter_bad_input(bin_path, run_base, spec, msg):
+    r = subprocess.run([str(bin_path("plant")), "--model", "null", "--base", run_base,
+                        "--participant", "a:host:10:1", "--port-filter", spec],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2
+    assert msg in r.stderr and len(r.stderr.strip().splitlines()) == 1
