@@ -123,16 +123,18 @@ def fuzz_run(bin_path, tmp_path_factory) -> dict:
     run_base = bus.run_base("udp_multicast")
     tmp_path = tmp_path_factory.mktemp("bus_fuzz")
     try:
-        return _fuzz(bin_path, run_base, tmp_path)
+        return _fuzz(bin_path, run_base, tmp_path, soft_limits=True)
     finally:
         bus.release_base(run_base)
 
 
 def _fuzz(bin_path, run_base: str, tmp_path: Path, n_frames: int = N_FRAMES,
           plant_args: tuple[str, ...] = (), env: dict[str, str] | None = None,
-          soft_limits: bool = True) -> dict:
+          soft_limits: bool = False) -> dict:
     """Start plant + 5 joints, send ``n_frames`` random frames from the monitor,
-    read the joints' counters back, stop the run; what happened."""
+    read the joints' counters back, stop the run; what happened. ``soft_limits``:
+    set AP 60-62 and hold the start pose first (needs TMCL replies: off for
+    runs with fault rules that may eat them)."""
     procs: list[subprocess.Popen] = []
     logs = tmp_path / "logs"
     logs.mkdir()
