@@ -122,9 +122,12 @@ class RunPlan:
     batch: bool = True
 
     def node_channel(self, k: int) -> str:
-        """Channel of participant *k*: the base's channel k, batched on udp_multicast."""
+        """Channel of participant *k*: the base's channel k, batched on udp_multicast
+        (when the built plant knows batched ports: its --help says ``batch=1``)."""
         ch = derive_channel(self.base, k)
-        return batched(ch) if self.batch else ch
+        if self.batch and supports(executable("plant"), "batch=1"):
+            return batched(ch)
+        return ch
 
     @property
     def monitor(self) -> str:

@@ -49,6 +49,7 @@ static void usage(FILE *f)
             "  --participant SPEC    NAME:KIND:NODE_ID:PERIOD[:CHANNEL], in port order 1..n;\n"
             "                        KIND joint|flight|host|echo, PERIOD in ticks (0: as the\n"
             "                        node's SIM_HELLO says); CHANNEL defaults to --base + i\n"
+            "                        (a udp_multicast CHANNEL may be batched: &batch=1)\n"
             "  --tick-us N           tick (physics step) in us (default 1000)\n"
             "  --duration-s S        simulated time to run (default 0: until SIGINT/SIGTERM)\n"
             "  --bitrate BPS         simulated CAN bit rate (default 1000000)\n"

@@ -729,7 +729,17 @@ static int send_ticks(uint64_t k, bool lockstep)
         }
     }
     for (int i = 0; i < H.n_ports; i++) {
-        port_flush(&H.ports[i]);
+        hub_port_t *p = &H.ports[i];
+        /* A lockstep participant not due this tick acts on its frames only at
+         * its next TICK (the host and flight_ctrl queue them until then):
+         * hold them and send them with that TICK, in the same order, one
+         * wake-up instead of one per tick. Not for a frozen port: its
+         * process still runs and reads. */
+        if (lockstep && i > 0 && !p->due && p->hello && !p->gone &&
+            !(p->state & FLT_PORT_STOPPED)) {
+            continue;
+        }
+        port_flush(p);
     }
     return n_due;
 }
@@ -951,6 +961,7 @@ static int port_leave(int i, uint64_t k, bool lockstep)
     }
     p->exits++;
     p->n_io = 0; /* what it sent before dying does not outlive it */
+    p->n_out = 0; /* nor what was held for it (it would have been lost) */
     H.cfg->model->safe_default(H.cfg->model_self, p->cfg->kind, p->cfg->node_id);
     if (lockstep) {
         p->gone = true;
