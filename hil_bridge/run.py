@@ -194,6 +194,20 @@ def _node_argv(n: Node, channel: str, scn: Scenario, run_dir: Path, me: int) -> 
     return argv
 
 
+def default_pin_cpu() -> int | None:
+    """The CPU ``hil run`` pins a lockstep run to by default: one of this process's
+    allowed CPUs, the pytest-xdist worker's index modulo their number (so parallel
+    workers use different CPUs); None with a single CPU (nothing to gain)."""
+    try:
+        cpus = sorted(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return None
+    if len(cpus) < 2:
+        return None
+    w = re.match(r"^gw(\d+)$", os.environ.get("PYTEST_XDIST_WORKER", ""))
+    return cpus[(int(w.group(1)) if w else 0) % len(cpus)]
+
+
 def _joint_port_filter(n: Node) -> str | None:
     """The hub's acceptance filter for a joint_ctrl port: the frames jc_on_frame acts on.
 

@@ -118,6 +118,11 @@ def _measure(args: argparse.Namespace) -> dict[str, Any]:
         out[f"limit_real_time_factor_runs{tag}"] = [round(x, 2) for x in lim]
         out[f"fraction_of_limit{tag}"] = round(r / limit, 3) if limit > 0 else None
         out[f"outcome_last_run{tag}"] = last.get("outcome")
+    # the faster configuration (`hil run` pins lockstep runs to one CPU by default)
+    best = max(("", "_one_cpu"), key=lambda t: out[f"real_time_factor{t}"])
+    out["best_configuration"] = "one_cpu" if best else "unpinned"
+    out["best_real_time_factor"] = out[f"real_time_factor{best}"]
+    out["best_fraction_of_limit"] = out[f"fraction_of_limit{best}"]
     out["in_process_real_time_factor"] = _round(_in_process(args.duration_s))
     return out
 
@@ -153,6 +158,9 @@ def describe(r: dict[str, Any]) -> str:
     lines.append(f"{'in_process_real_time_factor (heli_loop, no bus)':60s} "
                  f"{ip if ip is not None else float('nan'):9.3g}")
     lines.append(f"{'target':60s} {r['target_real_time_factor']:9.3g}")
+    if "best_configuration" in r:
+        lines.append(f"{'faster configuration':60s} {r['best_configuration']:>9s} "
+                     f"{r['best_real_time_factor']:9.3g}")
     return "\n".join(lines)
 
 
