@@ -413,6 +413,10 @@ static void handle_frame(int i, const hal_can_frame_t *f, int *bad)
     }
 }
 
+/* Reads until the socket is empty; on a batched port hcan_recv returns the
+ * frames buffered from a datagram first, so nothing is left behind that
+ * epoll (level-triggered on the fd) would not report: hcan_pending is 0 on
+ * return. */
 static int drain_port(int i, int *bad)
 {
     hal_can_frame_t f;
