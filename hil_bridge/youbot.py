@@ -281,6 +281,9 @@ class AP(enum.IntEnum):
     POSITION_REACHED_DISTANCE = 10
     ACCELERATION = 11
     RAMP_VELOCITY = 13
+    SOFT_LIMIT_ENABLE = 60
+    SOFT_LIMIT_MIN = 61
+    SOFT_LIMIT_MAX = 62
     COMMAND_TIMEOUT = 90
     POSITION_P = 130
     RAMP_ENABLE = 146
@@ -310,6 +313,12 @@ PD_OUT_A_BASE = 0x180
 PD_OUT_B_BASE = 0x1A0
 HEARTBEAT_BASE = 0x700
 HOST_HEARTBEAT_ID = 0x77F
+#: NMT state "operational" in a heartbeat frame (CiA 301)
+NMT_OPERATIONAL = 5
+#: global parameter (bank 0): the firmware's host-heartbeat consumer period, ms (0 off)
+GP_HOST_HEARTBEAT_MS = 221
+#: the host heartbeat period when the scenario gives none (``host_heartbeat_ms``)
+DEFAULT_HOST_HEARTBEAT_MS = 100
 
 _TMCL_REQ = struct.Struct(">BBBi")
 _TMCL_REPLY = struct.Struct(">BBBi")
@@ -408,6 +417,14 @@ class _Pending:
     command: int
     sent_tick: int
     reply: TmclReply | None = None
+    #: sent without waiting (SAP 158 from :meth:`YouBotArm.cyclic`): nobody pops it
+    background: bool = False
+
+
+def encode_host_heartbeat(state: int = NMT_OPERATIONAL) -> can.Message:
+    """The host's heartbeat ``HEARTBEAT_HOST`` (0x77F, one byte: NMT state)."""
+    return can.Message(arbitration_id=HOST_HEARTBEAT_ID, data=bytes([state & 0x7F]),
+                       is_extended_id=False)
 
 
 @dataclass
@@ -432,6 +449,14 @@ class YouBotArm:
     enforce_limits: bool = True
     #: raw encoder ticks of driver angle 0 per joint (0 after calibration)
     tick_offset: dict[int, int] = field(default_factory=dict)
+    #: clear a command timeout (status bit 16) seen while commanding (SAP 158)
+    clear_timeouts: bool = True
+    #: at most one SAP 158 per joint in this many ticks (AP 90's factory 100 ms)
+    timeout_clear_holdoff_ticks: int = 100
+    #: (tick, joint) of every SAP 158 sent by :meth:`cyclic`
+    timeout_clears: list[tuple[int, int]] = field(default_factory=list)
+    #: soft limits (AP 60-62) last set on the firmware: joint -> (min, max) raw ticks
+    soft_limits: dict[int, tuple[int, int]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self._by_number = {j.number: j for j in self.joints}
@@ -515,6 +540,13 @@ class YouBotArm:
         joints = [r[0] for r in reqs]
         if len(set(joints)) != len(joints):
             raise HilError("one outstanding TMCL command per module: joints repeat")
+        # a background SAP 158 still in flight on one of them: its reply first
+        while any(self._background_busy(j) for j in joints):
+            yield self.period_ticks
+        for j in joints:
+            p = self._pending.get(j)
+            if p is not None and p.background:
+                del self._pending[j]
         for joint, cmd, type_, value, motor in reqs:
             self.joint(joint)
             self._pending[joint] = _Pending(int(cmd), self.tick)
@@ -574,12 +606,80 @@ class YouBotArm:
         return [f"{(r.value >> 16) & 0xFFFF}V{(r.value >> 8) & 0xFF}{r.value & 0xFF:02d}"
                 for r in rs]
 
+    # ---- firmware safety: soft limits, host heartbeat
+
+    def soft_limit_window(self, j: JointSpec) -> tuple[int, int]:
+        """AP 61/62 of a joint: its driver tick limits in the firmware's present
+        encoder frame (raw ticks = driver ticks + :attr:`tick_offset`)."""
+        a = j.tick_min + self.tick_offset[j.number]
+        b = j.tick_max + self.tick_offset[j.number]
+        return (min(a, b), max(a, b))
+
+    def set_soft_limits(self) -> Generator[int, None, None]:
+        """Hand the joint limits to the firmware: SAP 61 = min, SAP 62 = max
+        (:meth:`soft_limit_window`), then SAP 60 = 1 (the firmware refuses
+        targets outside and stops a joint at them; SAP 1 is refused meanwhile)."""
+        if self.soft_limits:  # a window of ours is on: off first, the new one may not overlap
+            yield from self.disable_soft_limits()
+        wins = {j.number: self.soft_limit_window(j) for j in self.joints}
+        yield from self.tmcl_many((n, Cmd.SAP, AP.SOFT_LIMIT_MIN, w[0]) for n, w in wins.items())
+        yield from self.tmcl_many((n, Cmd.SAP, AP.SOFT_LIMIT_MAX, w[1]) for n, w in wins.items())
+        yield from self.tmcl_many((n, Cmd.SAP, AP.SOFT_LIMIT_ENABLE, 1) for n in wins)
+        self.soft_limits = wins
+
+    def disable_soft_limits(self) -> Generator[int, None, None]:
+        """SAP 60 = 0 on every joint (before re-zeroing the encoder)."""
+        yield from self.tmcl_many((j.number, Cmd.SAP, AP.SOFT_LIMIT_ENABLE, 0) for j in self.joints)
+        self.soft_limits = {}
+
+    def enable_host_heartbeat(self, period_ms: int) -> Generator[int, None, None]:
+        """Arm the firmware's host-heartbeat consumer (SGP 221 = ``period_ms``, bank 0;
+        0 turns it off): without a 0x77F for 1.5 x period a joint takes its safe
+        state (AP 91) and flags bits 16 and 18. The host must be producing already
+        (:func:`with_host_heartbeat`): the consumer counts from the SGP."""
+        yield from self.tmcl_many(
+            (j.number, Cmd.SGP, GP_HOST_HEARTBEAT_MS, int(period_ms), 0) for j in self.joints)
+
     # ---- cyclic set-points
 
     def cyclic(self, mode: int, setpoints: Sequence[int]) -> None:
-        """Send one ``PD_IN`` per joint (wire units); it also keeps AP 90 from timing out."""
+        """Send one ``PD_IN`` per joint (wire units); it also keeps AP 90 from timing out.
+
+        A joint reporting a command timeout (bit 16: AP 90 or the host heartbeat)
+        while the host commands it gets SAP 158, as the youBot driver clears it
+        (``ClearMotorControllerTimeoutFlag``): the flag is sticky and, while set,
+        the firmware would not stop the joint on a second command loss.
+        """
         for j, sp in zip(self.joints, setpoints, strict=True):
             self.send(encode_pd_in(j.number, sp, mode))
+        if self.clear_timeouts:
+            self._clear_seen_timeouts()
+
+    def _background_busy(self, joint: int) -> bool:
+        p = self._pending.get(joint)
+        return (p is not None and p.background and p.reply is None
+                and self.tick - p.sent_tick < self.reply_timeout_ticks)
+
+    def _clear_seen_timeouts(self) -> None:
+        """SAP 158 (fire and forget) to each joint whose last status has bit 16,
+        unless a TMCL request is outstanding there or one was sent within
+        :attr:`timeout_clear_holdoff_ticks`; the feedback must be newer than it."""
+        last = {n: t for t, n in self.timeout_clears}
+        for j in self.joints:
+            n = j.number
+            fb = self.feedback[n]
+            if not fb.status & Status.TIMEOUT or fb.tick_b < 0:
+                continue
+            p = self._pending.get(n)
+            if p is not None and (not p.background or self._background_busy(n)):
+                continue
+            t_last = last.get(n)
+            if t_last is not None and (self.tick - t_last < self.timeout_clear_holdoff_ticks
+                                       or fb.tick_b <= t_last):
+                continue
+            self._pending[n] = _Pending(int(Cmd.SAP), self.tick, background=True)
+            self.send(encode_tmcl(n, int(Cmd.SAP), int(AP.CLEAR_TIMEOUT), 1))
+            self.timeout_clears.append((self.tick, n))
 
     def command_positions(self, driver_rad: Sequence[float]) -> None:
         """Position set-points (driver frame, rad) for all joints, limit-checked first."""
@@ -695,11 +795,14 @@ class YouBotArm:
         joint_rpm: float = 1.0,
         timeout_s: float = 60.0,
         settle_s: float = 0.1,
+        limits: bool = True,
     ) -> Generator[int, None, None]:
         """Calibration like the youBot driver: drive every joint towards its stop
         at ``joint_rpm`` (joint side) until |I| exceeds its calibration current,
         command 0 current, wait ``settle_s``, zero the encoder (SAP 1 = 0) and set
-        bank-2 variable 16 ("calibrated")."""
+        bank-2 variable 16 ("calibrated"). The soft limits (AP 60) are off while the
+        joints seek their stops and re-zero, then set in the new frame (``limits``)."""
+        yield from self.disable_soft_limits()
         done: set[int] = set()
         limit = int(round(timeout_s / self.tick_s))
         t = 0
@@ -729,18 +832,26 @@ class YouBotArm:
         yield from self.tmcl_many((j.number, Cmd.SGP, 16, 1, 2) for j in self.joints)
         for j in self.joints:
             self.tick_offset[j.number] = 0
+        if limits:
+            yield from self.set_soft_limits()
         # fresh feedback in the new encoder frame, still at 0 current
         yield from self.hold(PdMode.CURRENT, [0] * len(self.joints), 3 * self.period_ticks)
 
-    def set_reference(self, driver_rad: Sequence[float]) -> Generator[int, None, None]:
+    def set_reference(
+        self, driver_rad: Sequence[float], limits: bool = True
+    ) -> Generator[int, None, None]:
         """Tell every joint where it is (SAP 1 = ticks of a known pose), instead of
-        calibrating when the pose is known (the plant's initial pose)."""
+        calibrating when the pose is known (the plant's initial pose); soft limits
+        off before, on in the new frame after (``limits``)."""
+        yield from self.disable_soft_limits()
         yield from self.tmcl_many(
             (j.number, Cmd.SAP, AP.ACTUAL_POSITION, rad_to_ticks(j, q))
             for j, q in zip(self.joints, driver_rad, strict=True)
         )
         for j in self.joints:
             self.tick_offset[j.number] = 0
+        if limits:
+            yield from self.set_soft_limits()
         # the next PD_OUT carries the new encoder value
         yield from self.hold(PdMode.NO_ACTION, [0] * len(self.joints), 2 * self.period_ticks)
 
@@ -817,7 +928,62 @@ def _opt_list(opts: dict, key: str, n: int, default: Sequence[float]) -> list[fl
     return [float(x) for x in v]
 
 
+def host_heartbeat_ms(opts: dict) -> int:
+    """The host heartbeat period of a scenario: host option ``host_heartbeat_ms``
+    (default :data:`DEFAULT_HOST_HEARTBEAT_MS`; 0: no heartbeat, consumer off).
+
+    :raises HilError: on a value that is no integer in 0..65535.
+    """
+    v = opts.get("host_heartbeat_ms", DEFAULT_HOST_HEARTBEAT_MS)
+    if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 0xFFFF:
+        raise HilError(f"host option host_heartbeat_ms: want an integer 0..65535 (ms), got {v!r}")
+    return v
+
+
+def with_host_heartbeat(
+    host: Any, script: Generator[int, None, Any], period_ms: int
+) -> Generator[int, None, Any]:
+    """Run a host script and produce the host heartbeat (0x77F, operational)
+    every ``period_ms`` of sim time from the first tick on, on a fixed grid
+    (deterministic in lockstep). The script's sleeps are cut at heartbeat ticks
+    and resumed when due. When the script returns, its result goes into
+    ``host.result`` (``script_finished``) and the heartbeat goes on until the
+    run stops (the joints would otherwise take their safe state). ``period_ms``
+    0: just the script.
+    """
+    if period_ms <= 0:
+        return (yield from script)
+    every = max(1, int(round(period_ms * 1e-3 / host.tick_s)))
+    next_hb = host.tick
+    wake = host.tick
+    finished = False
+    while True:
+        now = host.tick
+        if now >= next_hb:
+            host.send(encode_host_heartbeat())
+            while next_hb <= now:
+                next_hb += every
+        if not finished and now >= wake:
+            try:
+                n = next(script)
+            except StopIteration as stop:
+                finished = True
+                host.result.update(stop.value or {})
+                host.result["script_finished"] = True
+            else:
+                wake = now + max(1, int(n))
+        due = next_hb if finished else min(wake, next_hb)
+        yield max(1, due - now)
+
+
 def script_ptp(host: Any) -> Generator[int, None, dict]:
+    """``youbot-ptp`` (:func:`ptp`) with the host heartbeat (option
+    ``host_heartbeat_ms``, default 100)."""
+    hb = host_heartbeat_ms(host.options)
+    return (yield from with_host_heartbeat(host, ptp(host, hb), hb))
+
+
+def ptp(host: Any, heartbeat_ms: int = 0) -> Generator[int, None, dict]:
     """Host script ``youbot-ptp``: every joint from ``start_deg`` to ``goal_deg``
     (model frame) in ``mode`` ``pid`` (ramp off, AP 146 = 0) or ``vramp``
     (AP 146 = 1, AP 4 / AP 11), commanded together by the cyclic frames.
@@ -828,6 +994,12 @@ def script_ptp(host: Any) -> Generator[int, None, dict]:
     ``encoder`` (``absolute``: the plant's encoder is absolute; ``calibrate``),
     ``keepalive_s`` (set-point period after every joint has arrived, default
     0.05 s: under the 100 ms AP 90 command timeout).
+
+    Init: firmware versions, the host-heartbeat consumer (GP 221 =
+    ``heartbeat_ms``, when not 0), AP 146/4/11, the soft limits (AP 60-62) in
+    the absolute encoder's frame (or after calibration). A command timeout
+    seen meanwhile is cleared (SAP 158, :meth:`YouBotArm.cyclic`); the clears
+    are in the result (``timeout_clears``: ``[tick, joint]``).
     """
     o = host.options
     arm = YouBotArm.attach(host)
@@ -849,6 +1021,10 @@ def script_ptp(host: Any) -> Generator[int, None, dict]:
     arm.command_model_positions(start)
     yield arm.period_ticks
     result["firmware"] = yield from arm.firmware_versions()
+    result["timeout_clears"] = arm.timeout_clears
+    if heartbeat_ms:
+        yield from arm.enable_host_heartbeat(heartbeat_ms)
+    result["host_heartbeat_ms"] = heartbeat_ms
     yield from arm.set_ap_all(AP.RAMP_ENABLE, [1 if mode == "vramp" else 0] * n)
     yield from arm.set_ap_all(AP.MAX_POSITIONING_VELOCITY, [vmax_rpm] * n)
     yield from arm.set_ap_all(AP.ACCELERATION, [accel] * n)
@@ -856,6 +1032,9 @@ def script_ptp(host: Any) -> Generator[int, None, dict]:
         yield from arm.initialise()
     if encoder == "calibrate":
         yield from arm.calibrate(float(o.get("calib_joint_rpm", 1.0)))
+    else:
+        yield from arm.set_soft_limits()
+    result["soft_limits_ticks"] = {str(k): list(v) for k, v in sorted(arm.soft_limits.items())}
     settle = int(round(settle_s / arm.tick_s))
     t = 0
     while t < settle:
@@ -896,12 +1075,24 @@ def script_ptp(host: Any) -> Generator[int, None, dict]:
 
 
 def script_calibrate(host: Any) -> Generator[int, None, dict]:
-    """Host script ``youbot-calibrate``: the initialisation and calibration
-    sequences, then a move to ``goal_deg`` (driver frame) to show the result."""
+    """``youbot-calibrate`` (:func:`calibrate`) with the host heartbeat."""
+    hb = host_heartbeat_ms(host.options)
+    return (yield from with_host_heartbeat(host, calibrate(host, hb), hb))
+
+
+def calibrate(host: Any, heartbeat_ms: int = 0) -> Generator[int, None, dict]:
+    """Host script ``youbot-calibrate``: firmware versions, the host-heartbeat
+    consumer (GP 221, when ``heartbeat_ms``), the initialisation and calibration
+    sequences (soft limits off, re-zero, soft limits on in the new frame), the
+    calibrated flags."""
     o = host.options
     arm = YouBotArm.attach(host)
     result: dict[str, Any] = host.result
     result["firmware"] = yield from arm.firmware_versions()
+    result["timeout_clears"] = arm.timeout_clears
+    if heartbeat_ms:
+        yield from arm.enable_host_heartbeat(heartbeat_ms)
+    result["host_heartbeat_ms"] = heartbeat_ms
     if o.get("initialise", True):
         yield from arm.initialise()
         result["initialised_tick"] = arm.tick
@@ -909,6 +1100,7 @@ def script_calibrate(host: Any) -> Generator[int, None, dict]:
                              float(o.get("calib_timeout_s", 60.0)))
     result["calibrated_tick"] = arm.tick
     result["positions_after_calibration_rad"] = arm.positions()
+    result["soft_limits_ticks"] = {str(k): list(v) for k, v in sorted(arm.soft_limits.items())}
     flags = yield from arm.tmcl_many((j.number, Cmd.GGP, 16, 0, 2) for j in arm.joints)
     result["calibrated_flag"] = [r.value for r in flags]
     return result

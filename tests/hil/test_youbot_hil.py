@@ -238,3 +238,43 @@ def test_frozen_joint_node_is_a_deadline_miss(bin_path, build_dir, run_base, tmp
     assert len(line) == 1 and "deadline miss: node joint4 tick " in line[0], err
     for g in groups:
         assert live_in_group(g) == []
+
+
+@pytest.mark.parametrize("hb_ms", [100, 0], ids=["consumer_on", "consumer_off"])
+def test_host_heartbeat_loss_holds_every_joint_and_the_driver_recovers(
+        build_dir, tmp_path, monkeypatch, hb_ms):
+    """The host's 0x77F dropped for 300 ms mid-move (the host itself goes on):
+    with the driver's GP 221 = 100 every joint flags bits 16 and 18 within
+    1.5 x 100 ms and holds (AP 91); with the heartbeat back the driver clears
+    them (SAP 158). With host_heartbeat_ms = 0 nothing happens."""
+    from hil_bridge import campaign
+
+    monkeypatch.setenv("HIL_BUILD", str(build_dir))
+    flt = tmp_path / "hb_drop.toml"
+    flt.write_text('seed = 1\n[[fault]]\nclass = "drop"\nframe = "HEARTBEAT_HOST"\n'
+                   'at_ms = 500\nduration_ms = 300\n')
+    row = campaign.Row(name="host_hb_loss", script=flt, scenario="youbot-ptp", target=2,
+                       detect="flag:HOST_HB_LOST", safe="hold", recover="flag_clear",
+                       sets=[f"host.options.host_heartbeat_ms={hb_ms}"])
+    res = campaign.run_row(row, tmp_path)
+    assert not res["crash"], res
+    run_dir = tmp_path / "host_hb_loss"
+    host = json.loads((run_dir / "host_result.json").read_text())
+    frames = campaign.read_bus_log(run_dir / "bus.log")
+    n_hb = sum(f.id == 0x77F for f in frames)
+    if hb_ms == 0:  # no producer (nothing to drop), no consumer: no flag, no clear
+        assert n_hb == 0 and not res["injected"], res
+        assert res["detected"] is False and host["timeout_clears"] == [], res
+        return
+    assert res["injected"] and n_hb >= 20, (res, n_hb)  # 2.5 s at 100 ms, less the dropped
+    # the last heartbeat before the drop is at most 100 ms old: 150 ms after it at the latest
+    assert res["detected"] and res["detect_ms"] <= 160, res
+    assert res["safe_state"] and res["recovered"] and not res["limit_violated"], res
+    for j in range(1, 6):
+        flags = [(t, fl) for t, _, fl, _ in campaign.pd_out_b(frames, j)]
+        lost = [t for t, fl in flags if fl >> 18 & 1]
+        assert lost and 500_000 < lost[0] <= 660_000, (j, lost[:1])
+        assert all(fl >> 16 & 1 for t, fl in flags if fl >> 18 & 1)  # bit 18 comes with 16
+        assert not flags[-1][1] >> 16 & 1, j  # cleared by the end
+        clears = [t for t, n in host["timeout_clears"] if n == j]
+        assert clears and clears[0] >= lost[0] / 1000, (j, clears)

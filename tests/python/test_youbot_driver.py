@@ -312,3 +312,214 @@ def test_step_profile():
     q, qd = yb.step_profile(0.0, 1.0, 2.0, t)
     assert q[-1] == pytest.approx(1.0)
     assert set(np.unique(qd)) <= {0.0, 2.0}
+
+
+# ---- firmware safety: soft limits, host heartbeat, timeout recovery
+
+
+def _tmcl_sent(msgs):
+    """(joint, command, type, value) of the TMCL requests among sent frames."""
+    out = []
+    for m in msgs:
+        if m.arbitration_id <= 5:
+            cmd, typ, _mot, val = yb._TMCL_REQ.unpack(bytes(m.data[:7]))
+            out.append((m.arbitration_id, cmd, typ, val))
+    return out
+
+
+class Recording(FakeJoints):
+    """FakeJoints that also keeps every frame sent."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.log: list[can.Message] = []
+
+    def send(self, m: can.Message) -> None:
+        self.log.append(m)
+        super().send(m)
+
+
+def test_set_reference_limits_off_rezero_limits_on_in_new_frame():
+    fake = Recording()
+    arm = YouBotArm(send=fake.send)
+    arm.assume_absolute_encoder()
+    q = [0.5, 0.5, -0.5, 0.5, 0.5]
+    drive(arm.set_reference(q), arm, fake)
+    seq = [(n, c, t, v) for n, c, t, v in _tmcl_sent(fake.log) if n == 2]
+    # SAP 60 = 0 before SAP 1 (the firmware refuses SAP 1 while the limits are on)
+    assert [(c, t) for _, c, t, _ in seq] == [(Cmd.SAP, 60), (Cmd.SAP, 1), (Cmd.SAP, 61),
+                                              (Cmd.SAP, 62), (Cmd.SAP, 60)]
+    assert seq[0][3] == 0 and seq[-1][3] == 1
+    # after SAP 1 the frame is the driver's: the window is the tick limits themselves
+    assert seq[2][3] == J[2].tick_min and seq[3][3] == J[2].tick_max
+    assert arm.soft_limits[2] == (J[2].tick_min, J[2].tick_max)
+    assert fake.ap[(5, 61)] == J[5].tick_min and fake.ap[(5, 62)] == J[5].tick_max
+    assert all(fake.ap[(n, 60)] == 1 for n in J)
+
+
+def test_soft_limit_window_in_the_absolute_encoder_frame():
+    arm = YouBotArm(send=lambda m: None)
+    arm.assume_absolute_encoder()
+    for j in YOUBOT_JOINTS:
+        lo, hi = arm.soft_limit_window(j)
+        assert lo < hi and max(abs(lo), abs(hi)) <= 1_000_000  # the firmware's value range
+        # the window's ends are the driver-frame limits, seen through the offset
+        ends = sorted(arm.from_raw(j, t) for t in (lo, hi))
+        assert ends == pytest.approx(list(j.limits_rad), abs=1e-9)
+        # the model zero (youbot-ptp's start and goal are +-45 deg around it) is inside
+        assert lo < arm.to_raw(j, yb.model_to_driver(j, 0.0)) < hi
+
+
+def test_set_soft_limits_again_turns_ours_off_first():
+    fake = Recording()
+    arm = YouBotArm(send=fake.send)
+    drive(arm.set_soft_limits(), arm, fake)
+    fake.log.clear()
+    drive(arm.set_soft_limits(), arm, fake)
+    types = [(t, v) for n, c, t, v in _tmcl_sent(fake.log) if n == 1]
+    assert types == [(60, 0), (61, J[1].tick_min), (62, J[1].tick_max), (60, 1)]
+
+
+def test_enable_host_heartbeat_is_sgp_221_bank_0():
+    fake = Recording()
+    arm = YouBotArm(send=fake.send)
+    drive(arm.enable_host_heartbeat(100), arm, fake)
+    reqs = [(m.arbitration_id, bytes(m.data[:3])) for m in fake.log]
+    assert reqs == [(n, bytes([Cmd.SGP, 221, 0])) for n in range(1, 6)]
+    assert [v for _, _, _, v in _tmcl_sent(fake.log)] == [100] * 5
+
+
+class FakeHost:
+    def __init__(self) -> None:
+        self.tick = 0
+        self.tick_s = 0.001
+        self.sent: list[tuple[int, can.Message]] = []
+        self.result: dict = {}
+
+    def send(self, m: can.Message) -> None:
+        self.sent.append((self.tick, m))
+
+
+def test_host_heartbeat_on_a_fixed_grid_through_sleeps_and_after_the_script():
+    host = FakeHost()
+    host.tick = 7
+    woke: list[int] = []
+
+    def script():
+        for n in (30, 250, 5):
+            woke.append(host.tick)
+            yield n
+        return {"done": 1}
+
+    gen = yb.with_host_heartbeat(host, script(), 100)
+    for _ in range(40):
+        host.tick += next(gen)
+        if host.tick > 700:
+            break
+    assert woke == [7, 37, 287]  # the script's own sleeps are kept
+    hb = [(t, m) for t, m in host.sent if m.arbitration_id == 0x77F]
+    assert [t for t, _ in hb] == [7, 107, 207, 307, 407, 507, 607, 707][:len(hb)]
+    assert len(hb) >= 7 and all(bytes(m.data) == b"\x05" for _, m in hb)
+    frame = DBC.get_message_by_name("HEARTBEAT_HOST")
+    assert frame.frame_id == 0x77F and frame.decode(bytes(hb[0][1].data)) == {"nmt_state": 5}
+    assert host.result == {"done": 1, "script_finished": True}
+
+
+def test_host_heartbeat_off_is_the_script_alone():
+    host = FakeHost()
+
+    def script():
+        yield 3
+        return {"x": 2}
+
+    gen = yb.with_host_heartbeat(host, script(), 0)
+    assert next(gen) == 3
+    with pytest.raises(StopIteration) as stop:
+        next(gen)
+    assert stop.value.value == {"x": 2} and host.sent == []
+
+
+@pytest.mark.parametrize("bad", [-1, 70000, 1.5, "100", True])
+def test_host_heartbeat_option_bad(bad):
+    with pytest.raises(yb.HilError, match="host_heartbeat_ms"):
+        yb.host_heartbeat_ms({"host_heartbeat_ms": bad})
+    assert yb.host_heartbeat_ms({}) == 100
+
+
+def _status_b(arm, joint, flags):
+    arm.feed(can.Message(arbitration_id=0x1A0 + joint, data=yb._PD_OUT_B.pack(0, flags, 0),
+                         is_extended_id=False))
+
+
+def test_timeout_seen_while_commanding_is_cleared_once_per_holdoff():
+    fake = Recording()
+    arm = YouBotArm(send=fake.send)
+    arm.tick = 10
+    arm.cyclic(PdMode.POSITION, [0] * 5)
+    assert _tmcl_sent(fake.log) == []  # no flag, nothing to clear
+    _status_b(arm, 2, int(Status.TIMEOUT | Status.POSITION_MODE))
+    arm.tick = 20
+    arm.cyclic(PdMode.POSITION, [0] * 5)
+    assert _tmcl_sent(fake.log) == [(2, Cmd.SAP, AP.CLEAR_TIMEOUT, 1)]
+    assert arm.timeout_clears == [(20, 2)]
+    for m in fake.replies():  # the reply of the background request is taken
+        arm.feed(m)
+    # still flagged (e.g. a second loss): again only after the holdoff and fresh feedback
+    arm.tick = 60
+    _status_b(arm, 2, int(Status.TIMEOUT))
+    arm.cyclic(PdMode.POSITION, [0] * 5)
+    assert len(arm.timeout_clears) == 1
+    arm.tick = 130  # holdoff (100 ticks) over, the tick-60 status is newer than the clear
+    arm.cyclic(PdMode.POSITION, [0] * 5)
+    assert arm.timeout_clears == [(20, 2), (130, 2)]
+
+
+def test_timeout_clear_needs_feedback_newer_than_the_last_clear():
+    fake = Recording()
+    arm = YouBotArm(send=fake.send, timeout_clear_holdoff_ticks=10)
+    arm.tick = 5
+    _status_b(arm, 3, int(Status.TIMEOUT))
+    arm.cyclic(PdMode.POSITION, [0] * 5)
+    assert arm.timeout_clears == [(5, 3)]
+    for m in fake.replies():
+        arm.feed(m)
+    arm.tick = 40  # holdoff over, but no status since the clear: not again
+    arm.cyclic(PdMode.POSITION, [0] * 5)
+    assert arm.timeout_clears == [(5, 3)]
+    _status_b(arm, 3, int(Status.TIMEOUT))  # the flag came back (tick 40 > 5)
+    arm.tick = 41
+    arm.cyclic(PdMode.POSITION, [0] * 5)
+    assert arm.timeout_clears == [(5, 3), (41, 3)]
+
+
+def test_no_clear_while_a_tmcl_request_is_outstanding_and_requests_wait_for_the_clear():
+    fake = Recording()
+    arm = YouBotArm(send=fake.send)
+    gen = arm.get_ap(4, AP.ACTUAL_POSITION)
+    next(gen)
+    _status_b(arm, 4, int(Status.TIMEOUT))
+    arm.cyclic(PdMode.POSITION, [0] * 5)
+    assert arm.timeout_clears == []  # joint 4 has a request of the script outstanding
+    for m in fake.replies():
+        arm.feed(m)
+    with pytest.raises(StopIteration):
+        gen.send(None)
+    arm.tick = 1
+    arm.cyclic(PdMode.POSITION, [0] * 5)
+    assert arm.timeout_clears == [(1, 4)]
+    fake.log.clear()
+    # the script's next request to joint 4 waits for the SAP 158 reply (one per module)
+    gen = arm.get_ap(4, AP.ACTUAL_POSITION)
+    assert next(gen) == arm.period_ticks and _tmcl_sent(fake.log) == []
+    for m in fake.replies():
+        arm.feed(m)
+    assert gen.send(None) == arm.period_ticks
+    assert _tmcl_sent(fake.log) == [(4, Cmd.GAP, AP.ACTUAL_POSITION, 0)]
+
+
+def test_timeout_clearing_can_be_off():
+    fake = Recording()
+    arm = YouBotArm(send=fake.send, clear_timeouts=False)
+    _status_b(arm, 1, int(Status.TIMEOUT))
+    arm.cyclic(PdMode.POSITION, [0] * 5)
+    assert _tmcl_sent(fake.log) == []
