@@ -120,6 +120,9 @@ class RunPlan:
     #: node and host ports batched on udp_multicast (one datagram per port per tick
     #: each way; docs/transport.md "Batched ports"); the monitor never is
     batch: bool = True
+    #: hub acceptance filters on joint_ctrl ports (:func:`_joint_port_filter`); off for
+    #: a host that changes a joint's module id (GP 71) during the run
+    port_filters: bool = True
 
     def node_channel(self, k: int) -> str:
         """Channel of participant *k*: the base's channel k, batched on udp_multicast
@@ -241,7 +244,7 @@ def build_children(p: RunPlan, run_dir: Path) -> tuple[list[Child], Child]:
             parts.append(Child(n.name, "node", _node_argv(n, ch, scn, run_dir, me),
                                logs / f"{n.name}.log"))
             node_specs.append((n.name, kind, n.node_id, n.period_ticks, ch))
-            pf = _joint_port_filter(n)
+            pf = _joint_port_filter(n) if p.port_filters else None
             if pf:
                 port_filters.append(f"{n.name}={pf}")
             k += 1
