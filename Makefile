@@ -35,7 +35,7 @@ test: build
 	@$(MAKE) --no-print-directory test-c test-py test-san test-vcan lint
 
 test-c:
-	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
+	cd $(BUILD) && ctest --output-on-failure --no-tests=error -j $(JOBS)
 
 test-py:
 	$(NETNS) $(VENV)/bin/pytest -q -m "not vcan" $(PYTEST_ARGS) tests
