@@ -89,6 +89,9 @@ class LockstepClient:
         # python-can's udp_multicast (or hil_bridge.bus's loopback-pinned subclass)
         self._udp = isinstance(self.bus, UdpMulticastBus)
         self._sent: collections.deque[tuple[int, bytes]] = collections.deque()
+        #: datagrams sent and not yet seen back: (bytes, frames in it); an own echo
+        #: equal to the oldest is dropped whole, without decoding it
+        self._sent_dg: collections.deque[tuple[bytes, int]] = collections.deque()
         self._out: list[can.Message] = []
         self.tick = -1
         self.tick_us = 0
@@ -141,12 +144,15 @@ class LockstepClient:
             self._txb.append(raw)
         else:
             self._sock.sendto(raw, self._dest)
+            self._sent_dg.append((raw, 1))
 
     def _flush_batch(self) -> None:
         """Send the held maps as one datagram (concatenated, as hcan's batched ports)."""
         if self._txb:
             assert self._sock is not None
-            self._sock.sendto(b"".join(self._txb), self._dest)
+            raw = b"".join(self._txb)
+            self._sock.sendto(raw, self._dest)
+            self._sent_dg.append((raw, len(self._txb)))
             self._txb.clear()
 
     def _sim(self, arb_id: int, data: bytes) -> None:
@@ -205,6 +211,13 @@ class LockstepClient:
                 raw = sock.recv(cap)
             except BlockingIOError:
                 return None
+        dg = self._sent_dg
+        if dg and dg[0][0] == raw:  # our own datagram back (multicast loop)
+            sent = self._sent
+            for _ in range(dg.popleft()[1]):
+                if sent:
+                    sent.popleft()
+            return (-1, False, b"")
         if self._batch:
             self._decode_batch(raw)
             return self._rxq.popleft() if self._rxq else (-1, False, b"")
@@ -502,7 +515,14 @@ def main(argv: list[str] | None = None) -> int:
         client = LockstepClient(a.channel, a.node_id, NODE_KIND_HOST, a.period, a.watch_pid)
         host = Host(client.send, json.loads(a.options), out, a.period, a.tick_s)
         try:
-            result = serve(client, script, host, a.realtime)
+            if os.environ.get("HIL_HOST_PROFILE"):  # cProfile of the host loop -> host.prof
+                import cProfile
+
+                prof = cProfile.Profile()
+                result = prof.runcall(serve, client, script, host, a.realtime)
+                prof.dump_stats(str(out / "host.prof"))
+            else:
+                result = serve(client, script, host, a.realtime)
         finally:
             client.close()
     except HilError as exc:

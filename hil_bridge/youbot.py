@@ -24,6 +24,7 @@ loop) resumes it with the frames received meanwhile fed to :meth:`YouBotArm.feed
 from __future__ import annotations
 
 import enum
+import functools
 import math
 import struct
 from collections.abc import Callable, Generator, Iterable, Sequence
@@ -70,7 +71,7 @@ class JointSpec:
         """-1 for an inverse joint, else +1."""
         return -1 if self.inverse else 1
 
-    @property
+    @functools.cached_property
     def ticks_per_rad(self) -> float:
         """Encoder ticks per joint radian (unsigned)."""
         return TICKS_PER_REV * self.gear_ratio / TWO_PI
@@ -80,7 +81,7 @@ class JointSpec:
         """Direction (driver frame) in which calibration drives: towards the stop at 0."""
         return 1 if self.limits_rad[0] < 0 else -1
 
-    @property
+    @functools.cached_property
     def limits_rad(self) -> tuple[float, float]:
         """(lower, upper) driver-frame angle limits from the tick limits."""
         a = ticks_to_rad(self, self.tick_min)
@@ -235,15 +236,31 @@ ERROR_FLAGS = (
 )
 
 
+#: bit -> name of every :class:`Status` flag (built once: iterating an enum is slow)
+_STATUS_NAMES: dict[int, str] = {int(m): m.name.lower() for m in Status if m.name}
+#: flags -> decoded names (a run sees a handful of distinct values, the host asks every period)
+_STATUS_CACHE: dict[int, tuple[str, ...]] = {}
+_STATUS_POSITION_REACHED = int(Status.POSITION_REACHED)
+_STATUS_TIMEOUT = int(Status.TIMEOUT)
+_STATUS_INITIALIZED = int(Status.INITIALIZED)
+_ERROR_FLAGS = int(ERROR_FLAGS)
+
+
 def decode_status(flags: int) -> list[str]:
     """Names of the set status bits, lowest bit first (unknown bits as ``bitN``)."""
-    known = {int(m): m.name.lower() for m in Status if m.name}
-    return [known.get(1 << bit, f"bit{bit}") for bit in range(32) if flags & (1 << bit)]
+    flags = int(flags) & 0xFFFFFFFF
+    names = _STATUS_CACHE.get(flags)
+    if names is None:
+        names = tuple(_STATUS_NAMES.get(1 << bit, f"bit{bit}")
+                      for bit in range(32) if flags & (1 << bit))
+        if len(_STATUS_CACHE) < 4096:
+            _STATUS_CACHE[flags] = names
+    return list(names)
 
 
 def status_errors(flags: int) -> list[str]:
     """Names of the set error bits only."""
-    return decode_status(flags & int(ERROR_FLAGS))
+    return decode_status(flags & _ERROR_FLAGS)
 
 
 # --------------------------------------------------------------------------- TMCL
@@ -668,7 +685,7 @@ class YouBotArm:
         for j in self.joints:
             n = j.number
             fb = self.feedback[n]
-            if not fb.status & Status.TIMEOUT or fb.tick_b < 0:
+            if not fb.status & _STATUS_TIMEOUT or fb.tick_b < 0:
                 continue
             p = self._pending.get(n)
             if p is not None and (not p.background or self._background_busy(n)):
@@ -785,7 +802,7 @@ class YouBotArm:
             t += self.period_ticks
             for j in self.joints:
                 fb = self.feedback[j.number]
-                if fb.tick_b >= 0 and fb.status & Status.INITIALIZED:
+                if fb.tick_b >= 0 and fb.status & _STATUS_INITIALIZED:
                     done.add(j.number)
         self.cyclic(PdMode.CURRENT, [0] * len(self.joints))
         yield self.period_ticks
@@ -1055,7 +1072,7 @@ def ptp(host: Any, heartbeat_ms: int = 0) -> Generator[int, None, dict]:
         for i, j in enumerate(arm.joints):
             fb = arm.feedback[j.number]
             peak_rpm[i] = max(peak_rpm[i], abs(fb.vel_rpm))
-            if j.number not in reached and fb.status & Status.POSITION_REACHED and \
+            if j.number not in reached and fb.status & _STATUS_POSITION_REACHED and \
                     fb.tick_b > result["move_tick"] + 2:
                 reached[j.number] = arm.tick
         # results so far (the run may end before every joint has arrived)
