@@ -26,19 +26,25 @@ int32_t fx_pid_step_i32(fx_pid_t *s, const fx_pid_gains_t *g, int32_t e,
     if (i_div <= 0) i_div = 65536;
     if (i_div > (1 << 24)) i_div = 1 << 24;
 
-    /* Integrator: clamp the sum so that the I-term stays within ICLIP. */
+    int32_t de = s->has_last ? fx_sub_sat_i32(e, s->e_last) : 0;
+    int64_t pterm = (int64_t)e * g->p / 256;
+    int64_t dterm = (int64_t)de * g->d / 256;
+
+    /* Integrator: clamp the sum so that the I-term stays within ICLIP, and
+     * conditional integration: eSUM does not grow in magnitude in a step
+     * whose output with the previous eSUM is already at or beyond the limit
+     * in the direction of e (it would store a lag that overshoots once the
+     * output can follow again). Unwinding (e against eSUM) always runs. */
     if (g->i <= 0) {
         s->esum = 0;
     } else {
+        int64_t u0 = pterm + s->esum * g->i / i_div + dterm;
+        bool hold = (e > 0 && s->esum >= 0 && u0 >= lim) || (e < 0 && s->esum <= 0 && u0 <= -lim);
         int64_t iclip = g->iclip_pm < 0 ? 0 : (g->iclip_pm > 65535 ? 65535 : g->iclip_pm);
         int64_t esum_max = iclip * lim / 1000 * (int64_t)i_div / g->i;
-        s->esum = fx_clip_i64(s->esum + e, -esum_max, esum_max);
+        s->esum = fx_clip_i64(hold ? s->esum : s->esum + e, -esum_max, esum_max);
     }
-
-    int32_t de = s->has_last ? fx_sub_sat_i32(e, s->e_last) : 0;
-    int64_t pterm = (int64_t)e * g->p / 256;
     int64_t iterm = s->esum * g->i / i_div;
-    int64_t dterm = (int64_t)de * g->d / 256;
     int64_t out = fx_clip_i64(pterm + iterm + dterm, -lim, lim);
 
     s->e_last = e;

@@ -11,8 +11,17 @@
  *  - ICLIP is in 1/1000 of the output limit and bounds the I-TERM: the sum
  *    itself is clipped to esum_max = ICLIP*out_lim*K/(1000*I) so that
  *    |eSUM*I/K| <= ICLIP/1000*out_lim (clip on eSUM, computed from the
- *    I-term bound). That clamp is the only anti-windup. I = 0 keeps eSUM
- *    at 0 so that enabling I later gives no jump;
+ *    I-term bound). I = 0 keeps eSUM at 0 so that enabling I later gives
+ *    no jump;
+ *  - anti-windup (the reference does not say): besides that clamp,
+ *    conditional integration. With u0 = the truncated terms summed with the
+ *    PREVIOUS eSUM, eSUM keeps its value (no + e) when u0 >= out_lim and
+ *    e > 0 and eSUM >= 0, or u0 <= -out_lim and e < 0 and eSUM <= 0: the sum
+ *    does not grow in magnitude while the output is already saturated in
+ *    the direction of e (a lag the actuator cannot follow, e.g. an open
+ *    motor phase, would otherwise be stored and overshoot the velocity
+ *    limit once torque returns). A step whose e reduces |eSUM| always
+ *    integrates, so a braking loop unwinds as before;
  *  - D acts on the error, sampled once per PID period; the first step
  *    after a reset has de = 0 (no derivative kick).
  */

@@ -104,7 +104,10 @@ def _blend_f(k1: float, k2: float, v: float, thr: float) -> float:
 
 def _pid_f(g1, g2, thr, inp, act, vel, in_lim, out_lim, i_div):
     """Float reference of the TMCL PID with the same clip points (eSUM
-    clipped so |I-term| <= ICLIP/1000 * out_lim), no rounding."""
+    clipped so |I-term| <= ICLIP/1000 * out_lim) and the same conditional
+    integration (eSUM does not grow in magnitude while the output with the
+    previous eSUM is at or beyond the limit in the direction of e), no
+    rounding."""
     esum = 0.0
     e_last = None
     out = []
@@ -117,13 +120,21 @@ def _pid_f(g1, g2, thr, inp, act, vel, in_lim, out_lim, i_div):
             for a, b in zip(g1, g2, strict=True)
         )
         e = float(np.clip(x, -in_lim, in_lim)) - y
+        de = 0.0 if e_last is None else e - e_last
+        e_last = e
         if i <= 0:
             esum = 0.0
         else:
+            # the hold rule is a branch, not a rounding: it is taken on the
+            # per-term truncated sum as on the board, so that a float u0 a
+            # fraction of an LSB across the limit does not pick the other
+            # branch (the outputs would then differ by a whole e*I/K)
+            u0 = (np.trunc(e * p / 256.0) + np.trunc(esum * i / i_div)
+                  + np.trunc(de * d / 256.0))
+            hold = (e > 0 and esum >= 0 and u0 >= out_lim) or (
+                e < 0 and esum <= 0 and u0 <= -out_lim)
             m = ic * out_lim / 1000.0 * i_div / i
-            esum = float(np.clip(esum + e, -m, m))
-        de = 0.0 if e_last is None else e - e_last
-        e_last = e
+            esum = float(np.clip(esum if hold else esum + e, -m, m))
         u = e * p / 256.0 + esum * i / i_div + de * d / 256.0
         out.append(float(np.clip(u, -out_lim, out_lim)))
         sums.append(esum)
@@ -178,6 +189,27 @@ def test_pid_windup_clamp_and_recovery(fx):
     cross_f = int(np.argmax(out_f[2000:] < 0))
     assert abs(cross_c - cross_f) <= 1
     assert esum_c[-1] == -esum_max
+
+
+def test_pid_conditional_integration(fx):
+    """A lag that saturates the output through P (the actuator-loss case):
+    eSUM stays at 0 while saturated in the direction of e, so when the error
+    drops the output is P plus a fresh I-term (no stored lag, no overshoot);
+    a saturating negative error unwinds the sum to 0 and holds it there. Integer and
+    float agree within 3 LSB (three truncated terms), eSUM exactly (it sums
+    integers and never reaches its clip here)."""
+    g = [512, 1000, 0, 1000]
+    inp = np.r_[np.full(300, 1000), np.full(50, 100), np.full(50, -1000)]
+    act = np.zeros(len(inp))
+    vel = np.zeros(len(inp))
+    out_c, esum_c = _pid_c(fx, g, g, 0, inp, act, vel, 100000, 1000, 65536)
+    out_f, esum_f = _pid_f(g, g, 0, inp, act, vel, 100000, 1000, 65536)
+    assert np.all(esum_c[:300] == 0) and np.all(out_c[:300] == 1000)
+    assert np.array_equal(esum_c, esum_f.astype(I64))
+    assert np.abs(out_c - out_f).max() < 3
+    assert out_c[300] == 201  # P 200 + I 100*1000/65536 = 1 (truncated)
+    assert list(esum_c[349:356]) == [5000, 4000, 3000, 2000, 1000, 0, 0]
+    assert np.all(esum_c[354:] == 0)
 
 
 def test_pid_step_response_first_order_plant(fx):

@@ -57,6 +57,24 @@ int main(void)
     fx_pid_reset(&s);
     CHECK(fx_pid_step_i32(&s, &gd, 500, 10000, 65536) == 0);
     CHECK(fx_pid_step_i32(&s, &gd, 700, 10000, 65536) == 200);
+    /* windup: while P alone saturates the output in the direction of e the
+     * sum does not grow; once the error drops, the output is P + a fresh
+     * I-term instead of a stored lag (without the rule eSUM would sit at
+     * its ICLIP clip, 65536, and the output would stay at 1000) */
+    fx_pid_gains_t gw = {512, 1000, 0, 1000};
+    fx_pid_reset(&s);
+    for (int k = 0; k < 100; k++) CHECK(fx_pid_step_i32(&s, &gw, 1000, 1000, 65536) == 1000);
+    CHECK(s.esum == 0);
+    CHECK(fx_pid_step_i32(&s, &gw, 100, 1000, 65536) == 201 && s.esum == 100);
+    for (int k = 0; k < 100; k++) CHECK(fx_pid_step_i32(&s, &gw, -1000, 1000, 65536) == -1000);
+    CHECK(s.esum == -900); /* 100 unwinds to -900 once, then holds: no growth past 0 */
+    /* unwinding always runs: a positive sum shrinks while saturated negative */
+    fx_pid_reset(&s);
+    s.esum = 5000;
+    CHECK(fx_pid_step_i32(&s, &gw, -1000, 1000, 65536) == -1000 && s.esum == 4000);
+    /* not saturated: integrates as before */
+    fx_pid_reset(&s);
+    CHECK(fx_pid_step_i32(&s, &gw, 10, 1000, 65536) == 20 && s.esum == 10);
 
     /* ramp: reaches the target exactly and stops */
     fx_ramp_t r;
