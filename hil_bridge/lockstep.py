@@ -57,6 +57,92 @@ PROTO_VERSION = 1
 HELLO_INTERVAL_S = 0.05
 MAX_DELTA = 0xFFFF
 
+#: python-can's udp_multicast frame map (its pack_message, key order kept) as
+#: msgpack lays it out for a data frame (timestamp 0.0, not RTR, not error,
+#: channel nil, not FD): what hcan and this module send. Frames in this layout
+#: are encoded and decoded by slicing; anything else goes through msgpack.
+_FR_HEAD = b"\x8b\xa9timestamp\xcb" + bytes(8) + b"\xaearbitration_id"
+_FR_EXT = b"\xaeis_extended_id"
+_FR_MID = b"\xafis_remote_frame\xc2\xaeis_error_frame\xc2\xa7channel\xc0\xa3dlc"
+_FR_DATA = b"\xa4data\xc4"
+_FR_TAIL = b"\xa5is_fd\xc2\xaebitrate_switch\xc2\xb5error_state_indicator\xc2"
+_U16 = struct.Struct(">H")
+_U32 = struct.Struct(">I")
+
+
+def _mp_uint(v: int) -> bytes:
+    """msgpack's shortest form of an unsigned int below 2**32 (as msgpack-python packs it)."""
+    if v < 0x80:
+        return bytes((v,))
+    if v < 0x100:
+        return bytes((0xCC, v))
+    if v < 0x10000:
+        return b"\xcd" + _U16.pack(v)
+    return b"\xce" + _U32.pack(v)
+
+
+def encode_frame(arb_id: int, ext: bool, data: bytes) -> bytes | None:
+    """The frame's python-can map, byte-identical to msgpack's packing of it;
+    None when it is outside the fast layout (id not in 0..2**32-1, 128+ bytes)."""
+    if not 0 <= arb_id < 1 << 32 or len(data) >= 0x80:
+        return None
+    n = bytes((len(data),))
+    return b"".join((_FR_HEAD, _mp_uint(arb_id), _FR_EXT, b"\xc3" if ext else b"\xc2",
+                     _FR_MID, n, _FR_DATA, n, data, _FR_TAIL))
+
+
+def decode_frames(raw: bytes, out: collections.deque[tuple[int, bool, bytes]]) -> int:
+    """Append the frames of ``raw`` in the fast layout to ``out``, from the
+    start; returns the offset of the first map that is not in it (``len(raw)``
+    when all were)."""
+    i = 0
+    n = len(raw)
+    h = len(_FR_HEAD)
+    try:
+        while i < n:
+            if not raw.startswith(_FR_HEAD, i):
+                return i
+            j = i + h
+            b = raw[j]
+            if b < 0x80:
+                aid = b
+                j += 1
+            elif b == 0xCC:
+                aid = raw[j + 1]
+                j += 2
+            elif b == 0xCD:
+                aid = _U16.unpack_from(raw, j + 1)[0]
+                j += 3
+            elif b == 0xCE:
+                aid = _U32.unpack_from(raw, j + 1)[0]
+                j += 5
+            else:
+                return i
+            if not raw.startswith(_FR_EXT, j):
+                return i
+            j += len(_FR_EXT)
+            e = raw[j]
+            if e not in (0xC2, 0xC3):
+                return i
+            j += 1
+            if not raw.startswith(_FR_MID, j) or raw[j + len(_FR_MID)] >= 0x80:
+                return i
+            j += len(_FR_MID) + 1
+            if not raw.startswith(_FR_DATA, j):
+                return i
+            j += len(_FR_DATA)
+            ln = raw[j]
+            j += 1
+            if j + ln > n or not raw.startswith(_FR_TAIL, j + ln):
+                return i
+            data = raw[j:j + ln]
+            i = j + ln + len(_FR_TAIL)
+            out.append((aid, e == 0xC3, data))
+    except (IndexError, struct.error):
+        return i
+    return i
+
+
 _TICK = struct.Struct("<II")
 _ACK = struct.Struct("<IHH")
 _HELLO = struct.Struct("<BBHBxxx")
@@ -134,7 +220,7 @@ class LockstepClient:
         keep the map for :meth:`_flush_batch` instead of sending it now."""
         self._sent.append((arb_id, data))
         assert self._sock is not None
-        raw = self._pack({
+        raw = encode_frame(arb_id, ext, data) or self._pack({
             "timestamp": 0.0, "arbitration_id": arb_id, "is_extended_id": ext,
             "is_remote_frame": False, "is_error_frame": False, "channel": None,
             "dlc": len(data), "data": data, "is_fd": False, "bitrate_switch": False,
@@ -230,8 +316,11 @@ class LockstepClient:
     def _decode_batch(self, raw: bytes) -> None:
         """Queue every frame of a batched datagram in order; a map that is no frame
         is skipped, a tail that is not msgpack dropped (as hcan does)."""
+        off = decode_frames(raw, self._rxq)
+        if off >= len(raw):
+            return
         up = self._msgpack.Unpacker(raw=False)
-        up.feed(raw)
+        up.feed(raw[off:] if off else raw)
         try:
             for d in up:
                 try:
@@ -259,12 +348,14 @@ class LockstepClient:
         first = self.tick < 0
         next_hello = time.monotonic()
         while True:
-            now = time.monotonic()
-            if first and now >= next_hello:
-                self.hello()
-                next_hello = now + HELLO_INTERVAL_S
+            if first:
+                now = time.monotonic()
+                if now >= next_hello:
+                    self.hello()
+                    next_hello = now + HELLO_INTERVAL_S
             timeout = HELLO_INTERVAL_S if first else idle_timeout_s
-            got = self._recv_any(timeout)
+            rxq = self._rxq
+            got = rxq.popleft() if rxq else self._recv_any(timeout)
             if got is None:
                 if self.watch_pid is not None and not _alive(self.watch_pid):
                     raise RunError(f"watched process {self.watch_pid} is gone")
