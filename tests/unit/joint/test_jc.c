@@ -265,6 +265,50 @@ static double run_peak_ms(int ms, double load_Nm)
     return peak;
 }
 
+/* Velocity loop windup (campaign actuator_loss_j2): at AP 4 against a
+ * 0.1 Nm load, the torque drops to 1/3 for 200 ms (the motor slows, the
+ * current output saturates through P) and then returns. The velocity loop
+ * must not store the lag: the peak after the return stays within 5 % of
+ * AP 4 (the 1.2 x AP 4 campaign limit with margin). Without conditional
+ * integration eSUM sits at its ICLIP clip and the joint overshoots. */
+static double run_torque_ms(int ms, double gain, double load_Nm)
+{
+    double peak_rpm = 0;
+    for (int t = 0; t < ms; t++) {
+        K.now_us += 1000;
+        jc_step_control(&J, K.now_us);
+        for (int k = 0; k < 20; k++) {
+            jc_step_current(&J);
+            K.board.speed_rpm = K.w_rad_s * 60.0 / (2.0 * M_PI);
+            jbm_step(&K.board, K.pwm, HAL_JOINT_PWM_FULL, K.enable, 50e-6);
+            double tau = gain * K.kt * K.board.i_A - K.b_Nms * K.w_rad_s + load_Nm;
+            K.w_rad_s += tau / K.j_kgm2 * 50e-6;
+            K.theta_rad += K.w_rad_s * 50e-6;
+            if (K.board.speed_rpm > peak_rpm) peak_rpm = K.board.speed_rpm;
+        }
+    }
+    return peak_rpm;
+}
+
+static void test_windup_torque_loss(void)
+{
+    setup(2, false);
+    run_ms(20);
+    CHECK(tmcl(JC_TMCL_ROR, 0, 0, 4000, NULL) == 100, "ROR");
+    double before = run_torque_ms(2500, 1.0, -0.1);
+    int32_t v0 = gap(3);
+    CHECK(abs(v0 - 4000) <= 40, "at AP 4 before the loss: %d rpm (peak %.0f)", v0, before);
+    (void)run_torque_ms(200, 1.0 / 3.0, -0.1);
+    int32_t v_low = gap(3);
+    CHECK(v_low < 3500, "the loss slows the motor: %d rpm", v_low);
+    double after = run_torque_ms(1000, 1.0, -0.1);
+    printf("test_windup_torque_loss: %d rpm before, %d rpm at the end of the loss, peak after %.0f rpm\n",
+           v0, v_low, after);
+    CHECK(after <= 4200.0, "peak after the torque returns %.0f rpm > 1.05 x AP 4", after);
+    int32_t v1 = gap(3);
+    CHECK(abs(v1 - 4000) <= 40, "back at AP 4: %d rpm", v1);
+}
+
 /* The bridge re-enabled on a joint spinning at 5000 rpm (back-EMF 17.5 V:
  * 17.9 A through the shorted winding) holds AP 6 in every mode: the PWM
  * window from the back-EMF estimate, the I-term started at the back-EMF,
@@ -731,6 +775,7 @@ int main(void)
     test_sensor_timeout();
     test_cmd_timeout();
     test_reenable_moving();
+    test_windup_torque_loss();
     test_i2t();
     test_malformed();
     test_store();
