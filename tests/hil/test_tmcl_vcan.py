@@ -81,6 +81,12 @@ def test_pytrinamic_socketcan_adapter(node):
     iface = SocketcanTmclInterface(
         PORT, 1000000, host_id=0x40 + JOINT, module_id=JOINT, timeout_s=2
     )
+    # PyTrinamic sets its host-id filter only after opening the socket: frames
+    # the node sent in between (JOINT_DRIVE, 1 kHz on its own port) sit in the
+    # queue unfiltered and would be taken for a reply. Drain them once; the
+    # adapter itself is used unmodified.
+    while iface._connection.recv(0) is not None:
+        pass
     try:
         assert iface.get_axis_parameter(6, 0) == 5768
         iface.set_axis_parameter(7, 0, 450)
