@@ -446,9 +446,11 @@ def test_hello_disagreeing_with_cli(bin_path, procs, run_base, tmp_path):
 
 def test_realtime_pacing(bin_path, procs, run_base, tmp_path):
     """--realtime: ticks paced to the wall clock, no TICK needed; jitter reported."""
+    # Time from before the start: the plant paces from its own start, so a clock
+    # started after Popen returned could read a little under the 0.3 s it ran.
+    t0 = time.monotonic()
     p = plant(bin_path, procs, run_base, ["j1:joint:1:1"], tmp_path, "--realtime",
               duration=0.3)
-    t0 = time.monotonic()
     rc, err = finish(p)
     wall = time.monotonic() - t0
     assert rc == 0, err
