@@ -14,11 +14,17 @@ void jbm_init(jbm_t *m, const jbm_params_t *p)
     m->v_phase_V = 0.0;
     m->speed_rpm = 0.0;
     m->supply_V = p->supply_V;
+    m->decay_dt_s = 0.0;
+    m->decay = 1.0;
 }
 
 void jbm_step(jbm_t *m, int32_t pwm, int32_t pwm_full, bool enable, double dt_s)
 {
-    double a = exp(-m->p.r_ohm * dt_s / m->p.l_H);
+    if (dt_s != m->decay_dt_s) {
+        m->decay = exp(-m->p.r_ohm * dt_s / m->p.l_H);
+        m->decay_dt_s = dt_s;
+    }
+    double a = m->decay;
     if (!enable) {
         m->v_phase_V = 0.0;
         m->i_A *= a; /* free-wheel decay through the diodes */

@@ -29,6 +29,8 @@ typedef struct jbm {
     double v_phase_V;
     double speed_rpm;
     double supply_V;
+    double decay_dt_s; /* step size the cached decay factor is for (0: none) */
+    double decay;      /* exp(-R*dt/L) for decay_dt_s: one exp per step size, not per step */
 } jbm_t;
 
 void jbm_init(jbm_t *m, const jbm_params_t *p);
