@@ -701,7 +701,7 @@ static int p_i64(pctx_t *c, const char *k, const char *v, int64_t *out)
 
 static int p_int(pctx_t *c, const char *k, const char *v, int lo, int hi, int *out)
 {
-    int64_t x;
+    int64_t x = 0;
     int rc = p_i64(c, k, v, &x);
     if (rc)
         return rc;
@@ -713,7 +713,7 @@ static int p_int(pctx_t *c, const char *k, const char *v, int lo, int hi, int *o
 
 static int p_u32(pctx_t *c, const char *k, const char *v, uint32_t *out)
 {
-    uint64_t x;
+    uint64_t x = 0;
     int rc = p_u64(c, k, v, &x);
     if (rc)
         return rc;
@@ -1049,7 +1049,7 @@ int flt_load(flt_t **out, const char *path, char *err, size_t err_len)
             have_magic = 1;
             continue;
         }
-        uint64_t v;
+        uint64_t v = 0;
         if (!strncmp(p, "seed ", 5)) {
             if ((rc = p_u64(&c, "seed", p + 5, &v)))
                 break;

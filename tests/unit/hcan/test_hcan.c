@@ -94,7 +94,7 @@ static void test_codec_roundtrip(void)
         f.id = (ext ? HAL_CAN_EFF_FLAG | (0x1ABCDE00u + (uint32_t)k) : 0x700u + (uint32_t)k) |
                (rtr ? HAL_CAN_RTR_FLAG : 0u);
         f.dlc = (uint8_t)(k % 9);
-        for (int j = 0; j < f.dlc && !rtr; j++) {
+        for (int j = 0; j < f.dlc && j < 8 && !rtr; j++) { /* j < 8: GCC -O3 cannot see dlc <= 8 */
             f.data[j] = (uint8_t)(0xA0 + k + j);
         }
         char buf[256];
