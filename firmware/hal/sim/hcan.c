@@ -356,7 +356,12 @@ int hcan_encode(const hal_can_frame_t *f, char *buf, size_t cap)
  * keys in pack_message's order with a float64 timestamp. 1 and *f filled,
  * 0 when the layout differs (the caller falls back to the general decoder),
  * -EBADMSG for a canonical datagram python-can would reject. */
-static int hcan_decode_canonical(const char *cbuf, size_t len, hal_can_frame_t *f)
+/* With used == NULL the whole of [cbuf, len) must be the one map; with
+ * used, the map may be followed by more (a batched datagram) and *used is
+ * set to its length whenever the layout matched (1 or -EBADMSG): the
+ * canonical layout fixes where the map ends, so no msgpack walk is needed. */
+static int hcan_decode_canonical(const char *cbuf, size_t len, hal_can_frame_t *f,
+                                 size_t *used)
 {
     const unsigned char *p = (const unsigned char *)cbuf, *end = p + len;
 #define SEG(seg)                                                                        \
@@ -429,7 +434,9 @@ static int hcan_decode_canonical(const char *cbuf, size_t len, hal_can_frame_t *
     SEG(HCAN_SEG_TAIL);
 #undef SEG
 #undef BOOL
-    if (p != end) {
+    if (used) {
+        *used = (size_t)(p - (const unsigned char *)cbuf);
+    } else if (p != end) {
         return 0;
     }
     if ((rtr && err) || dlc > 8 || id >= (ext ? 0x20000000u : 0x800u) ||
@@ -562,7 +569,7 @@ static int hcan_decode(const char *buf, size_t len, msgpack_zone *zone, hal_can_
 {
     msgpack_object obj;
     size_t off = 0;
-    int fast = hcan_decode_canonical(buf, len, f);
+    int fast = hcan_decode_canonical(buf, len, f, NULL);
     if (fast != 0) {
         return fast < 0 ? fast : 0;
     }
@@ -672,6 +679,14 @@ int hcan_decode_batch(const char *buf, size_t len, hal_can_frame_t *frames, int 
         return -EINVAL;
     }
     while (off < len && n < max) {
+        size_t used = 0;
+        int c = hcan_decode_canonical(buf + off, len - off, &frames[n], &used);
+        if (c != 0) { /* the usual layout: decoded without a walk */
+            n += c > 0;
+            bad += c < 0;
+            off += used;
+            continue;
+        }
         size_t ol = hcan_mp_walk((const unsigned char *)buf + off, len - off);
         if (ol == 0) {
             bad++; /* not msgpack: the rest is dropped, as on a bus */
@@ -1097,16 +1112,26 @@ static int hcan_next_buffered(hcan_t *b, hal_can_frame_t *f)
     while (b->rx_off < b->rx_len) {
         const unsigned char *p = (const unsigned char *)b->rx_buf + b->rx_off;
         size_t left = b->rx_len - b->rx_off;
-        size_t ol = hcan_mp_walk(p, left);
-        if (ol == 0) {
-            b->stats.rx_invalid++;
-            b->rx_off = b->rx_len = 0;
-            return 0;
-        }
-        b->rx_off += ol;
-        if (hcan_decode((const char *)p, ol, &b->zone, f) < 0) {
-            b->stats.rx_invalid++;
-            continue;
+        size_t used = 0;
+        int c = hcan_decode_canonical((const char *)p, left, f, &used);
+        if (c != 0) { /* the usual layout: its length is known, no walk */
+            b->rx_off += used;
+            if (c < 0) {
+                b->stats.rx_invalid++;
+                continue;
+            }
+        } else {
+            size_t ol = hcan_mp_walk(p, left);
+            if (ol == 0) {
+                b->stats.rx_invalid++;
+                b->rx_off = b->rx_len = 0;
+                return 0;
+            }
+            b->rx_off += ol;
+            if (hcan_decode((const char *)p, ol, &b->zone, f) < 0) {
+                b->stats.rx_invalid++;
+                continue;
+            }
         }
         if (!hcan_pass_filters(b, f->id)) {
             b->stats.rx_filtered++;
