@@ -49,31 +49,7 @@ typedef struct opts {
     const char *base;
 } opts_t;
 
-static void usage_error(const char *what, const char *arg)
-{
-    fprintf(stderr, "%s: error: %s%s%s\n", prog, what, arg ? " " : "", arg ? arg : "");
-    exit(2);
-}
-
-static long parse_long(const char *opt, const char *s, long lo, long hi)
-{
-    char *end;
-    errno = 0;
-    long v = strtol(s, &end, 0);
-    if (errno || *end || end == s || v < lo || v > hi) {
-        char msg[96];
-        snprintf(msg, sizeof msg, "bad value for %s (want %ld..%ld):", opt, lo, hi);
-        usage_error(msg, s);
-    }
-    return v;
-}
-
-static int64_t now_ns(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (int64_t)ts.tv_sec * 1000000000 + ts.tv_nsec;
-}
+#include "tool_cli.h"
 
 static void pin(int cpu)
 {
