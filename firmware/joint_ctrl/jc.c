@@ -38,11 +38,11 @@ void jc_count(jc_t *s, uint8_t gp)
     if (s->gp[gp] < INT32_MAX) s->gp[gp]++;
 }
 
-bool jc_ap_factory(uint8_t joint, uint8_t num, int32_t *value)
+bool jc_ap_factory(const jc_profile_t *p, uint8_t num, int32_t *value)
 {
     const jc_param_desc_t *d = jc_ap_desc(num);
-    if (!d || joint < 1 || joint > 5) return false;
-    *value = d->factory[joint - 1];
+    if (!d || !p || p->set >= JC_NUM_SETS) return false;
+    *value = d->factory[p->set];
     return true;
 }
 
@@ -117,11 +117,11 @@ static void load_factory(jc_t *s)
     memset(s->uv, 0, sizeof s->uv);
     for (unsigned n = 0; n < JC_NUM_AP; n++) {
         const jc_param_desc_t *d = jc_ap_desc((uint8_t)n);
-        if (d) s->ap[n] = d->factory[s->joint - 1];
+        if (d) s->ap[n] = d->factory[s->set];
     }
     for (unsigned n = 0; n < JC_NUM_GP; n++) {
         const jc_param_desc_t *d = jc_gp_desc((uint8_t)n);
-        if (d) s->gp[n] = d->factory[s->joint - 1];
+        if (d) s->gp[n] = d->factory[s->set];
     }
 }
 
@@ -145,13 +145,17 @@ static void apply_store(jc_t *s)
 
 int jc_init(jc_t *self, const hal_ops_t *ops, void *ctx, const jc_cfg_t *cfg)
 {
-    if (!self || !ops || !ops->can_send || !cfg || cfg->joint < 1 || cfg->joint > 5) return -HAL_EINVAL;
+    if (!self || !ops || !ops->can_send || !cfg) return -HAL_EINVAL;
+    const jc_profile_t *p = cfg->profile ? cfg->profile : jc_profile_youbot(cfg->joint);
+    if (!p || p->set >= JC_NUM_SETS || p->module_id < 1) return -HAL_EINVAL;
     memset(self, 0, sizeof *self);
     self->ops = ops;
     self->ctx = ctx;
-    self->joint = cfg->joint;
+    self->profile = p;
+    self->joint = p->module_id;
+    self->set = p->set;
     load_factory(self);
-    jc_store_load(&self->store, ops, ctx, cfg->joint);
+    jc_store_load(&self->store, ops, ctx, self->joint);
     apply_store(self);
     self->gp[JC_GP_STORE_STATUS] = (int32_t)self->store.status;
     fx_ramp_init(&self->ramp, self->ap[JC_AP_ENC_STEPS]);
@@ -340,7 +344,7 @@ uint8_t jc_restore_ap(jc_t *s, uint8_t num)
     if (!d) return JC_ST_TYPE;
     if (!(d->flags & JC_P_STORE)) return JC_ST_TYPE;
     const jc_store_img_t *im = &s->store.img;
-    int32_t v = d->factory[s->joint - 1];
+    int32_t v = d->factory[s->set];
     if (jc_mask_get(im->ap_mask, num) && im->ap[num] >= d->min && im->ap[num] <= d->max) v = im->ap[num];
     s->ap[num] = v;
     return JC_ST_OK;
@@ -395,7 +399,7 @@ uint8_t jc_restore_gp(jc_t *s, uint8_t bank, uint8_t num)
     const jc_param_desc_t *d = jc_gp_desc(num);
     if (!d) return JC_ST_TYPE;
     if (!(d->flags & JC_P_STORE)) return JC_ST_TYPE;
-    int32_t v = d->factory[s->joint - 1];
+    int32_t v = d->factory[s->set];
     if (jc_mask_get(im->gp_mask, num) && im->gp[num] >= d->min && im->gp[num] <= d->max) v = im->gp[num];
     s->gp[num] = v;
     return JC_ST_OK;

@@ -28,6 +28,7 @@
 #include "fx_ramp.h"
 #include "hal.h"
 #include "jc_params.h"
+#include "jc_profile.h"
 #include "jc_store.h"
 #include "jc_tmcl.h"
 
@@ -82,7 +83,8 @@ typedef enum jc_mode {
 } jc_mode_t;
 
 typedef struct jc_cfg {
-    uint8_t joint; /* 1..5: factory values, default ids */
+    uint8_t joint;                 /* youBot joint 1..5, used when profile is NULL */
+    const jc_profile_t *profile;   /* the joint profile (jc_profile.h), or NULL */
 } jc_cfg_t;
 
 /** The frame side's own state (jc_dispatch.c). */
@@ -95,7 +97,9 @@ typedef struct jc_link {
 typedef struct jc {
     const hal_ops_t *ops;
     void *ctx;
-    uint8_t joint;
+    uint8_t joint;        /* module id (the profile's): default ids, store image */
+    uint8_t set;          /* factory column (the profile's) */
+    const jc_profile_t *profile;
 
     int32_t ap[JC_NUM_AP];
     int32_t gp[JC_NUM_GP];
@@ -144,7 +148,7 @@ typedef struct jc {
     jc_store_t store;
 } jc_t;
 
-/** 0, or -HAL_EINVAL (bad joint / missing ops). A missing or corrupt store
+/** 0, or -HAL_EINVAL (no profile / bad joint / missing ops). A missing or corrupt store
  *  is not an error (factory values, GP 200 says so). */
 int jc_init(jc_t *self, const hal_ops_t *ops, void *ctx, const jc_cfg_t *cfg);
 /** Handle one received frame (TMCL request, PD_IN, host heartbeat). */
@@ -183,7 +187,7 @@ void jc_note_host_heartbeat(jc_t *self);
  *  heartbeat); jc_step_control calls it once per tick. */
 void jc_send_cyclic(jc_t *self);
 
-/** Factory value of AP num for joint 1..5 (false if no such parameter). */
-bool jc_ap_factory(uint8_t joint, uint8_t num, int32_t *value);
+/** Factory value of AP num in profile p (false if no such parameter). */
+bool jc_ap_factory(const jc_profile_t *p, uint8_t num, int32_t *value);
 
 #endif /* JC_H */

@@ -1,6 +1,6 @@
 /* jc_params.h - axis/global parameter descriptors (numbers, ranges, access,
- * factory values for joints 1..5 of a TMCM-1610 fw 2.00; the youBot joint
- * reference, section 2). */
+ * factory values per joint profile: youBot joints 1..5 of a TMCM-1610 fw
+ * 2.00, the youBot joint reference section 2; the service robot's joints). */
 #ifndef JC_PARAMS_H
 #define JC_PARAMS_H
 
@@ -131,6 +131,9 @@
 #define JC_NUM_GP 256
 #define JC_UV_FIRST_FREE 16
 
+/* Factory columns: one per joint profile (jc_profile.h JC_SET_*). */
+#define JC_NUM_SETS 13
+
 #define JC_P_R 1u      /* readable */
 #define JC_P_W 2u      /* writable */
 #define JC_P_STORE 4u  /* STAP/RSAP allowed */
@@ -141,7 +144,7 @@ typedef struct jc_param_desc {
     uint8_t num;
     uint8_t flags;
     int32_t min, max;
-    int32_t factory[5]; /* joints 1..5 */
+    int32_t factory[JC_NUM_SETS]; /* one column per joint profile (JC_SET_*) */
 } jc_param_desc_t;
 
 /** NULL when the number is not a parameter (status 3). */

@@ -107,7 +107,7 @@ static void setup(int joint, bool keep_nvm)
     K.j_kgm2 = 5e-5; /* rotor + reflected link inertia (order of magnitude) */
     K.b_Nms = 1e-5;
     K.sensor_on = true;
-    jc_cfg_t cfg = {(uint8_t)joint};
+    jc_cfg_t cfg = {.joint = (uint8_t)joint};
     CHECK(jc_init(&J, &ops, &K, &cfg) == 0, "init");
 }
 

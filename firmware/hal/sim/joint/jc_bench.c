@@ -97,7 +97,7 @@ int main(int argc, char **argv)
         memset(b.nvm, 0xFF, sizeof b.nvm);
         jbm_params_t p = {0.978, 0.573e-3, 0.0335, 24.0};
         jbm_init(&b.board, &p);
-        jc_cfg_t cfg = {1};
+        jc_cfg_t cfg = {.profile = jc_profile_youbot(1)};
         if (jc_init(&jc, &ops, &b, &cfg) != 0) return 1;
         uint64_t now = 0;
         bench_ticks(&jc, &b, &now, 5, bare);

@@ -1,6 +1,7 @@
 /*
- * joint_main.c - build/bin/joint_ctrl: one youBot joint controller as a
- * Linux process. The sim HAL of the joint: encoder/supply from JOINT_SENSE
+ * joint_main.c - build/bin/joint_ctrl: one joint controller (a youBot joint,
+ * a service-robot PUMA joint or platform axis: its profile) as a Linux
+ * process. The sim HAL of the joint: encoder/supply from JOINT_SENSE
  * and JOINT_SUPPLY, the board model (firmware/hal/joint_board) running the
  * 50 us current loop inside each tick, JOINT_DRIVE back to the plant, the
  * NVM file. Bus, time, lockstep and the common options are the sim node
@@ -25,11 +26,9 @@
 #define JOINT_MIN 1
 #define JOINT_MAX 5
 
-/* Kt per joint, Nm/A (reference section 4: D5, M1). */
-static const double kt_default[JOINT_MAX] = {0.0335, 0.0335, 0.0335, 0.051, 0.049};
-
 enum {
     OPT_JOINT = SN_OPT_APP,
+    OPT_PROFILE,
     OPT_NVM,
     OPT_WINDING_R,
     OPT_WINDING_L,
@@ -43,7 +42,8 @@ typedef struct sim {
     jbm_t board;
     jc_t jc;
     /* options */
-    int joint;
+    int joint;                   /* the profile's module id (node id, JOINT_* frames) */
+    const jc_profile_t *profile; /* --profile, or youbot.jN of --joint N */
     const char *nvm_path;
     double r_ohm, l_mH, kt, supply_V;
     /* latest sensor frame */
@@ -198,8 +198,19 @@ static int app_parse_option(void *ctx, int val, const char *arg)
     switch (val) {
     case OPT_JOINT:
         e = cli_opt_long("--joint", arg, JOINT_MIN, JOINT_MAX, &j);
-        if (e == 0) s->joint = (int)j;
+        if (e == 0) s->profile = jc_profile_youbot((uint8_t)j);
         return e;
+    case OPT_PROFILE:
+        s->profile = jc_profile_find(arg);
+        if (!s->profile) {
+            char known[256] = "";
+            size_t n = 0;
+            for (unsigned k = 0; jc_profile_at(k) && n < sizeof known; k++)
+                n += (size_t)snprintf(known + n, sizeof known - n, "%s%s", k ? ", " : "",
+                                      jc_profile_at(k)->name);
+            return cli_error("--profile %s: unknown joint profile (known: %s)", arg, known);
+        }
+        return 0;
     case OPT_NVM: s->nvm_path = arg; return 0;
     case OPT_WINDING_R: return cli_opt_double("--winding-r-ohm", arg, 1e-3, 1e3, &s->r_ohm);
     case OPT_WINDING_L: return cli_opt_double("--winding-l-mh", arg, 1e-3, 1e3, &s->l_mH);
@@ -218,18 +229,22 @@ static int app_init(void *ctx, sn_node_t *node, const sn_config_t *cfg, sn_ident
     const char *err = NULL;
     if (nvm_file_open(&s->nvm, s->nvm_path, NVM_SIZE, &err) != 0)
         return cli_error("--nvm %s: %s", s->nvm_path, err);
-    jbm_params_t bp = {.r_ohm = s->r_ohm, .l_H = s->l_mH * 1e-3,
-                       .kt_Nm_A = s->kt > 0 ? s->kt : kt_default[s->joint - 1],
+    const jc_profile_t *p = s->profile;
+    s->joint = p->module_id;
+    /* The board model's motor: the options, else the profile's. */
+    jbm_params_t bp = {.r_ohm = s->r_ohm > 0 ? s->r_ohm : p->r_mohm / 1000.0,
+                       .l_H = (s->l_mH > 0 ? s->l_mH : p->l_uH / 1000.0) * 1e-3,
+                       .kt_Nm_A = s->kt > 0 ? s->kt : p->kt_uNm_A / 1e6,
                        .supply_V = s->supply_V};
     jbm_init(&s->board, &bp);
-    jc_cfg_t jcfg = {.joint = (uint8_t)s->joint};
+    jc_cfg_t jcfg = {.profile = p};
     if (jc_init(&s->jc, &sim_ops, s, &jcfg) != 0) {
         nvm_file_close(&s->nvm);
         return cli_error("init failed");
     }
     if (cfg->verbose)
-        fprintf(stderr, PROG ": joint %d, store status %u\n", s->joint,
-                (unsigned)s->jc.store.status);
+        fprintf(stderr, PROG ": profile %s, module id %d, store status %u\n", p->name,
+                s->joint, (unsigned)s->jc.store.status);
     *id = (sn_identity_t){.node_id = (uint8_t)s->joint,
                           .node_kind = HIL_DBC_SIM_HELLO_NODE_KIND_JOINT_CHOICE,
                           .period_ticks = 1};
@@ -240,6 +255,7 @@ static void app_fini(void *ctx) { nvm_file_close(&((sim_t *)ctx)->nvm); }
 
 static const struct option joint_options[] = {
     {"joint", required_argument, 0, OPT_JOINT},
+    {"profile", required_argument, 0, OPT_PROFILE},
     {"nvm", required_argument, 0, OPT_NVM},
     {"winding-r-ohm", required_argument, 0, OPT_WINDING_R},
     {"winding-l-mh", required_argument, 0, OPT_WINDING_L},
@@ -250,19 +266,23 @@ static const struct option joint_options[] = {
 
 static const sn_app_t joint_app = {
     .prog = PROG,
-    .synopsis = "[--joint N] [--nvm FILE] [--winding-r-ohm R] [--winding-l-mh L]\n"
-                "                  [--kt-nm-a KT] [--supply-v V]",
-    .help = "youBot joint controller (TMCM-1610 fw 2.00 behaviour, TMCL over CAN) as a\n"
-            "participant of the plant (docs/joint_ctrl.md). Period 1 tick; --realtime: 1 ms.\n"
+    .synopsis = "[--joint N | --profile NAME] [--nvm FILE] [--winding-r-ohm R]\n"
+                "                  [--winding-l-mh L] [--kt-nm-a KT] [--supply-v V]",
+    .help = "Joint controller (TMCM-1610 fw 2.00 behaviour, TMCL over CAN) as a participant\n"
+            "of the plant (docs/joint_ctrl.md). Period 1 tick; --realtime: 1 ms.\n"
             "\n"
-            "  --joint N            joint 1..5: factory parameters, module id N, reply id\n"
-            "                       0x40+N, process data 0x100+N, heartbeat 0x700+N (default 1)\n"
+            "  --joint N            youBot joint 1..5 = --profile youbot.jN (default 1)\n"
+            "  --profile NAME       joint profile: youbot.j1..j5, puma.j1..j6, platform.x,\n"
+            "                       platform.y: factory parameters, module id N, reply id\n"
+            "                       0x40+N, process data 0x100+N, heartbeat 0x700+N\n"
             "  --nvm FILE           parameter store file (STAP/STGP), created if missing\n"
             "                       (default: none, a RAM store lost at exit)\n"
-            "  --winding-r-ohm R    winding resistance, ohm (default 0.978, reference AP 240)\n"
-            "  --winding-l-mh L     winding inductance, mH (default 0.573, estimate)\n"
-            "  --kt-nm-a KT         torque = back-EMF constant, Nm/A (default per joint:\n"
-            "                       0.0335 0.0335 0.0335 0.051 0.049)\n"
+            "  --winding-r-ohm R    winding resistance, ohm (default: the profile's; youBot\n"
+            "                       0.978, reference AP 240)\n"
+            "  --winding-l-mh L     winding inductance, mH (default: the profile's; youBot\n"
+            "                       0.573, estimate)\n"
+            "  --kt-nm-a KT         torque = back-EMF constant, Nm/A (default: the profile's;\n"
+            "                       youBot 0.0335 0.0335 0.0335 0.051 0.049)\n"
             "  --supply-v V         supply voltage until JOINT_SUPPLY arrives (default 24)\n",
     .options = joint_options,
     .parse_option = app_parse_option,
@@ -276,6 +296,7 @@ static const sn_app_t joint_app = {
 
 int main(int argc, char **argv)
 {
-    static sim_t s = {.joint = 1, .r_ohm = 0.978, .l_mH = 0.573, .kt = -1, .supply_V = 24};
+    static sim_t s = {.r_ohm = -1, .l_mH = -1, .kt = -1, .supply_V = 24};
+    s.profile = jc_profile_youbot(1);
     return sn_main(&joint_app, &s, argc, argv);
 }
