@@ -566,12 +566,12 @@ bool hil_dbc_joint_sense_encoder_error_is_in_phys_range(double value)
 
 bool hil_dbc_joint_sense_joint_is_in_range(uint8_t value)
 {
-    return ((value >= 1u) && (value <= 5u));
+    return ((value >= 1u) && (value <= 8u));
 }
 
 bool hil_dbc_joint_sense_joint_is_in_phys_range(double value)
 {
-    return ((value >= 1.0) && (value <= 5.0));
+    return ((value >= 1.0) && (value <= 8.0));
 }
 
 int hil_dbc_joint_supply_pack(
@@ -653,12 +653,12 @@ bool hil_dbc_joint_supply_temperature_d_c_is_in_phys_range(double value)
 
 bool hil_dbc_joint_supply_joint_is_in_range(uint8_t value)
 {
-    return ((value >= 1u) && (value <= 5u));
+    return ((value >= 1u) && (value <= 8u));
 }
 
 bool hil_dbc_joint_supply_joint_is_in_phys_range(double value)
 {
-    return ((value >= 1.0) && (value <= 5.0));
+    return ((value >= 1.0) && (value <= 8.0));
 }
 
 int hil_dbc_joint_drive_pack(
@@ -776,12 +776,12 @@ bool hil_dbc_joint_drive_motor_enable_is_in_phys_range(double value)
 
 bool hil_dbc_joint_drive_joint_is_in_range(uint8_t value)
 {
-    return ((value >= 1u) && (value <= 5u));
+    return ((value >= 1u) && (value <= 8u));
 }
 
 bool hil_dbc_joint_drive_joint_is_in_phys_range(double value)
 {
-    return ((value >= 1.0) && (value <= 5.0));
+    return ((value >= 1.0) && (value <= 8.0));
 }
 
 int hil_dbc_tmcl_req_j1_pack(
@@ -1305,6 +1305,321 @@ bool hil_dbc_tmcl_req_j5_value_is_in_range(int32_t value)
 }
 
 bool hil_dbc_tmcl_req_j5_value_is_in_phys_range(double value)
+{
+    return ((value >= -2147483648.0) && (value <= 2147483647.0));
+}
+
+int hil_dbc_tmcl_req_j6_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_tmcl_req_j6_t *src_p,
+    size_t size)
+{
+    uint32_t value;
+
+    if (size < 7u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 7);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->command, 0u, 0xffu);
+    dst_p[1] |= pack_left_shift_u8(src_p->type, 0u, 0xffu);
+    dst_p[2] |= pack_left_shift_u8(src_p->motor, 0u, 0xffu);
+    value = (uint32_t)src_p->value;
+    dst_p[3] |= pack_right_shift_u32(value, 24u, 0xffu);
+    dst_p[4] |= pack_right_shift_u32(value, 16u, 0xffu);
+    dst_p[5] |= pack_right_shift_u32(value, 8u, 0xffu);
+    dst_p[6] |= pack_left_shift_u32(value, 0u, 0xffu);
+
+    return (7);
+}
+
+int hil_dbc_tmcl_req_j6_unpack(
+    struct hil_dbc_tmcl_req_j6_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint32_t value;
+
+    if (size < 7u) {
+        return (-EINVAL);
+    }
+
+    dst_p->command = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->type = unpack_right_shift_u8(src_p[1], 0u, 0xffu);
+    dst_p->motor = unpack_right_shift_u8(src_p[2], 0u, 0xffu);
+    value = unpack_left_shift_u32(src_p[3], 24u, 0xffu);
+    value |= unpack_left_shift_u32(src_p[4], 16u, 0xffu);
+    value |= unpack_left_shift_u32(src_p[5], 8u, 0xffu);
+    value |= unpack_right_shift_u32(src_p[6], 0u, 0xffu);
+    dst_p->value = (int32_t)value;
+
+    return (0);
+}
+
+int hil_dbc_tmcl_req_j6_init(struct hil_dbc_tmcl_req_j6_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_tmcl_req_j6_t));
+
+    return 0;
+}
+
+bool hil_dbc_tmcl_req_j6_command_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_tmcl_req_j6_command_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_tmcl_req_j6_type_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_tmcl_req_j6_type_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_tmcl_req_j6_motor_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_tmcl_req_j6_motor_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_tmcl_req_j6_value_is_in_range(int32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_tmcl_req_j6_value_is_in_phys_range(double value)
+{
+    return ((value >= -2147483648.0) && (value <= 2147483647.0));
+}
+
+int hil_dbc_tmcl_req_j7_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_tmcl_req_j7_t *src_p,
+    size_t size)
+{
+    uint32_t value;
+
+    if (size < 7u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 7);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->command, 0u, 0xffu);
+    dst_p[1] |= pack_left_shift_u8(src_p->type, 0u, 0xffu);
+    dst_p[2] |= pack_left_shift_u8(src_p->motor, 0u, 0xffu);
+    value = (uint32_t)src_p->value;
+    dst_p[3] |= pack_right_shift_u32(value, 24u, 0xffu);
+    dst_p[4] |= pack_right_shift_u32(value, 16u, 0xffu);
+    dst_p[5] |= pack_right_shift_u32(value, 8u, 0xffu);
+    dst_p[6] |= pack_left_shift_u32(value, 0u, 0xffu);
+
+    return (7);
+}
+
+int hil_dbc_tmcl_req_j7_unpack(
+    struct hil_dbc_tmcl_req_j7_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint32_t value;
+
+    if (size < 7u) {
+        return (-EINVAL);
+    }
+
+    dst_p->command = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->type = unpack_right_shift_u8(src_p[1], 0u, 0xffu);
+    dst_p->motor = unpack_right_shift_u8(src_p[2], 0u, 0xffu);
+    value = unpack_left_shift_u32(src_p[3], 24u, 0xffu);
+    value |= unpack_left_shift_u32(src_p[4], 16u, 0xffu);
+    value |= unpack_left_shift_u32(src_p[5], 8u, 0xffu);
+    value |= unpack_right_shift_u32(src_p[6], 0u, 0xffu);
+    dst_p->value = (int32_t)value;
+
+    return (0);
+}
+
+int hil_dbc_tmcl_req_j7_init(struct hil_dbc_tmcl_req_j7_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_tmcl_req_j7_t));
+
+    return 0;
+}
+
+bool hil_dbc_tmcl_req_j7_command_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_tmcl_req_j7_command_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_tmcl_req_j7_type_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_tmcl_req_j7_type_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_tmcl_req_j7_motor_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_tmcl_req_j7_motor_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_tmcl_req_j7_value_is_in_range(int32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_tmcl_req_j7_value_is_in_phys_range(double value)
+{
+    return ((value >= -2147483648.0) && (value <= 2147483647.0));
+}
+
+int hil_dbc_tmcl_req_j8_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_tmcl_req_j8_t *src_p,
+    size_t size)
+{
+    uint32_t value;
+
+    if (size < 7u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 7);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->command, 0u, 0xffu);
+    dst_p[1] |= pack_left_shift_u8(src_p->type, 0u, 0xffu);
+    dst_p[2] |= pack_left_shift_u8(src_p->motor, 0u, 0xffu);
+    value = (uint32_t)src_p->value;
+    dst_p[3] |= pack_right_shift_u32(value, 24u, 0xffu);
+    dst_p[4] |= pack_right_shift_u32(value, 16u, 0xffu);
+    dst_p[5] |= pack_right_shift_u32(value, 8u, 0xffu);
+    dst_p[6] |= pack_left_shift_u32(value, 0u, 0xffu);
+
+    return (7);
+}
+
+int hil_dbc_tmcl_req_j8_unpack(
+    struct hil_dbc_tmcl_req_j8_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint32_t value;
+
+    if (size < 7u) {
+        return (-EINVAL);
+    }
+
+    dst_p->command = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->type = unpack_right_shift_u8(src_p[1], 0u, 0xffu);
+    dst_p->motor = unpack_right_shift_u8(src_p[2], 0u, 0xffu);
+    value = unpack_left_shift_u32(src_p[3], 24u, 0xffu);
+    value |= unpack_left_shift_u32(src_p[4], 16u, 0xffu);
+    value |= unpack_left_shift_u32(src_p[5], 8u, 0xffu);
+    value |= unpack_right_shift_u32(src_p[6], 0u, 0xffu);
+    dst_p->value = (int32_t)value;
+
+    return (0);
+}
+
+int hil_dbc_tmcl_req_j8_init(struct hil_dbc_tmcl_req_j8_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_tmcl_req_j8_t));
+
+    return 0;
+}
+
+bool hil_dbc_tmcl_req_j8_command_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_tmcl_req_j8_command_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_tmcl_req_j8_type_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_tmcl_req_j8_type_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_tmcl_req_j8_motor_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_tmcl_req_j8_motor_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_tmcl_req_j8_value_is_in_range(int32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_tmcl_req_j8_value_is_in_phys_range(double value)
 {
     return ((value >= -2147483648.0) && (value <= 2147483647.0));
 }
@@ -1834,6 +2149,321 @@ bool hil_dbc_tmcl_reply_j5_value_is_in_phys_range(double value)
     return ((value >= -2147483648.0) && (value <= 2147483647.0));
 }
 
+int hil_dbc_tmcl_reply_j6_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_tmcl_reply_j6_t *src_p,
+    size_t size)
+{
+    uint32_t value;
+
+    if (size < 7u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 7);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->reply_address, 0u, 0xffu);
+    dst_p[1] |= pack_left_shift_u8(src_p->status, 0u, 0xffu);
+    dst_p[2] |= pack_left_shift_u8(src_p->command, 0u, 0xffu);
+    value = (uint32_t)src_p->value;
+    dst_p[3] |= pack_right_shift_u32(value, 24u, 0xffu);
+    dst_p[4] |= pack_right_shift_u32(value, 16u, 0xffu);
+    dst_p[5] |= pack_right_shift_u32(value, 8u, 0xffu);
+    dst_p[6] |= pack_left_shift_u32(value, 0u, 0xffu);
+
+    return (7);
+}
+
+int hil_dbc_tmcl_reply_j6_unpack(
+    struct hil_dbc_tmcl_reply_j6_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint32_t value;
+
+    if (size < 7u) {
+        return (-EINVAL);
+    }
+
+    dst_p->reply_address = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->status = unpack_right_shift_u8(src_p[1], 0u, 0xffu);
+    dst_p->command = unpack_right_shift_u8(src_p[2], 0u, 0xffu);
+    value = unpack_left_shift_u32(src_p[3], 24u, 0xffu);
+    value |= unpack_left_shift_u32(src_p[4], 16u, 0xffu);
+    value |= unpack_left_shift_u32(src_p[5], 8u, 0xffu);
+    value |= unpack_right_shift_u32(src_p[6], 0u, 0xffu);
+    dst_p->value = (int32_t)value;
+
+    return (0);
+}
+
+int hil_dbc_tmcl_reply_j6_init(struct hil_dbc_tmcl_reply_j6_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_tmcl_reply_j6_t));
+
+    return 0;
+}
+
+bool hil_dbc_tmcl_reply_j6_reply_address_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_tmcl_reply_j6_reply_address_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_tmcl_reply_j6_status_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_tmcl_reply_j6_status_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_tmcl_reply_j6_command_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_tmcl_reply_j6_command_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_tmcl_reply_j6_value_is_in_range(int32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_tmcl_reply_j6_value_is_in_phys_range(double value)
+{
+    return ((value >= -2147483648.0) && (value <= 2147483647.0));
+}
+
+int hil_dbc_tmcl_reply_j7_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_tmcl_reply_j7_t *src_p,
+    size_t size)
+{
+    uint32_t value;
+
+    if (size < 7u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 7);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->reply_address, 0u, 0xffu);
+    dst_p[1] |= pack_left_shift_u8(src_p->status, 0u, 0xffu);
+    dst_p[2] |= pack_left_shift_u8(src_p->command, 0u, 0xffu);
+    value = (uint32_t)src_p->value;
+    dst_p[3] |= pack_right_shift_u32(value, 24u, 0xffu);
+    dst_p[4] |= pack_right_shift_u32(value, 16u, 0xffu);
+    dst_p[5] |= pack_right_shift_u32(value, 8u, 0xffu);
+    dst_p[6] |= pack_left_shift_u32(value, 0u, 0xffu);
+
+    return (7);
+}
+
+int hil_dbc_tmcl_reply_j7_unpack(
+    struct hil_dbc_tmcl_reply_j7_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint32_t value;
+
+    if (size < 7u) {
+        return (-EINVAL);
+    }
+
+    dst_p->reply_address = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->status = unpack_right_shift_u8(src_p[1], 0u, 0xffu);
+    dst_p->command = unpack_right_shift_u8(src_p[2], 0u, 0xffu);
+    value = unpack_left_shift_u32(src_p[3], 24u, 0xffu);
+    value |= unpack_left_shift_u32(src_p[4], 16u, 0xffu);
+    value |= unpack_left_shift_u32(src_p[5], 8u, 0xffu);
+    value |= unpack_right_shift_u32(src_p[6], 0u, 0xffu);
+    dst_p->value = (int32_t)value;
+
+    return (0);
+}
+
+int hil_dbc_tmcl_reply_j7_init(struct hil_dbc_tmcl_reply_j7_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_tmcl_reply_j7_t));
+
+    return 0;
+}
+
+bool hil_dbc_tmcl_reply_j7_reply_address_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_tmcl_reply_j7_reply_address_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_tmcl_reply_j7_status_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_tmcl_reply_j7_status_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_tmcl_reply_j7_command_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_tmcl_reply_j7_command_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_tmcl_reply_j7_value_is_in_range(int32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_tmcl_reply_j7_value_is_in_phys_range(double value)
+{
+    return ((value >= -2147483648.0) && (value <= 2147483647.0));
+}
+
+int hil_dbc_tmcl_reply_j8_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_tmcl_reply_j8_t *src_p,
+    size_t size)
+{
+    uint32_t value;
+
+    if (size < 7u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 7);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->reply_address, 0u, 0xffu);
+    dst_p[1] |= pack_left_shift_u8(src_p->status, 0u, 0xffu);
+    dst_p[2] |= pack_left_shift_u8(src_p->command, 0u, 0xffu);
+    value = (uint32_t)src_p->value;
+    dst_p[3] |= pack_right_shift_u32(value, 24u, 0xffu);
+    dst_p[4] |= pack_right_shift_u32(value, 16u, 0xffu);
+    dst_p[5] |= pack_right_shift_u32(value, 8u, 0xffu);
+    dst_p[6] |= pack_left_shift_u32(value, 0u, 0xffu);
+
+    return (7);
+}
+
+int hil_dbc_tmcl_reply_j8_unpack(
+    struct hil_dbc_tmcl_reply_j8_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint32_t value;
+
+    if (size < 7u) {
+        return (-EINVAL);
+    }
+
+    dst_p->reply_address = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->status = unpack_right_shift_u8(src_p[1], 0u, 0xffu);
+    dst_p->command = unpack_right_shift_u8(src_p[2], 0u, 0xffu);
+    value = unpack_left_shift_u32(src_p[3], 24u, 0xffu);
+    value |= unpack_left_shift_u32(src_p[4], 16u, 0xffu);
+    value |= unpack_left_shift_u32(src_p[5], 8u, 0xffu);
+    value |= unpack_right_shift_u32(src_p[6], 0u, 0xffu);
+    dst_p->value = (int32_t)value;
+
+    return (0);
+}
+
+int hil_dbc_tmcl_reply_j8_init(struct hil_dbc_tmcl_reply_j8_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_tmcl_reply_j8_t));
+
+    return 0;
+}
+
+bool hil_dbc_tmcl_reply_j8_reply_address_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_tmcl_reply_j8_reply_address_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_tmcl_reply_j8_status_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_tmcl_reply_j8_status_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_tmcl_reply_j8_command_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_tmcl_reply_j8_command_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_tmcl_reply_j8_value_is_in_range(int32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_tmcl_reply_j8_value_is_in_phys_range(double value)
+{
+    return ((value >= -2147483648.0) && (value <= 2147483647.0));
+}
+
 int hil_dbc_pd_in_j1_pack(
     uint8_t *dst_p,
     const struct hil_dbc_pd_in_j1_t *src_p,
@@ -2205,6 +2835,231 @@ bool hil_dbc_pd_in_j5_mode_is_in_range(uint8_t value)
 }
 
 bool hil_dbc_pd_in_j5_mode_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 7.0));
+}
+
+int hil_dbc_pd_in_j6_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_pd_in_j6_t *src_p,
+    size_t size)
+{
+    uint32_t setpoint;
+
+    if (size < 5u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 5);
+
+    setpoint = (uint32_t)src_p->setpoint;
+    dst_p[0] |= pack_left_shift_u32(setpoint, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u32(setpoint, 8u, 0xffu);
+    dst_p[2] |= pack_right_shift_u32(setpoint, 16u, 0xffu);
+    dst_p[3] |= pack_right_shift_u32(setpoint, 24u, 0xffu);
+    dst_p[4] |= pack_left_shift_u8(src_p->mode, 0u, 0xffu);
+
+    return (5);
+}
+
+int hil_dbc_pd_in_j6_unpack(
+    struct hil_dbc_pd_in_j6_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint32_t setpoint;
+
+    if (size < 5u) {
+        return (-EINVAL);
+    }
+
+    setpoint = unpack_right_shift_u32(src_p[0], 0u, 0xffu);
+    setpoint |= unpack_left_shift_u32(src_p[1], 8u, 0xffu);
+    setpoint |= unpack_left_shift_u32(src_p[2], 16u, 0xffu);
+    setpoint |= unpack_left_shift_u32(src_p[3], 24u, 0xffu);
+    dst_p->setpoint = (int32_t)setpoint;
+    dst_p->mode = unpack_right_shift_u8(src_p[4], 0u, 0xffu);
+
+    return (0);
+}
+
+int hil_dbc_pd_in_j6_init(struct hil_dbc_pd_in_j6_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_pd_in_j6_t));
+
+    return 0;
+}
+
+bool hil_dbc_pd_in_j6_setpoint_is_in_range(int32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_pd_in_j6_setpoint_is_in_phys_range(double value)
+{
+    return ((value >= -2147483648.0) && (value <= 2147483647.0));
+}
+
+bool hil_dbc_pd_in_j6_mode_is_in_range(uint8_t value)
+{
+    return (value <= 7u);
+}
+
+bool hil_dbc_pd_in_j6_mode_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 7.0));
+}
+
+int hil_dbc_pd_in_j7_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_pd_in_j7_t *src_p,
+    size_t size)
+{
+    uint32_t setpoint;
+
+    if (size < 5u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 5);
+
+    setpoint = (uint32_t)src_p->setpoint;
+    dst_p[0] |= pack_left_shift_u32(setpoint, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u32(setpoint, 8u, 0xffu);
+    dst_p[2] |= pack_right_shift_u32(setpoint, 16u, 0xffu);
+    dst_p[3] |= pack_right_shift_u32(setpoint, 24u, 0xffu);
+    dst_p[4] |= pack_left_shift_u8(src_p->mode, 0u, 0xffu);
+
+    return (5);
+}
+
+int hil_dbc_pd_in_j7_unpack(
+    struct hil_dbc_pd_in_j7_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint32_t setpoint;
+
+    if (size < 5u) {
+        return (-EINVAL);
+    }
+
+    setpoint = unpack_right_shift_u32(src_p[0], 0u, 0xffu);
+    setpoint |= unpack_left_shift_u32(src_p[1], 8u, 0xffu);
+    setpoint |= unpack_left_shift_u32(src_p[2], 16u, 0xffu);
+    setpoint |= unpack_left_shift_u32(src_p[3], 24u, 0xffu);
+    dst_p->setpoint = (int32_t)setpoint;
+    dst_p->mode = unpack_right_shift_u8(src_p[4], 0u, 0xffu);
+
+    return (0);
+}
+
+int hil_dbc_pd_in_j7_init(struct hil_dbc_pd_in_j7_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_pd_in_j7_t));
+
+    return 0;
+}
+
+bool hil_dbc_pd_in_j7_setpoint_is_in_range(int32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_pd_in_j7_setpoint_is_in_phys_range(double value)
+{
+    return ((value >= -2147483648.0) && (value <= 2147483647.0));
+}
+
+bool hil_dbc_pd_in_j7_mode_is_in_range(uint8_t value)
+{
+    return (value <= 7u);
+}
+
+bool hil_dbc_pd_in_j7_mode_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 7.0));
+}
+
+int hil_dbc_pd_in_j8_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_pd_in_j8_t *src_p,
+    size_t size)
+{
+    uint32_t setpoint;
+
+    if (size < 5u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 5);
+
+    setpoint = (uint32_t)src_p->setpoint;
+    dst_p[0] |= pack_left_shift_u32(setpoint, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u32(setpoint, 8u, 0xffu);
+    dst_p[2] |= pack_right_shift_u32(setpoint, 16u, 0xffu);
+    dst_p[3] |= pack_right_shift_u32(setpoint, 24u, 0xffu);
+    dst_p[4] |= pack_left_shift_u8(src_p->mode, 0u, 0xffu);
+
+    return (5);
+}
+
+int hil_dbc_pd_in_j8_unpack(
+    struct hil_dbc_pd_in_j8_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint32_t setpoint;
+
+    if (size < 5u) {
+        return (-EINVAL);
+    }
+
+    setpoint = unpack_right_shift_u32(src_p[0], 0u, 0xffu);
+    setpoint |= unpack_left_shift_u32(src_p[1], 8u, 0xffu);
+    setpoint |= unpack_left_shift_u32(src_p[2], 16u, 0xffu);
+    setpoint |= unpack_left_shift_u32(src_p[3], 24u, 0xffu);
+    dst_p->setpoint = (int32_t)setpoint;
+    dst_p->mode = unpack_right_shift_u8(src_p[4], 0u, 0xffu);
+
+    return (0);
+}
+
+int hil_dbc_pd_in_j8_init(struct hil_dbc_pd_in_j8_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_pd_in_j8_t));
+
+    return 0;
+}
+
+bool hil_dbc_pd_in_j8_setpoint_is_in_range(int32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_pd_in_j8_setpoint_is_in_phys_range(double value)
+{
+    return ((value >= -2147483648.0) && (value <= 2147483647.0));
+}
+
+bool hil_dbc_pd_in_j8_mode_is_in_range(uint8_t value)
+{
+    return (value <= 7u);
+}
+
+bool hil_dbc_pd_in_j8_mode_is_in_phys_range(double value)
 {
     return ((value >= 0.0) && (value <= 7.0));
 }
@@ -2640,6 +3495,267 @@ bool hil_dbc_pd_out_a_j5_actual_vel_rpm_is_in_range(int32_t value)
 }
 
 bool hil_dbc_pd_out_a_j5_actual_vel_rpm_is_in_phys_range(double value)
+{
+    return ((value >= -2147483648.0) && (value <= 2147483647.0));
+}
+
+int hil_dbc_pd_out_a_j6_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_pd_out_a_j6_t *src_p,
+    size_t size)
+{
+    uint32_t actual_pos_ticks;
+    uint32_t actual_vel_rpm;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    actual_pos_ticks = (uint32_t)src_p->actual_pos_ticks;
+    dst_p[0] |= pack_left_shift_u32(actual_pos_ticks, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u32(actual_pos_ticks, 8u, 0xffu);
+    dst_p[2] |= pack_right_shift_u32(actual_pos_ticks, 16u, 0xffu);
+    dst_p[3] |= pack_right_shift_u32(actual_pos_ticks, 24u, 0xffu);
+    actual_vel_rpm = (uint32_t)src_p->actual_vel_rpm;
+    dst_p[4] |= pack_left_shift_u32(actual_vel_rpm, 0u, 0xffu);
+    dst_p[5] |= pack_right_shift_u32(actual_vel_rpm, 8u, 0xffu);
+    dst_p[6] |= pack_right_shift_u32(actual_vel_rpm, 16u, 0xffu);
+    dst_p[7] |= pack_right_shift_u32(actual_vel_rpm, 24u, 0xffu);
+
+    return (8);
+}
+
+int hil_dbc_pd_out_a_j6_unpack(
+    struct hil_dbc_pd_out_a_j6_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint32_t actual_pos_ticks;
+    uint32_t actual_vel_rpm;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    actual_pos_ticks = unpack_right_shift_u32(src_p[0], 0u, 0xffu);
+    actual_pos_ticks |= unpack_left_shift_u32(src_p[1], 8u, 0xffu);
+    actual_pos_ticks |= unpack_left_shift_u32(src_p[2], 16u, 0xffu);
+    actual_pos_ticks |= unpack_left_shift_u32(src_p[3], 24u, 0xffu);
+    dst_p->actual_pos_ticks = (int32_t)actual_pos_ticks;
+    actual_vel_rpm = unpack_right_shift_u32(src_p[4], 0u, 0xffu);
+    actual_vel_rpm |= unpack_left_shift_u32(src_p[5], 8u, 0xffu);
+    actual_vel_rpm |= unpack_left_shift_u32(src_p[6], 16u, 0xffu);
+    actual_vel_rpm |= unpack_left_shift_u32(src_p[7], 24u, 0xffu);
+    dst_p->actual_vel_rpm = (int32_t)actual_vel_rpm;
+
+    return (0);
+}
+
+int hil_dbc_pd_out_a_j6_init(struct hil_dbc_pd_out_a_j6_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_pd_out_a_j6_t));
+
+    return 0;
+}
+
+bool hil_dbc_pd_out_a_j6_actual_pos_ticks_is_in_range(int32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_pd_out_a_j6_actual_pos_ticks_is_in_phys_range(double value)
+{
+    return ((value >= -2147483648.0) && (value <= 2147483647.0));
+}
+
+bool hil_dbc_pd_out_a_j6_actual_vel_rpm_is_in_range(int32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_pd_out_a_j6_actual_vel_rpm_is_in_phys_range(double value)
+{
+    return ((value >= -2147483648.0) && (value <= 2147483647.0));
+}
+
+int hil_dbc_pd_out_a_j7_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_pd_out_a_j7_t *src_p,
+    size_t size)
+{
+    uint32_t actual_pos_ticks;
+    uint32_t actual_vel_rpm;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    actual_pos_ticks = (uint32_t)src_p->actual_pos_ticks;
+    dst_p[0] |= pack_left_shift_u32(actual_pos_ticks, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u32(actual_pos_ticks, 8u, 0xffu);
+    dst_p[2] |= pack_right_shift_u32(actual_pos_ticks, 16u, 0xffu);
+    dst_p[3] |= pack_right_shift_u32(actual_pos_ticks, 24u, 0xffu);
+    actual_vel_rpm = (uint32_t)src_p->actual_vel_rpm;
+    dst_p[4] |= pack_left_shift_u32(actual_vel_rpm, 0u, 0xffu);
+    dst_p[5] |= pack_right_shift_u32(actual_vel_rpm, 8u, 0xffu);
+    dst_p[6] |= pack_right_shift_u32(actual_vel_rpm, 16u, 0xffu);
+    dst_p[7] |= pack_right_shift_u32(actual_vel_rpm, 24u, 0xffu);
+
+    return (8);
+}
+
+int hil_dbc_pd_out_a_j7_unpack(
+    struct hil_dbc_pd_out_a_j7_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint32_t actual_pos_ticks;
+    uint32_t actual_vel_rpm;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    actual_pos_ticks = unpack_right_shift_u32(src_p[0], 0u, 0xffu);
+    actual_pos_ticks |= unpack_left_shift_u32(src_p[1], 8u, 0xffu);
+    actual_pos_ticks |= unpack_left_shift_u32(src_p[2], 16u, 0xffu);
+    actual_pos_ticks |= unpack_left_shift_u32(src_p[3], 24u, 0xffu);
+    dst_p->actual_pos_ticks = (int32_t)actual_pos_ticks;
+    actual_vel_rpm = unpack_right_shift_u32(src_p[4], 0u, 0xffu);
+    actual_vel_rpm |= unpack_left_shift_u32(src_p[5], 8u, 0xffu);
+    actual_vel_rpm |= unpack_left_shift_u32(src_p[6], 16u, 0xffu);
+    actual_vel_rpm |= unpack_left_shift_u32(src_p[7], 24u, 0xffu);
+    dst_p->actual_vel_rpm = (int32_t)actual_vel_rpm;
+
+    return (0);
+}
+
+int hil_dbc_pd_out_a_j7_init(struct hil_dbc_pd_out_a_j7_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_pd_out_a_j7_t));
+
+    return 0;
+}
+
+bool hil_dbc_pd_out_a_j7_actual_pos_ticks_is_in_range(int32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_pd_out_a_j7_actual_pos_ticks_is_in_phys_range(double value)
+{
+    return ((value >= -2147483648.0) && (value <= 2147483647.0));
+}
+
+bool hil_dbc_pd_out_a_j7_actual_vel_rpm_is_in_range(int32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_pd_out_a_j7_actual_vel_rpm_is_in_phys_range(double value)
+{
+    return ((value >= -2147483648.0) && (value <= 2147483647.0));
+}
+
+int hil_dbc_pd_out_a_j8_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_pd_out_a_j8_t *src_p,
+    size_t size)
+{
+    uint32_t actual_pos_ticks;
+    uint32_t actual_vel_rpm;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    actual_pos_ticks = (uint32_t)src_p->actual_pos_ticks;
+    dst_p[0] |= pack_left_shift_u32(actual_pos_ticks, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u32(actual_pos_ticks, 8u, 0xffu);
+    dst_p[2] |= pack_right_shift_u32(actual_pos_ticks, 16u, 0xffu);
+    dst_p[3] |= pack_right_shift_u32(actual_pos_ticks, 24u, 0xffu);
+    actual_vel_rpm = (uint32_t)src_p->actual_vel_rpm;
+    dst_p[4] |= pack_left_shift_u32(actual_vel_rpm, 0u, 0xffu);
+    dst_p[5] |= pack_right_shift_u32(actual_vel_rpm, 8u, 0xffu);
+    dst_p[6] |= pack_right_shift_u32(actual_vel_rpm, 16u, 0xffu);
+    dst_p[7] |= pack_right_shift_u32(actual_vel_rpm, 24u, 0xffu);
+
+    return (8);
+}
+
+int hil_dbc_pd_out_a_j8_unpack(
+    struct hil_dbc_pd_out_a_j8_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint32_t actual_pos_ticks;
+    uint32_t actual_vel_rpm;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    actual_pos_ticks = unpack_right_shift_u32(src_p[0], 0u, 0xffu);
+    actual_pos_ticks |= unpack_left_shift_u32(src_p[1], 8u, 0xffu);
+    actual_pos_ticks |= unpack_left_shift_u32(src_p[2], 16u, 0xffu);
+    actual_pos_ticks |= unpack_left_shift_u32(src_p[3], 24u, 0xffu);
+    dst_p->actual_pos_ticks = (int32_t)actual_pos_ticks;
+    actual_vel_rpm = unpack_right_shift_u32(src_p[4], 0u, 0xffu);
+    actual_vel_rpm |= unpack_left_shift_u32(src_p[5], 8u, 0xffu);
+    actual_vel_rpm |= unpack_left_shift_u32(src_p[6], 16u, 0xffu);
+    actual_vel_rpm |= unpack_left_shift_u32(src_p[7], 24u, 0xffu);
+    dst_p->actual_vel_rpm = (int32_t)actual_vel_rpm;
+
+    return (0);
+}
+
+int hil_dbc_pd_out_a_j8_init(struct hil_dbc_pd_out_a_j8_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_pd_out_a_j8_t));
+
+    return 0;
+}
+
+bool hil_dbc_pd_out_a_j8_actual_pos_ticks_is_in_range(int32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_pd_out_a_j8_actual_pos_ticks_is_in_phys_range(double value)
+{
+    return ((value >= -2147483648.0) && (value <= 2147483647.0));
+}
+
+bool hil_dbc_pd_out_a_j8_actual_vel_rpm_is_in_range(int32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_pd_out_a_j8_actual_vel_rpm_is_in_phys_range(double value)
 {
     return ((value >= -2147483648.0) && (value <= 2147483647.0));
 }
@@ -3139,6 +4255,303 @@ bool hil_dbc_pd_out_b_j5_pwm_is_in_phys_range(double value)
     return ((value >= -32768.0) && (value <= 32767.0));
 }
 
+int hil_dbc_pd_out_b_j6_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_pd_out_b_j6_t *src_p,
+    size_t size)
+{
+    uint16_t actual_current_m_a;
+    uint16_t pwm;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    actual_current_m_a = (uint16_t)src_p->actual_current_m_a;
+    dst_p[0] |= pack_left_shift_u16(actual_current_m_a, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u16(actual_current_m_a, 8u, 0xffu);
+    dst_p[2] |= pack_left_shift_u32(src_p->status_flags, 0u, 0xffu);
+    dst_p[3] |= pack_right_shift_u32(src_p->status_flags, 8u, 0xffu);
+    dst_p[4] |= pack_right_shift_u32(src_p->status_flags, 16u, 0xffu);
+    dst_p[5] |= pack_right_shift_u32(src_p->status_flags, 24u, 0xffu);
+    pwm = (uint16_t)src_p->pwm;
+    dst_p[6] |= pack_left_shift_u16(pwm, 0u, 0xffu);
+    dst_p[7] |= pack_right_shift_u16(pwm, 8u, 0xffu);
+
+    return (8);
+}
+
+int hil_dbc_pd_out_b_j6_unpack(
+    struct hil_dbc_pd_out_b_j6_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint16_t actual_current_m_a;
+    uint16_t pwm;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    actual_current_m_a = unpack_right_shift_u16(src_p[0], 0u, 0xffu);
+    actual_current_m_a |= unpack_left_shift_u16(src_p[1], 8u, 0xffu);
+    dst_p->actual_current_m_a = (int16_t)actual_current_m_a;
+    dst_p->status_flags = unpack_right_shift_u32(src_p[2], 0u, 0xffu);
+    dst_p->status_flags |= unpack_left_shift_u32(src_p[3], 8u, 0xffu);
+    dst_p->status_flags |= unpack_left_shift_u32(src_p[4], 16u, 0xffu);
+    dst_p->status_flags |= unpack_left_shift_u32(src_p[5], 24u, 0xffu);
+    pwm = unpack_right_shift_u16(src_p[6], 0u, 0xffu);
+    pwm |= unpack_left_shift_u16(src_p[7], 8u, 0xffu);
+    dst_p->pwm = (int16_t)pwm;
+
+    return (0);
+}
+
+int hil_dbc_pd_out_b_j6_init(struct hil_dbc_pd_out_b_j6_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_pd_out_b_j6_t));
+
+    return 0;
+}
+
+bool hil_dbc_pd_out_b_j6_actual_current_m_a_is_in_range(int16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_pd_out_b_j6_actual_current_m_a_is_in_phys_range(double value)
+{
+    return ((value >= -32768.0) && (value <= 32767.0));
+}
+
+bool hil_dbc_pd_out_b_j6_status_flags_is_in_range(uint32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_pd_out_b_j6_status_flags_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 4294967295.0));
+}
+
+bool hil_dbc_pd_out_b_j6_pwm_is_in_range(int16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_pd_out_b_j6_pwm_is_in_phys_range(double value)
+{
+    return ((value >= -32768.0) && (value <= 32767.0));
+}
+
+int hil_dbc_pd_out_b_j7_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_pd_out_b_j7_t *src_p,
+    size_t size)
+{
+    uint16_t actual_current_m_a;
+    uint16_t pwm;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    actual_current_m_a = (uint16_t)src_p->actual_current_m_a;
+    dst_p[0] |= pack_left_shift_u16(actual_current_m_a, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u16(actual_current_m_a, 8u, 0xffu);
+    dst_p[2] |= pack_left_shift_u32(src_p->status_flags, 0u, 0xffu);
+    dst_p[3] |= pack_right_shift_u32(src_p->status_flags, 8u, 0xffu);
+    dst_p[4] |= pack_right_shift_u32(src_p->status_flags, 16u, 0xffu);
+    dst_p[5] |= pack_right_shift_u32(src_p->status_flags, 24u, 0xffu);
+    pwm = (uint16_t)src_p->pwm;
+    dst_p[6] |= pack_left_shift_u16(pwm, 0u, 0xffu);
+    dst_p[7] |= pack_right_shift_u16(pwm, 8u, 0xffu);
+
+    return (8);
+}
+
+int hil_dbc_pd_out_b_j7_unpack(
+    struct hil_dbc_pd_out_b_j7_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint16_t actual_current_m_a;
+    uint16_t pwm;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    actual_current_m_a = unpack_right_shift_u16(src_p[0], 0u, 0xffu);
+    actual_current_m_a |= unpack_left_shift_u16(src_p[1], 8u, 0xffu);
+    dst_p->actual_current_m_a = (int16_t)actual_current_m_a;
+    dst_p->status_flags = unpack_right_shift_u32(src_p[2], 0u, 0xffu);
+    dst_p->status_flags |= unpack_left_shift_u32(src_p[3], 8u, 0xffu);
+    dst_p->status_flags |= unpack_left_shift_u32(src_p[4], 16u, 0xffu);
+    dst_p->status_flags |= unpack_left_shift_u32(src_p[5], 24u, 0xffu);
+    pwm = unpack_right_shift_u16(src_p[6], 0u, 0xffu);
+    pwm |= unpack_left_shift_u16(src_p[7], 8u, 0xffu);
+    dst_p->pwm = (int16_t)pwm;
+
+    return (0);
+}
+
+int hil_dbc_pd_out_b_j7_init(struct hil_dbc_pd_out_b_j7_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_pd_out_b_j7_t));
+
+    return 0;
+}
+
+bool hil_dbc_pd_out_b_j7_actual_current_m_a_is_in_range(int16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_pd_out_b_j7_actual_current_m_a_is_in_phys_range(double value)
+{
+    return ((value >= -32768.0) && (value <= 32767.0));
+}
+
+bool hil_dbc_pd_out_b_j7_status_flags_is_in_range(uint32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_pd_out_b_j7_status_flags_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 4294967295.0));
+}
+
+bool hil_dbc_pd_out_b_j7_pwm_is_in_range(int16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_pd_out_b_j7_pwm_is_in_phys_range(double value)
+{
+    return ((value >= -32768.0) && (value <= 32767.0));
+}
+
+int hil_dbc_pd_out_b_j8_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_pd_out_b_j8_t *src_p,
+    size_t size)
+{
+    uint16_t actual_current_m_a;
+    uint16_t pwm;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    actual_current_m_a = (uint16_t)src_p->actual_current_m_a;
+    dst_p[0] |= pack_left_shift_u16(actual_current_m_a, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u16(actual_current_m_a, 8u, 0xffu);
+    dst_p[2] |= pack_left_shift_u32(src_p->status_flags, 0u, 0xffu);
+    dst_p[3] |= pack_right_shift_u32(src_p->status_flags, 8u, 0xffu);
+    dst_p[4] |= pack_right_shift_u32(src_p->status_flags, 16u, 0xffu);
+    dst_p[5] |= pack_right_shift_u32(src_p->status_flags, 24u, 0xffu);
+    pwm = (uint16_t)src_p->pwm;
+    dst_p[6] |= pack_left_shift_u16(pwm, 0u, 0xffu);
+    dst_p[7] |= pack_right_shift_u16(pwm, 8u, 0xffu);
+
+    return (8);
+}
+
+int hil_dbc_pd_out_b_j8_unpack(
+    struct hil_dbc_pd_out_b_j8_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    uint16_t actual_current_m_a;
+    uint16_t pwm;
+
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    actual_current_m_a = unpack_right_shift_u16(src_p[0], 0u, 0xffu);
+    actual_current_m_a |= unpack_left_shift_u16(src_p[1], 8u, 0xffu);
+    dst_p->actual_current_m_a = (int16_t)actual_current_m_a;
+    dst_p->status_flags = unpack_right_shift_u32(src_p[2], 0u, 0xffu);
+    dst_p->status_flags |= unpack_left_shift_u32(src_p[3], 8u, 0xffu);
+    dst_p->status_flags |= unpack_left_shift_u32(src_p[4], 16u, 0xffu);
+    dst_p->status_flags |= unpack_left_shift_u32(src_p[5], 24u, 0xffu);
+    pwm = unpack_right_shift_u16(src_p[6], 0u, 0xffu);
+    pwm |= unpack_left_shift_u16(src_p[7], 8u, 0xffu);
+    dst_p->pwm = (int16_t)pwm;
+
+    return (0);
+}
+
+int hil_dbc_pd_out_b_j8_init(struct hil_dbc_pd_out_b_j8_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_pd_out_b_j8_t));
+
+    return 0;
+}
+
+bool hil_dbc_pd_out_b_j8_actual_current_m_a_is_in_range(int16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_pd_out_b_j8_actual_current_m_a_is_in_phys_range(double value)
+{
+    return ((value >= -32768.0) && (value <= 32767.0));
+}
+
+bool hil_dbc_pd_out_b_j8_status_flags_is_in_range(uint32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_pd_out_b_j8_status_flags_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 4294967295.0));
+}
+
+bool hil_dbc_pd_out_b_j8_pwm_is_in_range(int16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_pd_out_b_j8_pwm_is_in_phys_range(double value)
+{
+    return ((value >= -32768.0) && (value <= 32767.0));
+}
+
 int hil_dbc_heartbeat_j1_pack(
     uint8_t *dst_p,
     const struct hil_dbc_heartbeat_j1_t *src_p,
@@ -3380,6 +4793,153 @@ bool hil_dbc_heartbeat_j5_nmt_state_is_in_range(uint8_t value)
 }
 
 bool hil_dbc_heartbeat_j5_nmt_state_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 127.0));
+}
+
+int hil_dbc_heartbeat_j6_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_heartbeat_j6_t *src_p,
+    size_t size)
+{
+    if (size < 1u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 1);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->nmt_state, 0u, 0xffu);
+
+    return (1);
+}
+
+int hil_dbc_heartbeat_j6_unpack(
+    struct hil_dbc_heartbeat_j6_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 1u) {
+        return (-EINVAL);
+    }
+
+    dst_p->nmt_state = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+
+    return (0);
+}
+
+int hil_dbc_heartbeat_j6_init(struct hil_dbc_heartbeat_j6_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_heartbeat_j6_t));
+
+    return 0;
+}
+
+bool hil_dbc_heartbeat_j6_nmt_state_is_in_range(uint8_t value)
+{
+    return (value <= 127u);
+}
+
+bool hil_dbc_heartbeat_j6_nmt_state_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 127.0));
+}
+
+int hil_dbc_heartbeat_j7_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_heartbeat_j7_t *src_p,
+    size_t size)
+{
+    if (size < 1u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 1);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->nmt_state, 0u, 0xffu);
+
+    return (1);
+}
+
+int hil_dbc_heartbeat_j7_unpack(
+    struct hil_dbc_heartbeat_j7_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 1u) {
+        return (-EINVAL);
+    }
+
+    dst_p->nmt_state = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+
+    return (0);
+}
+
+int hil_dbc_heartbeat_j7_init(struct hil_dbc_heartbeat_j7_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_heartbeat_j7_t));
+
+    return 0;
+}
+
+bool hil_dbc_heartbeat_j7_nmt_state_is_in_range(uint8_t value)
+{
+    return (value <= 127u);
+}
+
+bool hil_dbc_heartbeat_j7_nmt_state_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 127.0));
+}
+
+int hil_dbc_heartbeat_j8_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_heartbeat_j8_t *src_p,
+    size_t size)
+{
+    if (size < 1u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 1);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->nmt_state, 0u, 0xffu);
+
+    return (1);
+}
+
+int hil_dbc_heartbeat_j8_unpack(
+    struct hil_dbc_heartbeat_j8_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 1u) {
+        return (-EINVAL);
+    }
+
+    dst_p->nmt_state = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+
+    return (0);
+}
+
+int hil_dbc_heartbeat_j8_init(struct hil_dbc_heartbeat_j8_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_heartbeat_j8_t));
+
+    return 0;
+}
+
+bool hil_dbc_heartbeat_j8_nmt_state_is_in_range(uint8_t value)
+{
+    return (value <= 127u);
+}
+
+bool hil_dbc_heartbeat_j8_nmt_state_is_in_phys_range(double value)
 {
     return ((value >= 0.0) && (value <= 127.0));
 }
@@ -4576,4 +6136,614 @@ bool hil_dbc_sim_end_req_tick_is_in_range(uint32_t value)
 bool hil_dbc_sim_end_req_tick_is_in_phys_range(double value)
 {
     return ((value >= 0.0) && (value <= 4294967295.0));
+}
+
+int hil_dbc_robot_grip_sense_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_robot_grip_sense_t *src_p,
+    size_t size)
+{
+    if (size < 3u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 3);
+
+    dst_p[0] |= pack_left_shift_u16(src_p->gap_um, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u16(src_p->gap_um, 8u, 0xffu);
+    dst_p[2] |= pack_left_shift_u8(src_p->magnet_power, 0u, 0x01u);
+    dst_p[2] |= pack_left_shift_u8(src_p->grabbed, 1u, 0x02u);
+
+    return (3);
+}
+
+int hil_dbc_robot_grip_sense_unpack(
+    struct hil_dbc_robot_grip_sense_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 3u) {
+        return (-EINVAL);
+    }
+
+    dst_p->gap_um = unpack_right_shift_u16(src_p[0], 0u, 0xffu);
+    dst_p->gap_um |= unpack_left_shift_u16(src_p[1], 8u, 0xffu);
+    dst_p->magnet_power = unpack_right_shift_u8(src_p[2], 0u, 0x01u);
+    dst_p->grabbed = unpack_right_shift_u8(src_p[2], 1u, 0x02u);
+
+    return (0);
+}
+
+int hil_dbc_robot_grip_sense_init(struct hil_dbc_robot_grip_sense_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_robot_grip_sense_t));
+
+    return 0;
+}
+
+bool hil_dbc_robot_grip_sense_gap_um_is_in_range(uint16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_robot_grip_sense_gap_um_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 65535.0));
+}
+
+bool hil_dbc_robot_grip_sense_magnet_power_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool hil_dbc_robot_grip_sense_magnet_power_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
+}
+
+bool hil_dbc_robot_grip_sense_grabbed_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool hil_dbc_robot_grip_sense_grabbed_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
+}
+
+int hil_dbc_robot_grip_cmd_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_robot_grip_cmd_t *src_p,
+    size_t size)
+{
+    if (size < 1u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 1);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->magnet_on, 0u, 0x01u);
+
+    return (1);
+}
+
+int hil_dbc_robot_grip_cmd_unpack(
+    struct hil_dbc_robot_grip_cmd_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 1u) {
+        return (-EINVAL);
+    }
+
+    dst_p->magnet_on = unpack_right_shift_u8(src_p[0], 0u, 0x01u);
+
+    return (0);
+}
+
+int hil_dbc_robot_grip_cmd_init(struct hil_dbc_robot_grip_cmd_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_robot_grip_cmd_t));
+
+    return 0;
+}
+
+bool hil_dbc_robot_grip_cmd_magnet_on_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool hil_dbc_robot_grip_cmd_magnet_on_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
+}
+
+int hil_dbc_rcl_isotp_req_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_rcl_isotp_req_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->pci, 0u, 0xffu);
+    dst_p[1] |= pack_left_shift_u64(src_p->payload, 0u, 0xffu);
+    dst_p[2] |= pack_right_shift_u64(src_p->payload, 8u, 0xffu);
+    dst_p[3] |= pack_right_shift_u64(src_p->payload, 16u, 0xffu);
+    dst_p[4] |= pack_right_shift_u64(src_p->payload, 24u, 0xffu);
+    dst_p[5] |= pack_right_shift_u64(src_p->payload, 32u, 0xffu);
+    dst_p[6] |= pack_right_shift_u64(src_p->payload, 40u, 0xffu);
+    dst_p[7] |= pack_right_shift_u64(src_p->payload, 48u, 0xffu);
+
+    return (8);
+}
+
+int hil_dbc_rcl_isotp_req_unpack(
+    struct hil_dbc_rcl_isotp_req_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->pci = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->payload = unpack_right_shift_u64(src_p[1], 0u, 0xffu);
+    dst_p->payload |= unpack_left_shift_u64(src_p[2], 8u, 0xffu);
+    dst_p->payload |= unpack_left_shift_u64(src_p[3], 16u, 0xffu);
+    dst_p->payload |= unpack_left_shift_u64(src_p[4], 24u, 0xffu);
+    dst_p->payload |= unpack_left_shift_u64(src_p[5], 32u, 0xffu);
+    dst_p->payload |= unpack_left_shift_u64(src_p[6], 40u, 0xffu);
+    dst_p->payload |= unpack_left_shift_u64(src_p[7], 48u, 0xffu);
+
+    return (0);
+}
+
+int hil_dbc_rcl_isotp_req_init(struct hil_dbc_rcl_isotp_req_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_rcl_isotp_req_t));
+
+    return 0;
+}
+
+bool hil_dbc_rcl_isotp_req_pci_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_rcl_isotp_req_pci_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_rcl_isotp_req_payload_is_in_range(uint64_t value)
+{
+    return (value <= 72057594037927935ull);
+}
+
+bool hil_dbc_rcl_isotp_req_payload_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 7.205759403792794e+16));
+}
+
+int hil_dbc_rcl_isotp_rsp_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_rcl_isotp_rsp_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->pci, 0u, 0xffu);
+    dst_p[1] |= pack_left_shift_u64(src_p->payload, 0u, 0xffu);
+    dst_p[2] |= pack_right_shift_u64(src_p->payload, 8u, 0xffu);
+    dst_p[3] |= pack_right_shift_u64(src_p->payload, 16u, 0xffu);
+    dst_p[4] |= pack_right_shift_u64(src_p->payload, 24u, 0xffu);
+    dst_p[5] |= pack_right_shift_u64(src_p->payload, 32u, 0xffu);
+    dst_p[6] |= pack_right_shift_u64(src_p->payload, 40u, 0xffu);
+    dst_p[7] |= pack_right_shift_u64(src_p->payload, 48u, 0xffu);
+
+    return (8);
+}
+
+int hil_dbc_rcl_isotp_rsp_unpack(
+    struct hil_dbc_rcl_isotp_rsp_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->pci = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->payload = unpack_right_shift_u64(src_p[1], 0u, 0xffu);
+    dst_p->payload |= unpack_left_shift_u64(src_p[2], 8u, 0xffu);
+    dst_p->payload |= unpack_left_shift_u64(src_p[3], 16u, 0xffu);
+    dst_p->payload |= unpack_left_shift_u64(src_p[4], 24u, 0xffu);
+    dst_p->payload |= unpack_left_shift_u64(src_p[5], 32u, 0xffu);
+    dst_p->payload |= unpack_left_shift_u64(src_p[6], 40u, 0xffu);
+    dst_p->payload |= unpack_left_shift_u64(src_p[7], 48u, 0xffu);
+
+    return (0);
+}
+
+int hil_dbc_rcl_isotp_rsp_init(struct hil_dbc_rcl_isotp_rsp_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_rcl_isotp_rsp_t));
+
+    return 0;
+}
+
+bool hil_dbc_rcl_isotp_rsp_pci_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_rcl_isotp_rsp_pci_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_rcl_isotp_rsp_payload_is_in_range(uint64_t value)
+{
+    return (value <= 72057594037927935ull);
+}
+
+bool hil_dbc_rcl_isotp_rsp_payload_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 7.205759403792794e+16));
+}
+
+int hil_dbc_rc_event_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_rc_event_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->event, 0u, 0xffu);
+    dst_p[1] |= pack_left_shift_u8(src_p->code, 0u, 0xffu);
+    dst_p[2] |= pack_left_shift_u8(src_p->step, 0u, 0xffu);
+    dst_p[3] |= pack_left_shift_u8(src_p->move, 0u, 0xffu);
+    dst_p[4] |= pack_left_shift_u16(src_p->seq, 0u, 0xffu);
+    dst_p[5] |= pack_right_shift_u16(src_p->seq, 8u, 0xffu);
+    dst_p[6] |= pack_left_shift_u16(src_p->detail, 0u, 0xffu);
+    dst_p[7] |= pack_right_shift_u16(src_p->detail, 8u, 0xffu);
+
+    return (8);
+}
+
+int hil_dbc_rc_event_unpack(
+    struct hil_dbc_rc_event_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->event = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->code = unpack_right_shift_u8(src_p[1], 0u, 0xffu);
+    dst_p->step = unpack_right_shift_u8(src_p[2], 0u, 0xffu);
+    dst_p->move = unpack_right_shift_u8(src_p[3], 0u, 0xffu);
+    dst_p->seq = unpack_right_shift_u16(src_p[4], 0u, 0xffu);
+    dst_p->seq |= unpack_left_shift_u16(src_p[5], 8u, 0xffu);
+    dst_p->detail = unpack_right_shift_u16(src_p[6], 0u, 0xffu);
+    dst_p->detail |= unpack_left_shift_u16(src_p[7], 8u, 0xffu);
+
+    return (0);
+}
+
+int hil_dbc_rc_event_init(struct hil_dbc_rc_event_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_rc_event_t));
+
+    return 0;
+}
+
+bool hil_dbc_rc_event_event_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_rc_event_event_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_rc_event_code_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_rc_event_code_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_rc_event_step_is_in_range(uint8_t value)
+{
+    return (value <= 7u);
+}
+
+bool hil_dbc_rc_event_step_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 7.0));
+}
+
+bool hil_dbc_rc_event_move_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_rc_event_move_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_rc_event_seq_is_in_range(uint16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_rc_event_seq_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 65535.0));
+}
+
+bool hil_dbc_rc_event_detail_is_in_range(uint16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_rc_event_detail_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 65535.0));
+}
+
+int hil_dbc_rc_status_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_rc_status_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->state, 0u, 0xffu);
+    dst_p[1] |= pack_left_shift_u8(src_p->step, 0u, 0xffu);
+    dst_p[2] |= pack_left_shift_u8(src_p->move, 0u, 0xffu);
+    dst_p[3] |= pack_left_shift_u8(src_p->flags, 0u, 0xffu);
+    dst_p[4] |= pack_left_shift_u32(src_p->step_ms, 0u, 0xffu);
+    dst_p[5] |= pack_right_shift_u32(src_p->step_ms, 8u, 0xffu);
+    dst_p[6] |= pack_right_shift_u32(src_p->step_ms, 16u, 0xffu);
+    dst_p[7] |= pack_right_shift_u32(src_p->step_ms, 24u, 0xffu);
+
+    return (8);
+}
+
+int hil_dbc_rc_status_unpack(
+    struct hil_dbc_rc_status_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->state = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->step = unpack_right_shift_u8(src_p[1], 0u, 0xffu);
+    dst_p->move = unpack_right_shift_u8(src_p[2], 0u, 0xffu);
+    dst_p->flags = unpack_right_shift_u8(src_p[3], 0u, 0xffu);
+    dst_p->step_ms = unpack_right_shift_u32(src_p[4], 0u, 0xffu);
+    dst_p->step_ms |= unpack_left_shift_u32(src_p[5], 8u, 0xffu);
+    dst_p->step_ms |= unpack_left_shift_u32(src_p[6], 16u, 0xffu);
+    dst_p->step_ms |= unpack_left_shift_u32(src_p[7], 24u, 0xffu);
+
+    return (0);
+}
+
+int hil_dbc_rc_status_init(struct hil_dbc_rc_status_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_rc_status_t));
+
+    return 0;
+}
+
+bool hil_dbc_rc_status_state_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_rc_status_state_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_rc_status_step_is_in_range(uint8_t value)
+{
+    return (value <= 7u);
+}
+
+bool hil_dbc_rc_status_step_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 7.0));
+}
+
+bool hil_dbc_rc_status_move_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_rc_status_move_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_rc_status_flags_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_rc_status_flags_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_rc_status_step_ms_is_in_range(uint32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_rc_status_step_ms_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 4294967295.0));
+}
+
+int hil_dbc_rc_operator_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_rc_operator_t *src_p,
+    size_t size)
+{
+    if (size < 1u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 1);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->command, 0u, 0xffu);
+
+    return (1);
+}
+
+int hil_dbc_rc_operator_unpack(
+    struct hil_dbc_rc_operator_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 1u) {
+        return (-EINVAL);
+    }
+
+    dst_p->command = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+
+    return (0);
+}
+
+int hil_dbc_rc_operator_init(struct hil_dbc_rc_operator_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_rc_operator_t));
+
+    return 0;
+}
+
+bool hil_dbc_rc_operator_command_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_rc_operator_command_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
+}
+
+int hil_dbc_heartbeat_robot_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_heartbeat_robot_t *src_p,
+    size_t size)
+{
+    if (size < 1u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 1);
+
+    dst_p[0] |= pack_left_shift_u8(src_p->nmt_state, 0u, 0xffu);
+
+    return (1);
+}
+
+int hil_dbc_heartbeat_robot_unpack(
+    struct hil_dbc_heartbeat_robot_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 1u) {
+        return (-EINVAL);
+    }
+
+    dst_p->nmt_state = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+
+    return (0);
+}
+
+int hil_dbc_heartbeat_robot_init(struct hil_dbc_heartbeat_robot_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_heartbeat_robot_t));
+
+    return 0;
+}
+
+bool hil_dbc_heartbeat_robot_nmt_state_is_in_range(uint8_t value)
+{
+    return (value <= 127u);
+}
+
+bool hil_dbc_heartbeat_robot_nmt_state_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 127.0));
 }

@@ -57,31 +57,49 @@ extern "C" {
 #define HIL_DBC_TMCL_REQ_J3_FRAME_ID (0x03u)
 #define HIL_DBC_TMCL_REQ_J4_FRAME_ID (0x04u)
 #define HIL_DBC_TMCL_REQ_J5_FRAME_ID (0x05u)
+#define HIL_DBC_TMCL_REQ_J6_FRAME_ID (0x06u)
+#define HIL_DBC_TMCL_REQ_J7_FRAME_ID (0x07u)
+#define HIL_DBC_TMCL_REQ_J8_FRAME_ID (0x08u)
 #define HIL_DBC_TMCL_REPLY_J1_FRAME_ID (0x41u)
 #define HIL_DBC_TMCL_REPLY_J2_FRAME_ID (0x42u)
 #define HIL_DBC_TMCL_REPLY_J3_FRAME_ID (0x43u)
 #define HIL_DBC_TMCL_REPLY_J4_FRAME_ID (0x44u)
 #define HIL_DBC_TMCL_REPLY_J5_FRAME_ID (0x45u)
+#define HIL_DBC_TMCL_REPLY_J6_FRAME_ID (0x46u)
+#define HIL_DBC_TMCL_REPLY_J7_FRAME_ID (0x47u)
+#define HIL_DBC_TMCL_REPLY_J8_FRAME_ID (0x48u)
 #define HIL_DBC_PD_IN_J1_FRAME_ID (0x101u)
 #define HIL_DBC_PD_IN_J2_FRAME_ID (0x102u)
 #define HIL_DBC_PD_IN_J3_FRAME_ID (0x103u)
 #define HIL_DBC_PD_IN_J4_FRAME_ID (0x104u)
 #define HIL_DBC_PD_IN_J5_FRAME_ID (0x105u)
+#define HIL_DBC_PD_IN_J6_FRAME_ID (0x106u)
+#define HIL_DBC_PD_IN_J7_FRAME_ID (0x107u)
+#define HIL_DBC_PD_IN_J8_FRAME_ID (0x108u)
 #define HIL_DBC_PD_OUT_A_J1_FRAME_ID (0x181u)
 #define HIL_DBC_PD_OUT_A_J2_FRAME_ID (0x182u)
 #define HIL_DBC_PD_OUT_A_J3_FRAME_ID (0x183u)
 #define HIL_DBC_PD_OUT_A_J4_FRAME_ID (0x184u)
 #define HIL_DBC_PD_OUT_A_J5_FRAME_ID (0x185u)
+#define HIL_DBC_PD_OUT_A_J6_FRAME_ID (0x186u)
+#define HIL_DBC_PD_OUT_A_J7_FRAME_ID (0x187u)
+#define HIL_DBC_PD_OUT_A_J8_FRAME_ID (0x188u)
 #define HIL_DBC_PD_OUT_B_J1_FRAME_ID (0x1a1u)
 #define HIL_DBC_PD_OUT_B_J2_FRAME_ID (0x1a2u)
 #define HIL_DBC_PD_OUT_B_J3_FRAME_ID (0x1a3u)
 #define HIL_DBC_PD_OUT_B_J4_FRAME_ID (0x1a4u)
 #define HIL_DBC_PD_OUT_B_J5_FRAME_ID (0x1a5u)
+#define HIL_DBC_PD_OUT_B_J6_FRAME_ID (0x1a6u)
+#define HIL_DBC_PD_OUT_B_J7_FRAME_ID (0x1a7u)
+#define HIL_DBC_PD_OUT_B_J8_FRAME_ID (0x1a8u)
 #define HIL_DBC_HEARTBEAT_J1_FRAME_ID (0x701u)
 #define HIL_DBC_HEARTBEAT_J2_FRAME_ID (0x702u)
 #define HIL_DBC_HEARTBEAT_J3_FRAME_ID (0x703u)
 #define HIL_DBC_HEARTBEAT_J4_FRAME_ID (0x704u)
 #define HIL_DBC_HEARTBEAT_J5_FRAME_ID (0x705u)
+#define HIL_DBC_HEARTBEAT_J6_FRAME_ID (0x706u)
+#define HIL_DBC_HEARTBEAT_J7_FRAME_ID (0x707u)
+#define HIL_DBC_HEARTBEAT_J8_FRAME_ID (0x708u)
 #define HIL_DBC_HEARTBEAT_HOST_FRAME_ID (0x77fu)
 #define HIL_DBC_HELI_POS_FRAME_ID (0x1f020000u)
 #define HIL_DBC_HELI_VEL_FRAME_ID (0x1f020001u)
@@ -95,6 +113,14 @@ extern "C" {
 #define HIL_DBC_HEARTBEAT_FLIGHT_FRAME_ID (0x710u)
 #define HIL_DBC_HELI_AGL_FRAME_ID (0x1f020004u)
 #define HIL_DBC_SIM_END_REQ_FRAME_ID (0x1f000005u)
+#define HIL_DBC_ROBOT_GRIP_SENSE_FRAME_ID (0x1f030000u)
+#define HIL_DBC_ROBOT_GRIP_CMD_FRAME_ID (0x1f030100u)
+#define HIL_DBC_RCL_ISOTP_REQ_FRAME_ID (0x6b0u)
+#define HIL_DBC_RCL_ISOTP_RSP_FRAME_ID (0x6b8u)
+#define HIL_DBC_RC_EVENT_FRAME_ID (0x1b0u)
+#define HIL_DBC_RC_STATUS_FRAME_ID (0x2b0u)
+#define HIL_DBC_RC_OPERATOR_FRAME_ID (0x2c0u)
+#define HIL_DBC_HEARTBEAT_ROBOT_FRAME_ID (0x711u)
 
 /* Frame lengths in bytes. */
 #define HIL_DBC_SIM_TICK_LENGTH (8u)
@@ -109,31 +135,49 @@ extern "C" {
 #define HIL_DBC_TMCL_REQ_J3_LENGTH (7u)
 #define HIL_DBC_TMCL_REQ_J4_LENGTH (7u)
 #define HIL_DBC_TMCL_REQ_J5_LENGTH (7u)
+#define HIL_DBC_TMCL_REQ_J6_LENGTH (7u)
+#define HIL_DBC_TMCL_REQ_J7_LENGTH (7u)
+#define HIL_DBC_TMCL_REQ_J8_LENGTH (7u)
 #define HIL_DBC_TMCL_REPLY_J1_LENGTH (7u)
 #define HIL_DBC_TMCL_REPLY_J2_LENGTH (7u)
 #define HIL_DBC_TMCL_REPLY_J3_LENGTH (7u)
 #define HIL_DBC_TMCL_REPLY_J4_LENGTH (7u)
 #define HIL_DBC_TMCL_REPLY_J5_LENGTH (7u)
+#define HIL_DBC_TMCL_REPLY_J6_LENGTH (7u)
+#define HIL_DBC_TMCL_REPLY_J7_LENGTH (7u)
+#define HIL_DBC_TMCL_REPLY_J8_LENGTH (7u)
 #define HIL_DBC_PD_IN_J1_LENGTH (5u)
 #define HIL_DBC_PD_IN_J2_LENGTH (5u)
 #define HIL_DBC_PD_IN_J3_LENGTH (5u)
 #define HIL_DBC_PD_IN_J4_LENGTH (5u)
 #define HIL_DBC_PD_IN_J5_LENGTH (5u)
+#define HIL_DBC_PD_IN_J6_LENGTH (5u)
+#define HIL_DBC_PD_IN_J7_LENGTH (5u)
+#define HIL_DBC_PD_IN_J8_LENGTH (5u)
 #define HIL_DBC_PD_OUT_A_J1_LENGTH (8u)
 #define HIL_DBC_PD_OUT_A_J2_LENGTH (8u)
 #define HIL_DBC_PD_OUT_A_J3_LENGTH (8u)
 #define HIL_DBC_PD_OUT_A_J4_LENGTH (8u)
 #define HIL_DBC_PD_OUT_A_J5_LENGTH (8u)
+#define HIL_DBC_PD_OUT_A_J6_LENGTH (8u)
+#define HIL_DBC_PD_OUT_A_J7_LENGTH (8u)
+#define HIL_DBC_PD_OUT_A_J8_LENGTH (8u)
 #define HIL_DBC_PD_OUT_B_J1_LENGTH (8u)
 #define HIL_DBC_PD_OUT_B_J2_LENGTH (8u)
 #define HIL_DBC_PD_OUT_B_J3_LENGTH (8u)
 #define HIL_DBC_PD_OUT_B_J4_LENGTH (8u)
 #define HIL_DBC_PD_OUT_B_J5_LENGTH (8u)
+#define HIL_DBC_PD_OUT_B_J6_LENGTH (8u)
+#define HIL_DBC_PD_OUT_B_J7_LENGTH (8u)
+#define HIL_DBC_PD_OUT_B_J8_LENGTH (8u)
 #define HIL_DBC_HEARTBEAT_J1_LENGTH (1u)
 #define HIL_DBC_HEARTBEAT_J2_LENGTH (1u)
 #define HIL_DBC_HEARTBEAT_J3_LENGTH (1u)
 #define HIL_DBC_HEARTBEAT_J4_LENGTH (1u)
 #define HIL_DBC_HEARTBEAT_J5_LENGTH (1u)
+#define HIL_DBC_HEARTBEAT_J6_LENGTH (1u)
+#define HIL_DBC_HEARTBEAT_J7_LENGTH (1u)
+#define HIL_DBC_HEARTBEAT_J8_LENGTH (1u)
 #define HIL_DBC_HEARTBEAT_HOST_LENGTH (1u)
 #define HIL_DBC_HELI_POS_LENGTH (8u)
 #define HIL_DBC_HELI_VEL_LENGTH (7u)
@@ -147,6 +191,14 @@ extern "C" {
 #define HIL_DBC_HEARTBEAT_FLIGHT_LENGTH (1u)
 #define HIL_DBC_HELI_AGL_LENGTH (3u)
 #define HIL_DBC_SIM_END_REQ_LENGTH (4u)
+#define HIL_DBC_ROBOT_GRIP_SENSE_LENGTH (3u)
+#define HIL_DBC_ROBOT_GRIP_CMD_LENGTH (1u)
+#define HIL_DBC_RCL_ISOTP_REQ_LENGTH (8u)
+#define HIL_DBC_RCL_ISOTP_RSP_LENGTH (8u)
+#define HIL_DBC_RC_EVENT_LENGTH (8u)
+#define HIL_DBC_RC_STATUS_LENGTH (8u)
+#define HIL_DBC_RC_OPERATOR_LENGTH (1u)
+#define HIL_DBC_HEARTBEAT_ROBOT_LENGTH (1u)
 
 /* Extended or standard frame types. */
 #define HIL_DBC_SIM_TICK_IS_EXTENDED (1)
@@ -161,31 +213,49 @@ extern "C" {
 #define HIL_DBC_TMCL_REQ_J3_IS_EXTENDED (0)
 #define HIL_DBC_TMCL_REQ_J4_IS_EXTENDED (0)
 #define HIL_DBC_TMCL_REQ_J5_IS_EXTENDED (0)
+#define HIL_DBC_TMCL_REQ_J6_IS_EXTENDED (0)
+#define HIL_DBC_TMCL_REQ_J7_IS_EXTENDED (0)
+#define HIL_DBC_TMCL_REQ_J8_IS_EXTENDED (0)
 #define HIL_DBC_TMCL_REPLY_J1_IS_EXTENDED (0)
 #define HIL_DBC_TMCL_REPLY_J2_IS_EXTENDED (0)
 #define HIL_DBC_TMCL_REPLY_J3_IS_EXTENDED (0)
 #define HIL_DBC_TMCL_REPLY_J4_IS_EXTENDED (0)
 #define HIL_DBC_TMCL_REPLY_J5_IS_EXTENDED (0)
+#define HIL_DBC_TMCL_REPLY_J6_IS_EXTENDED (0)
+#define HIL_DBC_TMCL_REPLY_J7_IS_EXTENDED (0)
+#define HIL_DBC_TMCL_REPLY_J8_IS_EXTENDED (0)
 #define HIL_DBC_PD_IN_J1_IS_EXTENDED (0)
 #define HIL_DBC_PD_IN_J2_IS_EXTENDED (0)
 #define HIL_DBC_PD_IN_J3_IS_EXTENDED (0)
 #define HIL_DBC_PD_IN_J4_IS_EXTENDED (0)
 #define HIL_DBC_PD_IN_J5_IS_EXTENDED (0)
+#define HIL_DBC_PD_IN_J6_IS_EXTENDED (0)
+#define HIL_DBC_PD_IN_J7_IS_EXTENDED (0)
+#define HIL_DBC_PD_IN_J8_IS_EXTENDED (0)
 #define HIL_DBC_PD_OUT_A_J1_IS_EXTENDED (0)
 #define HIL_DBC_PD_OUT_A_J2_IS_EXTENDED (0)
 #define HIL_DBC_PD_OUT_A_J3_IS_EXTENDED (0)
 #define HIL_DBC_PD_OUT_A_J4_IS_EXTENDED (0)
 #define HIL_DBC_PD_OUT_A_J5_IS_EXTENDED (0)
+#define HIL_DBC_PD_OUT_A_J6_IS_EXTENDED (0)
+#define HIL_DBC_PD_OUT_A_J7_IS_EXTENDED (0)
+#define HIL_DBC_PD_OUT_A_J8_IS_EXTENDED (0)
 #define HIL_DBC_PD_OUT_B_J1_IS_EXTENDED (0)
 #define HIL_DBC_PD_OUT_B_J2_IS_EXTENDED (0)
 #define HIL_DBC_PD_OUT_B_J3_IS_EXTENDED (0)
 #define HIL_DBC_PD_OUT_B_J4_IS_EXTENDED (0)
 #define HIL_DBC_PD_OUT_B_J5_IS_EXTENDED (0)
+#define HIL_DBC_PD_OUT_B_J6_IS_EXTENDED (0)
+#define HIL_DBC_PD_OUT_B_J7_IS_EXTENDED (0)
+#define HIL_DBC_PD_OUT_B_J8_IS_EXTENDED (0)
 #define HIL_DBC_HEARTBEAT_J1_IS_EXTENDED (0)
 #define HIL_DBC_HEARTBEAT_J2_IS_EXTENDED (0)
 #define HIL_DBC_HEARTBEAT_J3_IS_EXTENDED (0)
 #define HIL_DBC_HEARTBEAT_J4_IS_EXTENDED (0)
 #define HIL_DBC_HEARTBEAT_J5_IS_EXTENDED (0)
+#define HIL_DBC_HEARTBEAT_J6_IS_EXTENDED (0)
+#define HIL_DBC_HEARTBEAT_J7_IS_EXTENDED (0)
+#define HIL_DBC_HEARTBEAT_J8_IS_EXTENDED (0)
 #define HIL_DBC_HEARTBEAT_HOST_IS_EXTENDED (0)
 #define HIL_DBC_HELI_POS_IS_EXTENDED (1)
 #define HIL_DBC_HELI_VEL_IS_EXTENDED (1)
@@ -199,6 +269,14 @@ extern "C" {
 #define HIL_DBC_HEARTBEAT_FLIGHT_IS_EXTENDED (0)
 #define HIL_DBC_HELI_AGL_IS_EXTENDED (1)
 #define HIL_DBC_SIM_END_REQ_IS_EXTENDED (1)
+#define HIL_DBC_ROBOT_GRIP_SENSE_IS_EXTENDED (1)
+#define HIL_DBC_ROBOT_GRIP_CMD_IS_EXTENDED (1)
+#define HIL_DBC_RCL_ISOTP_REQ_IS_EXTENDED (0)
+#define HIL_DBC_RCL_ISOTP_RSP_IS_EXTENDED (0)
+#define HIL_DBC_RC_EVENT_IS_EXTENDED (0)
+#define HIL_DBC_RC_STATUS_IS_EXTENDED (0)
+#define HIL_DBC_RC_OPERATOR_IS_EXTENDED (0)
+#define HIL_DBC_HEARTBEAT_ROBOT_IS_EXTENDED (0)
 
 /* Frame cycle times in milliseconds. */
 
@@ -208,6 +286,7 @@ extern "C" {
 #define HIL_DBC_SIM_HELLO_NODE_KIND_FLIGHT_CHOICE (2u)
 #define HIL_DBC_SIM_HELLO_NODE_KIND_HOST_CHOICE (3u)
 #define HIL_DBC_SIM_HELLO_NODE_KIND_ECHO_CHOICE (4u)
+#define HIL_DBC_SIM_HELLO_NODE_KIND_ROBOT_CHOICE (5u)
 
 #define HIL_DBC_SIM_STOP_REASON_END_CHOICE (0u)
 #define HIL_DBC_SIM_STOP_REASON_SIGNAL_CHOICE (1u)
@@ -242,6 +321,45 @@ extern "C" {
 #define HIL_DBC_FC_STATUS_MODE_LINK_HOVER_CHOICE (7u)
 #define HIL_DBC_FC_STATUS_MODE_TAKEOFF_CHOICE (8u)
 
+#define HIL_DBC_RC_EVENT_EVENT_ACCEPTED_CHOICE (1u)
+#define HIL_DBC_RC_EVENT_EVENT_REJECTED_CHOICE (2u)
+#define HIL_DBC_RC_EVENT_EVENT_STEP_START_CHOICE (3u)
+#define HIL_DBC_RC_EVENT_EVENT_STEP_DONE_CHOICE (4u)
+#define HIL_DBC_RC_EVENT_EVENT_MOVE_DONE_CHOICE (5u)
+#define HIL_DBC_RC_EVENT_EVENT_MISSION_DONE_CHOICE (6u)
+#define HIL_DBC_RC_EVENT_EVENT_ERROR_CHOICE (7u)
+#define HIL_DBC_RC_EVENT_EVENT_WAIT_OPERATOR_CHOICE (8u)
+
+#define HIL_DBC_RC_EVENT_CODE_NONE_CHOICE (0u)
+#define HIL_DBC_RC_EVENT_CODE_SYNTAX_CHOICE (1u)
+#define HIL_DBC_RC_EVENT_CODE_UNKNOWN_CONTAINER_CHOICE (2u)
+#define HIL_DBC_RC_EVENT_CODE_UNKNOWN_SLOT_CHOICE (3u)
+#define HIL_DBC_RC_EVENT_CODE_OUT_OF_REACH_CHOICE (4u)
+#define HIL_DBC_RC_EVENT_CODE_SINGULAR_CHOICE (5u)
+#define HIL_DBC_RC_EVENT_CODE_JOINT_LIMIT_CHOICE (6u)
+#define HIL_DBC_RC_EVENT_CODE_TIMEOUT_CHOICE (7u)
+#define HIL_DBC_RC_EVENT_CODE_JOINT_FAULT_CHOICE (8u)
+#define HIL_DBC_RC_EVENT_CODE_DROPPED_CHOICE (9u)
+#define HIL_DBC_RC_EVENT_CODE_TOO_LONG_CHOICE (10u)
+#define HIL_DBC_RC_EVENT_CODE_TOO_MANY_CHOICE (11u)
+#define HIL_DBC_RC_EVENT_CODE_BUSY_CHOICE (12u)
+#define HIL_DBC_RC_EVENT_CODE_EMPTY_SOURCE_CHOICE (13u)
+#define HIL_DBC_RC_EVENT_CODE_FULL_TARGET_CHOICE (14u)
+#define HIL_DBC_RC_EVENT_CODE_SAME_SLOT_CHOICE (15u)
+#define HIL_DBC_RC_EVENT_CODE_BAD_VALUE_CHOICE (16u)
+#define HIL_DBC_RC_EVENT_CODE_ABORTED_CHOICE (17u)
+#define HIL_DBC_RC_EVENT_CODE_GRIP_FAULT_CHOICE (18u)
+#define HIL_DBC_RC_EVENT_CODE_PLATFORM_LIMIT_CHOICE (19u)
+
+#define HIL_DBC_RC_STATUS_STATE_IDLE_CHOICE (0u)
+#define HIL_DBC_RC_STATUS_STATE_RUNNING_CHOICE (1u)
+#define HIL_DBC_RC_STATUS_STATE_WAITING_OPERATOR_CHOICE (2u)
+#define HIL_DBC_RC_STATUS_STATE_DONE_CHOICE (3u)
+#define HIL_DBC_RC_STATUS_STATE_ERROR_CHOICE (4u)
+
+#define HIL_DBC_RC_OPERATOR_COMMAND_NEXT_STEP_CHOICE (1u)
+#define HIL_DBC_RC_OPERATOR_COMMAND_ABORT_CHOICE (2u)
+
 /* Frame Names. */
 #define HIL_DBC_SIM_TICK_NAME "SIM_TICK"
 #define HIL_DBC_SIM_ACK_NAME "SIM_ACK"
@@ -255,31 +373,49 @@ extern "C" {
 #define HIL_DBC_TMCL_REQ_J3_NAME "TMCL_REQ_J3"
 #define HIL_DBC_TMCL_REQ_J4_NAME "TMCL_REQ_J4"
 #define HIL_DBC_TMCL_REQ_J5_NAME "TMCL_REQ_J5"
+#define HIL_DBC_TMCL_REQ_J6_NAME "TMCL_REQ_J6"
+#define HIL_DBC_TMCL_REQ_J7_NAME "TMCL_REQ_J7"
+#define HIL_DBC_TMCL_REQ_J8_NAME "TMCL_REQ_J8"
 #define HIL_DBC_TMCL_REPLY_J1_NAME "TMCL_REPLY_J1"
 #define HIL_DBC_TMCL_REPLY_J2_NAME "TMCL_REPLY_J2"
 #define HIL_DBC_TMCL_REPLY_J3_NAME "TMCL_REPLY_J3"
 #define HIL_DBC_TMCL_REPLY_J4_NAME "TMCL_REPLY_J4"
 #define HIL_DBC_TMCL_REPLY_J5_NAME "TMCL_REPLY_J5"
+#define HIL_DBC_TMCL_REPLY_J6_NAME "TMCL_REPLY_J6"
+#define HIL_DBC_TMCL_REPLY_J7_NAME "TMCL_REPLY_J7"
+#define HIL_DBC_TMCL_REPLY_J8_NAME "TMCL_REPLY_J8"
 #define HIL_DBC_PD_IN_J1_NAME "PD_IN_J1"
 #define HIL_DBC_PD_IN_J2_NAME "PD_IN_J2"
 #define HIL_DBC_PD_IN_J3_NAME "PD_IN_J3"
 #define HIL_DBC_PD_IN_J4_NAME "PD_IN_J4"
 #define HIL_DBC_PD_IN_J5_NAME "PD_IN_J5"
+#define HIL_DBC_PD_IN_J6_NAME "PD_IN_J6"
+#define HIL_DBC_PD_IN_J7_NAME "PD_IN_J7"
+#define HIL_DBC_PD_IN_J8_NAME "PD_IN_J8"
 #define HIL_DBC_PD_OUT_A_J1_NAME "PD_OUT_A_J1"
 #define HIL_DBC_PD_OUT_A_J2_NAME "PD_OUT_A_J2"
 #define HIL_DBC_PD_OUT_A_J3_NAME "PD_OUT_A_J3"
 #define HIL_DBC_PD_OUT_A_J4_NAME "PD_OUT_A_J4"
 #define HIL_DBC_PD_OUT_A_J5_NAME "PD_OUT_A_J5"
+#define HIL_DBC_PD_OUT_A_J6_NAME "PD_OUT_A_J6"
+#define HIL_DBC_PD_OUT_A_J7_NAME "PD_OUT_A_J7"
+#define HIL_DBC_PD_OUT_A_J8_NAME "PD_OUT_A_J8"
 #define HIL_DBC_PD_OUT_B_J1_NAME "PD_OUT_B_J1"
 #define HIL_DBC_PD_OUT_B_J2_NAME "PD_OUT_B_J2"
 #define HIL_DBC_PD_OUT_B_J3_NAME "PD_OUT_B_J3"
 #define HIL_DBC_PD_OUT_B_J4_NAME "PD_OUT_B_J4"
 #define HIL_DBC_PD_OUT_B_J5_NAME "PD_OUT_B_J5"
+#define HIL_DBC_PD_OUT_B_J6_NAME "PD_OUT_B_J6"
+#define HIL_DBC_PD_OUT_B_J7_NAME "PD_OUT_B_J7"
+#define HIL_DBC_PD_OUT_B_J8_NAME "PD_OUT_B_J8"
 #define HIL_DBC_HEARTBEAT_J1_NAME "HEARTBEAT_J1"
 #define HIL_DBC_HEARTBEAT_J2_NAME "HEARTBEAT_J2"
 #define HIL_DBC_HEARTBEAT_J3_NAME "HEARTBEAT_J3"
 #define HIL_DBC_HEARTBEAT_J4_NAME "HEARTBEAT_J4"
 #define HIL_DBC_HEARTBEAT_J5_NAME "HEARTBEAT_J5"
+#define HIL_DBC_HEARTBEAT_J6_NAME "HEARTBEAT_J6"
+#define HIL_DBC_HEARTBEAT_J7_NAME "HEARTBEAT_J7"
+#define HIL_DBC_HEARTBEAT_J8_NAME "HEARTBEAT_J8"
 #define HIL_DBC_HEARTBEAT_HOST_NAME "HEARTBEAT_HOST"
 #define HIL_DBC_HELI_POS_NAME "HELI_POS"
 #define HIL_DBC_HELI_VEL_NAME "HELI_VEL"
@@ -293,6 +429,14 @@ extern "C" {
 #define HIL_DBC_HEARTBEAT_FLIGHT_NAME "HEARTBEAT_FLIGHT"
 #define HIL_DBC_HELI_AGL_NAME "HELI_AGL"
 #define HIL_DBC_SIM_END_REQ_NAME "SIM_END_REQ"
+#define HIL_DBC_ROBOT_GRIP_SENSE_NAME "ROBOT_GRIP_SENSE"
+#define HIL_DBC_ROBOT_GRIP_CMD_NAME "ROBOT_GRIP_CMD"
+#define HIL_DBC_RCL_ISOTP_REQ_NAME "RCL_ISOTP_REQ"
+#define HIL_DBC_RCL_ISOTP_RSP_NAME "RCL_ISOTP_RSP"
+#define HIL_DBC_RC_EVENT_NAME "RC_EVENT"
+#define HIL_DBC_RC_STATUS_NAME "RC_STATUS"
+#define HIL_DBC_RC_OPERATOR_NAME "RC_OPERATOR"
+#define HIL_DBC_HEARTBEAT_ROBOT_NAME "HEARTBEAT_ROBOT"
 
 /* Signal Names. */
 #define HIL_DBC_SIM_TICK_TICK_NAME "tick"
@@ -338,6 +482,18 @@ extern "C" {
 #define HIL_DBC_TMCL_REQ_J5_TYPE_NAME "type"
 #define HIL_DBC_TMCL_REQ_J5_MOTOR_NAME "motor"
 #define HIL_DBC_TMCL_REQ_J5_VALUE_NAME "value"
+#define HIL_DBC_TMCL_REQ_J6_COMMAND_NAME "command"
+#define HIL_DBC_TMCL_REQ_J6_TYPE_NAME "type"
+#define HIL_DBC_TMCL_REQ_J6_MOTOR_NAME "motor"
+#define HIL_DBC_TMCL_REQ_J6_VALUE_NAME "value"
+#define HIL_DBC_TMCL_REQ_J7_COMMAND_NAME "command"
+#define HIL_DBC_TMCL_REQ_J7_TYPE_NAME "type"
+#define HIL_DBC_TMCL_REQ_J7_MOTOR_NAME "motor"
+#define HIL_DBC_TMCL_REQ_J7_VALUE_NAME "value"
+#define HIL_DBC_TMCL_REQ_J8_COMMAND_NAME "command"
+#define HIL_DBC_TMCL_REQ_J8_TYPE_NAME "type"
+#define HIL_DBC_TMCL_REQ_J8_MOTOR_NAME "motor"
+#define HIL_DBC_TMCL_REQ_J8_VALUE_NAME "value"
 #define HIL_DBC_TMCL_REPLY_J1_REPLY_ADDRESS_NAME "reply_address"
 #define HIL_DBC_TMCL_REPLY_J1_STATUS_NAME "status"
 #define HIL_DBC_TMCL_REPLY_J1_COMMAND_NAME "command"
@@ -358,6 +514,18 @@ extern "C" {
 #define HIL_DBC_TMCL_REPLY_J5_STATUS_NAME "status"
 #define HIL_DBC_TMCL_REPLY_J5_COMMAND_NAME "command"
 #define HIL_DBC_TMCL_REPLY_J5_VALUE_NAME "value"
+#define HIL_DBC_TMCL_REPLY_J6_REPLY_ADDRESS_NAME "reply_address"
+#define HIL_DBC_TMCL_REPLY_J6_STATUS_NAME "status"
+#define HIL_DBC_TMCL_REPLY_J6_COMMAND_NAME "command"
+#define HIL_DBC_TMCL_REPLY_J6_VALUE_NAME "value"
+#define HIL_DBC_TMCL_REPLY_J7_REPLY_ADDRESS_NAME "reply_address"
+#define HIL_DBC_TMCL_REPLY_J7_STATUS_NAME "status"
+#define HIL_DBC_TMCL_REPLY_J7_COMMAND_NAME "command"
+#define HIL_DBC_TMCL_REPLY_J7_VALUE_NAME "value"
+#define HIL_DBC_TMCL_REPLY_J8_REPLY_ADDRESS_NAME "reply_address"
+#define HIL_DBC_TMCL_REPLY_J8_STATUS_NAME "status"
+#define HIL_DBC_TMCL_REPLY_J8_COMMAND_NAME "command"
+#define HIL_DBC_TMCL_REPLY_J8_VALUE_NAME "value"
 #define HIL_DBC_PD_IN_J1_SETPOINT_NAME "setpoint"
 #define HIL_DBC_PD_IN_J1_MODE_NAME "mode"
 #define HIL_DBC_PD_IN_J2_SETPOINT_NAME "setpoint"
@@ -368,6 +536,12 @@ extern "C" {
 #define HIL_DBC_PD_IN_J4_MODE_NAME "mode"
 #define HIL_DBC_PD_IN_J5_SETPOINT_NAME "setpoint"
 #define HIL_DBC_PD_IN_J5_MODE_NAME "mode"
+#define HIL_DBC_PD_IN_J6_SETPOINT_NAME "setpoint"
+#define HIL_DBC_PD_IN_J6_MODE_NAME "mode"
+#define HIL_DBC_PD_IN_J7_SETPOINT_NAME "setpoint"
+#define HIL_DBC_PD_IN_J7_MODE_NAME "mode"
+#define HIL_DBC_PD_IN_J8_SETPOINT_NAME "setpoint"
+#define HIL_DBC_PD_IN_J8_MODE_NAME "mode"
 #define HIL_DBC_PD_OUT_A_J1_ACTUAL_POS_TICKS_NAME "actual_pos_ticks"
 #define HIL_DBC_PD_OUT_A_J1_ACTUAL_VEL_RPM_NAME "actual_vel_rpm"
 #define HIL_DBC_PD_OUT_A_J2_ACTUAL_POS_TICKS_NAME "actual_pos_ticks"
@@ -378,6 +552,12 @@ extern "C" {
 #define HIL_DBC_PD_OUT_A_J4_ACTUAL_VEL_RPM_NAME "actual_vel_rpm"
 #define HIL_DBC_PD_OUT_A_J5_ACTUAL_POS_TICKS_NAME "actual_pos_ticks"
 #define HIL_DBC_PD_OUT_A_J5_ACTUAL_VEL_RPM_NAME "actual_vel_rpm"
+#define HIL_DBC_PD_OUT_A_J6_ACTUAL_POS_TICKS_NAME "actual_pos_ticks"
+#define HIL_DBC_PD_OUT_A_J6_ACTUAL_VEL_RPM_NAME "actual_vel_rpm"
+#define HIL_DBC_PD_OUT_A_J7_ACTUAL_POS_TICKS_NAME "actual_pos_ticks"
+#define HIL_DBC_PD_OUT_A_J7_ACTUAL_VEL_RPM_NAME "actual_vel_rpm"
+#define HIL_DBC_PD_OUT_A_J8_ACTUAL_POS_TICKS_NAME "actual_pos_ticks"
+#define HIL_DBC_PD_OUT_A_J8_ACTUAL_VEL_RPM_NAME "actual_vel_rpm"
 #define HIL_DBC_PD_OUT_B_J1_ACTUAL_CURRENT_M_A_NAME "actual_current_mA"
 #define HIL_DBC_PD_OUT_B_J1_STATUS_FLAGS_NAME "status_flags"
 #define HIL_DBC_PD_OUT_B_J1_PWM_NAME "pwm"
@@ -393,11 +573,23 @@ extern "C" {
 #define HIL_DBC_PD_OUT_B_J5_ACTUAL_CURRENT_M_A_NAME "actual_current_mA"
 #define HIL_DBC_PD_OUT_B_J5_STATUS_FLAGS_NAME "status_flags"
 #define HIL_DBC_PD_OUT_B_J5_PWM_NAME "pwm"
+#define HIL_DBC_PD_OUT_B_J6_ACTUAL_CURRENT_M_A_NAME "actual_current_mA"
+#define HIL_DBC_PD_OUT_B_J6_STATUS_FLAGS_NAME "status_flags"
+#define HIL_DBC_PD_OUT_B_J6_PWM_NAME "pwm"
+#define HIL_DBC_PD_OUT_B_J7_ACTUAL_CURRENT_M_A_NAME "actual_current_mA"
+#define HIL_DBC_PD_OUT_B_J7_STATUS_FLAGS_NAME "status_flags"
+#define HIL_DBC_PD_OUT_B_J7_PWM_NAME "pwm"
+#define HIL_DBC_PD_OUT_B_J8_ACTUAL_CURRENT_M_A_NAME "actual_current_mA"
+#define HIL_DBC_PD_OUT_B_J8_STATUS_FLAGS_NAME "status_flags"
+#define HIL_DBC_PD_OUT_B_J8_PWM_NAME "pwm"
 #define HIL_DBC_HEARTBEAT_J1_NMT_STATE_NAME "nmt_state"
 #define HIL_DBC_HEARTBEAT_J2_NMT_STATE_NAME "nmt_state"
 #define HIL_DBC_HEARTBEAT_J3_NMT_STATE_NAME "nmt_state"
 #define HIL_DBC_HEARTBEAT_J4_NMT_STATE_NAME "nmt_state"
 #define HIL_DBC_HEARTBEAT_J5_NMT_STATE_NAME "nmt_state"
+#define HIL_DBC_HEARTBEAT_J6_NMT_STATE_NAME "nmt_state"
+#define HIL_DBC_HEARTBEAT_J7_NMT_STATE_NAME "nmt_state"
+#define HIL_DBC_HEARTBEAT_J8_NMT_STATE_NAME "nmt_state"
 #define HIL_DBC_HEARTBEAT_HOST_NMT_STATE_NAME "nmt_state"
 #define HIL_DBC_HELI_POS_X_NAME "x"
 #define HIL_DBC_HELI_POS_Y_NAME "y"
@@ -439,6 +631,27 @@ extern "C" {
 #define HIL_DBC_HELI_AGL_AGL_NAME "agl"
 #define HIL_DBC_HELI_AGL_VALID_NAME "valid"
 #define HIL_DBC_SIM_END_REQ_TICK_NAME "tick"
+#define HIL_DBC_ROBOT_GRIP_SENSE_GAP_UM_NAME "gap_um"
+#define HIL_DBC_ROBOT_GRIP_SENSE_MAGNET_POWER_NAME "magnet_power"
+#define HIL_DBC_ROBOT_GRIP_SENSE_GRABBED_NAME "grabbed"
+#define HIL_DBC_ROBOT_GRIP_CMD_MAGNET_ON_NAME "magnet_on"
+#define HIL_DBC_RCL_ISOTP_REQ_PCI_NAME "pci"
+#define HIL_DBC_RCL_ISOTP_REQ_PAYLOAD_NAME "payload"
+#define HIL_DBC_RCL_ISOTP_RSP_PCI_NAME "pci"
+#define HIL_DBC_RCL_ISOTP_RSP_PAYLOAD_NAME "payload"
+#define HIL_DBC_RC_EVENT_EVENT_NAME "event"
+#define HIL_DBC_RC_EVENT_CODE_NAME "code"
+#define HIL_DBC_RC_EVENT_STEP_NAME "step"
+#define HIL_DBC_RC_EVENT_MOVE_NAME "move"
+#define HIL_DBC_RC_EVENT_SEQ_NAME "seq"
+#define HIL_DBC_RC_EVENT_DETAIL_NAME "detail"
+#define HIL_DBC_RC_STATUS_STATE_NAME "state"
+#define HIL_DBC_RC_STATUS_STEP_NAME "step"
+#define HIL_DBC_RC_STATUS_MOVE_NAME "move"
+#define HIL_DBC_RC_STATUS_FLAGS_NAME "flags"
+#define HIL_DBC_RC_STATUS_STEP_MS_NAME "step_ms"
+#define HIL_DBC_RC_OPERATOR_COMMAND_NAME "command"
+#define HIL_DBC_HEARTBEAT_ROBOT_NMT_STATE_NAME "nmt_state"
 
 /**
  * Signals in message SIM_TICK.
@@ -583,7 +796,7 @@ struct hil_dbc_joint_sense_t {
     uint8_t encoder_error;
 
     /**
-     * Range: 1..5 (1..5 -)
+     * Range: 1..8 (1..8 -)
      * Scale: 1
      * Offset: 0
      */
@@ -613,7 +826,7 @@ struct hil_dbc_joint_supply_t {
     int16_t temperature_d_c;
 
     /**
-     * Range: 1..5 (1..5 -)
+     * Range: 1..8 (1..8 -)
      * Scale: 1
      * Offset: 0
      */
@@ -657,7 +870,7 @@ struct hil_dbc_joint_drive_t {
     uint8_t motor_enable;
 
     /**
-     * Range: 1..5 (1..5 -)
+     * Range: 1..8 (1..8 -)
      * Scale: 1
      * Offset: 0
      */
@@ -820,6 +1033,117 @@ struct hil_dbc_tmcl_req_j4_t {
  * All signal values are as on the CAN bus.
  */
 struct hil_dbc_tmcl_req_j5_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t command;
+
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t type;
+
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t motor;
+
+    /**
+     * Range: -2147483648..2147483647 (-2147483648..2147483647 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    int32_t value;
+};
+
+/**
+ * Signals in message TMCL_REQ_J6.
+ *
+ * TMCL request: id = module id (GP 71). 7 bytes, as the youBot host sends them (and this tree). PyTrinamic appends an 8th byte, a checksum (module id + bytes 0..6, mod 256): a frame longer than its message, whose first 7 bytes decode as this one and whose 8th DBC tools ignore (cantools: allow_excess). DBC lengths are fixed, so the 7-byte form, what is on the bus, is the one described.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_tmcl_req_j6_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t command;
+
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t type;
+
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t motor;
+
+    /**
+     * Range: -2147483648..2147483647 (-2147483648..2147483647 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    int32_t value;
+};
+
+/**
+ * Signals in message TMCL_REQ_J7.
+ *
+ * TMCL request: id = module id (GP 71). 7 bytes, as the youBot host sends them (and this tree). PyTrinamic appends an 8th byte, a checksum (module id + bytes 0..6, mod 256): a frame longer than its message, whose first 7 bytes decode as this one and whose 8th DBC tools ignore (cantools: allow_excess). DBC lengths are fixed, so the 7-byte form, what is on the bus, is the one described.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_tmcl_req_j7_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t command;
+
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t type;
+
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t motor;
+
+    /**
+     * Range: -2147483648..2147483647 (-2147483648..2147483647 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    int32_t value;
+};
+
+/**
+ * Signals in message TMCL_REQ_J8.
+ *
+ * TMCL request: id = module id (GP 71). 7 bytes, as the youBot host sends them (and this tree). PyTrinamic appends an 8th byte, a checksum (module id + bytes 0..6, mod 256): a frame longer than its message, whose first 7 bytes decode as this one and whose 8th DBC tools ignore (cantools: allow_excess). DBC lengths are fixed, so the 7-byte form, what is on the bus, is the one described.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_tmcl_req_j8_t {
     /**
      * Range: 0..255 (0..255 -)
      * Scale: 1
@@ -1035,6 +1359,117 @@ struct hil_dbc_tmcl_reply_j5_t {
 };
 
 /**
+ * Signals in message TMCL_REPLY_J6.
+ *
+ * TMCL reply: id = reply id (GP 70); status 100 ok (also for a durable STAP/STGP), 101 command loaded (not used), 1-6, 8 errors.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_tmcl_reply_j6_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t reply_address;
+
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t status;
+
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t command;
+
+    /**
+     * Range: -2147483648..2147483647 (-2147483648..2147483647 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    int32_t value;
+};
+
+/**
+ * Signals in message TMCL_REPLY_J7.
+ *
+ * TMCL reply: id = reply id (GP 70); status 100 ok (also for a durable STAP/STGP), 101 command loaded (not used), 1-6, 8 errors.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_tmcl_reply_j7_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t reply_address;
+
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t status;
+
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t command;
+
+    /**
+     * Range: -2147483648..2147483647 (-2147483648..2147483647 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    int32_t value;
+};
+
+/**
+ * Signals in message TMCL_REPLY_J8.
+ *
+ * TMCL reply: id = reply id (GP 70); status 100 ok (also for a durable STAP/STGP), 101 command loaded (not used), 1-6, 8 errors.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_tmcl_reply_j8_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t reply_address;
+
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t status;
+
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t command;
+
+    /**
+     * Range: -2147483648..2147483647 (-2147483648..2147483647 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    int32_t value;
+};
+
+/**
  * Signals in message PD_IN_J1.
  *
  * Cyclic set-point like the youBot process data; the joint answers PD_OUT_A/B.
@@ -1150,6 +1585,75 @@ struct hil_dbc_pd_in_j5_t {
 };
 
 /**
+ * Signals in message PD_IN_J6.
+ *
+ * Cyclic set-point like the youBot process data; the joint answers PD_OUT_A/B.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_pd_in_j6_t {
+    /**
+     * Range: -2147483648..2147483647 (-2147483648..2147483647 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    int32_t setpoint;
+
+    /**
+     * Range: 0..7 (0..7 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t mode;
+};
+
+/**
+ * Signals in message PD_IN_J7.
+ *
+ * Cyclic set-point like the youBot process data; the joint answers PD_OUT_A/B.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_pd_in_j7_t {
+    /**
+     * Range: -2147483648..2147483647 (-2147483648..2147483647 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    int32_t setpoint;
+
+    /**
+     * Range: 0..7 (0..7 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t mode;
+};
+
+/**
+ * Signals in message PD_IN_J8.
+ *
+ * Cyclic set-point like the youBot process data; the joint answers PD_OUT_A/B.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_pd_in_j8_t {
+    /**
+     * Range: -2147483648..2147483647 (-2147483648..2147483647 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    int32_t setpoint;
+
+    /**
+     * Range: 0..7 (0..7 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t mode;
+};
+
+/**
  * Signals in message PD_OUT_A_J1.
  *
  * Cyclic feedback: position and velocity (motor side).
@@ -1249,6 +1753,75 @@ struct hil_dbc_pd_out_a_j4_t {
  * All signal values are as on the CAN bus.
  */
 struct hil_dbc_pd_out_a_j5_t {
+    /**
+     * Range: -2147483648..2147483647 (-2147483648..2147483647 tick)
+     * Scale: 1
+     * Offset: 0
+     */
+    int32_t actual_pos_ticks;
+
+    /**
+     * Range: -2147483648..2147483647 (-2147483648..2147483647 rpm)
+     * Scale: 1
+     * Offset: 0
+     */
+    int32_t actual_vel_rpm;
+};
+
+/**
+ * Signals in message PD_OUT_A_J6.
+ *
+ * Cyclic feedback: position and velocity (motor side).
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_pd_out_a_j6_t {
+    /**
+     * Range: -2147483648..2147483647 (-2147483648..2147483647 tick)
+     * Scale: 1
+     * Offset: 0
+     */
+    int32_t actual_pos_ticks;
+
+    /**
+     * Range: -2147483648..2147483647 (-2147483648..2147483647 rpm)
+     * Scale: 1
+     * Offset: 0
+     */
+    int32_t actual_vel_rpm;
+};
+
+/**
+ * Signals in message PD_OUT_A_J7.
+ *
+ * Cyclic feedback: position and velocity (motor side).
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_pd_out_a_j7_t {
+    /**
+     * Range: -2147483648..2147483647 (-2147483648..2147483647 tick)
+     * Scale: 1
+     * Offset: 0
+     */
+    int32_t actual_pos_ticks;
+
+    /**
+     * Range: -2147483648..2147483647 (-2147483648..2147483647 rpm)
+     * Scale: 1
+     * Offset: 0
+     */
+    int32_t actual_vel_rpm;
+};
+
+/**
+ * Signals in message PD_OUT_A_J8.
+ *
+ * Cyclic feedback: position and velocity (motor side).
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_pd_out_a_j8_t {
     /**
      * Range: -2147483648..2147483647 (-2147483648..2147483647 tick)
      * Scale: 1
@@ -1415,6 +1988,96 @@ struct hil_dbc_pd_out_b_j5_t {
 };
 
 /**
+ * Signals in message PD_OUT_B_J6.
+ *
+ * Cyclic feedback: current, status flags (youBot bit layout), PWM. 0x1A0+n: under the TMCL host mask 0x7F it is 0x20+n, no reply id 0x40+n.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_pd_out_b_j6_t {
+    /**
+     * Range: -32768..32767 (-32768..32767 mA)
+     * Scale: 1
+     * Offset: 0
+     */
+    int16_t actual_current_m_a;
+
+    /**
+     * Range: 0..4294967295 (0..4294967295 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint32_t status_flags;
+
+    /**
+     * Range: -32768..32767 (-32768..32767 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    int16_t pwm;
+};
+
+/**
+ * Signals in message PD_OUT_B_J7.
+ *
+ * Cyclic feedback: current, status flags (youBot bit layout), PWM. 0x1A0+n: under the TMCL host mask 0x7F it is 0x20+n, no reply id 0x40+n.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_pd_out_b_j7_t {
+    /**
+     * Range: -32768..32767 (-32768..32767 mA)
+     * Scale: 1
+     * Offset: 0
+     */
+    int16_t actual_current_m_a;
+
+    /**
+     * Range: 0..4294967295 (0..4294967295 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint32_t status_flags;
+
+    /**
+     * Range: -32768..32767 (-32768..32767 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    int16_t pwm;
+};
+
+/**
+ * Signals in message PD_OUT_B_J8.
+ *
+ * Cyclic feedback: current, status flags (youBot bit layout), PWM. 0x1A0+n: under the TMCL host mask 0x7F it is 0x20+n, no reply id 0x40+n.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_pd_out_b_j8_t {
+    /**
+     * Range: -32768..32767 (-32768..32767 mA)
+     * Scale: 1
+     * Offset: 0
+     */
+    int16_t actual_current_m_a;
+
+    /**
+     * Range: 0..4294967295 (0..4294967295 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint32_t status_flags;
+
+    /**
+     * Range: -32768..32767 (-32768..32767 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    int16_t pwm;
+};
+
+/**
  * Signals in message HEARTBEAT_J1.
  *
  * CANopen-style heartbeat: 0 boot-up, 4 stopped, 5 operational, 127 pre-operational.
@@ -1486,6 +2149,54 @@ struct hil_dbc_heartbeat_j4_t {
  * All signal values are as on the CAN bus.
  */
 struct hil_dbc_heartbeat_j5_t {
+    /**
+     * Range: 0..127 (0..127 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t nmt_state;
+};
+
+/**
+ * Signals in message HEARTBEAT_J6.
+ *
+ * CANopen-style heartbeat: 0 boot-up, 4 stopped, 5 operational, 127 pre-operational.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_heartbeat_j6_t {
+    /**
+     * Range: 0..127 (0..127 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t nmt_state;
+};
+
+/**
+ * Signals in message HEARTBEAT_J7.
+ *
+ * CANopen-style heartbeat: 0 boot-up, 4 stopped, 5 operational, 127 pre-operational.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_heartbeat_j7_t {
+    /**
+     * Range: 0..127 (0..127 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t nmt_state;
+};
+
+/**
+ * Signals in message HEARTBEAT_J8.
+ *
+ * CANopen-style heartbeat: 0 boot-up, 4 stopped, 5 operational, 127 pre-operational.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_heartbeat_j8_t {
     /**
      * Range: 0..127 (0..127 -)
      * Scale: 1
@@ -1896,6 +2607,225 @@ struct hil_dbc_sim_end_req_t {
      * Offset: 0
      */
     uint32_t tick;
+};
+
+/**
+ * Signals in message ROBOT_GRIP_SENSE.
+ *
+ * Service robot grip (magnet) state every 10 ms: gap_um the largest of the three connector distances grip-to-load (saturates at 65535 um), magnet_power the magnet has supply (a magnet-power fault clears it), grabbed the connector springs are active.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_robot_grip_sense_t {
+    /**
+     * Range: 0..65535 (0..65535 um)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint16_t gap_um;
+
+    /**
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t magnet_power;
+
+    /**
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t grabbed;
+};
+
+/**
+ * Signals in message ROBOT_GRIP_CMD.
+ *
+ * Service robot grip command, robot_ctrl's I/O frame every control period (10 ms): magnet_on switches the connector springs.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_robot_grip_cmd_t {
+    /**
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t magnet_on;
+};
+
+/**
+ * Signals in message RCL_ISOTP_REQ.
+ *
+ * ISO-TP (ISO 15765-2) frames carrying RCL text to the robot cell controller.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_rcl_isotp_req_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t pci;
+
+    /**
+     * Range: 0..72057594037927935 (0..72057594037927935 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint64_t payload;
+};
+
+/**
+ * Signals in message RCL_ISOTP_RSP.
+ *
+ * ISO-TP flow control (and multi-frame replies) from the robot cell controller.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_rcl_isotp_rsp_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t pci;
+
+    /**
+     * Range: 0..72057594037927935 (0..72057594037927935 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint64_t payload;
+};
+
+/**
+ * Signals in message RC_EVENT.
+ *
+ * Robot events: event (VAL_), code (VAL_: why rejected or error), step (Table 1 step 0..7), move (0-based command index in the mission), seq, detail (byte offset of a reject; joint number of a limit; ...).
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_rc_event_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t event;
+
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t code;
+
+    /**
+     * Range: 0..7 (0..7 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t step;
+
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t move;
+
+    /**
+     * Range: 0..65535 (0..65535 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint16_t seq;
+
+    /**
+     * Range: 0..65535 (0..65535 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint16_t detail;
+};
+
+/**
+ * Signals in message RC_STATUS.
+ *
+ * Robot status every 100 ms: state (VAL_), step, move, flags bit0 grab on, bit1 Dplatf, bit2 Dmanip, bit3 Dgrab; step_ms the time in the current step.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_rc_status_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t state;
+
+    /**
+     * Range: 0..7 (0..7 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t step;
+
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t move;
+
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t flags;
+
+    /**
+     * Range: 0..4294967295 (0..4294967295 ms)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint32_t step_ms;
+};
+
+/**
+ * Signals in message RC_OPERATOR.
+ *
+ * Operator command for --step manual (from the host or any tool on the monitor channel): 1 next step, 2 abort.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_rc_operator_t {
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t command;
+};
+
+/**
+ * Signals in message HEARTBEAT_ROBOT.
+ *
+ * Robot cell controller heartbeat (node 17).
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_heartbeat_robot_t {
+    /**
+     * Range: 0..127 (0..127 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t nmt_state;
 };
 
 /**
@@ -3289,6 +4219,381 @@ bool hil_dbc_tmcl_req_j5_value_is_in_range(int32_t value);
 bool hil_dbc_tmcl_req_j5_value_is_in_phys_range(double value);
 
 /**
+ * Pack message TMCL_REQ_J6.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_tmcl_req_j6_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_tmcl_req_j6_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message TMCL_REQ_J6.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_tmcl_req_j6_unpack(
+    struct hil_dbc_tmcl_req_j6_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from TMCL_REQ_J6.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_tmcl_req_j6_init(struct hil_dbc_tmcl_req_j6_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_req_j6_command_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_req_j6_command_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_req_j6_type_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_req_j6_type_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_req_j6_motor_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_req_j6_motor_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_req_j6_value_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_req_j6_value_is_in_phys_range(double value);
+
+/**
+ * Pack message TMCL_REQ_J7.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_tmcl_req_j7_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_tmcl_req_j7_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message TMCL_REQ_J7.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_tmcl_req_j7_unpack(
+    struct hil_dbc_tmcl_req_j7_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from TMCL_REQ_J7.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_tmcl_req_j7_init(struct hil_dbc_tmcl_req_j7_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_req_j7_command_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_req_j7_command_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_req_j7_type_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_req_j7_type_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_req_j7_motor_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_req_j7_motor_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_req_j7_value_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_req_j7_value_is_in_phys_range(double value);
+
+/**
+ * Pack message TMCL_REQ_J8.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_tmcl_req_j8_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_tmcl_req_j8_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message TMCL_REQ_J8.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_tmcl_req_j8_unpack(
+    struct hil_dbc_tmcl_req_j8_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from TMCL_REQ_J8.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_tmcl_req_j8_init(struct hil_dbc_tmcl_req_j8_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_req_j8_command_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_req_j8_command_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_req_j8_type_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_req_j8_type_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_req_j8_motor_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_req_j8_motor_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_req_j8_value_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_req_j8_value_is_in_phys_range(double value);
+
+/**
  * Pack message TMCL_REPLY_J1.
  *
  * @param[out] dst_p Buffer to pack the message into.
@@ -3914,6 +5219,381 @@ bool hil_dbc_tmcl_reply_j5_value_is_in_range(int32_t value);
 bool hil_dbc_tmcl_reply_j5_value_is_in_phys_range(double value);
 
 /**
+ * Pack message TMCL_REPLY_J6.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_tmcl_reply_j6_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_tmcl_reply_j6_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message TMCL_REPLY_J6.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_tmcl_reply_j6_unpack(
+    struct hil_dbc_tmcl_reply_j6_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from TMCL_REPLY_J6.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_tmcl_reply_j6_init(struct hil_dbc_tmcl_reply_j6_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_reply_j6_reply_address_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_reply_j6_reply_address_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_reply_j6_status_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_reply_j6_status_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_reply_j6_command_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_reply_j6_command_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_reply_j6_value_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_reply_j6_value_is_in_phys_range(double value);
+
+/**
+ * Pack message TMCL_REPLY_J7.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_tmcl_reply_j7_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_tmcl_reply_j7_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message TMCL_REPLY_J7.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_tmcl_reply_j7_unpack(
+    struct hil_dbc_tmcl_reply_j7_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from TMCL_REPLY_J7.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_tmcl_reply_j7_init(struct hil_dbc_tmcl_reply_j7_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_reply_j7_reply_address_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_reply_j7_reply_address_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_reply_j7_status_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_reply_j7_status_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_reply_j7_command_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_reply_j7_command_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_reply_j7_value_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_reply_j7_value_is_in_phys_range(double value);
+
+/**
+ * Pack message TMCL_REPLY_J8.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_tmcl_reply_j8_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_tmcl_reply_j8_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message TMCL_REPLY_J8.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_tmcl_reply_j8_unpack(
+    struct hil_dbc_tmcl_reply_j8_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from TMCL_REPLY_J8.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_tmcl_reply_j8_init(struct hil_dbc_tmcl_reply_j8_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_reply_j8_reply_address_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_reply_j8_reply_address_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_reply_j8_status_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_reply_j8_status_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_reply_j8_command_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_reply_j8_command_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_reply_j8_value_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_tmcl_reply_j8_value_is_in_phys_range(double value);
+
+/**
  * Pack message PD_IN_J1.
  *
  * @param[out] dst_p Buffer to pack the message into.
@@ -4319,6 +5999,249 @@ bool hil_dbc_pd_in_j5_mode_is_in_range(uint8_t value);
 bool hil_dbc_pd_in_j5_mode_is_in_phys_range(double value);
 
 /**
+ * Pack message PD_IN_J6.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_pd_in_j6_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_pd_in_j6_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message PD_IN_J6.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_pd_in_j6_unpack(
+    struct hil_dbc_pd_in_j6_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from PD_IN_J6.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_pd_in_j6_init(struct hil_dbc_pd_in_j6_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_in_j6_setpoint_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_in_j6_setpoint_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_in_j6_mode_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_in_j6_mode_is_in_phys_range(double value);
+
+/**
+ * Pack message PD_IN_J7.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_pd_in_j7_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_pd_in_j7_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message PD_IN_J7.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_pd_in_j7_unpack(
+    struct hil_dbc_pd_in_j7_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from PD_IN_J7.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_pd_in_j7_init(struct hil_dbc_pd_in_j7_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_in_j7_setpoint_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_in_j7_setpoint_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_in_j7_mode_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_in_j7_mode_is_in_phys_range(double value);
+
+/**
+ * Pack message PD_IN_J8.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_pd_in_j8_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_pd_in_j8_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message PD_IN_J8.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_pd_in_j8_unpack(
+    struct hil_dbc_pd_in_j8_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from PD_IN_J8.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_pd_in_j8_init(struct hil_dbc_pd_in_j8_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_in_j8_setpoint_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_in_j8_setpoint_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_in_j8_mode_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_in_j8_mode_is_in_phys_range(double value);
+
+/**
  * Pack message PD_OUT_A_J1.
  *
  * @param[out] dst_p Buffer to pack the message into.
@@ -4722,6 +6645,249 @@ bool hil_dbc_pd_out_a_j5_actual_vel_rpm_is_in_range(int32_t value);
  * @return true if in range, false otherwise.
  */
 bool hil_dbc_pd_out_a_j5_actual_vel_rpm_is_in_phys_range(double value);
+
+/**
+ * Pack message PD_OUT_A_J6.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_pd_out_a_j6_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_pd_out_a_j6_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message PD_OUT_A_J6.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_pd_out_a_j6_unpack(
+    struct hil_dbc_pd_out_a_j6_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from PD_OUT_A_J6.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_pd_out_a_j6_init(struct hil_dbc_pd_out_a_j6_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_a_j6_actual_pos_ticks_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_a_j6_actual_pos_ticks_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_a_j6_actual_vel_rpm_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_a_j6_actual_vel_rpm_is_in_phys_range(double value);
+
+/**
+ * Pack message PD_OUT_A_J7.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_pd_out_a_j7_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_pd_out_a_j7_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message PD_OUT_A_J7.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_pd_out_a_j7_unpack(
+    struct hil_dbc_pd_out_a_j7_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from PD_OUT_A_J7.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_pd_out_a_j7_init(struct hil_dbc_pd_out_a_j7_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_a_j7_actual_pos_ticks_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_a_j7_actual_pos_ticks_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_a_j7_actual_vel_rpm_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_a_j7_actual_vel_rpm_is_in_phys_range(double value);
+
+/**
+ * Pack message PD_OUT_A_J8.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_pd_out_a_j8_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_pd_out_a_j8_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message PD_OUT_A_J8.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_pd_out_a_j8_unpack(
+    struct hil_dbc_pd_out_a_j8_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from PD_OUT_A_J8.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_pd_out_a_j8_init(struct hil_dbc_pd_out_a_j8_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_a_j8_actual_pos_ticks_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_a_j8_actual_pos_ticks_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_a_j8_actual_vel_rpm_is_in_range(int32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_a_j8_actual_vel_rpm_is_in_phys_range(double value);
 
 /**
  * Pack message PD_OUT_B_J1.
@@ -5239,6 +7405,315 @@ bool hil_dbc_pd_out_b_j5_pwm_is_in_range(int16_t value);
 bool hil_dbc_pd_out_b_j5_pwm_is_in_phys_range(double value);
 
 /**
+ * Pack message PD_OUT_B_J6.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_pd_out_b_j6_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_pd_out_b_j6_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message PD_OUT_B_J6.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_pd_out_b_j6_unpack(
+    struct hil_dbc_pd_out_b_j6_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from PD_OUT_B_J6.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_pd_out_b_j6_init(struct hil_dbc_pd_out_b_j6_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_b_j6_actual_current_m_a_is_in_range(int16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_b_j6_actual_current_m_a_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_b_j6_status_flags_is_in_range(uint32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_b_j6_status_flags_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_b_j6_pwm_is_in_range(int16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_b_j6_pwm_is_in_phys_range(double value);
+
+/**
+ * Pack message PD_OUT_B_J7.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_pd_out_b_j7_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_pd_out_b_j7_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message PD_OUT_B_J7.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_pd_out_b_j7_unpack(
+    struct hil_dbc_pd_out_b_j7_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from PD_OUT_B_J7.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_pd_out_b_j7_init(struct hil_dbc_pd_out_b_j7_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_b_j7_actual_current_m_a_is_in_range(int16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_b_j7_actual_current_m_a_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_b_j7_status_flags_is_in_range(uint32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_b_j7_status_flags_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_b_j7_pwm_is_in_range(int16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_b_j7_pwm_is_in_phys_range(double value);
+
+/**
+ * Pack message PD_OUT_B_J8.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_pd_out_b_j8_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_pd_out_b_j8_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message PD_OUT_B_J8.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_pd_out_b_j8_unpack(
+    struct hil_dbc_pd_out_b_j8_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from PD_OUT_B_J8.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_pd_out_b_j8_init(struct hil_dbc_pd_out_b_j8_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_b_j8_actual_current_m_a_is_in_range(int16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_b_j8_actual_current_m_a_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_b_j8_status_flags_is_in_range(uint32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_b_j8_status_flags_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_b_j8_pwm_is_in_range(int16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_pd_out_b_j8_pwm_is_in_phys_range(double value);
+
+/**
  * Pack message HEARTBEAT_J1.
  *
  * @param[out] dst_p Buffer to pack the message into.
@@ -5532,6 +8007,183 @@ bool hil_dbc_heartbeat_j5_nmt_state_is_in_range(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool hil_dbc_heartbeat_j5_nmt_state_is_in_phys_range(double value);
+
+/**
+ * Pack message HEARTBEAT_J6.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_heartbeat_j6_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_heartbeat_j6_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message HEARTBEAT_J6.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_heartbeat_j6_unpack(
+    struct hil_dbc_heartbeat_j6_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from HEARTBEAT_J6.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_heartbeat_j6_init(struct hil_dbc_heartbeat_j6_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_heartbeat_j6_nmt_state_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_heartbeat_j6_nmt_state_is_in_phys_range(double value);
+
+/**
+ * Pack message HEARTBEAT_J7.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_heartbeat_j7_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_heartbeat_j7_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message HEARTBEAT_J7.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_heartbeat_j7_unpack(
+    struct hil_dbc_heartbeat_j7_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from HEARTBEAT_J7.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_heartbeat_j7_init(struct hil_dbc_heartbeat_j7_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_heartbeat_j7_nmt_state_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_heartbeat_j7_nmt_state_is_in_phys_range(double value);
+
+/**
+ * Pack message HEARTBEAT_J8.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_heartbeat_j8_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_heartbeat_j8_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message HEARTBEAT_J8.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_heartbeat_j8_unpack(
+    struct hil_dbc_heartbeat_j8_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from HEARTBEAT_J8.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_heartbeat_j8_init(struct hil_dbc_heartbeat_j8_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_heartbeat_j8_nmt_state_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_heartbeat_j8_nmt_state_is_in_phys_range(double value);
 
 /**
  * Pack message HEARTBEAT_HOST.
@@ -6915,6 +9567,764 @@ bool hil_dbc_sim_end_req_tick_is_in_range(uint32_t value);
  * @return true if in range, false otherwise.
  */
 bool hil_dbc_sim_end_req_tick_is_in_phys_range(double value);
+
+/**
+ * Pack message ROBOT_GRIP_SENSE.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_robot_grip_sense_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_robot_grip_sense_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message ROBOT_GRIP_SENSE.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_robot_grip_sense_unpack(
+    struct hil_dbc_robot_grip_sense_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from ROBOT_GRIP_SENSE.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_robot_grip_sense_init(struct hil_dbc_robot_grip_sense_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_robot_grip_sense_gap_um_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_robot_grip_sense_gap_um_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_robot_grip_sense_magnet_power_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_robot_grip_sense_magnet_power_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_robot_grip_sense_grabbed_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_robot_grip_sense_grabbed_is_in_phys_range(double value);
+
+/**
+ * Pack message ROBOT_GRIP_CMD.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_robot_grip_cmd_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_robot_grip_cmd_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message ROBOT_GRIP_CMD.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_robot_grip_cmd_unpack(
+    struct hil_dbc_robot_grip_cmd_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from ROBOT_GRIP_CMD.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_robot_grip_cmd_init(struct hil_dbc_robot_grip_cmd_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_robot_grip_cmd_magnet_on_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_robot_grip_cmd_magnet_on_is_in_phys_range(double value);
+
+/**
+ * Pack message RCL_ISOTP_REQ.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_rcl_isotp_req_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_rcl_isotp_req_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message RCL_ISOTP_REQ.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_rcl_isotp_req_unpack(
+    struct hil_dbc_rcl_isotp_req_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from RCL_ISOTP_REQ.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_rcl_isotp_req_init(struct hil_dbc_rcl_isotp_req_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rcl_isotp_req_pci_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rcl_isotp_req_pci_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rcl_isotp_req_payload_is_in_range(uint64_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rcl_isotp_req_payload_is_in_phys_range(double value);
+
+/**
+ * Pack message RCL_ISOTP_RSP.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_rcl_isotp_rsp_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_rcl_isotp_rsp_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message RCL_ISOTP_RSP.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_rcl_isotp_rsp_unpack(
+    struct hil_dbc_rcl_isotp_rsp_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from RCL_ISOTP_RSP.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_rcl_isotp_rsp_init(struct hil_dbc_rcl_isotp_rsp_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rcl_isotp_rsp_pci_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rcl_isotp_rsp_pci_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rcl_isotp_rsp_payload_is_in_range(uint64_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rcl_isotp_rsp_payload_is_in_phys_range(double value);
+
+/**
+ * Pack message RC_EVENT.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_rc_event_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_rc_event_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message RC_EVENT.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_rc_event_unpack(
+    struct hil_dbc_rc_event_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from RC_EVENT.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_rc_event_init(struct hil_dbc_rc_event_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rc_event_event_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rc_event_event_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rc_event_code_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rc_event_code_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rc_event_step_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rc_event_step_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rc_event_move_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rc_event_move_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rc_event_seq_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rc_event_seq_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rc_event_detail_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rc_event_detail_is_in_phys_range(double value);
+
+/**
+ * Pack message RC_STATUS.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_rc_status_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_rc_status_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message RC_STATUS.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_rc_status_unpack(
+    struct hil_dbc_rc_status_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from RC_STATUS.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_rc_status_init(struct hil_dbc_rc_status_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rc_status_state_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rc_status_state_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rc_status_step_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rc_status_step_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rc_status_move_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rc_status_move_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rc_status_flags_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rc_status_flags_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rc_status_step_ms_is_in_range(uint32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rc_status_step_ms_is_in_phys_range(double value);
+
+/**
+ * Pack message RC_OPERATOR.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_rc_operator_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_rc_operator_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message RC_OPERATOR.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_rc_operator_unpack(
+    struct hil_dbc_rc_operator_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from RC_OPERATOR.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_rc_operator_init(struct hil_dbc_rc_operator_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rc_operator_command_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_rc_operator_command_is_in_phys_range(double value);
+
+/**
+ * Pack message HEARTBEAT_ROBOT.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_heartbeat_robot_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_heartbeat_robot_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message HEARTBEAT_ROBOT.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_heartbeat_robot_unpack(
+    struct hil_dbc_heartbeat_robot_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from HEARTBEAT_ROBOT.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_heartbeat_robot_init(struct hil_dbc_heartbeat_robot_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_heartbeat_robot_nmt_state_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_heartbeat_robot_nmt_state_is_in_phys_range(double value);
 
 
 #ifdef __cplusplus

@@ -124,7 +124,7 @@
 #define HIL_DBC_HELI_AGL_AGL_RAW_MIN (0)
 #define HIL_DBC_HELI_AGL_AGL_RAW_MAX (65535)
 
-#define HIL_DBC_SIM_HELLO_NODE_KIND_NAMES {[1] = "joint", [2] = "flight", [3] = "host", [4] = "echo"}
+#define HIL_DBC_SIM_HELLO_NODE_KIND_NAMES {[1] = "joint", [2] = "flight", [3] = "host", [4] = "echo", [5] = "robot"}
 
 #define HIL_DBC_SIM_STOP_REASON_NAMES {[0] = "end", [1] = "signal", [2] = "deadline", [3] = "dead", [4] = "error"}
 
@@ -133,5 +133,13 @@
 #define HIL_DBC_FC_EVENT_MODE_NAMES {[0] = "idle", [1] = "fly", [2] = "hover", [3] = "land", [4] = "landed", [5] = "sensor_hover", [6] = "sensor_land", [7] = "link_hover", [8] = "takeoff"}
 
 #define HIL_DBC_FC_STATUS_MODE_NAMES {[0] = "idle", [1] = "fly", [2] = "hover", [3] = "land", [4] = "landed", [5] = "sensor_hover", [6] = "sensor_land", [7] = "link_hover", [8] = "takeoff"}
+
+#define HIL_DBC_RC_EVENT_EVENT_NAMES {[1] = "accepted", [2] = "rejected", [3] = "step_start", [4] = "step_done", [5] = "move_done", [6] = "mission_done", [7] = "error", [8] = "wait_operator"}
+
+#define HIL_DBC_RC_EVENT_CODE_NAMES {[0] = "none", [1] = "syntax", [2] = "unknown_container", [3] = "unknown_slot", [4] = "out_of_reach", [5] = "singular", [6] = "joint_limit", [7] = "timeout", [8] = "joint_fault", [9] = "dropped", [10] = "too_long", [11] = "too_many", [12] = "busy", [13] = "empty_source", [14] = "full_target", [15] = "same_slot", [16] = "bad_value", [17] = "aborted", [18] = "grip_fault", [19] = "platform_limit"}
+
+#define HIL_DBC_RC_STATUS_STATE_NAMES {[0] = "idle", [1] = "running", [2] = "waiting_operator", [3] = "done", [4] = "error"}
+
+#define HIL_DBC_RC_OPERATOR_COMMAND_NAMES {[1] = "next_step", [2] = "abort"}
 
 #endif /* HIL_DBC_SCALE_H */
