@@ -64,7 +64,7 @@ int fc_app_init(fc_app_t *self, const hal_ops_t *hal, void *hal_ctx)
     self->hal = hal;
     self->hal_ctx = hal_ctx;
     fc_params_default(&self->prm);
-    fc_isotp_rx_init(&self->isotp);
+    isotp_rx_init(&self->isotp);
     fc_ctrl_init(&self->ctrl);
     self->next_seq = 1;
     self->mode = FC_MODE_IDLE;
@@ -175,7 +175,7 @@ void fc_app_rx(fc_app_t *self, const hal_can_frame_t *fr, uint64_t now_us)
     if (id & (HAL_CAN_RTR_FLAG | HAL_CAN_ERR_FLAG)) return;
     if (id == FC_ID_ISOTP_REQ) {
         uint8_t fc[8], fc_len = 0;
-        int rc = fc_isotp_rx_frame(&self->isotp, fr->data, fr->dlc, now_us, fc, &fc_len);
+        int rc = isotp_rx_frame(&self->isotp, fr->data, fr->dlc, now_us, fc, &fc_len);
         if (fc_len) send(self, FC_ID_ISOTP_RSP, fc, fc_len);
         if (rc == -HAL_EBUSY) {
             transport_error(self, rc); /* the aborted message */
@@ -344,7 +344,7 @@ void fc_app_step(fc_app_t *self, uint64_t now_us)
     self->now_us = now_us;
     self->steps++;
 
-    int rc = fc_isotp_rx_poll(&self->isotp, now_us);
+    int rc = isotp_rx_poll(&self->isotp, now_us);
     if (rc < 0) transport_error(self, rc);
 
     if (self->link_seen && !self->link_lost && now_us - self->link_t_us > p->link_timeout_us)

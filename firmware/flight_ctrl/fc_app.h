@@ -15,7 +15,7 @@
 
 #include "fc_ctrl.h"
 #include "fc_fcl.h"
-#include "fc_isotp.h"
+#include "isotp.h"
 #include "hal.h"
 
 #define FC_QUEUE_LEN 8
@@ -66,7 +66,7 @@ typedef struct fc_app {
     const hal_ops_t *hal;
     void *hal_ctx;
     fc_params_t prm;
-    fc_isotp_rx_t isotp;
+    isotp_rx_t isotp;
     fc_ctrl_t ctrl;
     fc_actuators_t act;
     /* mission */

@@ -27,7 +27,8 @@ REPO = Path(__file__).resolve().parents[2]
 ARM_BUILD = Path(os.environ.get("HIL_ARM_BUILD", REPO / "build" / "arm"))
 HOST_BUILD = Path(os.environ.get("HIL_BUILD_DIR") or REPO / "build")
 TOOLCHAIN = REPO / "cmake" / "arm-none-eabi.cmake"
-APP_DIRS = ("firmware/core/", "firmware/joint_ctrl/", "firmware/flight_ctrl/", "firmware/proto/")
+APP_DIRS = ("firmware/core/", "firmware/isotp/", "firmware/joint_ctrl/", "firmware/flight_ctrl/",
+            "firmware/proto/")
 KIB = 1024
 
 #: Stated budgets (docs/board.md): flash = vectors + code + constants + .data
@@ -312,7 +313,7 @@ def test_same_macros_as_sim(arm_build: Path, host_build: Path) -> None:
 
 def test_no_platform_ifdefs_in_app_code() -> None:
     bad = platform_conditionals(
-        REPO, ("firmware/core", "firmware/joint_ctrl", "firmware/flight_ctrl"))
+        REPO, ("firmware/core", "firmware/isotp", "firmware/joint_ctrl", "firmware/flight_ctrl"))
     assert not bad, "platform conditionals in application code:\n" + "\n".join(bad)
 
 

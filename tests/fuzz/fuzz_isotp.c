@@ -1,19 +1,19 @@
-/* libFuzzer harness: the flight controller's ISO-TP receiver and sender
- * (firmware/flight_ctrl/fc_isotp.c). Input: records of [dlc, dt_ms, data..].
+/* libFuzzer harness: the ISO-TP receiver and sender of flight_ctrl and
+ * robot_ctrl (firmware/isotp/isotp.c). Input: records of [dlc, dt_ms, data..].
  * Properties: no out-of-bounds access; a completed message is never longer
- * than FC_ISOTP_MAX_LEN and equals its announced length; a flow-control
+ * than ISOTP_MAX_LEN and equals its announced length; a flow-control
  * reply is at most 8 bytes; the sender never sends more than its message. */
 #include <stddef.h>
 #include <stdint.h>
 #include <string.h>
 
-#include "fc_isotp.h"
+#include "isotp.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
-    static fc_isotp_rx_t rx;
-    fc_isotp_rx_init(&rx);
+    static isotp_rx_t rx;
+    isotp_rx_init(&rx);
     uint64_t now_us = 0;
     size_t i = 0;
     /* receiver */
@@ -27,20 +27,20 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         i += n;
         uint8_t fc[8];
         uint8_t fc_len = 0;
-        int rc = fc_isotp_rx_frame(&rx, fr, (uint8_t)n, now_us, fc, &fc_len);
+        int rc = isotp_rx_frame(&rx, fr, (uint8_t)n, now_us, fc, &fc_len);
         if (fc_len > 8)
             __builtin_trap();
-        if (rc == 1 && (rx.got > FC_ISOTP_MAX_LEN || rx.got == 0))
+        if (rc == 1 && (rx.got > ISOTP_MAX_LEN || rx.got == 0))
             __builtin_trap();
-        (void)fc_isotp_rx_poll(&rx, now_us);
+        (void)isotp_rx_poll(&rx, now_us);
     }
     /* sender: message = the input, flow control frames = the input again */
-    fc_isotp_tx_t tx;
+    isotp_tx_t tx;
     memset(&tx, 0, sizeof tx);
     uint16_t len = (uint16_t)(size > 4095 ? 4095 : size);
     uint8_t fr[8];
     uint8_t dlc = 0;
-    if (len == 0 || fc_isotp_tx_start(&tx, data, len, fr, &dlc) != 0)
+    if (len == 0 || isotp_tx_start(&tx, data, len, fr, &dlc) != 0)
         return 0;
     if (dlc > 8)
         __builtin_trap();
@@ -51,8 +51,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             fcf[0] = data[k];
             fcf[1] = k + 1 < size ? data[k + 1] : 0;
         }
-        (void)fc_isotp_tx_on_fc(&tx, fcf, 3);
-        int r = fc_isotp_tx_next(&tx, fr, &dlc);
+        (void)isotp_tx_on_fc(&tx, fcf, 3);
+        int r = isotp_tx_next(&tx, fr, &dlc);
         if (r == 1) {
             if (dlc > 8 || dlc < 1)
                 __builtin_trap();

@@ -30,7 +30,7 @@ grep -o '^int hil_dbc_[a-z0-9_]*_unpack' "$F/proto/hil_dbc.h" \
 # name | sources (all must exist) | extra flags
 HARNESSES=(
   "proto|$F/proto/hil_dbc.c|-I$F/proto -I$OUT"
-  "isotp|$F/flight_ctrl/fc_isotp.c|-I$F/flight_ctrl -I$F/hal/include"
+  "isotp|$F/isotp/isotp.c|-I$F/isotp -I$F/hal/include"
   "fcl|$F/flight_ctrl/fc_fcl.c $F/core/fx_q16.c $F/core/fx.c|-I$F/flight_ctrl -I$F/core -I$F/hal/include"
   "hcan_decode|$ROOT/tools/lib/hcan/hcan_wire.c|-I$ROOT/tools/lib/hcan -I$F/hal/include $(pkg-config --cflags msgpack 2>/dev/null) LIBS:$(pkg-config --libs msgpack 2>/dev/null)"
   "faults_rules|$ROOT/plant/faults.c|-I$ROOT/plant -I$F/hal/include LIBS:-lm"

@@ -12,7 +12,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[2]
 FW = REPO / "firmware"
-DIRS = ["core", "joint_ctrl", "flight_ctrl", "proto"]
+DIRS = ["core", "isotp", "joint_ctrl", "flight_ctrl", "proto"]
 CFLAGS = ["-mcpu=cortex-m4", "-mthumb", "-ffreestanding", "-std=c11", "-Wall", "-Wextra",
           "-Wconversion", "-Werror"]
 INCLUDES = [FW, FW / "hal" / "include", *(FW / d for d in DIRS)]

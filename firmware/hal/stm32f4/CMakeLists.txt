@@ -14,12 +14,12 @@ set(BOARD_LD ${BOARD_DIR}/stm32f407.ld)
 add_compile_options(-fstack-usage -fcallgraph-info=su)
 
 # The application and core subtrees, exactly as the host build adds them.
-foreach(dir firmware/proto firmware/core firmware/joint_ctrl firmware/flight_ctrl)
+foreach(dir firmware/proto firmware/core firmware/isotp firmware/joint_ctrl firmware/flight_ctrl)
   add_subdirectory(${CMAKE_SOURCE_DIR}/${dir} ${CMAKE_BINARY_DIR}/${dir})
 endforeach()
 # Static position-dependent code on the board (the host build makes some of
 # these PIC for ctypes).
-set_target_properties(fx_core hil_proto jc_app flight_ctrl PROPERTIES
+set_target_properties(fx_core hil_proto isotp jc_app flight_ctrl PROPERTIES
                       POSITION_INDEPENDENT_CODE OFF)
 
 add_library(board_hal STATIC board.c bxcan.c flash_nvm.c iwdg.c)

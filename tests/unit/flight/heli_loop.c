@@ -2,7 +2,7 @@
  * heli_loop.c - closed loop without a bus: the flight_ctrl application and
  * the ODE helicopter model linked in one process, frames passed by hand in
  * the lockstep order (sense -> rx -> step -> actuate -> 10 physics ticks).
- * A host stand-in sends the FCL mission over ISO-TP (fc_isotp_tx), keeps
+ * A host stand-in sends the FCL mission over ISO-TP (isotp_tx), keeps
  * one command queued ahead and sends the host heartbeat every 100 ms.
  *
  *   heli_loop --params FILE --mission FILE [--opt K=V ...] [--duration-s S]
@@ -64,16 +64,16 @@ static void read_mission(const char *path)
 /* Send one text over ISO-TP into the app (flow control answered in place). */
 static void isotp_send(fc_app_t *app, loop_t *l, const char *text, uint64_t now_us)
 {
-    fc_isotp_tx_t tx;
+    isotp_tx_t tx;
     memset(&tx, 0, sizeof tx);
     hal_can_frame_t f = { .id = FC_ID_ISOTP_REQ };
-    if (fc_isotp_tx_start(&tx, (const uint8_t *)text, (uint16_t)strlen(text), f.data, &f.dlc)) return;
+    if (isotp_tx_start(&tx, (const uint8_t *)text, (uint16_t)strlen(text), f.data, &f.dlc)) return;
     fc_app_rx(app, &f, now_us);
     while (tx.active) {
         /* the app's flow control is in l->out */
         for (int i = 0; i < l->n_out; i++)
-            if (l->out[i].id == FC_ID_ISOTP_RSP) fc_isotp_tx_on_fc(&tx, l->out[i].data, l->out[i].dlc);
-        if (fc_isotp_tx_next(&tx, f.data, &f.dlc) != 1) break;
+            if (l->out[i].id == FC_ID_ISOTP_RSP) isotp_tx_on_fc(&tx, l->out[i].data, l->out[i].dlc);
+        if (isotp_tx_next(&tx, f.data, &f.dlc) != 1) break;
         fc_app_rx(app, &f, now_us);
     }
 }

@@ -15,7 +15,7 @@
 #include "hal.h"
 #include "fc_fcl.h"
 #include "fx_q16.h"
-#include "fc_isotp.h"
+#include "isotp.h"
 #include "hil_dbc.h"
 
 #ifndef M_PI
@@ -67,25 +67,25 @@ static void test_fx(void)
 /* Segment msg with the transmitter, feed the receiver; returns the last rx rc. */
 static int roundtrip(const uint8_t *msg, uint16_t len, uint8_t bs, uint8_t *out, uint16_t *out_len)
 {
-    fc_isotp_tx_t tx;
-    fc_isotp_rx_t rx;
+    isotp_tx_t tx;
+    isotp_rx_t rx;
     memset(&tx, 0, sizeof tx);
-    fc_isotp_rx_init(&rx);
+    isotp_rx_init(&rx);
     uint8_t f[8], fc[8], dlc, fcl;
-    if (fc_isotp_tx_start(&tx, msg, len, f, &dlc)) return -1000;
-    int rc = fc_isotp_rx_frame(&rx, f, dlc, 0, fc, &fcl);
+    if (isotp_tx_start(&tx, msg, len, f, &dlc)) return -1000;
+    int rc = isotp_rx_frame(&rx, f, dlc, 0, fc, &fcl);
     while (tx.active && rc == 0) {
         if (fcl) {
             /* the receiver sends BS 0; pretend a peer asked for blocks of bs */
             fc[1] = bs;
-            if (fc_isotp_tx_on_fc(&tx, fc, fcl)) return -1001;
+            if (isotp_tx_on_fc(&tx, fc, fcl)) return -1001;
             fcl = 0;
         }
-        if (fc_isotp_tx_next(&tx, f, &dlc) != 1) {
-            if (tx.wait_fc) { uint8_t again[3] = { 0x30, bs, 0 }; fc_isotp_tx_on_fc(&tx, again, 3); continue; }
+        if (isotp_tx_next(&tx, f, &dlc) != 1) {
+            if (tx.wait_fc) { uint8_t again[3] = { 0x30, bs, 0 }; isotp_tx_on_fc(&tx, again, 3); continue; }
             break;
         }
-        rc = fc_isotp_rx_frame(&rx, f, dlc, 0, fc, &fcl);
+        rc = isotp_rx_frame(&rx, f, dlc, 0, fc, &fcl);
     }
     memcpy(out, rx.buf, rx.got);
     *out_len = rx.got;
@@ -97,63 +97,63 @@ static void test_isotp(void)
     uint8_t msg[1200], got[1200];
     for (int i = 0; i < 1200; i++) msg[i] = (uint8_t)(i * 7 + 3);
     int ok = 1;
-    for (uint16_t len = 1; len <= FC_ISOTP_MAX_LEN; len = (uint16_t)(len < 20 ? len + 1 : len * 2 - 3)) {
+    for (uint16_t len = 1; len <= ISOTP_MAX_LEN; len = (uint16_t)(len < 20 ? len + 1 : len * 2 - 3)) {
         uint16_t gl = 0;
         int rc = roundtrip(msg, len, (uint8_t)(len % 3), got, &gl);
         if (rc != 1 || gl != len || memcmp(msg, got, len)) { ok = 0; printf("roundtrip len %u rc %d\n", len, rc); }
     }
     CHECK(ok);
 
-    fc_isotp_rx_t rx;
+    isotp_rx_t rx;
     uint8_t fc[8], fcl;
-    fc_isotp_rx_init(&rx);
+    isotp_rx_init(&rx);
     /* FF: answered with flow control CTS, BS 0, STmin 0 */
     uint8_t ff[8] = { 0x10, 20, 'F', 'L', 'Y', '-', 'T', 'O' };
-    CHECK(fc_isotp_rx_frame(&rx, ff, 8, 0, fc, &fcl) == 0);
+    CHECK(isotp_rx_frame(&rx, ff, 8, 0, fc, &fcl) == 0);
     CHECK(fcl == 8 && fc[0] == 0x30 && fc[1] == 0 && fc[2] == 0);
     /* out of order: SN 2 instead of 1 */
     uint8_t cf2[8] = { 0x22, 1, 2, 3, 4, 5, 6, 7 };
-    CHECK(fc_isotp_rx_frame(&rx, cf2, 8, 0, fc, &fcl) == -HAL_EBADMSG);
+    CHECK(isotp_rx_frame(&rx, cf2, 8, 0, fc, &fcl) == -HAL_EBADMSG);
     CHECK(!rx.active);
     /* CF without FF */
     uint8_t cf1[8] = { 0x21, 1, 2, 3, 4, 5, 6, 7 };
-    CHECK(fc_isotp_rx_frame(&rx, cf1, 8, 0, fc, &fcl) == -HAL_EBADMSG);
+    CHECK(isotp_rx_frame(&rx, cf1, 8, 0, fc, &fcl) == -HAL_EBADMSG);
     /* truncated: SF says 5 bytes, DLC 3; FF with DLC 5; CF too short */
     uint8_t sf[8] = { 0x05, 'L', 'A' };
-    CHECK(fc_isotp_rx_frame(&rx, sf, 3, 0, fc, &fcl) == -HAL_EINVAL);
-    CHECK(fc_isotp_rx_frame(&rx, ff, 5, 0, fc, &fcl) == -HAL_EINVAL);
-    CHECK(fc_isotp_rx_frame(&rx, ff, 8, 0, fc, &fcl) == 0);
-    CHECK(fc_isotp_rx_frame(&rx, cf1, 4, 0, fc, &fcl) == -HAL_EINVAL);
+    CHECK(isotp_rx_frame(&rx, sf, 3, 0, fc, &fcl) == -HAL_EINVAL);
+    CHECK(isotp_rx_frame(&rx, ff, 5, 0, fc, &fcl) == -HAL_EINVAL);
+    CHECK(isotp_rx_frame(&rx, ff, 8, 0, fc, &fcl) == 0);
+    CHECK(isotp_rx_frame(&rx, cf1, 4, 0, fc, &fcl) == -HAL_EINVAL);
     /* SF length 0 and > 7, DLC 0, FF announcing <= 7 bytes, unknown PCI */
     uint8_t sf0[8] = { 0x00 }, sf9[8] = { 0x09 }, ff5[8] = { 0x10, 5 }, bad[8] = { 0x70 };
-    CHECK(fc_isotp_rx_frame(&rx, sf0, 8, 0, fc, &fcl) == -HAL_EINVAL);
-    CHECK(fc_isotp_rx_frame(&rx, sf9, 8, 0, fc, &fcl) == -HAL_EINVAL);
-    CHECK(fc_isotp_rx_frame(&rx, sf0, 0, 0, fc, &fcl) == -HAL_EINVAL);
-    CHECK(fc_isotp_rx_frame(&rx, ff5, 8, 0, fc, &fcl) == -HAL_EINVAL);
-    CHECK(fc_isotp_rx_frame(&rx, bad, 8, 0, fc, &fcl) == -HAL_EINVAL);
+    CHECK(isotp_rx_frame(&rx, sf0, 8, 0, fc, &fcl) == -HAL_EINVAL);
+    CHECK(isotp_rx_frame(&rx, sf9, 8, 0, fc, &fcl) == -HAL_EINVAL);
+    CHECK(isotp_rx_frame(&rx, sf0, 0, 0, fc, &fcl) == -HAL_EINVAL);
+    CHECK(isotp_rx_frame(&rx, ff5, 8, 0, fc, &fcl) == -HAL_EINVAL);
+    CHECK(isotp_rx_frame(&rx, bad, 8, 0, fc, &fcl) == -HAL_EINVAL);
     /* overflow: FF of 4000 bytes -> FC overflow */
     uint8_t ffbig[8] = { 0x1F, 0xA0, 0, 0, 0, 0, 0, 0 };
-    CHECK(fc_isotp_rx_frame(&rx, ffbig, 8, 0, fc, &fcl) == -HAL_EMSGSIZE);
+    CHECK(isotp_rx_frame(&rx, ffbig, 8, 0, fc, &fcl) == -HAL_EMSGSIZE);
     CHECK(fcl == 8 && fc[0] == 0x32);
     /* timeout: FF then nothing for N_Cr */
-    CHECK(fc_isotp_rx_frame(&rx, ff, 8, 1000, fc, &fcl) == 0);
-    CHECK(fc_isotp_rx_poll(&rx, 1000 + FC_ISOTP_N_CR_US) == 0);
-    CHECK(fc_isotp_rx_poll(&rx, 1001 + FC_ISOTP_N_CR_US) == -HAL_ETIMEDOUT);
-    CHECK(fc_isotp_rx_poll(&rx, 2001 + FC_ISOTP_N_CR_US) == 0);
+    CHECK(isotp_rx_frame(&rx, ff, 8, 1000, fc, &fcl) == 0);
+    CHECK(isotp_rx_poll(&rx, 1000 + ISOTP_N_CR_US) == 0);
+    CHECK(isotp_rx_poll(&rx, 1001 + ISOTP_N_CR_US) == -HAL_ETIMEDOUT);
+    CHECK(isotp_rx_poll(&rx, 2001 + ISOTP_N_CR_US) == 0);
     /* a new SF while a message is in progress: the old one is reported aborted */
-    CHECK(fc_isotp_rx_frame(&rx, ff, 8, 0, fc, &fcl) == 0);
+    CHECK(isotp_rx_frame(&rx, ff, 8, 0, fc, &fcl) == 0);
     uint8_t sf_ok[8] = { 0x06, 'L', 'A', 'N', 'D', '(', ')' };
-    CHECK(fc_isotp_rx_frame(&rx, sf_ok, 7, 0, fc, &fcl) == -HAL_EBUSY);
+    CHECK(isotp_rx_frame(&rx, sf_ok, 7, 0, fc, &fcl) == -HAL_EBUSY);
     CHECK(rx.got == 6 && !memcmp(rx.buf, "LAND()", 6));
     /* transmitter: peer overflow aborts */
-    fc_isotp_tx_t tx;
+    isotp_tx_t tx;
     memset(&tx, 0, sizeof tx);
     uint8_t f[8], dlc;
-    CHECK(fc_isotp_tx_start(&tx, msg, 100, f, &dlc) == 0 && f[0] == 0x10 && f[1] == 100);
-    CHECK(fc_isotp_tx_next(&tx, f, &dlc) == 0); /* waits for FC */
+    CHECK(isotp_tx_start(&tx, msg, 100, f, &dlc) == 0 && f[0] == 0x10 && f[1] == 100);
+    CHECK(isotp_tx_next(&tx, f, &dlc) == 0); /* waits for FC */
     uint8_t ovf[3] = { 0x32, 0, 0 };
-    CHECK(fc_isotp_tx_on_fc(&tx, ovf, 3) == -HAL_EMSGSIZE && !tx.active);
-    CHECK(fc_isotp_tx_start(&tx, msg, 0, f, &dlc) == -HAL_EINVAL);
+    CHECK(isotp_tx_on_fc(&tx, ovf, 3) == -HAL_EMSGSIZE && !tx.active);
+    CHECK(isotp_tx_start(&tx, msg, 0, f, &dlc) == -HAL_EINVAL);
 }
 
 static fc_envelope_t env(void)
@@ -237,14 +237,14 @@ static int count_event(int ev, int code)
 
 static void send_text(fc_app_t *app, const char *text, uint64_t now)
 {
-    fc_isotp_tx_t tx;
+    isotp_tx_t tx;
     memset(&tx, 0, sizeof tx);
     hal_can_frame_t f = { .id = FC_ID_ISOTP_REQ };
-    fc_isotp_tx_start(&tx, (const uint8_t *)text, (uint16_t)strlen(text), f.data, &f.dlc);
+    isotp_tx_start(&tx, (const uint8_t *)text, (uint16_t)strlen(text), f.data, &f.dlc);
     fc_app_rx(app, &f, now);
     uint8_t cts[3] = { 0x30, 0, 0 };
-    if (tx.active) fc_isotp_tx_on_fc(&tx, cts, 3);
-    while (fc_isotp_tx_next(&tx, f.data, &f.dlc) == 1) fc_app_rx(app, &f, now);
+    if (tx.active) isotp_tx_on_fc(&tx, cts, 3);
+    while (isotp_tx_next(&tx, f.data, &f.dlc) == 1) fc_app_rx(app, &f, now);
 }
 
 static void feed_sensors(fc_app_t *app, uint64_t now, double z)
@@ -332,7 +332,7 @@ static void test_app(void)
     now += 10000;
     feed_sensors(&app, now, 5.0);
     fc_app_step(&app, now);
-    now += FC_ISOTP_N_CR_US + 10000;
+    now += ISOTP_N_CR_US + 10000;
     feed_sensors(&app, now, 5.0);
     fc_app_step(&app, now);
     CHECK(count_event(FC_EV_REJECTED, FC_FCL_ENVELOPE) == 1);
@@ -427,7 +427,7 @@ static void test_fuzz(void)
             fc_app_step(&app, now);
             now += 10000;
         }
-        if (app.isotp.got > app.isotp.len || app.isotp.len > FC_ISOTP_MAX_LEN || app.q_count > FC_QUEUE_LEN) { ok_state = false; break; }
+        if (app.isotp.got > app.isotp.len || app.isotp.len > ISOTP_MAX_LEN || app.q_count > FC_QUEUE_LEN) { ok_state = false; break; }
         if (app.act.f_main_n < 0 || app.act.f_main_n > app.prm.f_main_max_n) { ok_state = false; break; }
     }
     CHECK(ok_state);

@@ -1,5 +1,5 @@
-/* fc_isotp.c - ISO-TP receive and transmit state machines. */
-#include "fc_isotp.h"
+/* isotp.c - ISO-TP receive and transmit state machines. */
+#include "isotp.h"
 
 #include <string.h>
 
@@ -10,7 +10,7 @@
 #define PCI_CF 0x2u
 #define PCI_FC 0x3u
 
-void fc_isotp_rx_init(fc_isotp_rx_t *self)
+void isotp_rx_init(isotp_rx_t *self)
 {
     memset(self, 0, sizeof *self);
 }
@@ -24,7 +24,7 @@ static void fc_frame(uint8_t fc[8], uint8_t *fc_len, uint8_t flow_status)
     *fc_len = 8;
 }
 
-int fc_isotp_rx_frame(fc_isotp_rx_t *self, const uint8_t *data, uint8_t dlc, uint64_t now_us,
+int isotp_rx_frame(isotp_rx_t *self, const uint8_t *data, uint8_t dlc, uint64_t now_us,
                       uint8_t fc[8], uint8_t *fc_len)
 {
     *fc_len = 0;
@@ -45,7 +45,7 @@ int fc_isotp_rx_frame(fc_isotp_rx_t *self, const uint8_t *data, uint8_t dlc, uin
         if (dlc < 8) return -HAL_EINVAL;
         unsigned n = ((data[0] & 0x0Fu) << 8) | data[1];
         if (n < 8) return -HAL_EINVAL; /* would fit an SF; 0 = 32-bit escape (CAN FD) */
-        if (n > FC_ISOTP_MAX_LEN) {
+        if (n > ISOTP_MAX_LEN) {
             fc_frame(fc, fc_len, 2); /* overflow */
             return -HAL_EMSGSIZE;
         }
@@ -80,16 +80,16 @@ int fc_isotp_rx_frame(fc_isotp_rx_t *self, const uint8_t *data, uint8_t dlc, uin
     }
 }
 
-int fc_isotp_rx_poll(fc_isotp_rx_t *self, uint64_t now_us)
+int isotp_rx_poll(isotp_rx_t *self, uint64_t now_us)
 {
-    if (self->active && now_us - self->last_us > FC_ISOTP_N_CR_US) {
+    if (self->active && now_us - self->last_us > ISOTP_N_CR_US) {
         self->active = false;
         return -HAL_ETIMEDOUT;
     }
     return 0;
 }
 
-int fc_isotp_tx_start(fc_isotp_tx_t *self, const uint8_t *msg, uint16_t len, uint8_t frame[8],
+int isotp_tx_start(isotp_tx_t *self, const uint8_t *msg, uint16_t len, uint8_t frame[8],
                       uint8_t *dlc)
 {
     if (self->active) return -HAL_EBUSY;
@@ -115,7 +115,7 @@ int fc_isotp_tx_start(fc_isotp_tx_t *self, const uint8_t *msg, uint16_t len, uin
     return 0;
 }
 
-int fc_isotp_tx_on_fc(fc_isotp_tx_t *self, const uint8_t *data, uint8_t dlc)
+int isotp_tx_on_fc(isotp_tx_t *self, const uint8_t *data, uint8_t dlc)
 {
     if (!self->active || !self->wait_fc || dlc < 3 || (data[0] >> 4) != PCI_FC) return -HAL_EPROTO;
     unsigned fs = data[0] & 0x0Fu;
@@ -128,7 +128,7 @@ int fc_isotp_tx_on_fc(fc_isotp_tx_t *self, const uint8_t *data, uint8_t dlc)
     return 0;
 }
 
-int fc_isotp_tx_next(fc_isotp_tx_t *self, uint8_t frame[8], uint8_t *dlc)
+int isotp_tx_next(isotp_tx_t *self, uint8_t frame[8], uint8_t *dlc)
 {
     if (!self->active || self->wait_fc) return 0;
     unsigned left = (unsigned)(self->len - self->sent);
