@@ -136,7 +136,7 @@
 
 #define HIL_DBC_RC_EVENT_EVENT_NAMES {[1] = "accepted", [2] = "rejected", [3] = "step_start", [4] = "step_done", [5] = "move_done", [6] = "mission_done", [7] = "error", [8] = "wait_operator"}
 
-#define HIL_DBC_RC_EVENT_CODE_NAMES {[0] = "none", [1] = "syntax", [2] = "unknown_container", [3] = "unknown_slot", [4] = "out_of_reach", [5] = "singular", [6] = "joint_limit", [7] = "timeout", [8] = "joint_fault", [9] = "dropped", [10] = "too_long", [11] = "too_many", [12] = "busy", [13] = "empty_source", [14] = "full_target", [15] = "same_slot", [16] = "bad_value", [17] = "aborted", [18] = "grip_fault", [19] = "platform_limit"}
+#define HIL_DBC_RC_EVENT_CODE_NAMES {[0] = "none", [1] = "syntax", [2] = "unknown_container", [3] = "unknown_slot", [4] = "out_of_reach", [5] = "singular", [6] = "joint_limit", [7] = "timeout", [8] = "joint_fault", [9] = "dropped", [10] = "too_long", [11] = "too_many", [12] = "busy", [13] = "empty_source", [14] = "full_target", [15] = "same_slot", [16] = "bad_value", [17] = "aborted", [18] = "grip_fault", [19] = "platform_limit", [20] = "unknown_command", [21] = "arity", [22] = "empty", [23] = "transport"}
 
 #define HIL_DBC_RC_STATUS_STATE_NAMES {[0] = "idle", [1] = "running", [2] = "waiting_operator", [3] = "done", [4] = "error"}
 
