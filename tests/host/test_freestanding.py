@@ -12,7 +12,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[2]
 FW = REPO / "firmware"
-DIRS = ["core", "isotp", "joint_ctrl", "flight_ctrl", "proto"]
+DIRS = ["core", "isotp", "joint_ctrl", "flight_ctrl", "robot_ctrl", "proto"]
 CFLAGS = ["-mcpu=cortex-m4", "-mthumb", "-ffreestanding", "-std=c11", "-Wall", "-Wextra",
           "-Wconversion", "-Werror"]
 INCLUDES = [FW, FW / "hal" / "include", *(FW / d for d in DIRS)]
@@ -75,6 +75,49 @@ def test_compiles_freestanding_for_cortex_m4(src, tmp_path):
             "-o", str(tmp_path / "x.o")]
     r = subprocess.run(argv, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, f"{src.relative_to(REPO)}:\n{r.stderr}"
+
+
+#: robot_ctrl's board has a single-precision FPU (STM32F407, Cortex-M4F): its
+#: sources build hard-float, and must need neither double arithmetic (software
+#: __aeabi_d* calls on this FPU) nor libm (the app writes its few functions).
+FPU_CFLAGS = ["-mfpu=fpv4-sp-d16", "-mfloat-abi=hard", "-fno-math-errno",
+              "-fsingle-precision-constant", "-Wdouble-promotion", "-O2"]
+_NO_FPU_CALL = re.compile(
+    r"^(__aeabi_d\w+|__aeabi_[fi]2d|__aeabi_d2\w+"
+    r"|(sqrt|sin|cos|tan|atan2?|asin|acos|exp|log|pow|floor|ceil|fabs|fmod)f?)$")
+
+
+def _undefined(obj: Path) -> set[str]:
+    nm = subprocess.run(["arm-none-eabi-nm", "-u", str(obj)], capture_output=True, text=True,
+                        timeout=60)
+    return {ln.split()[-1] for ln in nm.stdout.splitlines() if ln.strip()}
+
+
+@pytest.mark.skipif(not shutil.which("arm-none-eabi-gcc"),
+                    reason="arm-none-eabi-gcc missing: apt-get install gcc-arm-none-eabi")
+@pytest.mark.parametrize("src", sorted((FW / "robot_ctrl").glob("*.c")), ids=lambda p: p.name)
+def test_robot_ctrl_is_single_precision_without_libm(src, tmp_path):
+    obj = tmp_path / "x.o"
+    argv = ["arm-none-eabi-gcc", *CFLAGS, *FPU_CFLAGS, *(f"-I{d}" for d in INCLUDES), "-c",
+            str(src), "-o", str(obj)]
+    r = subprocess.run(argv, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, f"{src.relative_to(REPO)}:\n{r.stderr}"
+    bad = sorted(u for u in _undefined(obj) if _NO_FPU_CALL.match(u))
+    assert not bad, f"{src.name} calls {bad}: double arithmetic or libm on the single-precision FPU"
+
+
+@pytest.mark.skipif(not shutil.which("arm-none-eabi-gcc"),
+                    reason="arm-none-eabi-gcc missing: apt-get install gcc-arm-none-eabi")
+def test_fpu_check_catches_double_and_libm(tmp_path):
+    """The check itself: a double division and a sinf call are caught."""
+    src = tmp_path / "d.c"
+    src.write_text("#include <math.h>\ndouble f(double a, double b) { return a / b; }\n"
+                   "float g(float x) { return sinf(x); }\n")
+    obj = tmp_path / "d.o"
+    r = subprocess.run(["arm-none-eabi-gcc", "-mcpu=cortex-m4", "-mthumb", *FPU_CFLAGS[:3], "-c",
+                        str(src), "-o", str(obj)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert {u for u in _undefined(obj) if _NO_FPU_CALL.match(u)} >= {"__aeabi_ddiv", "sinf"}
 
 
 def test_there_is_firmware_to_check():

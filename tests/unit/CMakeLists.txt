@@ -1,6 +1,6 @@
-# C unit tests, one subdirectory per area (core, joint, hcan, flight, faults; the board's are in tests/board).
+# C unit tests, one subdirectory per area (core, joint, hcan, flight, faults, robot; the board's are in tests/board).
 # Every test's assertions: check.h here.
 include_directories(${CMAKE_CURRENT_SOURCE_DIR})
-foreach(d core joint hcan flight faults)
+foreach(d core joint hcan flight faults robot)
   add_subdirectory(${d})
 endforeach()

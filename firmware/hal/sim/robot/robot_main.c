@@ -1,0 +1,159 @@
+/*
+ * robot_main.c - build/bin/robot_ctrl: the service robot's cell controller
+ * (firmware/robot_ctrl) as a Linux process. It reads the cell's parameter
+ * file with the plant's reader (plant/params.c) and hands the application
+ * its configuration struct (the app never parses files). Its HAL is the bus
+ * alone; bus, time, lockstep (SIM_HELLO kind 5 "robot", period 10 ticks:
+ * 10 ms at 1 ms) and the common options are the sim node runtime's
+ * (firmware/hal/sim/node/sim_node.h). Options: robot_ctrl --help;
+ * docs/robot.md.
+ */
+#include <stdio.h>
+#include <string.h>
+
+#include "hil_cli.h"
+#include "hil_dbc.h"
+#include "rc_app.h"
+#include "rc_params.h"
+#include "sim_node.h"
+
+#define PROG "robot_ctrl"
+
+enum {
+    OPT_PARAMS = SN_OPT_APP,
+    OPT_STEP,
+    OPT_PRINT_SLOTS,
+    OPT_NODE_ID,
+    OPT_PERIOD_TICKS,
+    OPT_STEP_TIMEOUT_S,
+};
+
+typedef struct sim {
+    sn_node_t *node;
+    rc_app_t app;
+    rc_config_t cfg;
+    const char *params;
+    long node_id, period_ticks;
+    double step_timeout_s;
+    bool manual;
+} sim_t;
+
+/* ---- the node ----------------------------------------------------------- */
+
+static int op_can_send(void *ctx, const hal_can_frame_t *f)
+{
+    return sn_send(((sim_t *)ctx)->node, f);
+}
+
+static const hal_ops_t sim_ops = {.can_send = op_can_send};
+
+static void app_on_frame(void *ctx, const hal_can_frame_t *f, uint64_t now_us)
+{
+    rc_app_rx(&((sim_t *)ctx)->app, f, now_us);
+}
+
+static uint16_t app_on_tick(void *ctx, const sn_tick_t *t)
+{
+    sim_t *s = ctx;
+    if (t->first) s->app.cfg.period_us = t->period_us; /* control dt = the node's period */
+    rc_app_step(&s->app, t->now_us);
+    return 0;
+}
+
+static int app_parse_option(void *ctx, int val, const char *arg)
+{
+    sim_t *s = ctx;
+    switch (val) {
+    case OPT_PARAMS: s->params = arg; return 0;
+    case OPT_STEP:
+        if (strcmp(arg, "auto") == 0) s->manual = false;
+        else if (strcmp(arg, "manual") == 0) s->manual = true;
+        else return cli_error("--step: want auto or manual, got '%s'", arg);
+        return 0;
+    case OPT_PRINT_SLOTS: return 0; /* handled before the runtime starts (main) */
+    case OPT_NODE_ID: return cli_opt_long("--node-id", arg, 1, 255, &s->node_id);
+    case OPT_PERIOD_TICKS: return cli_opt_long("--period-ticks", arg, 1, 1000, &s->period_ticks);
+    case OPT_STEP_TIMEOUT_S: return cli_opt_double("--step-timeout-s", arg, 0.1, 36000, &s->step_timeout_s);
+    default: return cli_error("unknown option (internal %d)", val);
+    }
+}
+
+static int app_init(void *ctx, sn_node_t *node, const sn_config_t *cfg, sn_identity_t *id)
+{
+    sim_t *s = ctx;
+    (void)cfg;
+    s->node = node;
+    if (!s->params) return cli_error("--params FILE is required (plant/params/service_robot.params)");
+    int rc = rc_params_load(s->params, &s->cfg);
+    if (rc) return rc;
+    s->cfg.manual = s->manual;
+    if (s->step_timeout_s > 0) s->cfg.step_timeout_ms = (uint32_t)(s->step_timeout_s * 1000.0);
+    /* realtime step; lockstep sets it from the first TICK */
+    s->cfg.period_us = (uint32_t)s->period_ticks * SN_REALTIME_TICK_US;
+    if (rc_app_init(&s->app, &sim_ops, s, &s->cfg) != 0) return cli_error("init failed");
+    *id = (sn_identity_t){.node_id = (uint8_t)s->node_id,
+                          .node_kind = HIL_DBC_SIM_HELLO_NODE_KIND_ROBOT_CHOICE,
+                          .period_ticks = (uint16_t)s->period_ticks};
+    return 0;
+}
+
+static const struct option robot_options[] = {
+    {"params", required_argument, 0, OPT_PARAMS},
+    {"step", required_argument, 0, OPT_STEP},
+    {"print-slots", no_argument, 0, OPT_PRINT_SLOTS},
+    {"node-id", required_argument, 0, OPT_NODE_ID},
+    {"period-ticks", required_argument, 0, OPT_PERIOD_TICKS},
+    {"step-timeout-s", required_argument, 0, OPT_STEP_TIMEOUT_S},
+    {0, 0, 0, 0},
+};
+
+static const sn_app_t robot_app = {
+    .prog = PROG,
+    .synopsis = "--params FILE [--step auto|manual] [--node-id N] [--period-ticks N]\n"
+                "                  [--step-timeout-s S]   |   --params FILE --print-slots",
+    .help = "The WITAS service robot's cell controller (firmware/robot_ctrl) on the Linux sim HAL.\n"
+            "Receives RCL missions over ISO-TP (id 0x6B0, flow control on 0x6B8), runs the Table 1\n"
+            "steps per MOVE, drives joints 1..8 with TMCL and PD_IN, sends ROBOT_GRIP_CMD every period,\n"
+            "RC_EVENT 0x1B0, RC_STATUS 0x2B0 every 100 ms, heartbeat 0x711 (docs/robot.md).\n"
+            "\n"
+            "  --params FILE          the cell's parameter file (plant/params/service_robot.params):\n"
+            "                         arm, platform, grip, load, containers, optional [controller]\n"
+            "  --step auto|manual     manual: each step waits for RC_OPERATOR next-step (polled\n"
+            "                         every 100 ms of sim time); default auto\n"
+            "  --print-slots          print the slot table (container slot x_m y_m z_m: each slot's\n"
+            "                         centre on its container's floor) and exit; no bus\n"
+            "  --node-id N            node id in SIM_HELLO (default 17)\n"
+            "  --period-ticks N       period in plant ticks, the control step (default 10: 10 ms)\n"
+            "  --step-timeout-s S     a step whose criterion is not met by then: error timeout\n"
+            "                         (default [controller] step_timeout or 30 s)\n",
+    .options = robot_options,
+    .parse_option = app_parse_option,
+    .default_channel = NULL,
+    .default_idle_timeout_s = 0,
+    .init = app_init,
+    .on_frame = app_on_frame,
+    .on_tick = app_on_tick,
+    .fini = NULL,
+};
+
+int main(int argc, char **argv)
+{
+    static sim_t s = {.node_id = RC_NODE_ID, .period_ticks = 10};
+    /* --print-slots: a table from the parameter file, no bus (the host's slot test) */
+    const char *params = NULL;
+    bool slots = false;
+    for (int i = 1; i < argc; i++) {
+        if (strcmp(argv[i], "--print-slots") == 0) slots = true;
+        else if (strcmp(argv[i], "--params") == 0 && i + 1 < argc) params = argv[++i];
+        else if (strncmp(argv[i], "--params=", 9) == 0) params = argv[i] + 9;
+    }
+    if (slots) {
+        cli_set_prog(PROG);
+        if (!params) return cli_error("--print-slots needs --params FILE");
+        rc_config_t c;
+        int rc = rc_params_load(params, &c);
+        if (rc == 0) rc_params_print_slots(stdout, &c);
+        return rc;
+    }
+    return sn_main(&robot_app, &s, argc, argv);
+}
