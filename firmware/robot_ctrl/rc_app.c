@@ -19,10 +19,10 @@
 #define SEG_LINE 2
 #define LINE_CHECKS 8   /* points of a straight descent/lift solved before anything moves */
 #define LINE_MAX_STEP_RAD 0.2f /* a joint step between two of them: more means a singularity on the way */
-/* Status bits that mean the joint cannot follow (the youBot driver's error set, less
- * the command timeout, which the controller's cyclic frames keep clear). */
-#define FATAL_FLAGS (JC_F_OVERCURRENT | JC_F_UNDERVOLTAGE | JC_F_OVERVOLTAGE | JC_F_OVERTEMP | JC_F_HALL_ERR | \
-                     JC_F_ENCODER_ERR | JC_F_SINE_INIT_ERR | JC_F_EMERGENCY | JC_F_I2T)
+/* Status bits after which the joint does not follow its set-point (no sensor,
+ * emergency stop, the I2T current cut). Supply and temperature flags only warn
+ * (joint_ctrl drives on), the command timeout the cyclic frames keep clear. */
+#define FATAL_FLAGS (JC_F_HALL_ERR | JC_F_ENCODER_ERR | JC_F_SINE_INIT_ERR | JC_F_EMERGENCY | JC_F_I2T)
 
 /* Table 1 steps */
 enum { ST_ORIGIN = 0, ST_PLATF_SRC = 1, ST_MANIP_SRC = 2, ST_GRAB_ON = 3, ST_PLATF_DST = 4, ST_MANIP_DST = 5,
@@ -123,10 +123,10 @@ void rc_config_defaults(rc_config_t *c)
     c->v_margin = 1.5f;
     c->period_us = 10000u;
     for (int i = 0; i < RC_N_AXES; i++) {
-        /* PUMA joints reach about 1 rad/s loaded; the platform 0.6 m/s at 1 m/s^2
-         * (its 5 A, 105 N on 83 kg allow 1.3) */
-        c->axis[i].v_max = i < RC_N_ARM ? 1.0f : 0.6f;
-        c->axis[i].a_max = i < RC_N_ARM ? 2.0f : 1.0f;
+        /* the PUMA's base joints about 1 rad/s loaded, its wrist twice that; the
+         * platform 0.6 m/s at 1 m/s^2 (its 5 A, 105 N on 83 kg allow 1.3) */
+        c->axis[i].v_max = i < 3 ? 1.0f : i < RC_N_ARM ? 2.0f : 0.6f;
+        c->axis[i].a_max = i < 3 ? 2.0f : i < RC_N_ARM ? 4.0f : 1.0f;
         c->axis[i].ticks_per_rev = 4000.0f;
     }
 }

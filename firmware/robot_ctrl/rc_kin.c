@@ -197,6 +197,17 @@ static float max_step(const float a[RC_N_ARM], const float b[RC_N_ARM])
     return m;
 }
 
+/* How far a configuration is from another: the joint steps weighted by how
+ * much of the arm each one swings (base, shoulder, elbow 1; wrist 0.5, 0.5;
+ * the grip's roll 0.25), so the arm is not thrown over the top to save a roll. */
+static float travel(const float a[RC_N_ARM], const float b[RC_N_ARM])
+{
+    static const float w[RC_N_ARM] = {1.0f, 1.0f, 1.0f, 0.5f, 0.5f, 0.25f};
+    float c = 0.0f;
+    for (int i = 0; i < RC_N_ARM; i++) c += w[i] * rc_absf(a[i] - b[i]);
+    return c;
+}
+
 int rc_ik(const rc_arm_t *arm, const rc_pose_t *t, const float q_near_rad[RC_N_ARM],
           float q_rad[RC_N_ARM], rc_ik_diag_t *diag)
 {
@@ -209,7 +220,7 @@ int rc_ik(const rc_arm_t *arm, const rc_pose_t *t, const float q_near_rad[RC_N_A
         rc_ik_diag_t d;
         int rc = ik_branch(arm, t, b, ref, q, &d);
         if (rc != 0 && d.code == HIL_DBC_RC_EVENT_CODE_OUT_OF_REACH_CHOICE) continue;
-        float cost = max_step(q, ref);
+        float cost = travel(q, ref);
         if (rc != 0) { /* reaches, but singular or beyond a limit: what to report if nothing is valid */
             if (!reached || cost < near_cost) { near_cost = cost; near = d; }
             reached = 1;

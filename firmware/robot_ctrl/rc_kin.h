@@ -83,8 +83,9 @@ void rc_fk(const rc_arm_t *arm, const float q_rad[RC_N_ARM], rc_pose_t *out);
 int rc_ik_branch(const rc_arm_t *arm, const rc_pose_t *t, unsigned branch, float q_rad[RC_N_ARM],
                  rc_ik_diag_t *diag);
 /**
- * The solution nearest q_near (NULL: home; distance = the largest joint
- * step) among the branches inside the limits and the singularity margins.
+ * The solution nearest q_near (NULL: home; distance = the joint steps
+ * weighted by how much of the arm they swing: 1, 1, 1, 0.5, 0.5, 0.25) among
+ * the branches inside the limits and the singularity margins.
  * 0, or -HAL_ERANGE with diag: OUT_OF_REACH (no branch reaches the pose),
  * else the code of the nearest branch that reaches it (SINGULAR, JOINT_LIMIT).
  */

@@ -164,9 +164,9 @@ int rc_params_load(const char *path, rc_config_t *c)
     c->start_slot = (uint8_t)ss;
     /* the controller's own thresholds and speeds: optional [controller] section */
     const char *k = "controller";
-    for (int i = 0; i < RC_N_ARM; i++) {
-        OPT(k, "joint_v_max", U_RADPS, c->axis[i].v_max);
-        OPT(k, "joint_a_max", U_RADPS2, c->axis[i].a_max);
+    for (int i = 0; i < RC_N_ARM; i++) { /* J1..J3 "arm_", J4..J6 "wrist_" */
+        OPT(k, i < 3 ? "arm_v_max" : "wrist_v_max", U_RADPS, c->axis[i].v_max);
+        OPT(k, i < 3 ? "arm_a_max" : "wrist_a_max", U_RADPS2, c->axis[i].a_max);
     }
     for (int i = RC_N_ARM; i < RC_N_AXES; i++) {
         OPT(k, "platform_v_max", U_MPS, c->axis[i].v_max);
