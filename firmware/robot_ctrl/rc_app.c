@@ -106,7 +106,7 @@ void rc_config_defaults(rc_config_t *c)
     c->arm.wrist_min_rad = 5.0f / RC_DEG_PER_RAD_F;
     c->arm.elbow_min_rad = 5.0f / RC_DEG_PER_RAD_F;
     c->arm.shoulder_min_m = 0.05f;
-    c->approach_dz_m = 0.15f;
+    c->approach_dz_m = 0.20f; /* the load 5 cm above the 0.15 m walls on the way in and out */
     c->cart_v_mps = 0.15f;
     c->cart_a_mps2 = 0.5f;
     c->platf_eps_m = 0.001f;
