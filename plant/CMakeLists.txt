@@ -27,3 +27,8 @@ foreach(src ${PLANT_TOOLS})
   target_compile_options(${name} PRIVATE ${HIL_C_WARNINGS})
   target_link_libraries(${name} PRIVATE plant_core hil_cli)
 endforeach()
+# robot_loop: the service robot's joints in closed loop in one process (the
+# joint application and board model against the model; no bus).
+target_sources(robot_loop PRIVATE ${CMAKE_SOURCE_DIR}/firmware/hal/joint_board/jbm.c)
+target_include_directories(robot_loop PRIVATE ${CMAKE_SOURCE_DIR}/firmware/hal/joint_board)
+target_link_libraries(robot_loop PRIVATE jc_app)

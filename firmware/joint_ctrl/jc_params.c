@@ -7,7 +7,10 @@
  * constants, AP 61/62 = q_min/q_max (x_min/x_max) in motor ticks
  * (direction * gear_ratio * q * encoder_ticks / 2 pi; ticks_per_m * x),
  * AP 92 = kt * 2 pi / 60 in uV/rpm, AP 240 = resistance, AP 253 = poles;
- * loop gains: the youBot joint-2 set (estimate). */
+ * loop gains: the youBot joint-2 set (estimate), except the platform axes'
+ * velocity P (AP 234) 6000: their motor sees ~16x the inertia of a youBot
+ * joint's (83 kg at 400 rad/m), and with 2000 they limit-cycle +-3 mm;
+ * build/bin/robot_loop measures both (docs/plant.md "Service robot"). */
 #include "jc_params.h"
 
 #include <stddef.h>
@@ -92,7 +95,7 @@ static const jc_param_desc_t ap_tab[] = {
     {JC_AP_POS_I2, RWS, 0, 65535, ALL(0)},
     {JC_AP_POS_D2, RWS, 0, 65535, ALL(0)},
     {JC_AP_POS_ICLIP2, RWS, 0, 65535, ALL(1000)},
-    {JC_AP_VEL_P2, RWS, 0, 65535, {2500, 2000, 2000, 1000, 800, 2000, 2000, 2000, 2000, 2000, 2000, 2000, 2000}},
+    {JC_AP_VEL_P2, RWS, 0, 65535, {2500, 2000, 2000, 1000, 800, 2000, 2000, 2000, 2000, 2000, 2000, 6000, 6000}},
     {JC_AP_VEL_I2, RWS, 0, 65535, {2000, 6000, 4000, 2000, 600, 6000, 6000, 6000, 6000, 6000, 6000, 6000, 6000}},
     {JC_AP_VEL_D2, RWS, 0, 65535, ALL(0)},
     {JC_AP_VEL_ICLIP2, RWS, 0, 65535, ALL(1000)},
