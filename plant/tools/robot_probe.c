@@ -16,7 +16,8 @@
  *                                 JOINT_SENSE of joints 1..8, ROBOT_GRIP_SENSE
  *     sim     --seconds S [--every N] [--magnet-s A,B] [--to Q8 --move-s T]
  *                                 the arm servoed (exact, no firmware) to its
- *                                 start pose, moving linearly to Q8 over T s;
+ *                                 start pose, moving to Q8 over T s (smooth
+ *                                 3 s^2 - 2 s^3 profile);
  *                                 magnet on from A to B s; rows of the load,
  *                                 the grip and the gap
  *   Q, QD: six numbers (rad, rad/s); P, PD: two (m, m/s); T, Q8: eight
@@ -333,7 +334,9 @@ int main(int argc, char **argv)
         rp_sim_row(r, 0.0, 1);
         for (long k = 0; k < steps; k++) {
             double t = (double)k * dt;
-            double u = move_s > 0 ? fmin(t / move_s, 1.0) : 1.0;
+            /* smooth start and stop (3 s^2 - 2 s^3): bounded accelerations */
+            double sp = move_s > 0 ? fmin(t / move_s, 1.0) : 1.0;
+            double u = sp * sp * (3 - 2 * sp);
             for (int i = 0; i < SR_NJ; i++)
                 tgt[i] = start[i] + u * (to[i] - start[i]);
             sr_set_servo(r, tgt, 0.02);
