@@ -73,6 +73,8 @@ struct sr_robot {
     int friction;
     double q0[SR_NQ], p0[2];
     int load_at_grip;
+    double load_p[3], load_v[3];             /* options load_p / load_v */
+    int have_load_p;
 
     dWorldID world;
     dBodyID rail, plat, body[SR_NQ], load;
@@ -483,6 +485,12 @@ static int sr_parse_options(sr_robot_t *r, const char *const *opt, int n_opt, ch
                 snprintf(err, n, "option load_at=%s: expected slot or grip", v);
                 return -EINVAL;
             }
+        } else if (SR_IS("load_p") || SR_IS("load_v")) {
+            /* tests: the load's start centre (world, yaw 0) and velocity */
+            int is_p = SR_IS("load_p");
+            if (sr_vec_opt(is_p ? "load_p" : "load_v", v, is_p ? r->load_p : r->load_v, 3, err, n))
+                return -EINVAL;
+            r->have_load_p |= is_p;
         } else if (SR_IS("drive_timeout_ms")) {
             double t = strtod(v, &end);
             if (!strcmp(v, "off"))
@@ -495,8 +503,8 @@ static int sr_parse_options(sr_robot_t *r, const char *const *opt, int n_opt, ch
                 r->drive_timeout_s = t * 1e-3;
         } else {
             snprintf(err, n,
-                     "option '%.*s': unknown (known: friction, q0, p0, load_at, "
-                     "drive_timeout_ms)",
+                     "option '%.*s': unknown (known: friction, q0, p0, load_at, load_p, "
+                     "load_v, drive_timeout_ms)",
                      (int)kl, o);
             return -EINVAL;
         }
@@ -783,12 +791,15 @@ int sr_create(const pp_file_t *params, const char *const *options, int n_options
     sr_build(r);
     if (r->load_at_grip) {
         sr_load_to_grip(r);
+    } else if (r->have_load_p) {
+        sr_place_load(r, r->load_p, 0.0);
     } else {
         double p[3], yaw;
         sr_slot(r, r->start_c, r->start_s, p, &yaw);
         p[2] += r->load_a / 2;
         sr_place_load(r, p, yaw);
     }
+    dBodySetLinearVel(r->load, r->load_v[0], r->load_v[1], r->load_v[2]);
     *out = r;
     return 0;
 }

@@ -19,7 +19,8 @@
  *                                 start pose, moving to Q8 over T s (smooth
  *                                 3 s^2 - 2 s^3 profile);
  *                                 magnet on from A to B s; rows of the load,
- *                                 the grip and the gap
+ *                                 the grip and the gap; --free 1: no servo
+ *                                 (no current either: the joints coast)
  *   Q, QD: six numbers (rad, rad/s); P, PD: two (m, m/s); T, Q8: eight
  *   (J1..J6 N*m / rad, J7, J8 N / m), comma-separated.
  * Bad input: one line "robot_probe: error: ..." on stderr, exit 2.
@@ -189,7 +190,7 @@ int main(int argc, char **argv)
     double q[SR_NQ] = {0}, qd[SR_NQ] = {0}, p[2] = {0, 0}, pd[2] = {0, 0}, tau[SR_NJ] = {0};
     double to[SR_NJ] = {0}, magnet[2] = {-1, -1};
     double h = 5e-6, seconds = 1.0, dt = 1e-3, move_s = 1.0;
-    int h_given = 0, have_q = 0, have_to = 0;
+    int h_given = 0, have_q = 0, have_to = 0, free_run = 0;
     long every = 10, tick = 0;
     for (int k = 1; k < argc; k++) {
         const char *a = argv[k];
@@ -225,7 +226,9 @@ int main(int argc, char **argv)
             else if (!strcmp(a, "--to")) {
                 rp_vec(a, v, to, SR_NJ);
                 have_to = 1;
-            } else if (!strcmp(a, "--magnet-s"))
+            } else if (!strcmp(a, "--free"))
+                free_run = (int)rp_num(a, v, -0.5) != 0;
+            else if (!strcmp(a, "--magnet-s"))
                 rp_vec(a, v, magnet, 2);
             else if (!strcmp(a, "--h")) {
                 h = rp_num(a, v, 0);
@@ -339,7 +342,7 @@ int main(int argc, char **argv)
             double u = sp * sp * (3 - 2 * sp);
             for (int i = 0; i < SR_NJ; i++)
                 tgt[i] = start[i] + u * (to[i] - start[i]);
-            sr_set_servo(r, tgt, 0.02);
+            sr_set_servo(r, tgt, free_run ? 0.0 : 0.02);
             sr_set_magnet(r, t >= magnet[0] && t < magnet[1], 1);
             sr_step(r, dt);
             if ((k + 1) % every == 0)

@@ -398,3 +398,52 @@ def test_bad_option_is_one_line_exit_2(bin_path) -> None:
     assert r.stderr.strip().splitlines() == [
         "robot_probe: error: option q0=1,2: expected 6 comma-separated numbers"
     ]
+
+
+def _container_inner(pf: ParamFile, c: int) -> tuple[float, float, float]:
+    """Container c's inner far end (x, world), half width and floor top, for
+    the yaw-0 container 1 the tests use (docs/plant.md: the inner box runs
+    from slot_d - slot_s/2 along its x axis, centred on y)."""
+    s = f"container{c}"
+    assert pf.get(s, "yaw", "rad") == 0
+    x1 = (pf.get(s, "x", "m") + pf.get(s, "slot_d", "m") - pf.get(s, "slot_s", "m") / 2
+          + pf.get(s, "size_x", "m"))
+    return x1, pf.get(s, "size_y", "m") / 2, pf.get(s, "floor_z", "m")
+
+
+@pytest.mark.parametrize(
+    "case", ["far_wall", "side_wall", "dropped_in", "off_the_open_front"]
+)
+def test_container_floor_and_walls(probe, pf, case: str) -> None:
+    """The load's vertex springs against a container's floor and walls (top
+    and front open). Container 1, slot 3 / 2 / 1 (slots at x = 1.7, 1.83,
+    1.96 m): slid at 0.6 m/s into the far wall it stops against it; slid
+    sideways at 1.2 m/s it stops at the side wall; dropped from 0.25 m above
+    the floor it lands on the container's floor; slid out through the open
+    front at 1.5 m/s it falls to the ground. Each ends at rest, flat (tilt
+    below 0.1 deg, or a quarter turn off the front: it lands on a side face).
+    Tolerance 0.5 mm: the contact springs' deflection (0.12 mm at rest)."""
+    x1, half_w, floor = _container_inner(pf, 1)
+    a = pf.get("load", "size", "m") / 2
+    start, vel = {
+        "far_wall": ("1.96,0,0.55", "0.6,0,0"),
+        "side_wall": ("1.83,0,0.55", "0,1.2,0"),
+        "dropped_in": ("1.83,0,0.8", "0,0,0"),
+        "off_the_open_front": ("1.7,0,0.55", "-1.5,0,0"),
+    }[case]
+    rows = _sim(probe, "--free", "1", "--seconds", "3", "--every", "100",
+                opts=(f"load_p={start}", f"load_v={vel}"))
+    end = np.array(rows[-1]["load_p"])
+    assert np.all(np.ptp(np.array([r["load_p"] for r in rows[-5:]]), axis=0) < 1e-5)  # at rest
+    tilt = _tilt_deg(rows[-1]["load_q"])
+    if case == "off_the_open_front":
+        assert abs(end[2] - a) < 5e-4 and end[0] < x1 - 0.4  # on the ground, in front of it
+        assert min(tilt, abs(tilt - 90), abs(tilt - 180)) < 0.1
+        return
+    assert abs(end[2] - (floor + a)) < 5e-4 and tilt < 0.1  # on the container's floor
+    if case == "far_wall":
+        assert abs(end[0] - (x1 - a)) < 5e-4
+    elif case == "side_wall":
+        assert abs(end[1] - (half_w - a)) < 5e-4
+    else:
+        assert np.allclose(end[:2], [1.83, 0.0], atol=1e-6)
