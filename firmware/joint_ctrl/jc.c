@@ -17,9 +17,8 @@
 #define JC_POS_E_LIM 65535 /* position loop input clip "e to +-65535" */
 #define JC_VEL_K 65536
 #define JC_POS_K 65536
-/* Supply thresholds (ours): flags only. */
-#define JC_UNDERVOLT_CV 1800
-#define JC_OVERVOLT_CV 3000
+/* Over-temperature threshold (ours): a flag only; the supply window (flags
+ * only) is the profile's (jc_profile.h). */
 #define JC_OVERTEMP_DC 1000
 /* Supply and temperature until the platform reports them (24 V, 25 degC). */
 #define JC_SUPPLY_DEFAULT_CV 2400
@@ -679,8 +678,8 @@ static void update_flags(jc_t *s)
     uint32_t f = s->flags & (JC_F_TIMEOUT | JC_F_HOST_HB_LOST | JC_F_OVERCURRENT);
     if (s->i2t.flag) f |= JC_F_I2T;
     if (!s->sensor_ok) f |= JC_F_ENCODER_ERR;
-    if (s->ap[JC_AP_SUPPLY_CV] < JC_UNDERVOLT_CV) f |= JC_F_UNDERVOLTAGE;
-    if (s->ap[JC_AP_SUPPLY_CV] > JC_OVERVOLT_CV) f |= JC_F_OVERVOLTAGE;
+    if (s->ap[JC_AP_SUPPLY_CV] < s->profile->supply_min_cV) f |= JC_F_UNDERVOLTAGE;
+    if (s->ap[JC_AP_SUPPLY_CV] > s->profile->supply_max_cV) f |= JC_F_OVERVOLTAGE;
     if (s->ap[JC_AP_TEMP_DC] > JC_OVERTEMP_DC) f |= JC_F_OVERTEMP;
     if (fx_abs_sat_i32(s->ap[JC_AP_ACTUAL_VEL]) <= s->ap[JC_AP_HALTED_VEL]) f |= JC_F_HALTED;
     switch (s->mode) {

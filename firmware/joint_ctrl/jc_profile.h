@@ -33,6 +33,8 @@ typedef struct jc_profile {
     uint32_t gear_milli;    /* motor turns per joint (pinion) turn, x1000 */
     uint16_t enc_ticks;     /* encoder ticks per motor turn (= factory AP 250) */
     uint32_t ticks_per_m;   /* linear axes: ticks per metre of travel; 0 rotary */
+    int32_t supply_min_cV;  /* supply window of the board: under-voltage flag below */
+    int32_t supply_max_cV;  /* over-voltage flag above (status bits 1, 2) */
     /* The motor the board drives (the sim board model's defaults). */
     uint32_t kt_uNm_A;      /* torque constant, uN*m/A */
     uint32_t r_mohm;        /* winding resistance, mOhm */

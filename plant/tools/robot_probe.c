@@ -165,6 +165,30 @@ static void rp_gravity(sr_robot_t *r, const double x[SR_NJ], double h, double g[
     sr_set_extra(r, zero);
 }
 
+/* The run's actuator faults as the hub lends them (model.h pm_env_t):
+ * --power-off-s T: the magnet's supply (robot node, channel 0) lost from T. */
+typedef struct rp_env {
+    double t_s, power_off_s;
+} rp_env_t;
+
+static double rp_gain(void *ctx, int node_id, int channel)
+{
+    const rp_env_t *e = ctx;
+    if (node_id == SR_ROBOT_NODE && channel == 0 && e->power_off_s >= 0 && e->t_s >= e->power_off_s)
+        return 0.0;
+    return 1.0;
+}
+
+/* ROBOT_GRIP_CMD through the model's actuate(), as robot_ctrl's port sends it. */
+static void rp_grip_cmd(sr_robot_t *r, int on)
+{
+    struct hil_dbc_robot_grip_cmd_t g = {.magnet_on = (uint8_t)(on ? 1 : 0)};
+    hal_can_frame_t f = {.id = HIL_DBC_ROBOT_GRIP_CMD_FRAME_ID | HAL_CAN_EFF_FLAG,
+                         .dlc = HIL_DBC_ROBOT_GRIP_CMD_LENGTH};
+    hil_dbc_robot_grip_cmd_pack(f.data, &g, sizeof(f.data));
+    pm_service_robot_ops.actuate(r, HIL_DBC_SIM_HELLO_NODE_KIND_ROBOT_CHOICE, SR_ROBOT_NODE, &f);
+}
+
 static void rp_sim_row(sr_robot_t *r, double t, int first)
 {
     double x[SR_NJ], v[SR_NJ], lp[3], lq[4], gp[3], gq[4];
@@ -177,7 +201,14 @@ static void rp_sim_row(sr_robot_t *r, double t, int first)
     rp_print("load_q", lq, 4, ", ");
     rp_print("grip_p", gp, 3, ", ");
     rp_print("grip_q", gq, 4, ", ");
-    printf("\"gap_m\": %.9g, \"grabbed\": %d}", sr_gap(r), sr_grabbed(r));
+    hal_can_frame_t g;
+    struct hil_dbc_robot_grip_sense_t gs = {0};
+    if (pm_service_robot_ops.sense(r, HIL_DBC_SIM_HELLO_NODE_KIND_ROBOT_CHOICE, SR_ROBOT_NODE, t,
+                                   0, &g, 1) == 1)
+        hil_dbc_robot_grip_sense_unpack(&gs, g.data, g.dlc);
+    printf("\"gap_m\": %.9g, \"grabbed\": %d, \"sense\": {\"gap_um\": %u, "
+           "\"magnet_power\": %u, \"grabbed\": %u}}",
+           sr_gap(r), sr_grabbed(r), gs.gap_um, gs.magnet_power, gs.grabbed);
 }
 
 int main(int argc, char **argv)
@@ -188,7 +219,7 @@ int main(int argc, char **argv)
     int n_opts = 0;
     const char *cmd = NULL;
     double q[SR_NQ] = {0}, qd[SR_NQ] = {0}, p[2] = {0, 0}, pd[2] = {0, 0}, tau[SR_NJ] = {0};
-    double to[SR_NJ] = {0}, magnet[2] = {-1, -1};
+    double to[SR_NJ] = {0}, magnet[2] = {-1, -1}, power_off_s = -1;
     double h = 5e-6, seconds = 1.0, dt = 1e-3, move_s = 1.0;
     int h_given = 0, have_q = 0, have_to = 0, free_run = 0;
     long every = 10, tick = 0;
@@ -226,7 +257,9 @@ int main(int argc, char **argv)
             else if (!strcmp(a, "--to")) {
                 rp_vec(a, v, to, SR_NJ);
                 have_to = 1;
-            } else if (!strcmp(a, "--free"))
+            } else if (!strcmp(a, "--power-off-s"))
+                power_off_s = rp_num(a, v, -1e-300);
+            else if (!strcmp(a, "--free"))
                 free_run = (int)rp_num(a, v, -0.5) != 0;
             else if (!strcmp(a, "--magnet-s"))
                 rp_vec(a, v, magnet, 2);
@@ -343,8 +376,10 @@ int main(int argc, char **argv)
             for (int i = 0; i < SR_NJ; i++)
                 tgt[i] = start[i] + u * (to[i] - start[i]);
             sr_set_servo(r, tgt, free_run ? 0.0 : 0.02);
-            sr_set_magnet(r, t >= magnet[0] && t < magnet[1], 1);
-            sr_step(r, dt);
+            rp_grip_cmd(r, t >= magnet[0] && t < magnet[1]);
+            rp_env_t ectx = {t, power_off_s};
+            pm_env_t env = {rp_gain, &ectx};
+            pm_service_robot_ops.step(r, &env, dt);
             if ((k + 1) % every == 0)
                 rp_sim_row(r, (double)(k + 1) * dt, 0);
         }

@@ -362,6 +362,26 @@ def test_magnet_off_drops_the_load_onto_the_floor(probe, pf) -> None:
     assert np.all(spread < 1e-4), spread
 
 
+def test_magnet_power_lost_drops_the_load(probe) -> None:
+    """The fault "magnet power lost" (actuator_loss on robot_ctrl's node 17,
+    channel 0, through the model's step env): the magnet command stays on,
+    ROBOT_GRIP_SENSE says magnet_power 0 and grabbed 0 from then on, and the
+    load falls to the floor and comes to rest."""
+    rows = _sim(probe, "--seconds", "2.5", "--every", "50", "--magnet-s", "0,100",
+                "--power-off-s", "0.6", opts=("load_at=grip",))
+    before = [r for r in rows if 0 < r["t"] < 0.6]
+    after = [r for r in rows if r["t"] > 0.6]
+    assert before and all(
+        r["sense"]["magnet_power"] == 1 and r["sense"]["grabbed"] == 1
+        and r["sense"]["gap_um"] < 1000 for r in before
+    )
+    assert after and all(
+        r["sense"]["magnet_power"] == 0 and r["sense"]["grabbed"] == 0 for r in after
+    )
+    assert abs(rows[-1]["load_p"][2] - 0.05) < 2e-4 and rows[-1]["sense"]["gap_um"] == 65535
+    assert np.all(np.ptp(np.array([r["load_p"] for r in rows[-5:]]), axis=0) < 1e-4)
+
+
 # ---------------------------------------------------------------- the joints in closed loop
 
 
@@ -447,3 +467,43 @@ def test_container_floor_and_walls(probe, pf, case: str) -> None:
         assert abs(end[1] - (half_w - a)) < 5e-4
     else:
         assert np.allclose(end[:2], [1.83, 0.0], atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("section", "old", "new", "message"),
+    [
+        ("joint3", "q_home = ", None, "joint3.q_home: missing field (want a value in rad)"),
+        ("joint2", "q_min = -2.35619449 rad", "q_min = -135 deg",
+         "joint2.q_min: wrong unit 'deg' (expected 'rad')"),
+        ("joint2", "q_home = -0.2617993878 rad", "q_home = 3 rad",
+         "joint2.q_home: outside [q_min, q_max]"),
+        ("container1", "slot_count = 3 -", "slot_count = 2 -",
+         "container1.slot_count: must be an integer 3..99"),
+        ("load", "start_slot = 1 -", "start_slot = 4 -",
+         "load.start_slot: no such slot in container 1"),
+        ("platform", "x_min = -0.5 m", "x_min = 0.1 m",
+         "platform.x_min: the travel must contain the origin (x_min < 0 < x_max, y likewise)"),
+    ],
+)
+def test_bad_parameter_file(bin_path, tmp_path, section, old, new, message) -> None:
+    """A broken parameter file: one line naming the file, the field and the
+    problem (the line number when the field is there), exit 2."""
+    lines = PARAMS.read_text().splitlines()
+    sec = None
+    for k, line in enumerate(lines):
+        if line.startswith("["):
+            sec = line.strip("[]")
+        if sec == section and line.startswith(old):
+            lines[k] = new + "  # test" if new is not None else "# removed"
+            break
+    else:
+        pytest.fail(f"{section}: no line starting {old!r}")
+    bad = tmp_path / "bad.params"
+    bad.write_text("\n".join(lines) + "\n")
+    r = subprocess.run(
+        [str(bin_path("robot_probe")), "--params", str(bad), "check"],
+        capture_output=True, text=True, timeout=30,
+    )
+    assert r.returncode == 2 and r.stdout == ""
+    [err] = r.stderr.strip().splitlines()
+    assert err.startswith(f"robot_probe: error: {bad}") and err.endswith(message), err

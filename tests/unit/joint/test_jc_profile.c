@@ -45,9 +45,18 @@ static uint32_t f_nvm_size(void *ctx)
     (void)ctx;
     return NVM_SZ;
 }
+static int32_t supply_cV = 2400;
+static int f_sup(void *ctx, int32_t *cv, int32_t *dc)
+{
+    (void)ctx;
+    *cv = supply_cV;
+    *dc = 250;
+    return 0;
+}
 
 static const hal_ops_t ops = {.can_send = f_send, .nvm_read = f_nvm_read,
-                              .nvm_write = f_nvm_write, .nvm_size = f_nvm_size};
+                              .nvm_write = f_nvm_write, .nvm_size = f_nvm_size,
+                              .joint_supply_read = f_sup};
 
 static int32_t factory(const jc_profile_t *p, int gp, uint8_t num)
 {
@@ -133,6 +142,37 @@ static void test_init(void)
     CHECK_EQ(jc_init(&jc, &ops, NULL, &cfg), -HAL_EINVAL);
 }
 
+/* The supply window is the board's: 48 V is over-voltage on a youBot joint
+ * (18..30 V), normal on the robot's (14.5..50 V); 12 V is under-voltage on
+ * both. */
+static void test_supply_window(void)
+{
+    static const struct {
+        const char *profile;
+        int32_t cv;
+        uint32_t flags;
+    } cases[] = {
+        {"youbot.j2", 2400, 0},
+        {"youbot.j2", 4800, JC_F_OVERVOLTAGE},
+        {"youbot.j2", 1200, JC_F_UNDERVOLTAGE},
+        {"puma.j2", 4800, 0},
+        {"puma.j2", 2400, 0},
+        {"platform.x", 5100, JC_F_OVERVOLTAGE},
+        {"puma.j5", 1200, JC_F_UNDERVOLTAGE},
+    };
+    static jc_t jc;
+    for (unsigned k = 0; k < sizeof cases / sizeof cases[0]; k++) {
+        jc_cfg_t cfg = {.profile = jc_profile_find(cases[k].profile)};
+        memset(nvm, 0xFF, sizeof nvm);
+        supply_cV = cases[k].cv;
+        CHECK_EQ(jc_init(&jc, &ops, NULL, &cfg), 0);
+        jc_step_control(&jc, 1000);
+        jc_step_control(&jc, 2000);
+        CHECK_EQ(jc.flags & (JC_F_OVERVOLTAGE | JC_F_UNDERVOLTAGE), cases[k].flags);
+    }
+    supply_cV = 2400;
+}
+
 static double get(const pp_file_t *pf, const char *sec, const char *key, const char *unit)
 {
     char err[256];
@@ -203,6 +243,7 @@ int main(int argc, char **argv)
 {
     test_lookup();
     test_init();
+    test_supply_window();
     CHECK(argc == 2, "usage: test_jc_profile plant/params/service_robot.params");
     if (argc == 2) test_against_params(argv[1]);
     return check_summary("test_jc_profile");
