@@ -1,8 +1,8 @@
 """The WITAS helicopter on the host side (``docs/helicopter.md``; the WITAS
 paper in ``docs/references.md``).
 
-* FCL files: :mod:`hil_bridge.vehicles.heli.fcl`; ISO-TP:
-  :mod:`hil_bridge.vehicles.heli.isotp`;
+* FCL files: :mod:`hil_bridge.vehicles.heli.fcl`; ISO-TP (shared with the
+  service robot): :mod:`hil_bridge.isotp` on ``FCL_ISOTP_REQ/RSP``;
 * :func:`script_mission`: the lockstep host script (``hil run heli-mission``):
   sends the mission one command ahead, the host heartbeat, optional bad
   input, records every ``FC_EVENT``, and ends the run when the job is done
@@ -24,9 +24,8 @@ from typing import Any
 import can
 import numpy as np
 
-from hil_bridge import proto, recorder
+from hil_bridge import isotp, proto, recorder
 from hil_bridge.vehicles.heli.fcl import FIRMWARE, FclCommand
-from hil_bridge.vehicles.heli.isotp import ISOTP_REQ_ID, ISOTP_RSP_ID, IsoTpSender
 from hil_bridge.vehicles.heli.terrain import Terrain
 
 # ids, layouts and value tables from the DBC (hil_bridge.proto)
@@ -36,6 +35,8 @@ EVENT_ID = _EVENT_L.frame_id
 STATUS_ID = _STATUS_L.frame_id
 FLIGHT_HEARTBEAT_ID = proto.frame_id("HEARTBEAT_FLIGHT")
 HOST_HEARTBEAT_ID = proto.frame_id("HEARTBEAT_HOST")
+#: the FCL upload channel (ISO-TP request / flow control)
+ISOTP_REQ_ID, ISOTP_RSP_ID = isotp.ids("FCL")
 
 EVENTS = proto.choices("FC_EVENT", "event")
 MODES = proto.choices("FC_STATUS", "mode")
@@ -147,7 +148,7 @@ def script_mission(host: Any) -> Generator[int, None, dict[str, Any]]:
     ahead = int(o.get("ahead", 1))
     link_loss = o.get("link_loss_at_s")
     inject = sorted(o.get("inject", []), key=lambda d: float(d["t_s"]))
-    tx = IsoTpSender(host.send)
+    tx = isotp.IsoTpSender(host.send, ISOTP_REQ_ID, ISOTP_RSP_ID)
     events: list[dict[str, Any]] = []
     settle_s = float(o.get("settle_s", SETTLE_S))
     state: dict[str, Any] = {"sent": 0, "done": 0, "rejected": 0, "landed_t_s": None,

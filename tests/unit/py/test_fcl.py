@@ -11,10 +11,11 @@ import isotp
 import numpy as np
 import pytest
 
+from hil_bridge import isotp as heli_isotp
 from hil_bridge.errors import ConfigError
 from hil_bridge.vehicles.heli import fcl
-from hil_bridge.vehicles.heli import isotp as heli_isotp
 from hil_bridge.vehicles.heli import mission as heli
+from hil_bridge.vehicles.heli.mission import ISOTP_REQ_ID, ISOTP_RSP_ID
 
 REPO = Path(__file__).resolve().parents[3]
 MISSIONS = sorted((REPO / "examples").glob("*.fcl"))
@@ -73,8 +74,8 @@ def _canisotp_frames(payload: bytes) -> list[bytes]:
     """What can-isotp sends for payload (receiver: BS 0, STmin 0), padded with 0xCC."""
     out: list[bytes] = []
     rx: list[isotp.CanMessage] = []
-    addr = isotp.Address(isotp.AddressingMode.Normal_11bits, txid=heli_isotp.ISOTP_REQ_ID,
-                         rxid=heli_isotp.ISOTP_RSP_ID)
+    addr = isotp.Address(isotp.AddressingMode.Normal_11bits, txid=ISOTP_REQ_ID,
+                         rxid=ISOTP_RSP_ID)
     st = isotp.TransportLayerLogic(rxfn=lambda t: rx.pop(0) if rx else None,
                                    txfn=lambda m: out.append(bytes(m.data)), address=addr,
                                    params={"tx_padding": heli_isotp.PAD, "tx_data_min_length": 8})
@@ -82,7 +83,7 @@ def _canisotp_frames(payload: bytes) -> list[bytes]:
     for _ in range(3):
         st.process()
     if len(out) == 1 and out[0][0] >> 4 == 1:
-        rx.append(isotp.CanMessage(arbitration_id=heli_isotp.ISOTP_RSP_ID,
+        rx.append(isotp.CanMessage(arbitration_id=ISOTP_RSP_ID,
                                    data=bytes([0x30, 0, 0, 0xCC, 0xCC, 0xCC, 0xCC, 0xCC])))
         for _ in range(len(payload) // 7 + 5):
             st.process()
@@ -109,18 +110,18 @@ class _Rec:
         self.frames: list[bytes] = []
 
     def __call__(self, m: can.Message) -> None:
-        assert m.arbitration_id == heli_isotp.ISOTP_REQ_ID and not m.is_extended_id
+        assert m.arbitration_id == ISOTP_REQ_ID and not m.is_extended_id
         self.frames.append(bytes(m.data))
 
 
 def _fc(fs: int, bs: int = 0) -> can.Message:
-    return can.Message(arbitration_id=heli_isotp.ISOTP_RSP_ID, is_extended_id=False,
+    return can.Message(arbitration_id=ISOTP_RSP_ID, is_extended_id=False,
                        data=bytes([0x30 | fs, bs, 0, 0xCC, 0xCC, 0xCC, 0xCC, 0xCC]))
 
 
 def test_sender_waits_for_flow_control_and_honours_block_size():
     rec = _Rec()
-    tx = heli_isotp.IsoTpSender(rec)
+    tx = heli_isotp.IsoTpSender(rec, ISOTP_REQ_ID, ISOTP_RSP_ID)
     tx.send_text("FLY-TO-POINT(40, 0, 10, 4, 2)")  # 29 bytes: FF + 4 CFs
     tx.step(0)
     assert len(rec.frames) == 1 and tx.busy
@@ -137,7 +138,7 @@ def test_sender_waits_for_flow_control_and_honours_block_size():
 
 def test_sender_overflow_and_timeout_abort():
     rec = _Rec()
-    tx = heli_isotp.IsoTpSender(rec, n_bs_ticks=10)
+    tx = heli_isotp.IsoTpSender(rec, ISOTP_REQ_ID, ISOTP_RSP_ID, n_bs_ticks=10)
     tx.send_text("x" * 20)
     tx.step(0)
     tx.on_frame(_fc(2))

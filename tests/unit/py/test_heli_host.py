@@ -239,7 +239,7 @@ def test_command_whose_first_frame_got_no_flow_control_is_sent_again(tmp_path):
     import can
 
     from hil_bridge.lockstep import Host
-    from hil_bridge.vehicles.heli.isotp import ISOTP_REQ_ID, ISOTP_RSP_ID
+    from hil_bridge.vehicles.heli.mission import ISOTP_REQ_ID, ISOTP_RSP_ID
 
     sent: list[can.Message] = []
     host = Host(sent.append, {"commands": ["FLY-TO-POINT(0, 0, 4, 2, 0.8)", "LAND()"]},

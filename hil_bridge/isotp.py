@@ -1,5 +1,7 @@
 """ISO 15765-2 over classic CAN driven by lockstep ticks (deterministic: no
-wall-clock timers), on the FCL request/response ids of the DBC."""
+wall-clock timers): the host side of the firmware's shared ISO-TP receiver,
+used by every vehicle that takes a text mission (the helicopter's FCL on
+``FCL_ISOTP_REQ/RSP``, the service robot's RCL on ``RCL_ISOTP_REQ/RSP``)."""
 
 from __future__ import annotations
 
@@ -10,11 +12,14 @@ import can
 from hil_bridge import proto
 from hil_bridge.errors import ConfigError
 
-ISOTP_REQ_ID = proto.frame_id("FCL_ISOTP_REQ")
-ISOTP_RSP_ID = proto.frame_id("FCL_ISOTP_RSP")
-#: ISO 15765-2 padding byte of the firmware's ISO-TP (firmware/flight_ctrl)
+#: ISO 15765-2 padding byte of the firmware's ISO-TP
 PAD = 0xCC
 
+
+def ids(prefix: str) -> tuple[int, int]:
+    """The request and response ids of a mission channel, ``PREFIX_ISOTP_REQ`` /
+    ``PREFIX_ISOTP_RSP`` in the DBC (``"FCL"``, ``"RCL"``)."""
+    return proto.frame_id(f"{prefix}_ISOTP_REQ"), proto.frame_id(f"{prefix}_ISOTP_RSP")
 
 
 def isotp_segment(payload: bytes) -> list[bytes]:
@@ -36,12 +41,14 @@ def isotp_segment(payload: bytes) -> list[bytes]:
 
 
 class IsoTpSender:
-    """Sends ISO-TP messages on :data:`ISOTP_REQ_ID`, one at a time, waiting
-    for the receiver's flow control; time is the lockstep tick (N_Bs timeout
-    in ticks)."""
+    """Sends ISO-TP messages on ``req_id``, one at a time, waiting for the
+    receiver's flow control on ``rsp_id``; time is the lockstep tick (N_Bs
+    timeout in ticks)."""
 
-    def __init__(self, send: Any, n_bs_ticks: int = 1000) -> None:
+    def __init__(self, send: Any, req_id: int, rsp_id: int, n_bs_ticks: int = 1000) -> None:
         self._send = send
+        self.req_id = req_id
+        self.rsp_id = rsp_id
         self.queue: list[bytes] = []
         self._cfs: list[bytes] = []
         self._wait_since: int | None = None
@@ -55,7 +62,7 @@ class IsoTpSender:
         self._msg = b""
 
     def _frame(self, data: bytes) -> None:
-        self._send(can.Message(arbitration_id=ISOTP_REQ_ID, is_extended_id=False, data=data))
+        self._send(can.Message(arbitration_id=self.req_id, is_extended_id=False, data=data))
 
     @property
     def busy(self) -> bool:
@@ -68,7 +75,7 @@ class IsoTpSender:
 
     def on_frame(self, msg: can.Message) -> None:
         """Flow control from the receiver."""
-        if msg.arbitration_id != ISOTP_RSP_ID or msg.is_extended_id or not msg.data:
+        if msg.arbitration_id != self.rsp_id or msg.is_extended_id or not msg.data:
             return
         if msg.data[0] >> 4 != 3 or self._wait_since is None:
             return
