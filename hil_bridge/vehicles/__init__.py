@@ -77,6 +77,7 @@ KINDS: dict[str, str] = {
     "basic": "hil_bridge.vehicles.basic:BasicKind",
     "youbot-ptp": "hil_bridge.vehicles.youbot.kind:PtpKind",
     "heli": "hil_bridge.vehicles.heli.kind:HeliKind",
+    "robot-move": "hil_bridge.vehicles.robot.kind:RobotKind",
 }
 
 #: Entry-point group of out-of-tree kinds (name -> ``module:Class``).

@@ -1,0 +1,153 @@
+"""The service robot: a mission run in lockstep beside the bare transport limit
+of the same shape, measured in the same call (``hil bench robot --json``).
+
+* ``real_time_factor``: ``hil run robot-move`` on ``examples/robot/slot_to_slot.rcl``
+  (the plant with the ODE service robot, eight ``joint_ctrl`` every 1 ms tick,
+  ``robot_ctrl`` every 10 ticks, the Python host every 100 ms), at most
+  ``--duration-s`` of sim time: sim time / wall time of the plant's tick loop;
+* ``limit_real_time_factor``: ``lockstep_probe --nodes 10 --down D --up 2 --batch 1``:
+  the run's 10 participants as probe nodes every tick (2 frames up: the actuator
+  frame and SIM_ACK; D down: SIM_TICK, the sensor frame and the application frames
+  the run's hub delivered per joint port per tick, rounded), no work;
+* ``fraction_of_limit`` = real_time_factor / limit_real_time_factor;
+
+each unpinned and with every process on ``--cpu``, median of ``--repeat``
+interleaved runs; the faster configuration is reported on top. Transport:
+udp_multicast on loopback (batched ports), inside a private network namespace
+(re-executes itself there).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from hil_bridge import netns, scenario
+from hil_bridge.bus import release_base, run_base
+from hil_bridge.errors import RunError
+from hil_bridge.run import executable
+from hil_bridge.scenario import REPO
+
+MISSION = REPO / "examples" / "robot" / "slot_to_slot.rcl"
+#: the run's participants: 8 joints, robot_ctrl, the host
+PARTICIPANTS = 10
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """``--duration-s``, ``--repeat``, ``--probe-ticks``, ``--cpu``."""
+    p.add_argument("--duration-s", type=float, default=10.0,
+                   help="sim time of the mission run at most (it ends when done)")
+    p.add_argument("--repeat", type=int, default=3,
+                   help="runs of each measurement, interleaved; the median is reported")
+    p.add_argument("--probe-ticks", type=int, default=3000, help="ticks of the transport probe")
+    p.add_argument("--cpu", type=int, default=0,
+                   help="the CPU of the one-CPU measurement (default 0)")
+
+
+def _mission(duration_s: float, cpu: int | None) -> dict[str, Any]:
+    from hil_bridge.vehicles import RunOptions
+    from hil_bridge.vehicles.robot.kind import RobotOptions, run_mission
+
+    scn = scenario.load("robot-move", [f"duration_s={duration_s}", 'outputs.bus_log="none"',
+                                       "outputs.plots=false"])
+    with tempfile.TemporaryDirectory(prefix="hil-bench-robot-") as tmp:
+        s = run_mission(scn, RunOptions(out=Path(tmp), quiet=True, cpu=cpu),
+                        RobotOptions(mission=MISSION, no_plots=True))
+    ps = s["plant"]
+    joints = [q for q in ps.get("ports", []) if q.get("kind") == "joint"]
+    per_port = (sum(float(q["app_out"]) for q in joints) / len(joints) / max(1, s["ticks"])
+                if joints else 0.0)
+    return {"real_time_factor": float(s["real_time_factor"]), "outcome": s["outcome"],
+            "sim_time_s": s["sim_time_s"], "app_frames_per_port_per_tick": per_port}
+
+
+def _probe(ticks: int, cpu: int | None, down: int) -> dict[str, Any]:
+    base = run_base("udp_multicast")
+    try:
+        argv = [str(executable("lockstep_probe")), "--nodes", str(PARTICIPANTS), "--down",
+                str(down), "--up", "2", "--ticks", str(ticks), "--base", base, "--batch", "1"]
+        if cpu is not None:
+            argv += ["--pin-cpu", str(cpu)]
+        r = subprocess.run(argv, capture_output=True, text=True, timeout=300)
+        if r.returncode != 0:
+            raise RunError(f"lockstep_probe failed ({r.returncode}): {r.stderr.strip()}")
+        return json.loads(r.stdout.strip().splitlines()[-1])
+    finally:
+        release_base(base)
+
+
+def _measure(args: argparse.Namespace) -> dict[str, Any]:
+    out: dict[str, Any] = {"mission": str(MISSION.relative_to(REPO)),
+                           "duration_s": args.duration_s, "repeat": args.repeat,
+                           "cpu": args.cpu, "transport": "udp_multicast (loopback, batched)",
+                           "participants": PARTICIPANTS}
+    for tag, cpu in (("", None), ("_one_cpu", args.cpu)):
+        rtf: list[float] = []
+        lim: list[float] = []
+        last: dict[str, Any] = {}
+        for _ in range(max(1, args.repeat)):  # interleaved: load changes hit both
+            last = _mission(args.duration_s, cpu)
+            rtf.append(last["real_time_factor"])
+            down = 2 + int(round(last["app_frames_per_port_per_tick"]))
+            lim.append(float(_probe(args.probe_ticks, cpu, down)["ticks_per_s"]) * 1e-3)
+        r, limit = statistics.median(rtf), statistics.median(lim)
+        out[f"real_time_factor{tag}"] = round(r, 3)
+        out[f"real_time_factor_runs{tag}"] = [round(x, 3) for x in rtf]
+        out[f"limit_real_time_factor{tag}"] = round(limit, 3)
+        out[f"limit_real_time_factor_runs{tag}"] = [round(x, 3) for x in lim]
+        out[f"fraction_of_limit{tag}"] = round(r / limit, 3) if limit > 0 else None
+        out[f"limit_shape{tag}"] = (f"lockstep_probe --nodes {PARTICIPANTS} --down {down} "
+                                    "--up 2 --batch 1")
+        out[f"outcome_last_run{tag}"] = last.get("outcome")
+    best = max(("", "_one_cpu"), key=lambda t: out[f"real_time_factor{t}"])
+    out["configuration"] = "one_cpu" if best else "unpinned"
+    out["real_time_factor"], out["limit_real_time_factor"], out["fraction_of_limit"] = (
+        out[f"real_time_factor{best}"], out[f"limit_real_time_factor{best}"],
+        out[f"fraction_of_limit{best}"])
+    out["target"] = {"fraction_of_limit": 0.5}
+    return out
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """Measure (inside a private netns: re-executes itself there when not in one)."""
+    if netns.in_private_netns():
+        return _measure(args)
+    argv = [sys.executable, "-m", "hil_bridge.vehicles.robot.bench", "--duration-s",
+            repr(args.duration_s), "--repeat", str(args.repeat), "--probe-ticks",
+            str(args.probe_ticks), "--cpu", str(args.cpu)]
+    r = netns.run_in_netns(argv, capture_output=True, text=True, timeout=1800)
+    if r.returncode != 0:
+        raise RunError(f"hil bench robot failed in the netns: {r.stderr.strip()}")
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def describe(r: dict[str, Any]) -> str:
+    """The mission's real-time factor beside the bare limit of the same shape."""
+    rows = [("real_time_factor (plant + 8 joint_ctrl + robot_ctrl + host)", "real_time_factor"),
+            (f"limit_real_time_factor ({r['limit_shape']})", "limit_real_time_factor"),
+            ("fraction_of_limit", "fraction_of_limit")]
+    lines = [f"service robot mission {r['mission']}, <= {r['duration_s']:g} s sim, median of "
+             f"{r['repeat']}, {r['transport']}",
+             f"{'':72s} {'unpinned':>9s} {'one CPU':>9s}"]
+    for label, key in rows:
+        lines.append(f"{label:72s} {r[key]:9.3g} {r[key + '_one_cpu']:9.3g}")
+    lines.append(f"{'faster configuration':72s} {r['configuration']:>9s}")
+    return "\n".join(lines)
+
+
+def main() -> int:
+    """``python -m hil_bridge.vehicles.robot.bench``: the measurement as one JSON line."""
+    p = argparse.ArgumentParser(prog="hil bench robot")
+    add_arguments(p)
+    print(json.dumps(_measure(p.parse_args())))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

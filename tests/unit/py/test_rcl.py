@@ -1,0 +1,145 @@
+"""RCL on the host (hil_bridge.vehicles.robot.rcl): the grammar, one error line
+FILE:LINE:COL, the load followed from slot to slot; the cell's slot formula."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from hil_bridge.errors import ConfigError
+from hil_bridge.vehicles.robot import cell as cell_mod
+from hil_bridge.vehicles.robot import rcl
+
+REPO = Path(__file__).resolve().parents[3]
+
+PARAMS = """\
+[platform]
+base_z = 0.6 m  # source: test
+x_min = -2 m  # source: test
+x_max = 2 m  # source: test
+y_min = -2 m  # source: test
+y_max = 2 m  # source: test
+[load]
+size = 0.1 m  # source: test
+start_container = c1 -  # source: test
+start_slot = 1 -  # source: test
+[container1]
+x = 1.0 m  # source: test
+y = 0.5 m  # source: test
+yaw = 0 deg  # source: test
+size_x = 0.6 m  # source: test
+size_y = 0.3 m  # source: test
+size_z = 0.2 m  # source: test
+wall = 0.01 m  # source: test
+floor_z = 0.4 m  # source: test
+slot_count = 3 -  # source: test
+slot_s = 0.15 m  # source: test
+slot_d = 0.1 m  # source: test
+park_x = 1.0 m  # source: test
+park_y = 0 m  # source: test
+[container2]
+x = -1.0 m  # source: test
+y = 0.5 m  # source: test
+yaw = 90 deg  # source: test
+size_x = 0.6 m  # source: test
+size_y = 0.3 m  # source: test
+size_z = 0.2 m  # source: test
+wall = 0.01 m  # source: test
+floor_z = 0.3 m  # source: test
+slot_count = 4 -  # source: test
+slot_s = 0.12 m  # source: test
+slot_d = 0.08 m  # source: test
+park_x = -1.0 m  # source: test
+park_y = 0 m  # source: test
+"""
+
+
+@pytest.fixture
+def cell(tmp_path: Path) -> cell_mod.Cell:
+    p = tmp_path / "cell.params"
+    p.write_text(PARAMS)
+    return cell_mod.load(p)
+
+
+def test_slot_formula(cell):
+    c2 = cell.container("c2")
+    assert c2 is not None and c2.slot_count == 4
+    x, y, z = c2.slot_centre(3)  # ref + Rz(90 deg) (0.08 + 2 * 0.12, 0, 0)
+    assert (x, y, z) == pytest.approx((-1.0, 0.5 + 0.32, 0.3))
+    assert cell.load_rest("c1", 2) == pytest.approx((1.25, 0.5, 0.45))
+    gx, gy, gz, gyaw = cell.grip_target("c2", 1)
+    assert (gx, gy, gz) == pytest.approx((-1.0, 0.58, 0.4)) and gyaw == pytest.approx(math.pi / 2)
+    assert len(cell.slots()) == 7
+
+
+def test_parse_resolves_ends_and_follows_the_load(cell):
+    m = rcl.parse_rcl("# a comment\nmove(c1, c2)  # first free of c2\n"
+                      "MOVE(c2.s1, c1.s3)\nMOVETO(0.5, -0.2, 0.9, 0, 180, 45)\nHOME()\n",
+                      cell, "m.rcl")
+    kinds = [c.kind for c in m.commands]
+    assert kinds == ["MOVE", "MOVE", "MOVETO", "HOME"]
+    assert m.commands[0].src_slot == ("c1", 1) and m.commands[0].dst_slot == ("c2", 1)
+    assert m.commands[1].dst_slot == ("c1", 3) and m.final_slot == ("c1", 3)
+    assert m.commands[2].pose == (0.5, -0.2, 0.9, 0.0, 180.0, 45.0)
+    assert m.commands[0].line == 2 and m.commands[0].offset == len("# a comment\n")
+    # a container as the target: its first free slot (the source's own slot is not free)
+    m = rcl.parse_rcl("MOVE(c1.s1, c1)\n", cell)
+    assert m.final_slot == ("c1", 2)
+
+
+@pytest.mark.parametrize("text, where, words", [
+    ("MOVE(c1.s1, c3.s1)\n", "m.rcl:1:13:", "unknown container 'c3'"),
+    ("MOVE(c1.s1, c2.s5)\n", "m.rcl:1:13:", "unknown slot 'c2.s5'"),
+    ("\n  MOVE(c1.s2, c2.s1)\n", "m.rcl:2:8:", "slot c1.s2 is empty"),
+    ("MOVE(c2, c1.s2)\n", "m.rcl:1:6:", "container c2 holds no load"),
+    ("MOVE(c1.s1, c1.s1)\n", "m.rcl:1:13:", "same slot"),
+    ("MOVE(c1.s1)\n", "m.rcl:1:5:", "MOVE takes 2 ends"),
+    ("MOVETO(1, 2, x, 0, 0, 0)\n", "m.rcl:1:14:", "'x' is not a plain decimal"),
+    ("MOVETO(1, 2, 3)\n", "m.rcl:1:7:", "MOVETO takes 6 numbers"),
+    ("HOME(1)\n", "m.rcl:1:6:", "HOME takes no argument"),
+    ("FLY(1)\n", "m.rcl:1:1:", "unknown command 'FLY'"),
+    ("HOME() HOME()\n", "m.rcl:1:8:", "one command per line"),
+    ("MOVE(c1.s1, c2.s1\n", "m.rcl:1:18:", "missing ')'"),
+    ("HOME\n", "m.rcl:1:5:", "want '('"),
+    ("# nothing\n\n", "m.rcl:1:1:", "no RCL command"),
+    ("HOME()\n" * 600, "m.rcl:1:1:", "more than one mission may have"),
+])
+def test_bad_input_is_one_error_naming_line_and_column(cell, text, where, words):
+    with pytest.raises(ConfigError) as ei:
+        rcl.parse_rcl(text, cell, "m.rcl")
+    msg = str(ei.value)
+    assert msg.startswith(where) and words in msg and "\n" not in msg
+
+
+def test_line_col_of_a_byte_offset():
+    text = "HOME()\n  MOVE(c1.s1, c2.s1)\n"
+    assert rcl.line_col(text, 0) == (1, 1)
+    assert rcl.line_col(text, 9) == (2, 3)
+
+
+def test_examples_parse_against_the_cell_of_the_repository():
+    if not cell_mod.PARAMS.is_file():
+        pytest.skip("no plant/params/service_robot.params yet")
+    cell = cell_mod.load()
+    for name in ("slot_to_slot", "chain", "cartesian", "unreachable", "near_singular"):
+        m = rcl.load_mission(REPO / "examples" / "robot" / f"{name}.rcl", cell)
+        assert m.commands
+
+
+def test_hil_run_bad_rcl_is_one_line_exit_2(tmp_path):
+    """Before anything runs: no process started, one line on stderr, exit 2."""
+    if not cell_mod.PARAMS.is_file():
+        pytest.skip("no plant/params/service_robot.params yet")
+    bad = tmp_path / "bad.rcl"
+    bad.write_text("MOVE(c1.s1, c2.s1)\nMOVE(c2.s1, c9)\n")
+    r = subprocess.run([sys.executable, "-m", "hil_bridge.cli", "run", "robot-move",
+                        "--mission", str(bad), "--out", str(tmp_path / "out")],
+                       capture_output=True, text=True, cwd=REPO, timeout=60)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and f"{bad}:2:13: MOVE: unknown container 'c9'" in lines[0]
+    assert not (tmp_path / "out" / "logs").exists()
