@@ -53,18 +53,18 @@ def _container(ax: Any, c: Container, **kw: Any) -> None:
         return (c.x + cy * u - sy * v, c.y + sy * u + cy * v, z)
 
     z0, z1 = c.floor_z, c.floor_z + c.size_z
-    hx, hy = c.size_x / 2, c.size_y / 2
-    # the container's frame: the reference point at one end of its slot row along
-    # its x; the box spans the slots (front = the +y side, the robot's)
-    u0, u1 = 0.0, c.size_x
-    edges = [((u0, -hy, z0), (u1, -hy, z0)), ((u1, -hy, z0), (u1, hy, z0)),
-             ((u1, hy, z0), (u0, hy, z0)), ((u0, hy, z0), (u0, -hy, z0)),
-             ((u0, -hy, z1), (u1, -hy, z1)), ((u0, -hy, z0), (u0, -hy, z1)),
-             ((u1, -hy, z0), (u1, -hy, z1)), ((u0, -hy, z1), (u0, hy, z1)),
-             ((u1, -hy, z1), (u1, hy, z1)), ((u0, hy, z0), (u0, hy, z1)),
-             ((u1, hy, z0), (u1, hy, z1))]
-    del hx
-    for a, b in edges:
+    hy = c.size_y / 2
+    # along the container's x the box spans the slots (size_x from slot_d - slot_s/2);
+    # the front wall (the near end, the robot's side) and the top are missing
+    u0 = c.slot_d - c.slot_s / 2
+    u1 = u0 + c.size_x
+    floor = [((u0, -hy, z0), (u1, -hy, z0)), ((u1, -hy, z0), (u1, hy, z0)),
+             ((u1, hy, z0), (u0, hy, z0)), ((u0, hy, z0), (u0, -hy, z0))]
+    walls = [((u1, -hy, z0), (u1, -hy, z1)), ((u1, hy, z0), (u1, hy, z1)),
+             ((u1, -hy, z1), (u1, hy, z1)),  # back wall
+             ((u0, -hy, z0), (u0, -hy, z1)), ((u0, -hy, z1), (u1, -hy, z1)),
+             ((u0, hy, z0), (u0, hy, z1)), ((u0, hy, z1), (u1, hy, z1))]  # side walls
+    for a, b in floor + walls:
         pa, pb = w(*a), w(*b)
         ax.plot([pa[0], pb[0]], [pa[1], pb[1]], [pa[2], pb[2]], **kw)
 

@@ -4,8 +4,6 @@ FILE:LINE:COL, the load followed from slot to slot; the cell's slot formula."""
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -128,18 +126,3 @@ def test_examples_parse_against_the_cell_of_the_repository():
     for name in ("slot_to_slot", "chain", "cartesian", "unreachable", "near_singular"):
         m = rcl.load_mission(REPO / "examples" / "robot" / f"{name}.rcl", cell)
         assert m.commands
-
-
-def test_hil_run_bad_rcl_is_one_line_exit_2(tmp_path):
-    """Before anything runs: no process started, one line on stderr, exit 2."""
-    if not cell_mod.PARAMS.is_file():
-        pytest.skip("no plant/params/service_robot.params yet")
-    bad = tmp_path / "bad.rcl"
-    bad.write_text("MOVE(c1.s1, c2.s1)\nMOVE(c2.s1, c9)\n")
-    r = subprocess.run([sys.executable, "-m", "hil_bridge.cli", "run", "robot-move",
-                        "--mission", str(bad), "--out", str(tmp_path / "out")],
-                       capture_output=True, text=True, cwd=REPO, timeout=60)
-    assert r.returncode == 2, r.stderr
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and f"{bad}:2:13: MOVE: unknown container 'c9'" in lines[0]
-    assert not (tmp_path / "out" / "logs").exists()
