@@ -10,10 +10,11 @@ from hil_bridge.vehicles.youbot.driver import HOST_HEARTBEAT_ID, PD_IN_BASE
 
 
 def joint_argv(n: Node, run_dir: Path) -> list[str]:
-    """``--joint`` (default: the node id), ``--nvm`` (default: ``RUN/NAME.nvm``, a
-    fresh image per run), then the other options as ``--key value``."""
+    """``--joint`` (default: the node id; none when the node names a joint
+    ``profile``, e.g. the service robot's ``puma.j1``), ``--nvm`` (default:
+    ``RUN/NAME.nvm``, a fresh image per run), then the other options as ``--key value``."""
     opts = dict(n.options)
-    argv = ["--joint", str(opts.pop("joint", n.node_id))]
+    argv = [] if "profile" in opts else ["--joint", str(opts.pop("joint", n.node_id))]
     nvm = opts.pop("nvm", None)
     argv += ["--nvm", str(run_dir / f"{n.name}.nvm") if nvm is None else str(nvm)]
     for k, v in opts.items():
