@@ -1,12 +1,14 @@
 """The service robot's fault checks (``hil inject``, ``hil campaign``; docs/faults.md).
 
-``robot_error``: the first ``RC_EVENT`` error (or a ``RC_STATUS`` in state
+``robot_reject``: the first ``RC_EVENT`` rejected at or after the onset (a
+spoofed text refused); ``robot_error``: the first ``RC_EVENT`` error (or a ``RC_STATUS`` in state
 ``error``) at or after the onset, named by its code (``check:dropped``,
 ``check:joint_fault``, ...); ``robot_stopped``: after detection the arm and
 the platform stand still (no joint moves more than :data:`STILL_RAD` /
 :data:`STILL_M` over the rest of the run); ``mission``: the outcome is
-``success``; limits: the load dropped outside a slot, a collision. The last
+``success``; limits: a collision. The last
 ones read the mission's analysis (:meth:`RobotKind.fault_evidence`).
+A campaign row names the code: ``detect = "robot_error:dropped"``.
 """
 
 from __future__ import annotations
@@ -42,6 +44,17 @@ def detect_robot_error(frames: list[Frame], onset_us: int, code: str = "") -> in
     return None
 
 
+def detect_robot_reject(frames: list[Frame], onset_us: int, code: str = "") -> int | None:
+    """First ``RC_EVENT`` rejected (with ``code`` when given) at/after onset: the
+    firmware refused a text (a spoofed mission while one runs: ``busy``)."""
+    for f in frames:
+        if f.id == EVENT_ID and f.t_us >= onset_us and f.data:
+            e = decode_event(f.data)
+            if e["event"] == "rejected" and (not code or e["code"] == code):
+                return f.t_us
+    return None
+
+
 def _stopped(ev: Evidence) -> tuple[bool | None, float | None]:
     if ev.t_det_us is None:
         return None, None
@@ -66,14 +79,12 @@ def _stopped(ev: Evidence) -> tuple[bool | None, float | None]:
 
 
 def limits(rec: dict[str, Any]) -> list[str]:
-    """The load dropped outside a slot, a collision (from the mission's analysis)."""
+    """A collision (from the mission's analysis); a dropped load is the outcome
+    ``dropped``, which the detector ``robot_error:dropped`` is asked to see."""
     r = rec.get("robot") or {}
-    out = []
     if r.get("outcome") == "collision":
-        out.append(f"collision: {r.get('outcome_reason')}")
-    if r.get("outcome") == "dropped" and (r.get("load_nearest_slot_mm") or 0) > 15.0:
-        out.append(f"load dropped outside a slot: {r.get('outcome_reason')}")
-    return out
+        return [f"collision: {r.get('outcome_reason')}"]
+    return []
 
 
 DETECTORS: dict[str, Check] = {
@@ -81,6 +92,10 @@ DETECTORS: dict[str, Check] = {
                          "an RC_EVENT error (check:CODE: with that code) or RC_STATUS error",
                          args=tuple(n for n in CODES.values() if n != "none"),
                          needs_target=False),
+    "robot_reject": Check(lambda ev: detect_robot_reject(ev.frames, ev.onset_us, ev.arg),
+                          "an RC_EVENT rejected (check:CODE: with that code)",
+                          args=tuple(n for n in CODES.values() if n != "none"),
+                          needs_target=False),
 }
 SAFE_STATES: dict[str, Check] = {
     "robot_stopped": Check(_stopped, "arm and platform stand still after detection",
