@@ -223,6 +223,19 @@ class _Operator:
         self.bus.shutdown()
 
 
+def _rc_node(n: Any, scn: Scenario, opts: RobotOptions) -> Any:
+    """robot_ctrl's node with the run's cell (``--params``: the plant's parameter file
+    unless the node names one) and ``--step manual``."""
+    if n.program != ROBOT_CTRL.name:
+        return n
+    o = dict(n.options)
+    if "params" not in o and scn.plant_params is not None:
+        o["params"] = str(scn.plant_params)
+    if opts.step == "manual":
+        o["step"] = "manual"
+    return dataclasses.replace(n, options=o)
+
+
 def run_mission(scn: Scenario, run: Any, opts: RobotOptions) -> dict[str, Any]:
     """One mission into ``run.out``: run, analyse, draw, write ``summary.json``."""
     out_dir = run.out
@@ -243,10 +256,7 @@ def run_mission(scn: Scenario, run: Any, opts: RobotOptions) -> dict[str, Any]:
                                   else LIMIT_MARGIN_S)
     if manual_stdin:
         scn = dataclasses.replace(scn, duration_s=scn.duration_s + MANUAL_EXTRA_S)
-    if opts.step == "manual":
-        scn = dataclasses.replace(scn, nodes=[
-            dataclasses.replace(n, options={**n.options, "step": "manual"})
-            if n.program == ROBOT_CTRL.name else n for n in scn.nodes])
+    scn = dataclasses.replace(scn, nodes=[_rc_node(n, scn, opts) for n in scn.nodes])
     hopts = {**scn.host_options, "text": m.text, "step": opts.step, "operator": opts.operator}
     own_base = run.base is None
     base = run_base(scn.transport) if run.base is None else run.base
