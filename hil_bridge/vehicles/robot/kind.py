@@ -119,7 +119,8 @@ class RobotKind(Kind):
         try:
             cell = _cell(scn)
             rec["robot"] = rm.analyse(rm.read_trajectory(traj), _load(scn, RobotOptions()),
-                                      cell, summ.get("host", {}))
+                                      cell, summ.get("host", {}),
+                                      events=rm.bus_events(Path(rec["run_dir"]) / "bus.log"))
         except (HilError, ValueError, KeyError) as exc:
             rec["robot"] = {"error": str(exc)}
 
@@ -287,14 +288,16 @@ def run_mission(scn: Scenario, run: Any, opts: RobotOptions) -> dict[str, Any]:
     s["limit_from"] = limit_from
     host = s.get("host", {})
     tr = rm.read_trajectory(out_dir / "trajectory.csv")
-    s.update(rm.analyse(tr, m, cell, host, ended_by(s.get("plant", {}).get("end"), host)))
+    s.update(rm.analyse(tr, m, cell, host, ended_by(s.get("plant", {}).get("end"), host),
+                        rm.bus_events(out_dir / "bus.log")))
     if scn.plots and not opts.no_plots:
         from hil_bridge.vehicles.robot import plots  # matplotlib: only when figures are drawn
 
         title = f"{scn.name}: {path.name} ({s['outcome']})"
         s["outputs"]["robot3d"] = str(plots.plot_robot3d(tr, cell, m, out_dir / "robot3d.png",
                                                          title, scn.plant_params))
-        s["outputs"]["timeline"] = str(plots.plot_timeline(tr, s["steps"], host.get("events", []),
+        evs = rm.bus_events(out_dir / "bus.log") or host.get("events", [])
+        s["outputs"]["timeline"] = str(plots.plot_timeline(tr, s["steps"], evs,
                                                            out_dir / "timeline.png", title))
     write_summary(out_dir, s)
     return s

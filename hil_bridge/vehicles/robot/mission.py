@@ -186,6 +186,21 @@ def read_trajectory(path: Path) -> dict[str, np.ndarray]:
     return recorder.read_trajectory(path, min_rows=2)
 
 
+def bus_events(bus_log: Path) -> list[dict[str, Any]] | None:
+    """Every ``RC_EVENT`` of a run's bus log with its exact sim time (``t_s``: the end
+    of its transmission), or None without a log. The host script sees them when it
+    wakes (every 0.1 s); the analysis prefers these."""
+    if not bus_log.is_file():
+        return None
+    out = []
+    for f in recorder.read_frames(bus_log):
+        if f.id == EVENT_ID and not f.extended and f.data:
+            e = decode_event(f.data)
+            e["t_s"] = round(f.t_us * 1e-6, 4)
+            out.append(e)
+    return out
+
+
 def steps(events: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Every step the firmware ran: ``move``, ``step``, ``what``, ``start_s``,
     ``done_s`` (None: not finished), ``duration_s``; from ``step_start`` /
@@ -226,9 +241,11 @@ def nearest_slot(cell: Cell, p: np.ndarray) -> tuple[str, int, float]:
 
 
 def analyse(tr: dict[str, np.ndarray], mission: Mission, cell: Cell, host: dict[str, Any],
-            ended: str | None = None) -> dict[str, Any]:
-    """The run's figures and outcome (:data:`OUTCOMES`)."""
-    events = list(host.get("events", []))
+            ended: str | None = None, events: list[dict[str, Any]] | None = None
+            ) -> dict[str, Any]:
+    """The run's figures and outcome (:data:`OUTCOMES`); ``events`` the firmware's
+    (:func:`bus_events`; None: the host's, as it saw them)."""
+    events = list(host.get("events", [])) if events is None else events
     load = np.stack([tr["load_x"], tr["load_y"], tr["load_z"]], axis=1)
     tilt = tilt_deg(tr["load_qw"], tr["load_qx"], tr["load_qy"], tr["load_qz"])
     target = mission.final_slot
@@ -250,7 +267,7 @@ def analyse(tr: dict[str, np.ndarray], mission: Mission, cell: Cell, host: dict[
     res["max_joint_travel"] = round(moved, 5)
     grab = tr.get("grab", np.zeros(len(load)))
     first = np.flatnonzero(grab > 0.5)
-    before = load[: first[0] + 1] if first.size else load
+    before = load[: max(1, int(first[0]))] if first.size else load
     res["load_push_before_grab_mm"] = round(
         float(np.linalg.norm(before - load[0], axis=1).max()) * 1e3, 2)
     res["grabbed"] = bool(first.size)
