@@ -17,7 +17,8 @@ from hil_bridge.faults import CLASSES, FaultScript, load
 REPO = Path(__file__).resolve().parents[2]
 EXAMPLES = sorted((REPO / "examples" / "faults").glob("*.toml"))
 # youbot-ptp's ports, and heli-mission's flight controller
-PORTS = {f"joint{i}": i for i in range(1, 6)} | {"host": 6, "fc": 1}
+PORTS = ({f"joint{i}": i for i in range(1, 6)} | {"host": 6, "fc": 1}
+         | {f"j{i}": i for i in range(1, 9)} | {"rc": 9})  # youBot, heli, robot nodes
 
 
 def write(tmp_path: Path, text: str) -> Path:
