@@ -34,6 +34,7 @@ from hil_bridge.vehicles import Check, Evidence, Kind
 from hil_bridge.vehicles.robot import cell as cell_mod
 from hil_bridge.vehicles.robot import faults, rcl
 from hil_bridge.vehicles.robot import mission as rm
+from hil_bridge.vehicles.robot import path as cpath
 from hil_bridge.vehicles.robot.nodes import ROBOT_CTRL
 
 #: the host script of a mission run
@@ -51,6 +52,7 @@ class RobotOptions:
     """Options of ``hil run robot-move`` (see :func:`add_arguments`)."""
 
     mission: Path | None = None
+    path: Path | None = None
     step: str = "auto"
     operator: str = "stdin"
     unchecked: bool = False
@@ -149,6 +151,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     """Options of this kind."""
     p.add_argument("--mission", type=Path,
                    help="RCL file (default: the scenario's options.mission)")
+    p.add_argument("--path", type=Path,
+                   help="a Cartesian path file (t_s,x,y,z,roll,pitch,yaw) instead of --mission: "
+                        "one MOVETO per pose; writes joint_path.csv (docs/robot.md)")
     p.add_argument("--step", choices=("auto", "manual"), default="auto",
                    help="manual: each Table 1 step starts only on an operator command "
                         "(RC_OPERATOR next-step)")
@@ -170,12 +175,12 @@ def mission_limit_s(m: rcl.Mission) -> float:
         + LIMIT_MARGIN_S
 
 
-def _resolve(m: str) -> Path:
+def _resolve(m: str, flag: str = "--mission") -> Path:
     path = Path(m)
     if not path.is_absolute() and not path.is_file():
         path = REPO / path
     if not path.is_file():
-        raise ConfigError(f"--mission {m}: no such file")
+        raise ConfigError(f"{flag} {m}: no such file")
     return path
 
 
@@ -240,15 +245,22 @@ def _rc_node(n: Any, scn: Scenario, opts: RobotOptions) -> Any:
 def run_mission(scn: Scenario, run: Any, opts: RobotOptions) -> dict[str, Any]:
     """One mission into ``run.out``: run, analyse, draw, write ``summary.json``."""
     out_dir = run.out
-    path = _mission_path(scn, opts)
     cell = _cell(scn)
-    if opts.unchecked:
+    poses = None
+    if opts.path is not None:
+        if opts.mission is not None:
+            raise ConfigError("give --mission or --path, not both")
+        path = _resolve(str(opts.path), "--path")
+        m, poses = cpath.to_mission(path, cell)
+    else:
+        path = _mission_path(scn, opts)
+    if poses is None and opts.unchecked:
         text = path.read_text()
         try:
             m = rcl.parse_rcl(text, cell, str(path))
         except ConfigError:
             m = rcl.Mission(str(path), text, ())
-    else:
+    elif poses is None:
         m = rcl.load_mission(path, cell)
     manual_stdin = opts.step == "manual" and opts.operator == "stdin"
     limit_from = "scenario" if "duration_s" in scn.raw else "mission"
@@ -288,15 +300,21 @@ def run_mission(scn: Scenario, run: Any, opts: RobotOptions) -> dict[str, Any]:
     s["limit_from"] = limit_from
     host = s.get("host", {})
     tr = rm.read_trajectory(out_dir / "trajectory.csv")
+    events = rm.bus_events(out_dir / "bus.log")
     s.update(rm.analyse(tr, m, cell, host, ended_by(s.get("plant", {}).get("end"), host),
-                        rm.bus_events(out_dir / "bus.log")))
+                        events))
+    if poses is not None:
+        rows = cpath.joint_trajectory(tr, events or host.get("events", []), poses)
+        s["outputs"]["joint_path"] = str(cpath.write_joint_trajectory(
+            rows, out_dir / "joint_path.csv"))
+        s["path_poses"], s["path_poses_reached"] = len(poses), len(rows)
     if scn.plots and not opts.no_plots:
         from hil_bridge.vehicles.robot import plots  # matplotlib: only when figures are drawn
 
         title = f"{scn.name}: {path.name} ({s['outcome']})"
         s["outputs"]["robot3d"] = str(plots.plot_robot3d(tr, cell, m, out_dir / "robot3d.png",
                                                          title, scn.plant_params))
-        evs = rm.bus_events(out_dir / "bus.log") or host.get("events", [])
+        evs = events or host.get("events", [])
         s["outputs"]["timeline"] = str(plots.plot_timeline(tr, s["steps"], evs,
                                                            out_dir / "timeline.png", title))
     write_summary(out_dir, s)

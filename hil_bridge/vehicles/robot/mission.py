@@ -26,7 +26,7 @@ import numpy as np
 
 from hil_bridge import isotp, proto, recorder
 from hil_bridge.vehicles.robot.cell import Cell
-from hil_bridge.vehicles.robot.rcl import Mission
+from hil_bridge.vehicles.robot.rcl import Mission, line_col
 
 # ids, layouts and value tables from the DBC (hil_bridge.proto)
 _EVENT_L = proto.layout("RC_EVENT")
@@ -278,6 +278,10 @@ def analyse(tr: dict[str, np.ndarray], mission: Mission, cell: Cell, host: dict[
                               "move": rej[0]["move"], "step": rej[0]["step"],
                               "detail": rej[0]["detail"], "t_s": rej[0]["t_s"]}
                              if rej else None)
+    if rej and rej[0]["event"] == "rejected" and rej[0]["code"] != "busy":
+        # where in the text: the firmware's byte offset as the file's line and column
+        line, col = line_col(mission.text, int(rej[0]["detail"]))
+        res["firmware_error"]["at"] = f"{mission.path}:{line}:{col}"
     if ended is not None:
         res["ended_by"] = ended
     res["outcome"], res["outcome_reason"] = classify(res, mission)
@@ -290,12 +294,18 @@ def classify(res: dict[str, Any], mission: Mission) -> tuple[str, str]:
     if err is not None:
         out = CODE_OUTCOME.get(err["code"])
         cmd = mission.commands[err["move"]] if err["move"] < len(mission.commands) else None
-        where = (f" at {cmd.text!r} (line {cmd.line})" if cmd is not None else "")
-        how = "rejected" if err["event"] == "rejected" else f"error in step {err['step']}"
-        if out is not None:
-            return out, f"the firmware {how}: {err['code']}{where}"
+        what = f"command {err['move'] + 1}" + (f" {cmd.text!r} (line {cmd.line})"
+                                                if cmd is not None else "")
         if err["event"] == "rejected":
-            return "unreachable", f"the firmware rejected the mission: {err['code']}{where}"
+            why = "the firmware rejected the text" + (f" at {err['at']}" if "at" in err else "")
+        elif not res["steps"]:
+            why = f"the firmware refused {what} before anything moved"
+        else:
+            why = f"the firmware stopped in step {err['step']} of {what}"
+        if out is not None:
+            return out, f"{why}: {err['code']}"
+        if err["event"] == "rejected":
+            return "unreachable", f"{why}: {err['code']}"
     if res["load_push_before_grab_mm"] > COLLISION_PUSH_MM:
         return ("collision", f"the load moved {res['load_push_before_grab_mm']:.0f} mm "
                              "before it was grabbed")

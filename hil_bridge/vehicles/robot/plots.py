@@ -184,6 +184,7 @@ def plot_timeline(tr: dict[str, np.ndarray], steps: list[dict[str, Any]],
         ax2.plot(t, tr["gap_mm"], color="tab:orange", lw=0.8, label="gap")
         ax2.set_ylabel("gap [mm]")
     axs[1].set_ylabel("grab")
+    axs[1].set_ylim(-0.1, 1.1)
     axs[2].plot(t, tr["px"], label="platform x")
     axs[2].plot(t, tr["py"], label="platform y")
     axs[2].set_ylabel("[m]")

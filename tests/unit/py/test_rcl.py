@@ -126,3 +126,39 @@ def test_examples_parse_against_the_cell_of_the_repository():
     for name in ("slot_to_slot", "chain", "cartesian", "unreachable", "near_singular"):
         m = rcl.load_mission(REPO / "examples" / "robot" / f"{name}.rcl", cell)
         assert m.commands
+
+
+def test_cartesian_path_becomes_movetos_and_bad_rows_name_the_row(cell, tmp_path):
+    from hil_bridge.vehicles.robot import path as cpath
+
+    p = tmp_path / "p.path"
+    p.write_text("# a path\nt_s,x,y,z,roll,pitch,yaw\n0,0.5,0,0.9,180,0,0\n"
+                 "1.5,0.6,0.1,0.9,180,0,30\n")
+    m, poses = cpath.to_mission(p, cell)
+    assert [c.kind for c in m.commands] == ["MOVETO", "MOVETO"]
+    assert m.commands[1].pose == (0.6, 0.1, 0.9, 180.0, 0.0, 30.0) and poses[1][0] == 1.5
+    for body, where, words in (
+            ("t,x\n", "p.path:1:1:", "want the header"),
+            ("t_s,x,y,z,roll,pitch,yaw\n0,1,2,3,4,5\n", "p.path:2:1:", "want 7 values"),
+            ("t_s,x,y,z,roll,pitch,yaw\n0,1,2,z,4,5,6\n", "p.path:2:7:", "z 'z' is not"),
+            ("t_s,x,y,z,roll,pitch,yaw\n1,1,2,3,4,5,6\n1,1,2,3,4,5,6\n", "p.path:3:1:",
+             "not after"),
+    ):
+        p.write_text(body)
+        with pytest.raises(ConfigError) as ei:
+            cpath.to_mission(p, cell)
+        assert str(ei.value).startswith(str(tmp_path / where)) and words in str(ei.value)
+
+
+def test_joint_trajectory_of_a_path():
+    import numpy as np
+
+    from hil_bridge.vehicles.robot import path as cpath
+
+    t = np.linspace(0, 2, 201)
+    tr = {"t_s": t, **{f"q{j}": t * j for j in range(1, 7)}, "px": t * 0, "py": t * 0}
+    evs = [{"event": "step_done", "move": 0, "t_s": 0.5}, {"event": "step_done", "move": 1,
+                                                             "t_s": 1.5}]
+    rows = cpath.joint_trajectory(tr, evs, [(0, 1, 2, 3, 4, 5, 6), (1, 1, 2, 3, 4, 5, 6)])
+    assert [r[0] for r in rows] == [1, 2] and rows[1][2] == 1.5
+    assert rows[1][9] == pytest.approx(1.5) and rows[1][14] == pytest.approx(9.0)

@@ -1,0 +1,113 @@
+"""Cartesian paths: the grip's pose as a function of time, a file of poses,
+turned into a joint trajectory by the firmware's inverse geometry and saved
+(``docs/robot.md``, "Cartesian paths").
+
+A path file is CSV with the header ``t_s,x,y,z,roll,pitch,yaw`` (s; m; deg, the
+ZYX angles of ``MOVETO``), one pose per row, ``t_s`` increasing. ``hil run
+robot-move --path FILE`` sends it as a mission of one ``MOVETO`` per pose: the
+firmware solves every pose before anything moves (a pose out of reach or at a
+singularity refuses the whole path) and drives the joints from pose to pose,
+each to its criterion. The run writes ``joint_path.csv``: per pose the sim time
+the firmware reached it (its ``step_done``), the pose, and the joint angles
+``q1..q6`` and platform axes ``px, py`` the plant had then: the joint
+trajectory of the path.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hil_bridge.errors import ConfigError
+from hil_bridge.vehicles.robot import rcl
+from hil_bridge.vehicles.robot.cell import Cell
+
+COLUMNS = ("t_s", "x", "y", "z", "roll", "pitch", "yaw")
+JOINT_COLUMNS = ("pose", "t_path_s", "t_s", "x", "y", "z", "roll", "pitch", "yaw",
+                 "q1", "q2", "q3", "q4", "q5", "q6", "px", "py")
+
+
+def load_path(path: Path) -> list[tuple[float, ...]]:
+    """The poses of a path file (rows of :data:`COLUMNS`).
+
+    :raises ConfigError: ``FILE:LINE:COL: reason`` for the first bad row.
+    """
+    try:
+        lines = path.read_text().splitlines()
+    except OSError as exc:
+        raise ConfigError(f"path {path}: cannot read: {exc.strerror}") from None
+    rows: list[tuple[float, ...]] = []
+    head_seen = False
+    for n, raw in enumerate(lines, 1):
+        s = raw.split("#", 1)[0].strip()
+        if not s:
+            continue
+        cells = [c.strip() for c in s.split(",")]
+        if not head_seen:
+            if tuple(cells) != COLUMNS:
+                raise ConfigError(f"{path}:{n}:1: want the header {','.join(COLUMNS)}")
+            head_seen = True
+            continue
+        if len(cells) != len(COLUMNS):
+            raise ConfigError(f"{path}:{n}:1: want {len(COLUMNS)} values "
+                              f"({','.join(COLUMNS)}), got {len(cells)}")
+        vals = []
+        col = 1
+        for c, name in zip(cells, COLUMNS, strict=True):
+            if not rcl._NUM_RE.match(c):
+                raise ConfigError(f"{path}:{n}:{col}: {name} {c!r} is not a plain decimal")
+            vals.append(float(c))
+            col += len(c) + 1
+        if rows and vals[0] <= rows[-1][0]:
+            raise ConfigError(f"{path}:{n}:1: t_s {vals[0]:g} not after the previous "
+                              f"row's {rows[-1][0]:g}")
+        rows.append(tuple(vals))
+    if not rows:
+        raise ConfigError(f"{path}:1:1: no pose")
+    return rows
+
+
+def _g(v: float) -> str:
+    s = f"{v:.5f}".rstrip("0").rstrip(".")
+    return s if s not in ("", "-0") else "0"
+
+
+def to_mission(path: Path, cell: Cell) -> tuple[rcl.Mission, list[tuple[float, ...]]]:
+    """The path as a mission of MOVETOs (checked as RCL: the firmware's limits, e.g.
+    its number of commands, name the path file's row) and its poses."""
+    poses = load_path(path)
+    text = "".join(f"MOVETO({', '.join(_g(v) for v in p[1:])})  # {path.name} row {i + 1}\n"
+                   for i, p in enumerate(poses))
+    try:
+        m = rcl.parse_rcl(text, cell, str(path))
+    except ConfigError as exc:
+        raise ConfigError(f"{exc} (pose rows of {path.name}, as MOVETO commands)") from None
+    return m, poses
+
+
+def joint_trajectory(tr: dict[str, np.ndarray], events: list[dict[str, Any]],
+                     poses: list[tuple[float, ...]]) -> list[list[float]]:
+    """Per pose reached (its MOVETO's ``step_done``): :data:`JOINT_COLUMNS`."""
+    done = {int(e["move"]): float(e["t_s"]) for e in events if e["event"] == "step_done"}
+    t = tr["t_s"]
+    out = []
+    for i, p in enumerate(poses):
+        if i not in done:
+            continue
+        k = min(int(np.searchsorted(t, done[i])), len(t) - 1)
+        out.append([i + 1, p[0], round(done[i], 4), *p[1:],
+                    *(round(float(tr[f"q{j}"][k]), 6) for j in range(1, 7)),
+                    round(float(tr["px"][k]), 6), round(float(tr["py"][k]), 6)])
+    return out
+
+
+def write_joint_trajectory(rows: list[list[float]], out: Path) -> Path:
+    """``joint_path.csv``."""
+    with open(out, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(JOINT_COLUMNS)
+        w.writerows(rows)
+    return out
