@@ -11,8 +11,10 @@ of the same shape, measured in the same call (``hil bench robot --json``).
   the run's hub delivered per joint port per tick, rounded), no work;
 * ``fraction_of_limit`` = real_time_factor / limit_real_time_factor;
 
-each unpinned and with every process on ``--cpu``, median of ``--repeat``
-interleaved runs; the faster configuration is reported on top. Transport:
+each unpinned (keys ``*_unpinned``) and with every process on ``--cpu``
+(``*_one_cpu``), median of ``--repeat`` interleaved runs; the top-level
+``real_time_factor``, ``limit_real_time_factor``, ``fraction_of_limit`` are the
+faster configuration's (``configuration``). Transport:
 udp_multicast on loopback (batched ports), inside a private network namespace
 (re-executes itself there).
 """
@@ -87,7 +89,7 @@ def _measure(args: argparse.Namespace) -> dict[str, Any]:
                            "duration_s": args.duration_s, "repeat": args.repeat,
                            "cpu": args.cpu, "transport": "udp_multicast (loopback, batched)",
                            "participants": PARTICIPANTS}
-    for tag, cpu in (("", None), ("_one_cpu", args.cpu)):
+    for tag, cpu in (("_unpinned", None), ("_one_cpu", args.cpu)):
         rtf: list[float] = []
         lim: list[float] = []
         last: dict[str, Any] = {}
@@ -105,11 +107,12 @@ def _measure(args: argparse.Namespace) -> dict[str, Any]:
         out[f"limit_shape{tag}"] = (f"lockstep_probe --nodes {PARTICIPANTS} --down {down} "
                                     "--up 2 --batch 1")
         out[f"outcome_last_run{tag}"] = last.get("outcome")
-    best = max(("", "_one_cpu"), key=lambda t: out[f"real_time_factor{t}"])
-    out["configuration"] = "one_cpu" if best else "unpinned"
+    best = max(("_unpinned", "_one_cpu"), key=lambda t: out[f"real_time_factor{t}"])
+    out["configuration"] = best[1:]
     out["real_time_factor"], out["limit_real_time_factor"], out["fraction_of_limit"] = (
         out[f"real_time_factor{best}"], out[f"limit_real_time_factor{best}"],
         out[f"fraction_of_limit{best}"])
+    out["limit_shape"] = out[f"limit_shape{best}"]
     out["target"] = {"fraction_of_limit": 0.5}
     return out
 
@@ -136,8 +139,9 @@ def describe(r: dict[str, Any]) -> str:
              f"{r['repeat']}, {r['transport']}",
              f"{'':72s} {'unpinned':>9s} {'one CPU':>9s}"]
     for label, key in rows:
-        lines.append(f"{label:72s} {r[key]:9.3g} {r[key + '_one_cpu']:9.3g}")
-    lines.append(f"{'faster configuration':72s} {r['configuration']:>9s}")
+        lines.append(f"{label:72s} {r[key + '_unpinned']:9.3g} {r[key + '_one_cpu']:9.3g}")
+    lines.append(f"{'faster configuration':72s} {r['configuration']:>9s} "
+                 f"{r['real_time_factor']:9.3g}")
     return "\n".join(lines)
 
 
