@@ -26,12 +26,43 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hil_bridge.errors import ConfigError
+from hil_bridge.paths import REPO
 from hil_bridge.vehicles.robot.cell import Cell
 
+#: The firmware's RCL limits are defined once, in its parser's header; the host
+#: reads them from there rather than repeating them.
+FIRMWARE_RCL_H = REPO / "firmware" / "robot_ctrl" / "rc_rcl.h"
+_LIMITS = {"RC_MAX_CMDS": "max_commands", "RC_RCL_XYZ_MAX_M": "xyz_max_m",
+           "RC_RCL_ANGLE_MAX_DEG": "angle_max_deg"}
+
+
+def firmware_limits(path: Path = FIRMWARE_RCL_H) -> dict[str, float]:
+    """``max_commands``, ``xyz_max_m``, ``angle_max_deg`` of ``rc_rcl.h``.
+
+    :raises ConfigError: the file cannot be read or lacks one of them.
+    """
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read the RCL parser's limits: "
+                          f"{exc.strerror}") from None
+    out = {}
+    for macro, key in _LIMITS.items():
+        m = re.search(rf"^#define\s+{macro}\s+([0-9.]+)f?\b", text, re.MULTILINE)
+        if m is None:
+            raise ConfigError(f"{path}: no #define {macro}")
+        out[key] = float(m.group(1))
+    return out
+
+
+#: the firmware's limits (:func:`firmware_limits`)
+LIMITS = firmware_limits()
 #: the most bytes one mission may have (one ISO-TP message: 4095)
 MAX_BYTES = 4095
 #: the firmware's command names
 COMMANDS = ("MOVE", "MOVETO", "HOME")
+#: the blanks the firmware skips around tokens (rc_rcl.c)
+BLANKS = " \t\r"
 _NUM = r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)"
 _NUM_RE = re.compile(rf"^{_NUM}$")
 _END_RE = re.compile(r"^c(\d+)(?:\.s(\d+))?$", re.IGNORECASE)
@@ -93,7 +124,7 @@ class _Err(Exception):
 
 def _split_call(s: str) -> tuple[str, list[tuple[int, str]]]:
     """``NAME(a, b)`` -> (NAME, [(column of a, "a"), ...]); columns 0-based in ``s``."""
-    m = re.match(r"^([A-Za-z_][A-Za-z0-9_-]*)\s*", s)
+    m = re.match(r"^([A-Za-z0-9_-]+)[ \t\r]*", s)
     if not m:
         raise _Err(0, "want a command NAME(...)")
     name = m.group(1).upper()
@@ -105,16 +136,16 @@ def _split_call(s: str) -> tuple[str, list[tuple[int, str]]]:
     close = s.find(")", i)
     if close < 0:
         raise _Err(len(s), f"{name}: missing ')'")
-    if s[close + 1:].strip():
-        raise _Err(close + 1 + (len(s[close + 1:]) - len(s[close + 1:].lstrip())),
+    if s[close + 1:].strip(BLANKS):
+        raise _Err(close + 1 + (len(s[close + 1:]) - len(s[close + 1:].lstrip(BLANKS))),
                    f"{name}: unexpected text after ')' (one command per line)")
     inner = s[i + 1:close]
     args: list[tuple[int, str]] = []
-    if inner.strip():
+    if inner.strip(BLANKS):
         pos = i + 1
         for part in inner.split(","):
-            lead = len(part) - len(part.lstrip())
-            args.append((pos + lead, part.strip()))
+            lead = len(part) - len(part.lstrip(BLANKS))
+            args.append((pos + lead, part.strip(BLANKS)))
             pos += len(part) + 1
     return name, args
 
@@ -134,11 +165,11 @@ def parse_rcl(text: str, cell: Cell, where: str = "<text>") -> Mission:
     for lineno, line in enumerate(text.split("\n"), 1):
         line_off = offset
         offset += len(line.encode()) + 1
-        body = line.split("#", 1)[0].rstrip("\r")
-        s = body.strip()
+        body = line.split("#", 1)[0]
+        s = body.strip(BLANKS)
         if not s:
             continue
-        lead = len(body) - len(body.lstrip())
+        lead = len(body) - len(body.lstrip(BLANKS))
 
         def fail(col0: int, msg: str, lineno: int = lineno, lead: int = lead) -> ConfigError:
             return ConfigError(f"{where}:{lineno}:{lead + col0 + 1}: {msg}")
@@ -155,9 +186,13 @@ def parse_rcl(text: str, cell: Cell, where: str = "<text>") -> Mission:
                     raise _Err(len(name), f"MOVETO takes 6 numbers (x, y, z m, roll, pitch, "
                                           f"yaw deg), got {len(args)}")
                 vals = []
-                for col, a in args:
+                for i, (col, a) in enumerate(args):
                     if not _NUM_RE.match(a):
                         raise _Err(col, f"MOVETO: {a!r} is not a plain decimal number")
+                    hi = LIMITS["xyz_max_m"] if i < 3 else LIMITS["angle_max_deg"]
+                    if abs(float(a)) > hi:
+                        raise _Err(col, f"MOVETO: {a} outside -{hi:g}..{hi:g} "
+                                        f"({'m' if i < 3 else 'deg'})")
                     vals.append(float(a))
                 cmds.append(RclCommand("MOVETO", s, lineno, off,
                                        pose=tuple(vals)))  # type: ignore[arg-type]
@@ -190,6 +225,9 @@ def parse_rcl(text: str, cell: Cell, where: str = "<text>") -> Mission:
                 cmds.append(RclCommand("MOVE", s, lineno, off, a_src, a_dst, src, dst))
         except _Err as e:
             raise fail(e.col0, str(e)) from None
+        if len(cmds) > LIMITS["max_commands"]:
+            raise fail(0, f"more than {LIMITS['max_commands']:g} commands in one mission "
+                          "(the firmware's limit)")
     if not cmds:
         raise ConfigError(f"{where}:1:1: no RCL command")
     return Mission(where, text, tuple(cmds))

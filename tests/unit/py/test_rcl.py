@@ -162,3 +162,19 @@ def test_joint_trajectory_of_a_path():
     rows = cpath.joint_trajectory(tr, evs, [(0, 1, 2, 3, 4, 5, 6), (1, 1, 2, 3, 4, 5, 6)])
     assert [r[0] for r in rows] == [1, 2] and rows[1][2] == 1.5
     assert rows[1][9] == pytest.approx(1.5) and rows[1][14] == pytest.approx(9.0)
+
+
+def test_limits_are_the_firmwares(cell, tmp_path):
+    """One definition: rc_rcl.h's RC_MAX_CMDS, RC_RCL_XYZ_MAX_M, RC_RCL_ANGLE_MAX_DEG."""
+    text = rcl.FIRMWARE_RCL_H.read_text()
+    assert f"#define RC_MAX_CMDS {int(rcl.LIMITS['max_commands'])}" in text
+    with pytest.raises(ConfigError, match=r"m.rcl:1:11: MOVETO: 101 outside -100..100"):
+        rcl.parse_rcl("MOVETO(0, 101, 1, 0, 0, 0)\n", cell, "m.rcl")
+    with pytest.raises(ConfigError, match=r"m.rcl:1:23: MOVETO: -361 outside"):
+        rcl.parse_rcl("MOVETO(0, 1, 1, 0, 0, -361)\n", cell, "m.rcl")
+    with pytest.raises(ConfigError, match=r"m.rcl:33:1: more than 32 commands"):
+        rcl.parse_rcl("HOME()\n" * 33, cell, "m.rcl")
+    h = tmp_path / "rc_rcl.h"
+    h.write_text("#define RC_MAX_CMDS 32\n")
+    with pytest.raises(ConfigError, match=r"no #define RC_RCL_XYZ_MAX_M"):
+        rcl.firmware_limits(h)
