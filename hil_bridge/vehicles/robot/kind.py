@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import select
 import sys
 from dataclasses import dataclass
@@ -40,7 +41,7 @@ from hil_bridge.vehicles.robot.nodes import ROBOT_CTRL
 #: the host script of a mission run
 SCRIPT = "hil_bridge.vehicles.robot.mission:script_mission"
 #: a mission's default limit: per MOVE (eight steps), per MOVETO / HOME, plus a margin
-LIMIT_PER_MOVE_S = 40.0
+LIMIT_PER_MOVE_S = 120.0
 LIMIT_PER_COMMAND_S = 15.0
 LIMIT_MARGIN_S = 5.0
 #: ``--step manual`` with a person at stdin: the limit is this much longer (s)
@@ -208,16 +209,22 @@ class _Operator:
         self.bus = open_bus(channel)
         self.sent = 0
         self.eof = False
+        self.fd = sys.stdin.fileno()
+        self._buf = b""
 
     def poll(self, _t: float | None, _parts: Any) -> None:
         from hil_bridge.vehicles.robot.mission import operator_frame
 
-        while not self.eof and select.select([sys.stdin], [], [], 0)[0]:
-            line = sys.stdin.readline()
-            if not line:
+        # the descriptor itself, not sys.stdin: its buffer would hide lines from select
+        while not self.eof and select.select([self.fd], [], [], 0)[0]:
+            chunk = os.read(self.fd, 4096)
+            if not chunk:
                 self.eof = True
                 break
-            cmd = line.strip().lower()
+            self._buf += chunk
+        while b"\n" in self._buf:
+            line, self._buf = self._buf.split(b"\n", 1)
+            cmd = line.decode(errors="replace").strip().lower()
             if cmd in ("n", "next", ""):
                 self.bus.send(operator_frame("next_step"))
                 self.sent += 1
