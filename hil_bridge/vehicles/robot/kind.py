@@ -85,7 +85,7 @@ class RobotKind(Kind):
         if "outcome" not in summary:
             return []
         line = f"outcome: {summary['outcome']} ({summary.get('outcome_reason', '')})"
-        if summary.get("load_position_error_mm") is not None:
+        if summary.get("load_position_error_mm") is not None and summary["outcome"] != "success":
             line += (f"; load {summary['load_position_error_mm']:.1f} mm from "
                      f"{summary['target_slot']}, tilted {summary['load_tilt_deg']:.1f} deg")
         ended = summary.get("ended_by")

@@ -1,0 +1,173 @@
+"""The service robot end to end (plant + 8 joint_ctrl + robot_ctrl + the Python
+host over the bus): a slot-to-slot MOVE, targets out of reach and near a
+singularity refused before anything moves, bad RCL on both sides, the manual
+step mode, determinism, and the slot table of C and Python. ``hil run
+robot-move`` as a user runs it. The longer missions (chain, Cartesian) are
+marked ``slow`` (HIL_SLOW=1)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from hil_bridge.vehicles.robot import cell as cell_mod
+from hil_bridge.vehicles.robot.mission import (
+    LOAD_POSITION_BOUND_MM,
+    LOAD_TILT_BOUND_DEG,
+    OUTCOMES,
+)
+
+pytestmark = [pytest.mark.hil, pytest.mark.timeout(300)]
+
+REPO = Path(__file__).resolve().parents[2]
+MISSIONS = REPO / "examples" / "robot"
+#: joint travel (rad, m) below which "nothing moved" (the joints hold the start pose
+#: against gravity within a milliradian)
+STILL = 5e-3
+
+
+def robot_run(build_dir: Path, out: Path, *args: str, timeout: float = 280,
+              ok: bool = True) -> dict:
+    """``hil run robot-move ARGS --out OUT``; the summary."""
+    env = {**os.environ, "HIL_BUILD_DIR": str(build_dir)}
+    r = subprocess.run([sys.executable, "-m", "hil_bridge.cli", "run", "robot-move",
+                        "--out", str(out), "--quiet", *args],
+                       capture_output=True, text=True, timeout=timeout, cwd=REPO, env=env)
+    if ok:
+        assert r.returncode == 0, r.stderr
+    return json.loads((out / "summary.json").read_text())
+
+
+def events(s: dict, kind: str) -> list[dict]:
+    return [e for e in s["host"]["events"] if e["event"] == kind]
+
+
+def test_slot_to_slot_move_puts_the_load_in_the_slot(bin_path, build_dir, run_base, tmp_path):
+    bin_path("robot_ctrl")
+    s = robot_run(build_dir, tmp_path, "--mission", str(MISSIONS / "slot_to_slot.rcl"),
+                  "--base", run_base)
+    assert s["outcome"] == "success", s["outcome_reason"]
+    assert s["target_slot"] == "c2.s3"
+    assert s["load_position_error_mm"] < LOAD_POSITION_BOUND_MM
+    assert s["load_tilt_deg"] < LOAD_TILT_BOUND_DEG
+    assert s["ended_by"] == "job_done" and s["deadline_misses"] == 0
+    # the eight steps of Table 1, in order, each ended on its criterion
+    st = s["steps"]
+    assert [x["step"] for x in st] == list(range(8))
+    assert all(x["done_s"] is not None and x["duration_s"] >= 0 for x in st)
+    assert all(a["done_s"] <= b["start_s"] + 0.2 for a, b in zip(st, st[1:], strict=False))
+    assert len(events(s, "mission_done")) == 1 and s["grabbed"]
+    for key in ("robot3d", "timeline"):
+        png = Path(s["outputs"][key])
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20000
+    head = (tmp_path / "trajectory.csv").read_text().splitlines()[0].split(",")
+    for col in ("t_s", "q1", "q6", "px", "py", "load_x", "load_qw", "grab", "gap_mm"):
+        assert col in head
+
+
+@pytest.mark.parametrize("name,outcome,code", [
+    ("unreachable", "unreachable", "out_of_reach"),
+    ("near_singular", "singular", "singular"),
+])
+def test_bad_target_refused_before_anything_moves(bin_path, build_dir, run_base, tmp_path,
+                                                  name, outcome, code):
+    """The firmware's inverse geometry refuses the target when the mission arrives:
+    an RC_EVENT with the code, the outcome says it, no joint and no axis moved."""
+    bin_path("robot_ctrl")
+    s = robot_run(build_dir, tmp_path, "--mission", str(MISSIONS / f"{name}.rcl"),
+                  "--base", run_base, "--no-plots")
+    assert s["outcome"] == outcome, s["outcome_reason"]
+    assert s["firmware_error"]["code"] == code
+    assert s["max_joint_travel"] < STILL
+    assert not events(s, "step_start") or s["firmware_error"]["event"] == "rejected"
+    assert s["sim_time_s"] < 5.0
+
+
+def test_bad_rcl_past_the_host_check_is_rejected_by_the_firmware(bin_path, build_dir,
+                                                                  run_base, tmp_path):
+    """--unchecked sends the text as written: the firmware rejects the whole text with
+    a code and the byte offset, nothing moves."""
+    bin_path("robot_ctrl")
+    bad = tmp_path / "bad.rcl"
+    bad.write_text("MOVE(c1.s1, c2.s3)\nMOVE(c2.s3 c1.s2)\n")
+    s = robot_run(build_dir, tmp_path / "out", "--mission", str(bad), "--unchecked",
+                  "--base", run_base, "--no-plots")
+    rej = events(s, "rejected")
+    assert len(rej) == 1 and rej[0]["code"] == "syntax"
+    assert 19 <= rej[0]["detail"] <= 36  # on the second line
+    assert not events(s, "step_start") and s["max_joint_travel"] < STILL
+
+
+def test_bad_rcl_is_one_line_exit_2_before_anything_runs(build_dir, tmp_path):
+    bad = tmp_path / "bad.rcl"
+    bad.write_text("MOVE(c1.s1, c2.s3)\nMOVETO(1, 2, 3)\n")
+    env = {**os.environ, "HIL_BUILD_DIR": str(build_dir)}
+    r = subprocess.run([sys.executable, "-m", "hil_bridge.cli", "run", "robot-move",
+                        "--mission", str(bad), "--out", str(tmp_path / "out")],
+                       capture_output=True, text=True, timeout=60, cwd=REPO, env=env)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and f"{bad}:2:7: MOVETO takes 6 numbers" in lines[0]
+    assert not (tmp_path / "out" / "logs").exists()
+
+
+def test_same_mission_twice_gives_byte_identical_bus_logs(bin_path, build_dir, tmp_path):
+    """Lockstep: the same mission (cut at 3 s, mid-move) gives the same bus log twice."""
+    bin_path("robot_ctrl")
+    logs = []
+    for i in range(2):
+        out = tmp_path / f"run{i}"
+        robot_run(build_dir, out, "--mission", str(MISSIONS / "slot_to_slot.rcl"),
+                  "--set", "duration_s=3", "--no-plots")
+        logs.append((out / "bus.log").read_bytes())
+    assert len(logs[0]) > 10000 and logs[0] == logs[1]
+
+
+def test_manual_steps_wait_for_the_operator(bin_path, build_dir, run_base, tmp_path):
+    """--step manual: every step starts only after wait_operator and the operator's
+    RC_OPERATOR next-step (here the host's automatic operator)."""
+    bin_path("robot_ctrl")
+    s = robot_run(build_dir, tmp_path, "--mission", str(MISSIONS / "slot_to_slot.rcl"),
+                  "--step", "manual", "--operator", "auto", "--no-plots", "--base", run_base)
+    assert s["outcome"] == "success", s["outcome_reason"]
+    waits = events(s, "wait_operator")
+    starts = events(s, "step_start")
+    assert len(waits) >= 7 and s["host"]["operator_sent"] >= 7
+    # each step after the first began no earlier than 0.2 s (the operator) after its wait
+    for w, st in zip(waits, starts[1:], strict=False):
+        assert st["t_s"] >= w["t_s"] + 0.19
+
+
+def test_python_slot_table_equals_robot_ctrl(bin_path):
+    """The slot formula is written once per language: C (robot_ctrl --print-slots) and
+    Python (hil_bridge.vehicles.robot.cell) give the same table."""
+    exe = bin_path("robot_ctrl")
+    r = subprocess.run([str(exe), "--params", str(cell_mod.PARAMS), "--print-slots"],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[0].split() == ["container", "slot", "x_m", "y_m", "z_m"]
+    rows = [ln.split() for ln in lines[1:] if ln.strip()]
+    cell = cell_mod.load()
+    want = cell.slots()
+    assert len(rows) == len(want)
+    for row, (c, k, centre) in zip(rows, want, strict=True):
+        assert f"c{row[0]}.s{row[1]}" == f"{c}.s{k}"
+        # single precision in the firmware (its board has an FPU)
+        assert [float(v) for v in row[2:5]] == pytest.approx(centre, abs=2e-6)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(os.environ.get("HIL_SLOW") != "1", reason="long mission: HIL_SLOW=1")
+@pytest.mark.parametrize("name", ["chain", "cartesian"])
+def test_long_missions(bin_path, build_dir, run_base, tmp_path, name):
+    bin_path("robot_ctrl")
+    s = robot_run(build_dir, tmp_path, "--mission", str(MISSIONS / f"{name}.rcl"),
+                  "--base", run_base, timeout=900)
+    assert s["outcome"] in OUTCOMES
+    assert s["outcome"] == "success", s["outcome_reason"]
