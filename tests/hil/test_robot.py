@@ -2,8 +2,8 @@
 host over the bus): a slot-to-slot MOVE, targets out of reach and near a
 singularity refused before anything moves, bad RCL on both sides, the manual
 step mode, determinism, and the slot table of C and Python. ``hil run
-robot-move`` as a user runs it. The longer missions (chain, Cartesian) are
-marked ``slow`` (HIL_SLOW=1)."""
+robot-move`` as a user runs it. The chain of MOVEs is marked ``slow``
+(HIL_SLOW=1)."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from hil_bridge.vehicles.robot import cell as cell_mod
 from hil_bridge.vehicles.robot.mission import (
     LOAD_POSITION_BOUND_MM,
     LOAD_TILT_BOUND_DEG,
-    OUTCOMES,
+    MOVETO_BOUND_MM,
 )
 
 pytestmark = [pytest.mark.hil, pytest.mark.timeout(300)]
@@ -162,12 +162,34 @@ def test_python_slot_table_equals_robot_ctrl(bin_path):
         assert [float(v) for v in row[2:5]] == pytest.approx(centre, abs=2e-6)
 
 
+def test_cartesian_moves_and_path_reach_their_poses(bin_path, build_dir, run_base, tmp_path):
+    """MOVETOs (the firmware's inverse geometry, checked against the plant's grip point)
+    and a Cartesian path file: every pose reached within the bound, the path's joint
+    trajectory saved."""
+    bin_path("robot_ctrl")
+    s = robot_run(build_dir, tmp_path / "c", "--mission", str(MISSIONS / "cartesian.rcl"),
+                  "--base", run_base, "--no-plots")
+    assert s["outcome"] == "success", s["outcome_reason"]
+    assert len(s["moveto_errors_mm"]) == 2
+    assert max(s["moveto_errors_mm"]) < MOVETO_BOUND_MM
+    s = robot_run(build_dir, tmp_path / "p", "--path", str(MISSIONS / "square.path"),
+                  "--base", run_base, "--no-plots")
+    assert s["outcome"] == "success", s["outcome_reason"]
+    assert s["path_poses"] == s["path_poses_reached"] == 5
+    rows = (tmp_path / "p" / "joint_path.csv").read_text().splitlines()
+    assert rows[0].startswith("pose,t_path_s,t_s,x,y,z,roll,pitch,yaw,q1,") and len(rows) == 6
+    assert max(s["moveto_errors_mm"]) < MOVETO_BOUND_MM
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(os.environ.get("HIL_SLOW") != "1", reason="long mission: HIL_SLOW=1")
-@pytest.mark.parametrize("name", ["chain", "cartesian"])
-def test_long_missions(bin_path, build_dir, run_base, tmp_path, name):
+def test_chain_of_moves(bin_path, build_dir, run_base, tmp_path):
+    """c1.s1 -> c2.s3 -> c1.s2, then HOME: the load ends in c1.s2."""
     bin_path("robot_ctrl")
-    s = robot_run(build_dir, tmp_path, "--mission", str(MISSIONS / f"{name}.rcl"),
+    s = robot_run(build_dir, tmp_path, "--mission", str(MISSIONS / "chain.rcl"),
                   "--base", run_base, timeout=900)
-    assert s["outcome"] in OUTCOMES
     assert s["outcome"] == "success", s["outcome_reason"]
+    assert s["target_slot"] == "c1.s2"
+    assert s["load_position_error_mm"] < LOAD_POSITION_BOUND_MM
+    assert [x["move"] for x in s["steps"] if x["step"] == 0] == [0, 1]
+    assert len([e for e in s["host"]["events"] if e["event"] == "move_done"]) == 3
