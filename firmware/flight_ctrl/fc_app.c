@@ -64,7 +64,7 @@ int fc_app_init(fc_app_t *self, const hal_ops_t *hal, void *hal_ctx)
     self->hal = hal;
     self->hal_ctx = hal_ctx;
     fc_params_default(&self->prm);
-    isotp_rx_init(&self->isotp);
+    isotp_rx_init(&self->isotp, self->isotp_buf, FC_ISOTP_MAX_LEN);
     fc_ctrl_init(&self->ctrl);
     self->next_seq = 1;
     self->mode = FC_MODE_IDLE;

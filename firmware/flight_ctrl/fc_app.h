@@ -19,6 +19,7 @@
 #include "hal.h"
 
 #define FC_QUEUE_LEN 8
+#define FC_ISOTP_MAX_LEN 1024u /* longest FCL text accepted, bytes (ISO-TP overflow above) */
 #define FC_NODE_ID 16
 
 /* CAN ids (tools/dbc/hil.dbc) */
@@ -67,6 +68,7 @@ typedef struct fc_app {
     void *hal_ctx;
     fc_params_t prm;
     isotp_rx_t isotp;
+    uint8_t isotp_buf[FC_ISOTP_MAX_LEN];
     fc_ctrl_t ctrl;
     fc_actuators_t act;
     /* mission */

@@ -10,9 +10,11 @@
 #define PCI_CF 0x2u
 #define PCI_FC 0x3u
 
-void isotp_rx_init(isotp_rx_t *self)
+void isotp_rx_init(isotp_rx_t *self, uint8_t *buf, uint16_t cap)
 {
     memset(self, 0, sizeof *self);
+    self->buf = buf;
+    self->cap = cap < 8u ? 8u : cap > ISOTP_MAX_LEN ? (uint16_t)ISOTP_MAX_LEN : cap;
 }
 
 static void fc_frame(uint8_t fc[8], uint8_t *fc_len, uint8_t flow_status)
@@ -45,7 +47,7 @@ int isotp_rx_frame(isotp_rx_t *self, const uint8_t *data, uint8_t dlc, uint64_t 
         if (dlc < 8) return -HAL_EINVAL;
         unsigned n = ((data[0] & 0x0Fu) << 8) | data[1];
         if (n < 8) return -HAL_EINVAL; /* would fit an SF; 0 = 32-bit escape (CAN FD) */
-        if (n > ISOTP_MAX_LEN) {
+        if (n > self->cap) {
             fc_frame(fc, fc_len, 2); /* overflow */
             return -HAL_EMSGSIZE;
         }

@@ -3,8 +3,10 @@
  * single frame (SF, 1..7 bytes), first frame (FF, 12-bit length),
  * consecutive frames (CF, sequence 1..15,0,...), flow control (FC).
  * The receiver answers every FF with FC "clear to send", block size 0,
- * STmin 0 (send all). Freestanding; time is handed in (now_us); errors are
- * hal.h's negative errno values.
+ * STmin 0 (send all), or "overflow" when the message would not fit the
+ * buffer its application gave it (flight_ctrl 1024 bytes, robot_ctrl 4095).
+ * Freestanding, no heap; time is handed in (now_us); errors are hal.h's
+ * negative errno values.
  */
 #ifndef ISOTP_H
 #define ISOTP_H
@@ -13,11 +15,12 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define ISOTP_MAX_LEN 1024u     /* longest message accepted, bytes */
+#define ISOTP_MAX_LEN 4095u     /* longest classic-CAN message (12-bit FF length), bytes */
 #define ISOTP_N_CR_US 1000000u  /* max gap between CFs before abort */
 
 typedef struct isotp_rx {
-    uint8_t buf[ISOTP_MAX_LEN];
+    uint8_t *buf;      /* the application's buffer (isotp_rx_init) */
+    uint16_t cap;      /* its size: longest message accepted */
     uint16_t len;      /* announced length */
     uint16_t got;      /* bytes received so far */
     uint8_t next_sn;   /* expected CF sequence number */
@@ -25,7 +28,8 @@ typedef struct isotp_rx {
     uint64_t last_us;  /* time of the last frame of the message */
 } isotp_rx_t;
 
-void isotp_rx_init(isotp_rx_t *self);
+/** Start idle, receiving into buf[0..cap) (cap 8..ISOTP_MAX_LEN, clamped). */
+void isotp_rx_init(isotp_rx_t *self, uint8_t *buf, uint16_t cap);
 /**
  * Feed one received frame's data. May write a flow-control frame to fc
  * (8 bytes) and set *fc_len (0: nothing to send).

@@ -162,7 +162,7 @@ int rc_app_init(rc_app_t *self, const hal_ops_t *hal, void *hal_ctx, const rc_co
     self->hal = hal;
     self->hal_ctx = hal_ctx;
     self->cfg = *cfg;
-    isotp_rx_init(&self->isotp);
+    isotp_rx_init(&self->isotp, self->isotp_buf, (uint16_t)ISOTP_MAX_LEN);
     if (cfg->start_container)
         self->occupied[cfg->start_container - 1] = (uint8_t)(1u << (cfg->start_slot - 1u));
     memcpy(self->q_sp, cfg->arm.q_home_rad, sizeof cfg->arm.q_home_rad); /* hold home from the first period */

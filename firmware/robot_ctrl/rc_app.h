@@ -104,6 +104,7 @@ typedef struct rc_app {
     void *hal_ctx;
     rc_config_t cfg;
     isotp_rx_t isotp;
+    uint8_t isotp_buf[ISOTP_MAX_LEN]; /* RCL texts up to ISO-TP's 4095 bytes (32 long MOVETOs fit) */
     /* inputs */
     rc_feedback_t fb[RC_N_AXES];
     uint16_t gap_um, prev_gap_um;

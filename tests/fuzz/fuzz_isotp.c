@@ -1,7 +1,7 @@
 /* libFuzzer harness: the ISO-TP receiver and sender of flight_ctrl and
  * robot_ctrl (firmware/isotp/isotp.c). Input: records of [dlc, dt_ms, data..].
  * Properties: no out-of-bounds access; a completed message is never longer
- * than ISOTP_MAX_LEN and equals its announced length; a flow-control
+ * than the receiver's buffer and equals its announced length; a flow-control
  * reply is at most 8 bytes; the sender never sends more than its message. */
 #include <stddef.h>
 #include <stdint.h>
@@ -13,7 +13,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     static isotp_rx_t rx;
-    isotp_rx_init(&rx);
+    static uint8_t rx_buf[1024]; /* flight_ctrl's size; robot_ctrl's is ISOTP_MAX_LEN */
+    isotp_rx_init(&rx, rx_buf, sizeof rx_buf);
     uint64_t now_us = 0;
     size_t i = 0;
     /* receiver */
@@ -30,7 +31,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         int rc = isotp_rx_frame(&rx, fr, (uint8_t)n, now_us, fc, &fc_len);
         if (fc_len > 8)
             __builtin_trap();
-        if (rc == 1 && (rx.got > ISOTP_MAX_LEN || rx.got == 0))
+        if (rc == 1 && (rx.got > rx.cap || rx.got == 0))
             __builtin_trap();
         (void)isotp_rx_poll(&rx, now_us);
     }

@@ -69,8 +69,9 @@ static int roundtrip(const uint8_t *msg, uint16_t len, uint8_t bs, uint8_t *out,
 {
     isotp_tx_t tx;
     isotp_rx_t rx;
+    static uint8_t rx_buf[FC_ISOTP_MAX_LEN];
     memset(&tx, 0, sizeof tx);
-    isotp_rx_init(&rx);
+    isotp_rx_init(&rx, rx_buf, FC_ISOTP_MAX_LEN);
     uint8_t f[8], fc[8], dlc, fcl;
     if (isotp_tx_start(&tx, msg, len, f, &dlc)) return -1000;
     int rc = isotp_rx_frame(&rx, f, dlc, 0, fc, &fcl);
@@ -97,7 +98,7 @@ static void test_isotp(void)
     uint8_t msg[1200], got[1200];
     for (int i = 0; i < 1200; i++) msg[i] = (uint8_t)(i * 7 + 3);
     int ok = 1;
-    for (uint16_t len = 1; len <= ISOTP_MAX_LEN; len = (uint16_t)(len < 20 ? len + 1 : len * 2 - 3)) {
+    for (uint16_t len = 1; len <= FC_ISOTP_MAX_LEN; len = (uint16_t)(len < 20 ? len + 1 : len * 2 - 3)) {
         uint16_t gl = 0;
         int rc = roundtrip(msg, len, (uint8_t)(len % 3), got, &gl);
         if (rc != 1 || gl != len || memcmp(msg, got, len)) { ok = 0; printf("roundtrip len %u rc %d\n", len, rc); }
@@ -105,8 +106,9 @@ static void test_isotp(void)
     CHECK(ok);
 
     isotp_rx_t rx;
+    static uint8_t rx_buf2[FC_ISOTP_MAX_LEN];
     uint8_t fc[8], fcl;
-    isotp_rx_init(&rx);
+    isotp_rx_init(&rx, rx_buf2, FC_ISOTP_MAX_LEN);
     /* FF: answered with flow control CTS, BS 0, STmin 0 */
     uint8_t ff[8] = { 0x10, 20, 'F', 'L', 'Y', '-', 'T', 'O' };
     CHECK(isotp_rx_frame(&rx, ff, 8, 0, fc, &fcl) == 0);
@@ -427,7 +429,7 @@ static void test_fuzz(void)
             fc_app_step(&app, now);
             now += 10000;
         }
-        if (app.isotp.got > app.isotp.len || app.isotp.len > ISOTP_MAX_LEN || app.q_count > FC_QUEUE_LEN) { ok_state = false; break; }
+        if (app.isotp.got > app.isotp.len || app.isotp.len > FC_ISOTP_MAX_LEN || app.q_count > FC_QUEUE_LEN) { ok_state = false; break; }
         if (app.act.f_main_n < 0 || app.act.f_main_n > app.prm.f_main_max_n) { ok_state = false; break; }
     }
     CHECK(ok_state);

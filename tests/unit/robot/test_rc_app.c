@@ -386,6 +386,27 @@ static void test_isotp(void)
     while (isotp_tx_next(&tx, f.data, &f.dlc) == 1) deliver(&f);
     world_answers();
     CHECK(W.n_ev >= 1 && W.ev[0].event == HIL_DBC_RC_EVENT_EVENT_ACCEPTED_CHOICE && W.ev[0].detail == strlen(t));
+    /* a path of 32 long MOVETOs (2.6 kB, more than flight_ctrl's 1024): fits robot_ctrl's 4095 */
+    reset(false);
+    run_ms(200);
+    static char path[RC_MAX_CMDS * 90 + 1];
+    path[0] = 0;
+    for (int i = 0; i < RC_MAX_CMDS; i++)
+        strcat(path, "MOVETO(0.5500000, -0.1500000, 0.9000000, 180.0000000, 0.0000000, 0.0000000)\n");
+    size_t n = strlen(path);
+    CHECK(n > 2048 && n < ISOTP_MAX_LEN, "%zu bytes", n);
+    memset(&tx, 0, sizeof tx);
+    W.n_fc = 0;
+    CHECK_EQ(isotp_tx_start(&tx, (const uint8_t *)path, (uint16_t)n, f.data, &f.dlc), 0);
+    deliver(&f);
+    world_answers();
+    CHECK(W.n_fc == 1 && W.isotp_fc[0].data[0] == 0x30, "clear to send");
+    isotp_tx_on_fc(&tx, W.isotp_fc[0].data, W.isotp_fc[0].dlc);
+    while (isotp_tx_next(&tx, f.data, &f.dlc) == 1) deliver(&f);
+    world_answers();
+    CHECK(W.n_ev >= 1 && W.ev[0].event == HIL_DBC_RC_EVENT_EVENT_ACCEPTED_CHOICE && W.ev[0].move == RC_MAX_CMDS &&
+              W.ev[0].detail == n,
+          "event %d move %d detail %d", W.ev[0].event, W.ev[0].move, W.ev[0].detail);
 }
 
 int main(int argc, char **argv)
