@@ -14,12 +14,13 @@ set(BOARD_LD ${BOARD_DIR}/stm32f407.ld)
 add_compile_options(-fstack-usage -fcallgraph-info=su)
 
 # The application and core subtrees, exactly as the host build adds them.
-foreach(dir firmware/proto firmware/core firmware/isotp firmware/joint_ctrl firmware/flight_ctrl)
+foreach(dir firmware/proto firmware/core firmware/isotp firmware/joint_ctrl firmware/flight_ctrl
+            firmware/robot_ctrl)
   add_subdirectory(${CMAKE_SOURCE_DIR}/${dir} ${CMAKE_BINARY_DIR}/${dir})
 endforeach()
 # Static position-dependent code on the board (the host build makes some of
 # these PIC for ctypes).
-set_target_properties(fx_core hil_proto isotp jc_app flight_ctrl PROPERTIES
+set_target_properties(fx_core hil_proto isotp jc_app flight_ctrl robot_ctrl PROPERTIES
                       POSITION_INDEPENDENT_CODE OFF)
 
 add_library(board_hal STATIC board.c bxcan.c flash_nvm.c iwdg.c)
@@ -65,6 +66,11 @@ target_compile_definitions(board_joint_ctrl PRIVATE JOINT_NODE_ID=${HIL_BOARD_JO
 # ---- flight_ctrl ----
 set(FLIGHT_LIBS board_hal flight_ctrl)
 board_image(flight_ctrl SOURCES main_flight.c LIBS ${FLIGHT_LIBS})
+
+# ---- robot_ctrl (the service robot's cell controller: float on the FPU; its
+#      configuration compiled in, generated from the cell's parameter file) ----
+set(ROBOT_LIBS board_hal robot_ctrl)
+board_image(robot_ctrl SOURCES main_robot.c robot_config.c LIBS ${ROBOT_LIBS})
 
 # ---- golden-vector image for qemu (netduinoplus2), same sources as the
 #      host runner tests/board/qemu ----

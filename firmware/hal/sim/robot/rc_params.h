@@ -15,5 +15,8 @@
 int rc_params_load(const char *path, rc_config_t *c);
 /** The slot table (header, then "container slot x_m y_m z_m" per slot: each slot's centre). */
 void rc_params_print_slots(FILE *f, const rc_config_t *c);
+/** c as a C file defining `const rc_config_t rc_board_config` (the board image's
+ *  configuration: it has no file system; tools/gen_robot_config.sh). */
+void rc_params_print_config_c(FILE *f, const rc_config_t *c, const char *source);
 
 #endif /* RC_PARAMS_H */

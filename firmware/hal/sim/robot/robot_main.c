@@ -101,6 +101,7 @@ static const struct option robot_options[] = {
     {"params", required_argument, 0, OPT_PARAMS},
     {"step", required_argument, 0, OPT_STEP},
     {"print-slots", no_argument, 0, OPT_PRINT_SLOTS},
+    {"print-config-c", no_argument, 0, OPT_PRINT_SLOTS},
     {"node-id", required_argument, 0, OPT_NODE_ID},
     {"period-ticks", required_argument, 0, OPT_PERIOD_TICKS},
     {"step-timeout-s", required_argument, 0, OPT_STEP_TIMEOUT_S},
@@ -122,6 +123,8 @@ static const sn_app_t robot_app = {
             "                         every 100 ms of sim time); default auto\n"
             "  --print-slots          print the slot table (container slot x_m y_m z_m: each slot's\n"
             "                         centre on its container's floor) and exit; no bus\n"
+            "  --print-config-c       print the configuration as C (the board image's, written\n"
+            "                         by tools/gen_robot_config.sh) and exit; no bus\n"
             "  --node-id N            node id in SIM_HELLO (default 17)\n"
             "  --period-ticks N       period in plant ticks, the control step (default 10: 10 ms)\n"
             "  --step-timeout-s S     a step whose criterion is not met by then: error timeout\n"
@@ -141,18 +144,20 @@ int main(int argc, char **argv)
     static sim_t s = {.node_id = RC_NODE_ID, .period_ticks = 10};
     /* --print-slots: a table from the parameter file, no bus (the host's slot test) */
     const char *params = NULL;
-    bool slots = false;
+    bool slots = false, config_c = false;
     for (int i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--print-slots") == 0) slots = true;
+        else if (strcmp(argv[i], "--print-config-c") == 0) config_c = true;
         else if (strcmp(argv[i], "--params") == 0 && i + 1 < argc) params = argv[++i];
         else if (strncmp(argv[i], "--params=", 9) == 0) params = argv[i] + 9;
     }
-    if (slots) {
+    if (slots || config_c) {
         cli_set_prog(PROG);
-        if (!params) return cli_error("--print-slots needs --params FILE");
+        if (!params) return cli_error("--print-slots / --print-config-c need --params FILE");
         rc_config_t c;
         int rc = rc_params_load(params, &c);
-        if (rc == 0) rc_params_print_slots(stdout, &c);
+        if (rc == 0 && slots) rc_params_print_slots(stdout, &c);
+        if (rc == 0 && config_c) rc_params_print_config_c(stdout, &c, params);
         return rc;
     }
     return sn_main(&robot_app, &s, argc, argv);
