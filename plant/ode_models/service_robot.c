@@ -32,7 +32,6 @@
 #define SR_PI 3.14159265358979323846
 #define SR_FMAX_ROW 1.0e7      /* the inertia row never saturates */
 #define SR_NBOX 4              /* container boxes: floor, far wall, two side walls */
-#define SR_GRIP_PERIOD_TICKS 10 /* ROBOT_GRIP_SENSE every 10 ms (robot_ctrl's period) */
 
 typedef struct sr_joint {
     /* arm joints: DH; platform axes: unused */
@@ -341,9 +340,14 @@ static int sr_read_world(sr_robot_t *r, const pp_file_t *pf, char *err, size_t n
         sr_pos(pf, "load", "mass", r->load_m, err, n) ||
         sr_pos(pf, "load", "contact_k", r->contact_k, err, n))
         return -EINVAL;
-    if (r->spring_c < 0 || r->contact_c < 0 || r->mu < 0 || r->fric_c < 0)
-        return pp_error(pf, "load", "contact_c", err, n,
-                        "dampings and friction must be >= 0");
+    if (r->spring_c < 0)
+        return pp_error(pf, "grip", "spring_c", err, n, "must be >= 0");
+    if (r->contact_c < 0)
+        return pp_error(pf, "load", "contact_c", err, n, "must be >= 0");
+    if (r->mu < 0)
+        return pp_error(pf, "load", "friction", err, n, "must be >= 0");
+    if (r->fric_c < 0)
+        return pp_error(pf, "load", "friction_c", err, n, "must be >= 0");
     for (int c = 0; c < SR_NC; c++) {
         char sec[16];
         snprintf(sec, sizeof(sec), "container%d", c + 1);
@@ -624,13 +628,14 @@ static void sr_motor_rows(sr_robot_t *r, int i, dBodyID child, dBodyID parent,
     }
 }
 
-static void sr_set_row(const sr_robot_t *r, int i, dJointID m, int param, double v)
+/** A motor row's parameter: angular rows for the arm (i < SR_NQ), linear
+ *  rows for the platform axes. */
+static void sr_set_row(int i, dJointID m, int param, double v)
 {
     if (i < SR_NQ)
         dJointSetAMotorParam(m, param, v);
     else
         dJointSetLMotorParam(m, param, v);
-    (void)r;
 }
 
 static void sr_build(sr_robot_t *r)
@@ -698,7 +703,7 @@ static void sr_build(sr_robot_t *r)
         sr_motor_rows(r, i, r->body[i], parent, ax);
     }
     for (int i = 0; i < SR_NJ; i++) {
-        sr_set_row(r, i, r->row_coulomb[i], dParamCFM, 1e-9);
+        sr_set_row(i, r->row_coulomb[i], dParamCFM, 1e-9);
     }
     sr_set_state(r, r->q0, z6, r->p0, z2);
 }
@@ -1010,11 +1015,11 @@ int sr_step(sr_robot_t *r, double h)
         double A = j->jm, b = r->friction ? j->visc : 0.0;
         if (A > 0 || b > 0) {
             double k = A / h + b;
-            sr_set_row(r, i, r->row_inertia[i], dParamCFM, 1.0 / k);
-            sr_set_row(r, i, r->row_inertia[i], dParamVel, (A / h) * v / k);
-            sr_set_row(r, i, r->row_inertia[i], dParamFMax, SR_FMAX_ROW);
+            sr_set_row(i, r->row_inertia[i], dParamCFM, 1.0 / k);
+            sr_set_row(i, r->row_inertia[i], dParamVel, (A / h) * v / k);
+            sr_set_row(i, r->row_inertia[i], dParamFMax, SR_FMAX_ROW);
         }
-        sr_set_row(r, i, r->row_coulomb[i], dParamFMax, r->friction ? j->coul : 0.0);
+        sr_set_row(i, r->row_coulomb[i], dParamFMax, r->friction ? j->coul : 0.0);
         if (r->servo_tau_s > 0) {
             double pos = i < SR_NQ ? r->q_unwrapped[i]
                                    : dJointGetSliderPosition(r->slider[i - SR_NQ]);
@@ -1152,7 +1157,8 @@ static int sr_op_sense(void *self, int node_kind, int node_id, double t_s, uint6
         return 0;
     if (node_kind == HIL_DBC_SIM_HELLO_NODE_KIND_JOINT_CHOICE && node_id >= 1 && node_id <= SR_NJ)
         return sr_sense_joint(r, node_id, tick, out, max);
-    /* robot_ctrl runs every SR_GRIP_PERIOD_TICKS: its sense call is its period */
+    /* at each of robot_ctrl's ticks (its period, 10 ticks = 10 ms): robust to
+     * a restarted node's new phase, which a tick % 10 rule would not be */
     if (node_kind == HIL_DBC_SIM_HELLO_NODE_KIND_ROBOT_CHOICE && node_id == r->robot_node) {
         struct hil_dbc_robot_grip_sense_t g = {0};
         double um = floor(sr_gap(r) * 1e6 + 0.5);

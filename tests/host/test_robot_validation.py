@@ -38,7 +38,7 @@ EFFORT = np.array([20.0, 40.0, 15.0, 2.0, 2.0, 1.0, 50.0, 50.0])
 
 def _dh(d: float, a: float, alpha: float) -> pin.SE3:
     """Tz(d) Tx(a) Rx(alpha): the fixed part of a standard DH link."""
-    return pin.SE3(pin.rpy.rotate("x", alpha), np.array([a, 0.0, 0.0]) + np.array([0, 0, d]))
+    return pin.SE3(pin.rpy.rotate("x", alpha), np.array([a, 0.0, d]))
 
 
 def _rz(theta: float) -> pin.SE3:
