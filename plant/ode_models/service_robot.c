@@ -263,13 +263,14 @@ static int sr_read_platform(sr_robot_t *r, const pp_file_t *pf, char *err, size_
     const char *sec = "platform";
     sr_joint_t px;
     memset(&px, 0, sizeof(px));
-    double tpm, visc, lim[4];
+    double tpm, visc, coul, lim[4];
     static const char *const lk[4] = {"x_min", "x_max", "y_min", "y_max"};
     if (sr_get(pf, sec, "base_z", "m", 1, &r->base_z, err, n) ||
         sr_get(pf, sec, "mass", "kg", 1, &r->plat_m, err, n) ||
         sr_get(pf, sec, "rail_mass", "kg", 1, &r->rail_m, err, n) ||
         sr_get(pf, sec, "ticks_per_m", "tick/m", 1, &tpm, err, n) ||
         sr_get(pf, sec, "viscous", "N*s/m", 1, &visc, err, n) ||
+        sr_get(pf, sec, "coulomb", "N", 1, &coul, err, n) ||
         sr_read_motor(pf, sec, &px, err, n))
         return -EINVAL;
     for (int k = 0; k < 4; k++)
@@ -281,6 +282,8 @@ static int sr_read_platform(sr_robot_t *r, const pp_file_t *pf, char *err, size_
         return -EINVAL;
     if (visc < 0)
         return pp_error(pf, sec, "viscous", err, n, "must be >= 0");
+    if (coul < 0)
+        return pp_error(pf, sec, "coulomb", err, n, "must be >= 0");
     if (!(lim[0] < 0 && lim[1] > 0) || !(lim[2] < 0 && lim[3] > 0))
         return pp_error(pf, sec, "x_min", err, n,
                         "the travel must contain the origin (x_min < 0 < x_max, y likewise)");
@@ -296,7 +299,7 @@ static int sr_read_platform(sr_robot_t *r, const pp_file_t *pf, char *err, size_
         j->eta = 1;
         j->jm = px.jm * k_rad_m * k_rad_m; /* reflected rotor inertia, kg */
         j->visc = visc;
-        j->coul = 0;
+        j->coul = coul;
         j->gain = j->kt * k_rad_m * j->dir; /* N per A */
         j->stop = 1;
     }
