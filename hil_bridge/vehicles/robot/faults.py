@@ -4,8 +4,9 @@
 spoofed text refused); ``robot_error``: the first ``RC_EVENT`` error (or a ``RC_STATUS`` in state
 ``error``) at or after the onset, named by its code (``check:dropped``,
 ``check:joint_fault``, ...); ``robot_stopped``: after detection the arm and
-the platform stand still (no joint moves more than :data:`STILL_RAD` /
-:data:`STILL_M` over the rest of the run); ``mission``: the outcome is
+the platform come to rest (no joint farther than :data:`STILL_RAD` /
+:data:`STILL_M` from where it ended, for at least :data:`STILL_HOLD_S`; the
+time is when that began); ``mission``: the outcome is
 ``success``; limits: a collision. The last
 ones read the mission's analysis (:meth:`RobotKind.fault_evidence`).
 A campaign row names the code: ``detect = "robot_error:dropped"``.
@@ -21,11 +22,11 @@ from hil_bridge.recorder import Frame
 from hil_bridge.vehicles import Check, Evidence
 from hil_bridge.vehicles.robot.mission import CODES, EVENT_ID, STATES, STATUS_ID, decode_event
 
-#: "stands still" after detection: no arm joint moves more than this (rad), no
-#: platform axis more than this (m), from 0.5 s after detection to the end
+#: "came to rest" after detection: no arm joint farther than this (rad) and no
+#: platform axis farther than this (m) from where it ended, for at least STILL_HOLD_S
 STILL_RAD = 0.01
 STILL_M = 0.005
-STILL_AFTER_S = 0.5
+STILL_HOLD_S = 0.2
 _ERROR_STATE = next(v for v, n in STATES.items() if n == "error")
 
 
@@ -56,33 +57,42 @@ def detect_robot_reject(frames: list[Frame], onset_us: int, code: str = "") -> i
 
 
 def _stopped(ev: Evidence) -> tuple[bool | None, float | None]:
+    """Whether arm and platform came to rest after detection, and when (s of sim time):
+    from then on no arm joint is more than :data:`STILL_RAD` and no axis more than
+    :data:`STILL_M` from where it ended, for at least :data:`STILL_HOLD_S`."""
     if ev.t_det_us is None:
         return None, None
+    from pathlib import Path
+
     from hil_bridge import recorder
 
-    path = ev.out_dir / "trajectory.csv"
-    if "run_dir" in ev.rec:
-        from pathlib import Path
-
-        path = Path(ev.rec["run_dir"]) / "trajectory.csv"
+    path = Path(ev.rec.get("run_dir", ev.out_dir)) / "trajectory.csv"
     try:
         tr = recorder.read_trajectory(path, min_rows=2)
     except Exception:  # noqa: BLE001 - no trajectory: not measured
         return None, None
-    t0 = ev.t_det_us * 1e-6 + STILL_AFTER_S
-    rows = tr["t_s"] >= t0
-    if not rows.any():
+    t = tr["t_s"]
+    after = t >= ev.t_det_us * 1e-6
+    if not after.any() or t[-1] - ev.t_det_us * 1e-6 < STILL_HOLD_S:
         return None, None
-    still = all(float(np.ptp(tr[f"q{i}"][rows])) <= STILL_RAD for i in range(1, 7)) and all(
-        float(np.ptp(tr[a][rows])) <= STILL_M for a in ("px", "py"))
-    return still, STILL_AFTER_S
+    moving = np.zeros(len(t), dtype=bool)
+    for col, tol in [(f"q{i}", STILL_RAD) for i in range(1, 7)] + [("px", STILL_M),
+                                                                      ("py", STILL_M)]:
+        moving |= np.abs(tr[col] - tr[col][-1]) > tol
+    last = np.flatnonzero(moving & after)
+    t_still = float(t[last[-1] + 1]) if last.size and last[-1] + 1 < len(t) else (
+        float(t[after][0]) if not last.size else float(t[-1]))
+    return bool(t[-1] - t_still >= STILL_HOLD_S), t_still
 
 
 def limits(rec: dict[str, Any]) -> list[str]:
-    """A collision (from the mission's analysis); a dropped load is the outcome
-    ``dropped``, which the detector ``robot_error:dropped`` is asked to see."""
+    """A collision the plant saw (the load pushed before it was grabbed, or tilted in
+    its slot; from the mission's analysis), not the firmware stopping on a joint fault
+    (that is its reaction to the fault); a dropped load is the outcome ``dropped``,
+    which the detector ``robot_error:dropped`` is asked to see."""
     r = rec.get("robot") or {}
-    if r.get("outcome") == "collision":
+    if r.get("outcome") == "collision" and (r.get("firmware_error") or {}).get(
+            "code") != "joint_fault":
         return [f"collision: {r.get('outcome_reason')}"]
     return []
 

@@ -104,9 +104,15 @@ def operator_frame(command: str = "next_step") -> can.Message:
 
 
 def job_over(events: list[dict[str, Any]]) -> str | None:
-    """``mission_done``, ``rejected`` or ``error`` when the firmware said so, else None."""
+    """``mission_done``, ``rejected`` (the mission's text, before any ``accepted``: a
+    text refused later, e.g. a spoofed one while the mission runs, is not the
+    mission's) or ``error`` when the firmware said so, else None."""
+    accepted = False
     for e in events:
-        if e["event"] in ("mission_done", "rejected", "error"):
+        if e["event"] == "accepted":
+            accepted = True
+        if e["event"] in ("mission_done", "error") or (e["event"] == "rejected"
+                                                       and not accepted):
             return str(e["event"])
     return None
 
@@ -275,7 +281,11 @@ def analyse(tr: dict[str, np.ndarray], mission: Mission, cell: Cell, host: dict[
     res["grabbed"] = bool(first.size)
     res["mission_done"] = any(e["event"] == "mission_done" for e in events)
     res["accepted"] = any(e["event"] == "accepted" for e in events)
-    rej = [e for e in events if e["event"] in ("rejected", "error")]
+    acc = next((i for i, e in enumerate(events) if e["event"] == "accepted"), len(events))
+    res["texts_refused_while_running"] = sum(
+        1 for i, e in enumerate(events) if e["event"] == "rejected" and i > acc)
+    rej = [e for i, e in enumerate(events)
+           if e["event"] == "error" or (e["event"] == "rejected" and i < acc)]
     res["firmware_error"] = ({"event": rej[0]["event"], "code": rej[0]["code"],
                               "move": rej[0]["move"], "step": rej[0]["step"],
                               "detail": rej[0]["detail"], "t_s": rej[0]["t_s"]}
