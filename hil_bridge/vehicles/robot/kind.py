@@ -127,8 +127,29 @@ class RobotKind(Kind):
         except (HilError, ValueError, KeyError) as exc:
             rec["robot"] = {"error": str(exc)}
 
+    def fault_outputs(self, scn: Scenario, rec: dict[str, Any], mode: str) -> dict[str, Any]:
+        """The bus log converted, the mission's analysis (``rec["robot"]``) and, when the
+        scenario draws, ``robot3d.png`` and ``timeline.png``."""
+        out = super().fault_outputs(scn, rec, mode)
+        r = rec.get("robot") or {}
+        out.update({k: v for k, v in r.items() if k != "error"})
+        run_dir = Path(rec["run_dir"])
+        traj = run_dir / "trajectory.csv"
+        if scn.plots and traj.is_file() and "outcome" in r:
+            from hil_bridge.vehicles.robot import plots
+
+            tr = rm.read_trajectory(traj)
+            title = f"{scn.name} + faults ({r['outcome']})"
+            out["outputs"]["robot3d"] = str(plots.plot_robot3d(
+                tr, _cell(scn), _load(scn, RobotOptions()), run_dir / "robot3d.png", title,
+                scn.plant_params))
+            out["outputs"]["timeline"] = str(plots.plot_timeline(
+                tr, r.get("steps", []), rm.bus_events(run_dir / "bus.log") or [],
+                run_dir / "timeline.png", title))
+        return out
+
     def detectors(self) -> dict[str, Check]:
-        """robot_error."""
+        """robot_error, robot_reject."""
         return faults.DETECTORS
 
     def safe_states(self) -> dict[str, Check]:
