@@ -60,6 +60,9 @@ CODE_OUTCOME = {"out_of_reach": "unreachable", "joint_limit": "unreachable",
 #: (the load comes to rest; nothing moves after a reject) and then ends it
 #: (host option ``settle_s``).
 SETTLE_S = 0.5
+#: ... and after an error (the firmware stopped mid-motion) this long: the axes brake
+#: to rest, which the fault checks measure (host option ``error_settle_s``)
+ERROR_SETTLE_S = 3.0
 #: the host wakes this often (s; host option ``wake_s``)
 WAKE_S = 0.1
 #: ``--step manual`` with the automatic operator: it answers ``wait_operator`` after
@@ -69,7 +72,7 @@ OPERATOR_DELAY_S = 0.2
 #: the run to the wall clock (each wake takes its sim period in wall time)
 #: the host options the mission script reads (``host.options``; the kind refuses others)
 MISSION_OPTIONS = frozenset({"text", "step", "operator", "operator_delay_s", "settle_s",
-                             "wake_s"})
+                             "error_settle_s", "wake_s"})
 
 #: success: the load within this of the target slot's rest position and this upright
 LOAD_POSITION_BOUND_MM = 15.0
@@ -124,7 +127,8 @@ def script_mission(host: Any) -> Generator[int, None, dict[str, Any]]:
     ``manual``: the firmware was started so), ``operator`` (manual: ``auto`` answers
     every ``wait_operator`` after ``operator_delay_s``; ``stdin``: a person does, the
     kind sends the frame; while the firmware waits the host paces the run to the wall
-    clock), ``settle_s`` (:data:`SETTLE_S`), ``wake_s`` (:data:`WAKE_S`).
+    clock), ``settle_s`` (:data:`SETTLE_S`), ``error_settle_s`` (:data:`ERROR_SETTLE_S`),
+    ``wake_s`` (:data:`WAKE_S`).
     """
     o = host.options
     text = str(o.get("text", ""))
@@ -132,6 +136,7 @@ def script_mission(host: Any) -> Generator[int, None, dict[str, Any]]:
     operator = str(o.get("operator", "auto"))
     op_delay = float(o.get("operator_delay_s", OPERATOR_DELAY_S))
     settle_s = float(o.get("settle_s", SETTLE_S))
+    error_settle_s = float(o.get("error_settle_s", ERROR_SETTLE_S))
     wake_s = float(o.get("wake_s", WAKE_S))
     tx = isotp.IsoTpSender(host.send, ISOTP_REQ_ID, ISOTP_RSP_ID)
     events: list[dict[str, Any]] = []
@@ -173,8 +178,9 @@ def script_mission(host: Any) -> Generator[int, None, dict[str, Any]]:
         over = job_over(events)
         if over and state["over_t_s"] is None:
             state["over_t_s"] = t
+        hold = error_settle_s if over == "error" else settle_s
         if state["over_t_s"] is not None and state["end_t_s"] is None \
-                and t - state["over_t_s"] >= settle_s:
+                and t - state["over_t_s"] >= hold:
             state["end_t_s"] = round(t, 3)
             host.end_run()
         host.result.update({"events": events, "over": over, "over_t_s": state["over_t_s"],

@@ -92,6 +92,16 @@ def test_a_reject_ends_the_run_too(tmp_path):
     assert ended and at <= 700 and host.result["over"] == "rejected"
 
 
+def test_a_text_refused_while_the_mission_runs_does_not_end_it(tmp_path):
+    """A spoofed text refused (busy) after the mission was accepted is not the mission's."""
+    host = Host(lambda m: None, {"text": "HOME()\n"}, tmp_path, period_ticks=10)
+    fw = _Fw(host, [(100, _event("accepted")), (500, _event("rejected", "busy")),
+                    (3000, _event("mission_done"))])
+    host.send = fw.send
+    ended, at = _drive(host, fw, 6000)
+    assert ended and at >= 3500 and host.result["over"] == "mission_done"
+
+
 def test_manual_steps_get_the_automatic_operator(tmp_path):
     host = Host(lambda m: None, {"text": "HOME()\n", "step": "manual", "operator": "auto"},
                 tmp_path, period_ticks=10)
