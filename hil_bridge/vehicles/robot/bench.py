@@ -6,9 +6,12 @@ of the same shape, measured in the same call (``hil bench robot --json``).
   ``robot_ctrl`` every 10 ticks, the Python host every 100 ms), at most
   ``--duration-s`` of sim time: sim time / wall time of the plant's tick loop;
 * ``limit_real_time_factor``: ``lockstep_probe --nodes 10 --down D --up 2 --batch 1``:
-  the run's 10 participants as probe nodes every tick (2 frames up: the actuator
+  the run's ten participants as probe nodes every tick (2 frames up: the actuator
   frame and SIM_ACK; D down: SIM_TICK, the sensor frame and the application frames
   the run's hub delivered per joint port per tick, rounded), no work;
+* ``limit_every_tick_real_time_factor``: the same with only the participants due
+  every tick (``--nodes 8``, the joints; robot_ctrl is due every 10th tick, the host
+  every 100th);
 * ``fraction_of_limit`` = real_time_factor / limit_real_time_factor;
 
 each unpinned (keys ``*_unpinned``) and with every process on ``--cpu``
@@ -39,6 +42,8 @@ from hil_bridge.scenario import REPO
 MISSION = REPO / "examples" / "robot" / "slot_to_slot.rcl"
 #: the run's participants: 8 joints, robot_ctrl, the host
 PARTICIPANTS = 10
+#: ... of which due every tick: the joints
+EVERY_TICK = 8
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -69,10 +74,10 @@ def _mission(duration_s: float, cpu: int | None) -> dict[str, Any]:
             "sim_time_s": s["sim_time_s"], "app_frames_per_port_per_tick": per_port}
 
 
-def _probe(ticks: int, cpu: int | None, down: int) -> dict[str, Any]:
+def _probe(ticks: int, cpu: int | None, down: int, nodes: int) -> dict[str, Any]:
     base = run_base("udp_multicast")
     try:
-        argv = [str(executable("lockstep_probe")), "--nodes", str(PARTICIPANTS), "--down",
+        argv = [str(executable("lockstep_probe")), "--nodes", str(nodes), "--down",
                 str(down), "--up", "2", "--ticks", str(ticks), "--base", base, "--batch", "1"]
         if cpu is not None:
             argv += ["--pin-cpu", str(cpu)]
@@ -88,17 +93,23 @@ def _measure(args: argparse.Namespace) -> dict[str, Any]:
     out: dict[str, Any] = {"mission": str(MISSION.relative_to(REPO)),
                            "duration_s": args.duration_s, "repeat": args.repeat,
                            "cpu": args.cpu, "transport": "udp_multicast (loopback, batched)",
-                           "participants": PARTICIPANTS}
+                           "participants": PARTICIPANTS, "every_tick": EVERY_TICK}
     for tag, cpu in (("_unpinned", None), ("_one_cpu", args.cpu)):
         rtf: list[float] = []
         lim: list[float] = []
+        lim_all: list[float] = []
         last: dict[str, Any] = {}
-        for _ in range(max(1, args.repeat)):  # interleaved: load changes hit both
+        down = 2
+        for _ in range(max(1, args.repeat)):  # interleaved: load changes hit all three
             last = _mission(args.duration_s, cpu)
             rtf.append(last["real_time_factor"])
             down = 2 + int(round(last["app_frames_per_port_per_tick"]))
-            lim.append(float(_probe(args.probe_ticks, cpu, down)["ticks_per_s"]) * 1e-3)
+            lim.append(float(_probe(args.probe_ticks, cpu, down, PARTICIPANTS)
+                             ["ticks_per_s"]) * 1e-3)
+            lim_all.append(float(_probe(args.probe_ticks, cpu, down, EVERY_TICK)
+                                 ["ticks_per_s"]) * 1e-3)
         r, limit = statistics.median(rtf), statistics.median(lim)
+        out[f"limit_every_tick_real_time_factor{tag}"] = round(statistics.median(lim_all), 3)
         out[f"real_time_factor{tag}"] = round(r, 3)
         out[f"real_time_factor_runs{tag}"] = [round(x, 3) for x in rtf]
         out[f"limit_real_time_factor{tag}"] = round(limit, 3)
@@ -134,7 +145,9 @@ def describe(r: dict[str, Any]) -> str:
     """The mission's real-time factor beside the bare limit of the same shape."""
     rows = [("real_time_factor (plant + 8 joint_ctrl + robot_ctrl + host)", "real_time_factor"),
             (f"limit_real_time_factor ({r['limit_shape']})", "limit_real_time_factor"),
-            ("fraction_of_limit", "fraction_of_limit")]
+            ("fraction_of_limit", "fraction_of_limit"),
+            (f"limit_every_tick_real_time_factor (the same, --nodes {EVERY_TICK})",
+             "limit_every_tick_real_time_factor")]
     lines = [f"service robot mission {r['mission']}, <= {r['duration_s']:g} s sim, median of "
              f"{r['repeat']}, {r['transport']}",
              f"{'':72s} {'unpinned':>9s} {'one CPU':>9s}"]
