@@ -106,7 +106,7 @@ void rc_config_defaults(rc_config_t *c)
     c->arm.wrist_min_rad = 5.0f / RC_DEG_PER_RAD_F;
     c->arm.elbow_min_rad = 5.0f / RC_DEG_PER_RAD_F;
     c->arm.shoulder_min_m = 0.05f;
-    c->approach_dz_m = 0.15f;
+    c->approach_dz_m = 0.20f; /* the load 5 cm above the 0.15 m walls on the way in and out */
     c->cart_v_mps = 0.15f;
     c->cart_a_mps2 = 0.5f;
     c->platf_eps_m = 0.001f;
@@ -162,7 +162,7 @@ int rc_app_init(rc_app_t *self, const hal_ops_t *hal, void *hal_ctx, const rc_co
     self->hal = hal;
     self->hal_ctx = hal_ctx;
     self->cfg = *cfg;
-    isotp_rx_init(&self->isotp);
+    isotp_rx_init(&self->isotp, self->isotp_buf, (uint16_t)ISOTP_MAX_LEN);
     if (cfg->start_container)
         self->occupied[cfg->start_container - 1] = (uint8_t)(1u << (cfg->start_slot - 1u));
     memcpy(self->q_sp, cfg->arm.q_home_rad, sizeof cfg->arm.q_home_rad); /* hold home from the first period */
