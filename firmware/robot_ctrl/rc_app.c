@@ -365,6 +365,11 @@ void rc_app_on_text(rc_app_t *self, const uint8_t *text, uint16_t len)
         event(self, EV(REJECTED), CODE(BUSY), 0);
         return;
     }
+    if (!self->configured && self->state == RC_ST_ERROR) {
+        /* a joint refused or missed its configuration: nothing can move */
+        event(self, EV(ERROR), CODE(JOINT_FAULT), self->last_error_detail);
+        return;
+    }
     int n = rc_rcl_parse((const char *)text, len, &w, self->cmds, RC_MAX_CMDS, &err);
     if (n < 0) {
         event(self, EV(REJECTED), err.code, (uint16_t)(err.offset > 0xFFFFu ? 0xFFFFu : err.offset));

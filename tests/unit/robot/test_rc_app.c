@@ -360,13 +360,18 @@ static void test_faults(void)
     W.stuck[1] = true;
     e = run_until(HIL_DBC_RC_EVENT_EVENT_ERROR_CHOICE, 20000);
     CHECK(e >= 0 && W.ev[e].code == HIL_DBC_RC_EVENT_CODE_TIMEOUT_CHOICE, "timeout (got %d)", e >= 0 ? W.ev[e].code : -1);
-    /* a joint refusing its configuration: joint fault, missions refused from then on start nothing */
+    /* a joint refusing its configuration: joint fault, and every mission after it too */
     reset(false);
     W.refuse_tmcl = true;
     run_ms(200);
     e = find(HIL_DBC_RC_EVENT_EVENT_ERROR_CHOICE);
     CHECK(e >= 0 && W.ev[e].code == HIL_DBC_RC_EVENT_CODE_JOINT_FAULT_CHOICE);
     CHECK(!APP.configured);
+    W.n_ev = 0;
+    text("HOME()");
+    CHECK(W.n_ev == 1 && W.ev[0].event == HIL_DBC_RC_EVENT_EVENT_ERROR_CHOICE &&
+              W.ev[0].code == HIL_DBC_RC_EVENT_CODE_JOINT_FAULT_CHOICE && W.ev[0].detail >= 1,
+          "a mission to an unconfigured robot: error joint_fault, no hang");
 }
 
 /* The mission over ISO-TP (multi-frame, flow control on 0x6B8) as the host sends it. */
