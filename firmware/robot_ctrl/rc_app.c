@@ -62,9 +62,30 @@ static void error(rc_app_t *self, uint8_t code, uint16_t detail)
     self->n_seg = 0;
     self->last_error = code;
     self->last_error_detail = (uint8_t)detail;
-    /* hold where the set-points are now: nothing jumps */
+    /* stop: from the set-points' present rate down to rest at each axis's a_max
+     * (brake()), then hold there; nothing jumps, nothing is left coasting */
+    self->braking = true;
     memcpy(self->q_goal, self->q_sp, sizeof self->q_goal);
     event(self, EV(ERROR), code, detail);
+}
+
+/* One period of the error stop: every axis's set-point rate reduced by a_max dt. */
+static void brake(rc_app_t *self)
+{
+    float dt = (float)self->cfg.period_us * 1e-6f;
+    bool moving = false;
+    for (int i = 0; i < RC_N_AXES; i++) {
+        const rc_axis_t *a = &self->cfg.axis[i];
+        float v = self->v_sp[i], dv = a->a_max * dt;
+        v = v > dv ? v - dv : v < -dv ? v + dv : 0.0f;
+        float q = self->q_sp[i] + v * dt;
+        if (q > a->q_max) { q = a->q_max; v = 0.0f; }
+        if (q < a->q_min) { q = a->q_min; v = 0.0f; }
+        self->q_sp[i] = q;
+        moving = moving || v != 0.0f;
+    }
+    if (!moving) self->braking = false;
+    memcpy(self->q_goal, self->q_sp, sizeof self->q_goal);
 }
 
 static int32_t to_ticks(const rc_axis_t *a, float q)
@@ -167,6 +188,7 @@ int rc_app_init(rc_app_t *self, const hal_ops_t *hal, void *hal_ctx, const rc_co
         self->occupied[cfg->start_container - 1] = (uint8_t)(1u << (cfg->start_slot - 1u));
     memcpy(self->q_sp, cfg->arm.q_home_rad, sizeof cfg->arm.q_home_rad); /* hold home from the first period */
     memcpy(self->q_goal, self->q_sp, sizeof self->q_goal);
+    memcpy(self->q_sp_last, self->q_sp, sizeof self->q_sp_last);
     self->state = RC_ST_IDLE;
     return 0;
 }
@@ -359,7 +381,7 @@ void rc_app_on_text(rc_app_t *self, const uint8_t *text, uint16_t len)
     uint8_t save_cur = self->cur, save_step = self->step;
     self->cur = 0;
     self->step = 0;
-    if (self->state == RC_ST_RUNNING || self->state == RC_ST_WAITING) {
+    if (self->state == RC_ST_RUNNING || self->state == RC_ST_WAITING || self->braking) {
         self->cur = save_cur;
         self->step = save_step;
         event(self, EV(REJECTED), CODE(BUSY), 0);
@@ -789,7 +811,13 @@ void rc_app_step(rc_app_t *self, uint64_t now_us)
             self->seg_since_us = now_us;
         }
     }
+    if (self->braking) brake(self);
     send_cyclic(self);
+    float per_s = 1e6f / (float)self->cfg.period_us;
+    for (int i = 0; i < RC_N_AXES; i++) {
+        self->v_sp[i] = (self->q_sp[i] - self->q_sp_last[i]) * per_s;
+        self->q_sp_last[i] = self->q_sp[i];
+    }
     self->flags = status_flags(self);
     self->prev_gap_um = self->gap_um;
     if (self->steps % RC_STATUS_EVERY == 0) {

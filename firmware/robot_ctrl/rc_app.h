@@ -133,6 +133,8 @@ typedef struct rc_app {
     uint64_t seg_since_us;
     float q_sp[RC_N_AXES];         /* set-points sent every period */
     float q_goal[RC_N_AXES];       /* the step's final set-points (the criteria's reference) */
+    float q_sp_last[RC_N_AXES], v_sp[RC_N_AXES]; /* last period's set-points and their rate */
+    bool braking;                  /* after an error: every axis ramps to rest at a_max */
     bool magnet_on;
     /* bookkeeping */
     uint64_t now_us;

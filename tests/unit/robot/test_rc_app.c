@@ -332,11 +332,38 @@ static void test_faults(void)
     int i = -1;
     while ((i = run_until(HIL_DBC_RC_EVENT_EVENT_STEP_START_CHOICE, 60000)) >= 0 && W.ev[i].step != 4) {}
     CHECK(i >= 0);
-    run_ms(500);
-    W.magnet_power = false;
-    int e = run_until(HIL_DBC_RC_EVENT_EVENT_ERROR_CHOICE, 1000);
+    run_ms(3500); /* past the lift: the platform on its way */
+    /* the stop: the platform's set-point (moving at the error) slows at a_max to rest, no step */
+    double x[300];
+    int n_x = 0, e_at = -1;
+    for (int k = 0; k < 300; k++) {
+        if (k == 5) W.magnet_power = false; /* five periods of the move recorded first */
+        int before = W.n_ev;
+        run_ms(10);
+        x[n_x++] = W.target[6] / CFG.axis[6].ticks_per_unit; /* m, what the last period sent */
+        for (int m = before; m < W.n_ev && e_at < 0; m++)
+            if (W.ev[m].event == HIL_DBC_RC_EVENT_EVENT_ERROR_CHOICE) e_at = k;
+    }
+    world_answers();
+    int e = find(HIL_DBC_RC_EVENT_EVENT_ERROR_CHOICE);
     CHECK(e >= 0 && W.ev[e].code == HIL_DBC_RC_EVENT_CODE_DROPPED_CHOICE && W.ev[e].step == 4, "dropped in step 4");
     CHECK_EQ(APP.state, RC_ST_ERROR);
+    double v0 = e_at > 1 ? (x[e_at - 1] - x[e_at - 2]) / 0.01 : 0, worst_dv = 0;
+    int periods = 0;
+    for (int k = e_at > 2 ? e_at - 1 : 2; k + 1 < n_x; k++) {
+        double v = (x[k + 1] - x[k]) / 0.01, vp = (x[k] - x[k - 1]) / 0.01;
+        worst_dv = fmax(worst_dv, fabs(v - vp) / 0.01);
+        if (fabs(v) > 1e-4) periods = k + 1 - e_at;
+    }
+    printf("error stop: platform at %.3f m/s, braked at <= %.2f m/s^2, at rest after %d periods\n", v0, worst_dv,
+           periods);
+    CHECK(fabs(v0) > 0.05, "the platform was moving at the error: %g m/s", v0);
+    CHECK(worst_dv <= CFG.axis[6].a_max * 1.05 + 0.02, "braking at %g m/s^2 (a_max %g)", worst_dv,
+          CFG.axis[6].a_max);
+    CHECK(periods > 3 && periods < 100 && !APP.braking, "came to rest in %d periods", periods);
+    W.n_ev = 0;
+    text("HOME()");
+    CHECK(W.n_ev >= 1 && W.ev[0].event == HIL_DBC_RC_EVENT_EVENT_ACCEPTED_CHOICE, "a new mission after the stop");
     /* a busy controller refuses a second text */
     reset(false);
     run_ms(200);
