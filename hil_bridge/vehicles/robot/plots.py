@@ -131,13 +131,13 @@ def plot_robot3d(tr: dict[str, np.ndarray], cell: Cell, mission: Mission, out: P
                       *[np.asarray([c.slot_centre(k) for k in range(1, c.slot_count + 1)])
                         for c in cell.containers]])
     lo, hi = allp.min(axis=0) - 0.3, allp.max(axis=0) + 0.3
-    lo[2], hi[2] = 0.0, max(float(hi[2]), 1.6)
-    span = float((hi - lo).max())
+    top = max(float(hi[2]), 1.6)
+    span = float((hi[:2] - lo[:2]).max())
     mid = (hi + lo) / 2
     ax.set_xlim(mid[0] - span / 2, mid[0] + span / 2)
     ax.set_ylim(mid[1] - span / 2, mid[1] + span / 2)
-    ax.set_zlim(0.0, span)
-    ax.set_box_aspect((1, 1, 1))
+    ax.set_zlim(0.0, top)
+    ax.set_box_aspect((span, span, top))  # a metre as long up as across
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
