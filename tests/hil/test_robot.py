@@ -116,6 +116,18 @@ def test_bad_rcl_is_one_line_exit_2_before_anything_runs(build_dir, tmp_path):
     assert not (tmp_path / "out" / "logs").exists()
 
 
+def test_a_plan_typed_in_is_checked_the_same_way(build_dir, tmp_path):
+    """--mission -: the plan from stdin (kept as OUT/mission.rcl), one line, exit 2."""
+    env = {**os.environ, "HIL_BUILD_DIR": str(build_dir)}
+    r = subprocess.run([sys.executable, "-m", "hil_bridge.cli", "run", "robot-move",
+                        "--mission", "-", "--out", str(tmp_path)], input="HOME()\nMOVE(c1)\n",
+                       capture_output=True, text=True, timeout=60, cwd=REPO, env=env)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and f"{tmp_path / 'mission.rcl'}:2:5: MOVE takes 2 ends" in lines[0]
+    assert (tmp_path / "mission.rcl").read_text() == "HOME()\nMOVE(c1)\n"
+
+
 def test_same_mission_twice_gives_byte_identical_bus_logs(bin_path, build_dir, tmp_path):
     """Lockstep: the same mission (cut at 3 s, mid-move) gives the same bus log twice."""
     bin_path("robot_ctrl")

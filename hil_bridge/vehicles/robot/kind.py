@@ -172,7 +172,8 @@ class RobotKind(Kind):
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Options of this kind."""
     p.add_argument("--mission", type=Path,
-                   help="RCL file (default: the scenario's options.mission)")
+                   help="RCL file (default: the scenario's options.mission); - reads the "
+                        "plan typed in on stdin up to Ctrl-D (kept as OUT/mission.rcl)")
     p.add_argument("--path", type=Path,
                    help="a Cartesian path file (t_s,x,y,z,roll,pitch,yaw) instead of --mission: "
                         "one MOVETO per pose; writes joint_path.csv (docs/robot.md)")
@@ -257,6 +258,19 @@ class _Operator:
         self.bus.shutdown()
 
 
+def _typed_in(out_dir: Path) -> Path:
+    """``--mission -``: the plan typed in (or piped) on stdin up to end of file (Ctrl-D),
+    kept as ``OUT/mission.rcl`` (the run's record of it)."""
+    if sys.stdin.isatty():
+        sys.stderr.write("robot-move: type the RCL mission, one command per line; "
+                         "end with Ctrl-D\n")
+        sys.stderr.flush()
+    text = sys.stdin.read()
+    path = out_dir / "mission.rcl"
+    path.write_text(text)
+    return path
+
+
 def _rc_node(n: Any, scn: Scenario, opts: RobotOptions) -> Any:
     """robot_ctrl's node with the run's cell (``--params``: the plant's parameter file
     unless the node names one) and ``--step manual``."""
@@ -280,6 +294,8 @@ def run_mission(scn: Scenario, run: Any, opts: RobotOptions) -> dict[str, Any]:
             raise ConfigError("give --mission or --path, not both")
         path = _resolve(str(opts.path), "--path")
         m, poses = cpath.to_mission(path, cell)
+    elif opts.mission is not None and str(opts.mission) == "-":
+        path = _typed_in(out_dir)
     else:
         path = _mission_path(scn, opts)
     if poses is None and opts.unchecked:
