@@ -8,3 +8,6 @@ foreach(t hcan_tool lockstep_probe)
   target_compile_definitions(${t} PRIVATE _GNU_SOURCE)
   target_link_libraries(${t} PRIVATE hcan hil_cli hil_proto)
 endforeach()
+
+# The ARM participant (needs libunicorn-dev).
+add_subdirectory(arm_node)

@@ -11,6 +11,8 @@
 #define RCC ((rcc_regs_t *)STM32_RCC_BASE)
 #define FLASH_R ((flash_regs_t *)STM32_FLASH_R_BASE)
 #define GPIOD ((gpio_regs_t *)STM32_GPIOD_BASE)
+#define GPIOE ((gpio_regs_t *)STM32_GPIOE_BASE)
+#define STRAP_PINS 3u
 #define SYSTICK ((systick_regs_t *)STM32_SYSTICK_BASE)
 #define IWDG ((iwdg_regs_t *)STM32_IWDG_BASE)
 #define CAN1 ((bxcan_regs_t *)STM32_CAN1_BASE)
@@ -170,6 +172,16 @@ void CAN1_RX0_IRQHandler(void)
     if (s_board != NULL) {
         bxcan_isr_rx(&s_board->can);
     }
+}
+
+uint32_t board_id_strap(void)
+{
+    RCC->AHB1ENR |= RCC_AHB1ENR_GPIOE;
+    (void)RCC->AHB1ENR;
+    const uint32_t mask2 = (1u << (2u * STRAP_PINS)) - 1u;
+    GPIOE->MODER &= ~mask2;                              /* inputs */
+    GPIOE->PUPDR = (GPIOE->PUPDR & ~mask2) | 0x2Au;      /* pull-down each */
+    return GPIOE->IDR & ((1u << STRAP_PINS) - 1u);
 }
 
 static void can_pins(void)

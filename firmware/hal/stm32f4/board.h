@@ -46,6 +46,8 @@ uint64_t board_time_us(void);
 /** Sleep until the next interrupt. */
 void board_wait_for_interrupt(void);
 void board_watchdog_kick(void);
+/** The board id straps PE2..PE0 (pull-downs: 0 when open), read once at boot. */
+uint32_t board_id_strap(void);
 
 /* IWDG helpers on a register block (host tests can hand a fake). */
 void iwdg_start(iwdg_regs_t *r, uint32_t timeout_ms);

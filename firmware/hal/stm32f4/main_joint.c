@@ -8,7 +8,9 @@
  * tick like the sim. Parameters in flash sectors 1-2, watchdog kicked by the
  * application's control step.
  *
- * Build-time joint number: -DJOINT_NODE_ID=n (CMake HIL_BOARD_JOINT).
+ * Joint number: the board id straps PE2..PE0 (1..5) when fitted, else the
+ * build-time -DJOINT_NODE_ID=n (CMake HIL_BOARD_JOINT), so one image serves
+ * every joint of the arm.
  */
 #include <stdint.h>
 
@@ -45,6 +47,7 @@ typedef struct pil {
 
 static pil_t g_pil;
 static jc_t g_jc;
+static uint8_t g_joint = JOINT_NODE_ID;
 
 static int op_can_send(void *ctx, const hal_can_frame_t *f)
 {
@@ -133,7 +136,7 @@ static void send_drive(pil_t *p)
         .pwm = sat16(p->pwm),
         .phase_voltage_m_v = sat16((int32_t)(p->model.v_phase_V * 1000.0)),
         .motor_enable = p->enable ? 1 : 0,
-        .joint = (uint8_t)JOINT_NODE_ID,
+        .joint = g_joint,
     };
     hal_can_frame_t f = {.id = HIL_DBC_JOINT_DRIVE_FRAME_ID | HAL_CAN_EFF_FLAG};
     int n = hil_dbc_joint_drive_pack(f.data, &m, sizeof f.data);
@@ -152,7 +155,7 @@ static void handle(pil_t *p, const hal_can_frame_t *f)
     uint32_t id = f->id & HAL_CAN_EFF_MASK;
     if (id == HIL_DBC_JOINT_SENSE_FRAME_ID) {
         struct hil_dbc_joint_sense_t m;
-        if (hil_dbc_joint_sense_unpack(&m, f->data, f->dlc) == 0 && m.joint == JOINT_NODE_ID) {
+        if (hil_dbc_joint_sense_unpack(&m, f->data, f->dlc) == 0 && m.joint == g_joint) {
             p->enc_ticks = m.pos_ticks;
             p->hall = m.hall_state;
             p->enc_error = m.encoder_error != 0;
@@ -161,7 +164,7 @@ static void handle(pil_t *p, const hal_can_frame_t *f)
         }
     } else if (id == HIL_DBC_JOINT_SUPPLY_FRAME_ID) {
         struct hil_dbc_joint_supply_t m;
-        if (hil_dbc_joint_supply_unpack(&m, f->data, f->dlc) == 0 && m.joint == JOINT_NODE_ID) {
+        if (hil_dbc_joint_supply_unpack(&m, f->data, f->dlc) == 0 && m.joint == g_joint) {
             p->supply_cV = m.supply_c_v;
             p->temp_dC = m.temperature_d_c;
             p->model.supply_V = m.supply_c_v / 100.0;
@@ -178,12 +181,16 @@ int main(void)
         {HIL_DBC_JOINT_SENSE_FRAME_ID | HAL_CAN_EFF_FLAG, 0x1FFF0000u | HAL_CAN_EFF_FLAG},
     };
     pil_t *p = &g_pil;
+    uint32_t strap = board_id_strap();
+    if (strap >= 1u && strap <= 5u) {
+        g_joint = (uint8_t)strap;
+    }
     (void)board_init(&p->board, filters, 2u); /* CAN down: bus-off logic retries */
-    jbm_params_t bp = {.r_ohm = 0.978, .l_H = 0.573e-3, .kt_Nm_A = kt_Nm_A[JOINT_NODE_ID - 1], .supply_V = 24.0};
+    jbm_params_t bp = {.r_ohm = 0.978, .l_H = 0.573e-3, .kt_Nm_A = kt_Nm_A[g_joint - 1u], .supply_V = 24.0};
     jbm_init(&p->model, &bp);
     p->supply_cV = 2400;
     p->temp_dC = 250;
-    jc_cfg_t cfg = {.joint = (uint8_t)JOINT_NODE_ID};
+    jc_cfg_t cfg = {.joint = g_joint};
     if (jc_init(&g_jc, &g_ops, p, &cfg) != 0) {
         for (;;) {
             board_wait_for_interrupt(); /* the watchdog resets us */
@@ -205,14 +212,18 @@ int main(void)
         }
         uint64_t now = board_time_us();
         (void)bxcan_poll(&p->board.can, (uint32_t)now);
-        if (now >= next) {
+        /* The control step runs on each fresh JOINT_SENSE sample (the plant's
+         * tick, as the sim HAL steps on SIM_TICK), at most one per half tick;
+         * without samples (plant silent, sensor fault) on its own 1 ms clock. */
+        bool sample = p->enc_fresh && now + TICK_US / 2u >= next;
+        if (sample || now >= next) {
             jc_step_control(&g_jc, now - t0);
             for (uint32_t k = 0; k < TICK_US / CUR_STEP_US; k++) {
                 jc_step_current(&g_jc);
                 jbm_step(&p->model, p->pwm, HAL_JOINT_PWM_FULL, p->enable, CUR_STEP_US * 1e-6);
             }
             send_drive(p);
-            next += TICK_US;
+            next = sample ? now + TICK_US : next + TICK_US;
             if (now > next + 100000u) {
                 next = now + TICK_US; /* stalled (flash erase): don't burst */
             }

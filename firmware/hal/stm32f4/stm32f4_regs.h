@@ -209,6 +209,7 @@ typedef struct rcc_regs {
 #define RCC_AHB1ENR_GPIOA (1u << 0)
 #define RCC_AHB1ENR_GPIOB (1u << 1)
 #define RCC_AHB1ENR_GPIOD (1u << 3)
+#define RCC_AHB1ENR_GPIOE (1u << 4)
 #define RCC_APB1ENR_CAN1 (1u << 25)
 #define RCC_CSR_IWDGRSTF (1u << 29)
 #define RCC_CSR_RMVF (1u << 24)
@@ -249,6 +250,7 @@ typedef struct systick_regs {
 #define STM32_GPIOA_BASE 0x40020000u
 #define STM32_GPIOB_BASE 0x40020400u
 #define STM32_GPIOD_BASE 0x40020C00u
+#define STM32_GPIOE_BASE 0x40021000u
 #define STM32_SYSTICK_BASE 0xE000E010u
 #define STM32_NVIC_ISER_BASE 0xE000E100u
 #define STM32_SCB_CPACR 0xE000ED88u

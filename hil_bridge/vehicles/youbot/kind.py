@@ -35,7 +35,13 @@ from hil_bridge.scenario import Scenario
 from hil_bridge.vehicles import Check, Kind, RunOptions
 from hil_bridge.vehicles.youbot import faults, scripts
 from hil_bridge.vehicles.youbot.driver import YOUBOT_JOINTS
-from hil_bridge.vehicles.youbot.nodes import JOINT_CTRL
+from hil_bridge.vehicles.youbot.nodes import (
+    ARM_JOINT,
+    FIRMWARES,
+    JOINT_CTRL,
+    arm_loads,
+    with_firmware,
+)
 from hil_bridge.vehicles.youbot.scripts import SAFE_STATE_NAMES, step_profile, trapezoid
 
 MODES = ("pid", "vramp")
@@ -49,6 +55,8 @@ class PtpOptions:
     modes: str = ",".join(MODES)
     #: skip the ideal replay runs (no errors, no figures)
     no_reference: bool = False
+    #: the joints' firmware: the native build or the ARM image on ``arm_node``
+    firmware: str = "native"
 
 
 class PtpKind(Kind):
@@ -70,7 +78,7 @@ class PtpKind(Kind):
     has_plots = True
     benches = {"youbot": "hil_bridge.vehicles.youbot.bench",
                "firmware": "hil_bridge.vehicles.youbot.bench_firmware"}
-    programs = (JOINT_CTRL,)
+    programs = (JOINT_CTRL, ARM_JOINT)
 
     def add_arguments(self, p: argparse.ArgumentParser) -> None:
         """``--modes``, ``--no-reference``."""
@@ -78,6 +86,10 @@ class PtpKind(Kind):
                        help="comma-separated subset of pid,vramp (default both)")
         p.add_argument("--no-reference", action="store_true",
                        help="skip the ideal replay runs (no errors, no figures)")
+        p.add_argument("--firmware", default="native", choices=FIRMWARES,
+                       help="native: the firmware built for Linux (default); arm: the flashed "
+                            "image build/arm/joint_ctrl.elf on an emulated STM32F407 "
+                            "(docs/board.md)")
 
     def run(self, scn: Scenario, run: RunOptions, opts: PtpOptions) -> dict[str, Any]:
         """The comparison test: firmware runs, reference runs, errors, figures, summary."""
@@ -273,6 +285,7 @@ def run_ptp(scn: Scenario, run: RunOptions, opts: PtpOptions) -> dict[str, Any]:
         if m not in MODES:
             raise ConfigError(f"--modes: unknown mode {m!r} (pid, vramp)")
     with_ref = not opts.no_reference
+    scn = with_firmware(scn, opts.firmware)
     if with_ref and not scn.trajectory:
         raise ConfigError(f"scenario {scn.path}: field 'outputs.trajectory': the comparison "
                           "needs the trajectory log (or pass --no-reference)")
@@ -323,6 +336,13 @@ def run_ptp(scn: Scenario, run: RunOptions, opts: PtpOptions) -> dict[str, Any]:
             release_base(base)
     summary = _analyse(scn, out_dir, modes, runs, traj, with_ref, start, goal)
     summary["monitor_channel"] = derive_channel(base, 0)
+    if opts.firmware != "native":
+        summary["firmware"] = opts.firmware
+        summary["cpu_load"] = {m: arm_loads(out_dir / m) for m in modes}
+        summary["cpu_load_max"] = {
+            name: max(summary["cpu_load"][m][name]["cpu_load_max"] for m in modes
+                      if name in summary["cpu_load"][m])
+            for name in sorted({k for m in modes for k in summary["cpu_load"][m]})}
     write_summary(out_dir, summary)
     return summary
 

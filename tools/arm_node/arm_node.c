@@ -1,0 +1,231 @@
+/*
+ * arm_node.c - build/bin/arm_node: a board image (build/arm/NAME.elf, as
+ * `make firmware` writes it) on an emulated STM32F407 as a participant of
+ * the plant's run. The bus side is the sim node runtime (sim_node.h): each
+ * SIM_TICK hands the frames of the tick to the emulated bxCAN (they arrive
+ * one after the other at the bit rate the image set), runs the chip for the
+ * tick's emulated time at 168 MHz and sends what its bxCAN transmitted with
+ * the SIM_ACK. Options: arm_node --help; docs/board.md "The image in the loop".
+ */
+#include <stdio.h>
+#include <string.h>
+
+#include "arm_mcu.h"
+#include "hil_cli.h"
+#include "hil_dbc.h"
+#include "sim_node.h"
+
+#define PROG "arm_node"
+#define LOAD_BINS 101 /* per-tick CPU load histogram, 1 % bins */
+
+enum {
+    OPT_ELF = SN_OPT_APP,
+    OPT_FLASH,
+    OPT_JOINT,
+    OPT_NODE_ID,
+    OPT_KIND,
+    OPT_STATS,
+    OPT_FREEZE_MS,
+    OPT_POWER_CUT,
+};
+
+typedef struct arm {
+    sn_node_t *node;
+    am_mcu_t *mcu;
+    am_config_t cfg;
+    const char *stats_path;
+    long node_id, kind, joint;
+    double freeze_ms;
+    bool frozen;
+    uint64_t t0_us;
+    uint64_t last_busy, ticks;
+    double load_max, load_sum;
+    uint64_t load_max_tick; /* ticks since power-on */
+    uint64_t load_ticks;    /* ticks counted in the load figures */
+    bool mcu_has_marks;     /* the image has the step symbols */
+    uint64_t load_hist[LOAD_BINS];
+} arm_t;
+
+static void on_tx(void *ctx, const hal_can_frame_t *f)
+{
+    arm_t *a = ctx;
+    (void)sn_send(a->node, f);
+}
+
+static void app_on_frame(void *ctx, const hal_can_frame_t *f, uint64_t now_us)
+{
+    (void)now_us;
+    am_can_deliver(((arm_t *)ctx)->mcu, f);
+}
+
+static uint16_t app_on_tick(void *ctx, const sn_tick_t *t)
+{
+    arm_t *a = ctx;
+    if (t->first) a->t0_us = t->now_us; /* power-on at the first tick */
+    uint64_t rel_us = t->now_us - a->t0_us;
+    if (a->freeze_ms > 0 && !a->frozen && (double)rel_us >= a->freeze_ms * 1000.0) {
+        am_freeze(a->mcu);
+        a->frozen = true;
+        fprintf(stderr, PROG ": CPU frozen at %.1f ms (fault)\n", (double)rel_us / 1000.0);
+    }
+    uint64_t end = (rel_us + t->period_us) * AM_CYCLES_PER_US;
+    bool booted = am_stats(a->mcu)->ctrl_steps > 0u; /* boot ticks are not control ticks */
+    if (am_run_until(a->mcu, end) != 0) {
+        fprintf(stderr, PROG ": error: emulation failed\n");
+    }
+    const am_stats_t *s = am_stats(a->mcu);
+    double load = (double)(s->busy_cycles - a->last_busy) / ((double)t->period_us * AM_CYCLES_PER_US);
+    a->last_busy = s->busy_cycles;
+    a->ticks++;
+    if (!booted && a->mcu_has_marks) return 0;
+    a->load_ticks++;
+    a->load_sum += load;
+    if (load > a->load_max) {
+        a->load_max = load;
+        a->load_max_tick = a->ticks - 1u;
+    }
+    int bin = (int)(load * 100.0);
+    a->load_hist[bin < 0 ? 0 : (bin >= LOAD_BINS ? LOAD_BINS - 1 : bin)]++;
+    return 0;
+}
+
+static void write_stats(arm_t *a)
+{
+    if (!a->stats_path || !a->mcu) return;
+    FILE *f = fopen(a->stats_path, "w");
+    if (!f) {
+        fprintf(stderr, PROG ": warning: --stats %s: cannot write\n", a->stats_path);
+        return;
+    }
+    const am_stats_t *s = am_stats(a->mcu);
+    const double cyc_ms = AM_SYSCLK_HZ / 1000.0, cyc_50us = AM_SYSCLK_HZ / 20000.0;
+    fprintf(f, "{\n \"elf\": \"%s\",\n \"cpu_hz\": %u,\n \"ticks\": %llu,\n", a->cfg.elf_path, AM_SYSCLK_HZ,
+            (unsigned long long)a->ticks);
+    fprintf(f, " \"cpu_load_max_tick\": %llu,\n", (unsigned long long)a->load_max_tick);
+    fprintf(f, " \"cpu_load_max\": %.6f,\n \"cpu_load_mean\": %.6f,\n", a->load_max,
+            a->load_ticks ? a->load_sum / (double)a->load_ticks : 0.0);
+    fprintf(f, " \"load_ticks\": %llu,\n \"boot_cycles\": %llu,\n", (unsigned long long)a->load_ticks,
+            (unsigned long long)s->first_ctrl_cycle);
+    fprintf(f, " \"control_step_cycles_max\": %llu,\n \"control_step_load_max\": %.6f,\n",
+            (unsigned long long)s->ctrl_cycles_max, (double)s->ctrl_cycles_max / cyc_ms);
+    fprintf(f, " \"current_step_cycles_max\": %llu,\n \"current_step_load_max\": %.6f,\n",
+            (unsigned long long)s->cur_cycles_max, (double)s->cur_cycles_max / cyc_50us);
+    fprintf(f, " \"control_steps\": %llu,\n \"current_steps\": %llu,\n", (unsigned long long)s->ctrl_steps,
+            (unsigned long long)s->cur_steps);
+    fprintf(f, " \"instructions\": %llu,\n \"cycles\": %llu,\n \"busy_cycles\": %llu,\n",
+            (unsigned long long)s->instructions, (unsigned long long)s->cycles, (unsigned long long)s->busy_cycles);
+    fprintf(f, " \"irqs\": %llu,\n \"resets_iwdg\": %llu,\n \"resets_power\": %llu,\n \"resets_sys\": %llu,\n",
+            (unsigned long long)s->irqs, (unsigned long long)s->resets_iwdg, (unsigned long long)s->resets_power,
+            (unsigned long long)s->resets_sys);
+    fprintf(f, " \"can_tx\": %llu,\n \"can_rx\": %llu,\n \"can_rx_overruns\": %llu,\n \"can_rx_filtered\": %llu,\n",
+            (unsigned long long)s->can_tx, (unsigned long long)s->can_rx, (unsigned long long)s->can_rx_overruns,
+            (unsigned long long)s->can_rx_filtered);
+    fprintf(f, " \"flash_erases\": %llu,\n \"flash_programs\": %llu,\n", (unsigned long long)s->flash_erases,
+            (unsigned long long)s->flash_programs);
+    fprintf(f, " \"lockup\": ");
+    if (s->lockup) fprintf(f, "\"%s\",\n", s->lockup);
+    else fprintf(f, "null,\n");
+    fprintf(f, " \"cpu_load_hist_pct\": [");
+    for (int i = 0; i < LOAD_BINS; i++) fprintf(f, "%s%llu", i ? ", " : "", (unsigned long long)a->load_hist[i]);
+    fprintf(f, "]\n}\n");
+    fclose(f);
+}
+
+static int app_parse_option(void *ctx, int val, const char *arg)
+{
+    arm_t *a = ctx;
+    long v = 0;
+    int e = 0;
+    switch (val) {
+    case OPT_ELF: a->cfg.elf_path = arg; return 0;
+    case OPT_FLASH: a->cfg.flash_path = arg; return 0;
+    case OPT_STATS: a->stats_path = arg; return 0;
+    case OPT_JOINT: return cli_opt_long("--joint", arg, 1, 5, &a->joint);
+    case OPT_NODE_ID: return cli_opt_long("--node-id", arg, 1, 127, &a->node_id);
+    case OPT_KIND:
+        if (strcmp(arg, "joint") == 0) a->kind = HIL_DBC_SIM_HELLO_NODE_KIND_JOINT_CHOICE;
+        else if (strcmp(arg, "flight") == 0) a->kind = HIL_DBC_SIM_HELLO_NODE_KIND_FLIGHT_CHOICE;
+        else return cli_error("--node-kind: want joint or flight, got '%s'", arg);
+        return 0;
+    case OPT_FREEZE_MS: return cli_opt_double("--freeze-at-ms", arg, 0, 1e9, &a->freeze_ms);
+    case OPT_POWER_CUT:
+        e = cli_opt_long("--power-cut-at-op", arg, 0, 1000000000L, &v);
+        a->cfg.power_cut_at_op = (uint32_t)v;
+        return e;
+    default: return cli_error("unknown option (internal %d)", val);
+    }
+}
+
+static int app_init(void *ctx, sn_node_t *node, const sn_config_t *cfg, sn_identity_t *id)
+{
+    arm_t *a = ctx;
+    a->node = node;
+    if (!a->cfg.elf_path) return cli_error("--elf is required (see --help)");
+    a->cfg.strap = (uint32_t)a->joint;
+    a->cfg.tx = on_tx;
+    a->cfg.tx_ctx = a;
+    a->cfg.verbose = cfg->verbose;
+    if (am_open(&a->mcu, &a->cfg) != 0) return SN_EXIT_USAGE;
+    a->mcu_has_marks = am_has_step_marks(a->mcu);
+    long nid = a->node_id ? a->node_id : (a->joint ? a->joint : 1);
+    *id = (sn_identity_t){.node_id = (uint8_t)nid, .node_kind = (uint8_t)a->kind, .period_ticks = 1};
+    return 0;
+}
+
+static void app_fini(void *ctx)
+{
+    arm_t *a = ctx;
+    write_stats(a);
+    const am_stats_t *s = a->mcu ? am_stats(a->mcu) : NULL;
+    if (s && s->lockup) fprintf(stderr, PROG ": core stopped: %s\n", s->lockup);
+    am_close(a->mcu);
+    a->mcu = NULL;
+}
+
+static const struct option arm_options[] = {
+    {"elf", required_argument, 0, OPT_ELF},
+    {"flash", required_argument, 0, OPT_FLASH},
+    {"joint", required_argument, 0, OPT_JOINT},
+    {"node-id", required_argument, 0, OPT_NODE_ID},
+    {"node-kind", required_argument, 0, OPT_KIND},
+    {"stats", required_argument, 0, OPT_STATS},
+    {"freeze-at-ms", required_argument, 0, OPT_FREEZE_MS},
+    {"power-cut-at-op", required_argument, 0, OPT_POWER_CUT},
+    {0, 0, 0, 0},
+};
+
+static const sn_app_t arm_app = {
+    .prog = PROG,
+    .synopsis = "--elf IMAGE [--flash FILE] [--joint N] [--node-id N] [--node-kind joint|flight]\n"
+                "                [--stats FILE] [--freeze-at-ms MS] [--power-cut-at-op N]",
+    .help = "A board image on an emulated STM32F407 (Cortex-M4F, 168 MHz; Unicorn) as a\n"
+            "participant of the plant (docs/board.md \"The image in the loop\").\n"
+            "\n"
+            "  --elf IMAGE          the image `make firmware` wrote (build/arm/joint_ctrl.elf)\n"
+            "  --flash FILE         flash sectors 1-2 (the parameter store) in FILE, 32 KiB,\n"
+            "                       created erased if empty or missing (default: RAM only)\n"
+            "  --joint N            the board id straps PE2..PE0 read N (joint 1..5; default\n"
+            "                       0: open, the image's build-time joint)\n"
+            "  --node-id N          SIM_HELLO node id (default: the joint, else 1)\n"
+            "  --node-kind K        SIM_HELLO kind, joint or flight (default joint)\n"
+            "  --stats FILE         at exit: CPU load per tick (cpu_load_max, of 168 MHz), the\n"
+            "                       control/current step cycles, counters, as JSON\n"
+            "  --freeze-at-ms MS    fault: the core stops executing MS after power-on (the\n"
+            "                       watchdog then resets it)\n"
+            "  --power-cut-at-op N  fault: power lost half way through the Nth flash program\n"
+            "                       or erase (from 1), then a power-on reset\n",
+    .options = arm_options,
+    .parse_option = app_parse_option,
+    .default_channel = "udp_multicast:239.74.163.2?port=43114",
+    .default_idle_timeout_s = 30,
+    .init = app_init,
+    .on_frame = app_on_frame,
+    .on_tick = app_on_tick,
+    .fini = app_fini,
+};
+
+int main(int argc, char **argv)
+{
+    static arm_t a = {.kind = HIL_DBC_SIM_HELLO_NODE_KIND_JOINT_CHOICE};
+    return sn_main(&arm_app, &a, argc, argv);
+}
