@@ -17,6 +17,8 @@
 
 #define PROG "arm_node"
 #define LOAD_BINS 101 /* per-tick CPU load histogram, 1 % bins */
+#define BOOT_MS_DEFAULT 10.0
+#define BOOT_TX_MAX 64 /* frames the image sends while booting */
 
 enum {
     OPT_ELF = SN_OPT_APP,
@@ -27,6 +29,7 @@ enum {
     OPT_STATS,
     OPT_FREEZE_MS,
     OPT_POWER_CUT,
+    OPT_BOOT_MS,
 };
 
 typedef struct arm {
@@ -36,6 +39,11 @@ typedef struct arm {
     const char *stats_path;
     long node_id, kind, joint;
     double freeze_ms;
+    double boot_ms;
+    uint64_t boot_cycles;  /* power-on this long before the first tick */
+    bool started;          /* first tick seen */
+    hal_can_frame_t boot_tx[BOOT_TX_MAX];
+    int n_boot_tx;
     bool frozen;
     uint64_t t0_us;
     uint64_t last_busy, ticks;
@@ -49,6 +57,10 @@ typedef struct arm {
 static void on_tx(void *ctx, const hal_can_frame_t *f)
 {
     arm_t *a = ctx;
+    if (!a->started) { /* booting before the run: leave with the first tick */
+        if (a->n_boot_tx < BOOT_TX_MAX) a->boot_tx[a->n_boot_tx++] = *f;
+        return;
+    }
     (void)sn_send(a->node, f);
 }
 
@@ -61,14 +73,19 @@ static void app_on_frame(void *ctx, const hal_can_frame_t *f, uint64_t now_us)
 static uint16_t app_on_tick(void *ctx, const sn_tick_t *t)
 {
     arm_t *a = ctx;
-    if (t->first) a->t0_us = t->now_us; /* power-on at the first tick */
+    if (t->first) {
+        a->t0_us = t->now_us; /* the run starts boot_ms after power-on */
+        a->started = true;
+        for (int i = 0; i < a->n_boot_tx; i++) (void)sn_send(a->node, &a->boot_tx[i]);
+    }
     uint64_t rel_us = t->now_us - a->t0_us;
     if (a->freeze_ms > 0 && !a->frozen && (double)rel_us >= a->freeze_ms * 1000.0) {
+        /* MS after the run's start */
         am_freeze(a->mcu);
         a->frozen = true;
         fprintf(stderr, PROG ": CPU frozen at %.1f ms (fault)\n", (double)rel_us / 1000.0);
     }
-    uint64_t end = (rel_us + t->period_us) * AM_CYCLES_PER_US;
+    uint64_t end = a->boot_cycles + (rel_us + t->period_us) * AM_CYCLES_PER_US;
     bool booted = am_stats(a->mcu)->ctrl_steps > 0u; /* boot ticks are not control ticks */
     if (am_run_until(a->mcu, end) != 0) {
         fprintf(stderr, PROG ": error: emulation failed\n");
@@ -148,6 +165,7 @@ static int app_parse_option(void *ctx, int val, const char *arg)
         else return cli_error("--node-kind: want joint or flight, got '%s'", arg);
         return 0;
     case OPT_FREEZE_MS: return cli_opt_double("--freeze-at-ms", arg, 0, 1e9, &a->freeze_ms);
+    case OPT_BOOT_MS: return cli_opt_double("--boot-ms", arg, 0, 10000, &a->boot_ms);
     case OPT_POWER_CUT:
         e = cli_opt_long("--power-cut-at-op", arg, 0, 1000000000L, &v);
         a->cfg.power_cut_at_op = (uint32_t)v;
@@ -167,6 +185,8 @@ static int app_init(void *ctx, sn_node_t *node, const sn_config_t *cfg, sn_ident
     a->cfg.verbose = cfg->verbose;
     if (am_open(&a->mcu, &a->cfg) != 0) return SN_EXIT_USAGE;
     a->mcu_has_marks = am_has_step_marks(a->mcu);
+    a->boot_cycles = (uint64_t)(a->boot_ms * 1000.0) * AM_CYCLES_PER_US;
+    if (am_run_until(a->mcu, a->boot_cycles) != 0) return SN_EXIT_GONE;
     long nid = a->node_id ? a->node_id : (a->joint ? a->joint : 1);
     *id = (sn_identity_t){.node_id = (uint8_t)nid, .node_kind = (uint8_t)a->kind, .period_ticks = 1};
     return 0;
@@ -191,13 +211,14 @@ static const struct option arm_options[] = {
     {"stats", required_argument, 0, OPT_STATS},
     {"freeze-at-ms", required_argument, 0, OPT_FREEZE_MS},
     {"power-cut-at-op", required_argument, 0, OPT_POWER_CUT},
+    {"boot-ms", required_argument, 0, OPT_BOOT_MS},
     {0, 0, 0, 0},
 };
 
 static const sn_app_t arm_app = {
     .prog = PROG,
     .synopsis = "--elf IMAGE [--flash FILE] [--joint N] [--node-id N] [--node-kind joint|flight]\n"
-                "                [--stats FILE] [--freeze-at-ms MS] [--power-cut-at-op N]",
+                "                [--boot-ms MS] [--stats FILE] [--freeze-at-ms MS] [--power-cut-at-op N]",
     .help = "A board image on an emulated STM32F407 (Cortex-M4F, 168 MHz; Unicorn) as a\n"
             "participant of the plant (docs/board.md \"The image in the loop\").\n"
             "\n"
@@ -208,6 +229,9 @@ static const sn_app_t arm_app = {
             "                       0: open, the image's build-time joint)\n"
             "  --node-id N          SIM_HELLO node id (default: the joint, else 1)\n"
             "  --node-kind K        SIM_HELLO kind, joint or flight (default joint)\n"
+            "  --boot-ms MS         power-on MS emulated ms before the run's first tick, so the\n"
+            "                       image has booted when the plant starts, as a native node\n"
+            "                       (default 10; frames sent meanwhile leave with tick 0)\n"
             "  --stats FILE         at exit: CPU load per tick (cpu_load_max, of 168 MHz), the\n"
             "                       control/current step cycles, counters, as JSON\n"
             "  --freeze-at-ms MS    fault: the core stops executing MS after power-on (the\n"
@@ -226,6 +250,6 @@ static const sn_app_t arm_app = {
 
 int main(int argc, char **argv)
 {
-    static arm_t a = {.kind = HIL_DBC_SIM_HELLO_NODE_KIND_JOINT_CHOICE};
+    static arm_t a = {.kind = HIL_DBC_SIM_HELLO_NODE_KIND_JOINT_CHOICE, .boot_ms = BOOT_MS_DEFAULT};
     return sn_main(&arm_app, &a, argc, argv);
 }

@@ -24,6 +24,7 @@
 #endif
 #define CUR_STEP_US 50u
 #define TICK_US 1000u
+#define FIRST_SAMPLE_WAIT_US 100000u /* then step on the own clock without samples */
 
 _Static_assert(JOINT_NODE_ID >= 1 && JOINT_NODE_ID <= 5, "joint 1..5");
 _Static_assert(FLASH_NVM_BANK_BYTES == JC_STORE_SLOT_SIZE, "one store slot per flash bank");
@@ -204,7 +205,8 @@ int main(void)
         gp69_bps[gp69] != p->board.can_bitrate_bps) {
         (void)board_can_set_bitrate(&p->board, gp69_bps[gp69]);
     }
-    uint64_t t0 = board_time_us(), next = t0;
+    uint64_t boot_us = board_time_us(), t0 = boot_us, next = t0;
+    bool stepped = false; /* the first step waits for the first sample (or the timeout) */
     for (;;) {
         hal_can_frame_t f;
         while (bxcan_recv(&p->board.can, &f) == 1) {
@@ -214,16 +216,20 @@ int main(void)
         (void)bxcan_poll(&p->board.can, (uint32_t)now);
         /* The control step runs on each fresh JOINT_SENSE sample (the plant's
          * tick, as the sim HAL steps on SIM_TICK), at most one per half tick;
-         * without samples (plant silent, sensor fault) on its own 1 ms clock. */
+         * without samples (plant silent, sensor fault) on its own 1 ms clock,
+         * after 100 ms at boot. */
         bool sample = p->enc_fresh && now + TICK_US / 2u >= next;
-        if (sample || now >= next) {
+        /* next: when the next sample is due; half a tick late, the clock steps */
+        bool clock = stepped ? now >= next + TICK_US / 2u : now - boot_us >= FIRST_SAMPLE_WAIT_US;
+        if (sample || clock) {
+            stepped = true;
             jc_step_control(&g_jc, now - t0);
             for (uint32_t k = 0; k < TICK_US / CUR_STEP_US; k++) {
                 jc_step_current(&g_jc);
                 jbm_step(&p->model, p->pwm, HAL_JOINT_PWM_FULL, p->enable, CUR_STEP_US * 1e-6);
             }
             send_drive(p);
-            next = sample ? now + TICK_US : next + TICK_US;
+            next = sample ? now + TICK_US : now + TICK_US / 2u;
             if (now > next + 100000u) {
                 next = now + TICK_US; /* stalled (flash erase): don't burst */
             }
