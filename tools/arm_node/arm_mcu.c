@@ -284,6 +284,8 @@ struct am_mcu {
     uint32_t periph[PERIPH_SIZE / 4u]; /* plain registers of unmodelled blocks */
     uint64_t cyc, budget;
     bool stop_req;
+    uint32_t it_left; /* instructions left in the current IT block */
+    uint32_t reset_pending; /* RCC_CSR flag of a reset the run loop does */
     bool sleeping, frozen;
     uint64_t stall_until; /* flash busy: the core waits on its fetches */
     am_stats_t st;
@@ -788,9 +790,8 @@ static void flash_start(am_mcu_t *m, uint32_t us)
     m->fl_sr |= FL_SR_BSY;
     m->fl_done = m->cyc + (uint64_t)us * AM_CYCLES_PER_US;
     m->stall_until = m->fl_done; /* code runs from the same bank */
-    sched(m, m->cyc);
-    uc_emu_stop(m->uc);
-    m->stop_req = true;
+    sched(m, m->cyc); /* the code hook stops before the next instruction (a
+                       * uc_emu_stop here would run this store again) */
 }
 
 static void flash_cr_write(am_mcu_t *m, uint32_t v)
@@ -806,6 +807,7 @@ static void flash_cr_write(am_mcu_t *m, uint32_t v)
         memset(m->flash, 0xFF, FLASH_SIZE);
         nvm_persist(m, NVM_BASE, NVM_SIZE);
         m->frozen = true;
+        sched(m, m->cyc);
         return;
     }
     if (!(v & FL_CR_SER)) {
@@ -850,6 +852,9 @@ static void nvm_write(uc_engine *uc, uint64_t off, unsigned size, uint64_t value
         return;
     }
     m->fl_ops++;
+    if (m->cfg.verbose >= 2 && m->st.flash_programs < 20u)
+        fprintf(stderr, "arm_node: %llu program 0x%08x = 0x%08llx\n", (unsigned long long)m->cyc, addr,
+                (unsigned long long)value);
     uint8_t *p = m->flash + (addr - FLASH_BASE);
     uint32_t keep = power_cut_now(m) ? 0xFFFF0000u : 0u; /* cut: only the low half programmed */
     for (unsigned i = 0; i < size; i++) p[i] &= (uint8_t)((value | keep) >> (8u * i)); /* 1 -> 0 only */
@@ -1418,6 +1423,7 @@ static void core_reset(am_mcu_t *m)
     can_reset(m);
     m->sleeping = false;
     m->frozen = false;
+    m->it_left = 0;
     m->mark_state = 0;
     m->st.lockup = NULL;
     uint32_t sp = rd32(m->flash), pc = rd32(m->flash + 4), zero = 0;
@@ -1441,44 +1447,63 @@ static void core_reset(am_mcu_t *m)
 
 /* A system reset (watchdog, SYSRESETREQ): the RCC flags say why; RAM keeps
  * its contents. */
-static void request_reset(am_mcu_t *m, uint32_t why)
+static void do_reset(am_mcu_t *m, uint32_t why)
 {
     core_reset(m);
     m->rcc_csr = (m->rcc_csr & RCC_CSR_FLAGS) | why | RCC_CSR_PINRSTF;
     if (why == RCC_CSR_IWDGRSTF) m->st.resets_iwdg++;
     else m->st.resets_sys++;
-    m->stop_req = true;
-    uc_emu_stop(m->uc);
+}
+
+/* From a register write (SYSRESETREQ, a power cut): done by the run loop
+ * before the next instruction. */
+static void request_reset(am_mcu_t *m, uint32_t why)
+{
+    m->reset_pending = why;
+    sched(m, m->cyc);
 }
 
 /* Power-on reset: RAM cleared (its content after a power loss is undefined). */
-static void power_on(am_mcu_t *m)
+static void do_power_on(am_mcu_t *m)
 {
     memset(m->sram, 0, SRAM_SIZE);
     memset(m->ccm, 0, CCM_SIZE);
     core_reset(m);
     m->rcc_csr = RCC_CSR_RESET | RCC_CSR_PORRSTF;
     if (m->cyc > 0u) m->st.resets_power++;
-    m->stop_req = true;
-    uc_emu_stop(m->uc);
 }
+
+static void power_on(am_mcu_t *m) { request_reset(m, RCC_CSR_PORRSTF); }
 
 /* ---- hooks and run loop ----------------------------------------------------- */
 
 /* Every instruction: one cycle. A stop at a block boundary would be cheaper
  * but Unicorn 2.0 then reports the PC of the last synchronised block, not
  * the next instruction; from a code hook the PC is exact and the
- * instruction not yet executed. */
+ * instruction not yet executed. Never inside an IT block: Unicorn does not
+ * keep ITSTATE in the xPSR it reports, so an exception taken there would
+ * return with the block's conditions lost (a real M4 stacks them). */
 static void hook_code(uc_engine *uc, uint64_t address, uint32_t size, void *ud)
 {
-    (void)address;
     (void)size;
     am_mcu_t *m = ud;
-    if (m->cyc >= m->budget || (m->irq_poll && exc_pick(m, true) != 0u)) {
+    uint32_t a = (uint32_t)address;
+    bool in_it = m->it_left > 0u;
+    if (!in_it && (m->cyc >= m->budget || (m->irq_poll && exc_pick(m, true) != 0u))) {
         m->stop_req = true;
         uc_emu_stop(uc);
         return;
     }
+    if (in_it) m->it_left--;
+    uint16_t hw = 0;
+    if (a >= CODE_BASE && a + 2u <= FLASH_BASE + FLASH_SIZE) {
+        const uint8_t *p = m->flash + (a - FLASH_BASE);
+        hw = (uint16_t)(p[0] | p[1] << 8);
+    } else {
+        (void)uc_mem_read(uc, a, &hw, 2);
+    }
+    if ((hw & 0xFF00u) == 0xBF00u && (hw & 0xFu) != 0u) /* IT: covers 4 - ctz(mask) instructions */
+        m->it_left = 4u - (uint32_t)__builtin_ctz(hw & 0xFu);
     m->cyc++;
     m->st.instructions++;
     m->st.busy_cycles++;
@@ -1545,6 +1570,12 @@ static uint64_t next_event(const am_mcu_t *m)
 
 static void do_events(am_mcu_t *m)
 {
+    if (m->reset_pending) {
+        uint32_t why = m->reset_pending;
+        m->reset_pending = 0;
+        if (why == RCC_CSR_PORRSTF) do_power_on(m);
+        else do_reset(m, why);
+    }
     if (m->st_next <= m->cyc) st_event(m);
     if (m->fl_done <= m->cyc) flash_op_done(m);
     can_t *c = &m->can;
@@ -1568,7 +1599,7 @@ static void do_events(am_mcu_t *m)
     if (m->iw_running && m->iw_expire <= m->cyc) {
         if (m->cfg.verbose) fprintf(stderr, "arm_node: watchdog reset at cycle %llu\n", (unsigned long long)m->cyc);
         m->iw_running = false;
-        request_reset(m, RCC_CSR_IWDGRSTF);
+        do_reset(m, RCC_CSR_IWDGRSTF);
     }
 }
 
@@ -1662,6 +1693,13 @@ void am_freeze(am_mcu_t *m)
 uint64_t am_cycles(const am_mcu_t *m) { return m->cyc; }
 const am_stats_t *am_stats(const am_mcu_t *m) { return &m->st; }
 bool am_has_step_marks(const am_mcu_t *m) { return m->mark_ctrl != 0u; }
+
+uint32_t am_pc(const am_mcu_t *m)
+{
+    uint32_t pc = 0;
+    uc_reg_read(m->uc, UC_ARM_REG_PC, &pc);
+    return pc;
+}
 
 /* ---- ELF ------------------------------------------------------------------ */
 
@@ -1788,7 +1826,7 @@ int am_open(am_mcu_t **out, const am_config_t *cfg)
         fprintf(stderr, "arm_node: error: unicorn: %s\n", uc_strerror(e));
         goto fail;
     }
-    power_on(m);
+    do_power_on(m);
     *out = m;
     return 0;
 fail:

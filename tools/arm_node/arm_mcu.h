@@ -74,5 +74,7 @@ uint64_t am_cycles(const am_mcu_t *m);
 const am_stats_t *am_stats(const am_mcu_t *m);
 /** Whether the image has the control-step symbols (jc_step_control, ...). */
 bool am_has_step_marks(const am_mcu_t *m);
+/** The core's program counter (where a hung image hangs). */
+uint32_t am_pc(const am_mcu_t *m);
 
 #endif /* ARM_MCU_H */

@@ -42,6 +42,7 @@ typedef struct arm {
     double boot_ms;
     uint64_t boot_cycles;  /* power-on this long before the first tick */
     bool started;          /* first tick seen */
+    bool realtime;         /* --realtime */
     hal_can_frame_t boot_tx[BOOT_TX_MAX];
     int n_boot_tx;
     bool frozen;
@@ -85,7 +86,11 @@ static uint16_t app_on_tick(void *ctx, const sn_tick_t *t)
         a->frozen = true;
         fprintf(stderr, PROG ": CPU frozen at %.1f ms (fault)\n", (double)rel_us / 1000.0);
     }
-    uint64_t end = a->boot_cycles + (rel_us + t->period_us) * AM_CYCLES_PER_US;
+    /* lockstep: up to the end of the tick; realtime: one period per step, so
+     * emulated time runs slower than the wall clock when the host cannot keep
+     * up (instead of ever longer slices and late replies) */
+    uint64_t end = a->realtime ? am_cycles(a->mcu) + (uint64_t)t->period_us * AM_CYCLES_PER_US
+                               : a->boot_cycles + (rel_us + t->period_us) * AM_CYCLES_PER_US;
     bool booted = am_stats(a->mcu)->ctrl_steps > 0u; /* boot ticks are not control ticks */
     if (am_run_until(a->mcu, end) != 0) {
         fprintf(stderr, PROG ": error: emulation failed\n");
@@ -139,6 +144,7 @@ static void write_stats(arm_t *a)
             (unsigned long long)s->can_rx_filtered);
     fprintf(f, " \"flash_erases\": %llu,\n \"flash_programs\": %llu,\n", (unsigned long long)s->flash_erases,
             (unsigned long long)s->flash_programs);
+    fprintf(f, " \"pc_at_exit\": \"0x%08x\",\n", am_pc(a->mcu));
     fprintf(f, " \"lockup\": ");
     if (s->lockup) fprintf(f, "\"%s\",\n", s->lockup);
     else fprintf(f, "null,\n");
@@ -183,6 +189,7 @@ static int app_init(void *ctx, sn_node_t *node, const sn_config_t *cfg, sn_ident
     a->cfg.tx = on_tx;
     a->cfg.tx_ctx = a;
     a->cfg.verbose = cfg->verbose;
+    a->realtime = cfg->realtime;
     if (am_open(&a->mcu, &a->cfg) != 0) return SN_EXIT_USAGE;
     a->mcu_has_marks = am_has_step_marks(a->mcu);
     a->boot_cycles = (uint64_t)(a->boot_ms * 1000.0) * AM_CYCLES_PER_US;

@@ -1,0 +1,295 @@
+"""The flashed joint image in the loop: ``build/arm/joint_ctrl.elf`` on ``arm_node``.
+
+* ``hil run youbot-ptp --firmware arm`` (PID mode) against the native run of the
+  same scenario: the same job is done, the bus carries the same TMCL and
+  heartbeat traffic up to the move, and the trajectories stay within the bound
+  docs/board.md "Native and ARM runs compared" states;
+* the CPU load of the image on the real chip (``cpu_load_max`` per node in
+  ``summary.json``) and the budget of its control and current steps;
+* PyTrinamic (unmodified) sets and stores a parameter on an emulated image,
+  which still has it after a restart of the image (flash sectors in a file);
+* faults on the image: a frozen core is reset by its watchdog; a power cut
+  half way through a flash write leaves a store the image boots from.
+
+Needs ``make firmware`` (the images) and ``libunicorn-dev`` (arm_node). Run:
+``tools/in_netns .venv/bin/pytest -q tests/hil/test_arm_node.py``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers import hil_run
+
+from hil_bridge.paths import REPO
+
+pytestmark = [pytest.mark.hil, pytest.mark.timeout(600)]
+
+SCENARIO = "examples/youbot-ptp.toml"
+#: wall deadline per tick: this machine is shared, a loaded host must not fail a
+#: lockstep run (sim time, not wall time, is what the runs compare)
+DEADLINE = "time.deadline_ms=60000"
+#: docs/board.md "Native and ARM runs compared": the bound on |q_arm - q_native|
+Q_BOUND_RAD = 0.2
+#: and on the tick the move starts in either run
+START_BOUND_TICKS = 5
+#: CPU budget of the image's own steps, fraction of the step on the 168 MHz chip
+STEP_BUDGET = 0.5
+#: the whole image (with the PIL board model): no tick may overrun
+TICK_BUDGET = 1.0
+
+
+@pytest.fixture(scope="session")
+def arm_elf(build_dir: Path) -> Path:
+    elf = build_dir / "arm" / "joint_ctrl.elf"
+    if not elf.is_file():
+        pytest.fail(f"{elf} is missing: run make firmware")
+    return elf
+
+
+def _run(build_dir: Path, out: Path, *extra: str) -> dict:
+    r = hil_run(build_dir, SCENARIO, "--modes", "pid", "--no-reference", "--quiet",
+                "--out", str(out), "--set", DEADLINE, *extra, timeout=540)
+    assert r.returncode == 0, r.stderr
+    return json.loads((out / "summary.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def runs(build_dir, bin_path, arm_elf, tmp_path_factory) -> dict[str, tuple[dict, Path]]:
+    bin_path("arm_node")
+    root = tmp_path_factory.mktemp("arm_runs")
+    return {
+        "native": (_run(build_dir, root / "native"), root / "native" / "pid"),
+        "arm": (_run(build_dir, root / "arm", "--firmware", "arm"), root / "arm" / "pid"),
+    }
+
+
+def _trajectory(path: Path) -> tuple[list[str], np.ndarray]:
+    with open(path) as f:
+        rows = csv.reader(line for line in f if not line.startswith("#"))
+        head = next(rows)
+        return head, np.array([[float(x) for x in r] for r in rows])
+
+
+def _frames(path: Path, until_s: float) -> list[tuple[str, str]]:
+    out = []
+    for line in path.read_text().splitlines():
+        t, src, frame = line.split()
+        if float(t.strip("()")) > until_s:
+            break
+        out.append((src, frame))
+    return out
+
+
+def test_arm_run_does_the_job(runs):
+    """Every joint of the ARM run reaches its goal; the host saw the image's
+    firmware version (so the bus, TMCL and the control loop work end to end)."""
+    s, d = runs["arm"]
+    assert s["end"]["pid"] == "host_done"
+    host = json.loads((d / "host_result.json").read_text())
+    assert host["job_done"] and host["firmware"] == ["1610V200"] * 5
+    goal = [45.0, 50.0, 45.0, 45.0, 45.0]
+    assert np.allclose(host["end_measured_deg"], goal, atol=0.1)
+    for j in range(1, 6):
+        st = json.loads((d / f"joint{j}.arm.json").read_text())
+        assert st["lockup"] is None and st["resets_iwdg"] == 0
+        assert st["can_rx_overruns"] == 0
+        # one control step per tick after boot, 20 current steps each
+        assert st["control_steps"] - st["load_ticks"] in (0, 1)
+        assert st["current_steps"] == 20 * st["control_steps"]
+
+
+def test_arm_matches_native_within_the_bound(runs):
+    """Same traffic up to the move (TMCL replies, heartbeats, in order and
+    content), the move starts at the same tick, and the joint angles stay
+    within Q_BOUND_RAD of the native run's (docs/board.md says why not equal)."""
+    nat, arm = runs["native"][1], runs["arm"][1]
+    move_s = 0.25
+    def tmcl(p: Path) -> list[tuple[str, str]]:
+        return [f for f in _frames(p / "bus.log", move_s)
+                if int(f[1].split("#")[0], 16) >> 4 in (0x0, 0x4, 0x7)]
+    a, b = tmcl(nat), tmcl(arm)
+    assert len(a) > 50 and a == b
+    head, qa = _trajectory(nat / "trajectory.csv")
+    _, qb = _trajectory(arm / "trajectory.csv")
+    n = min(len(qa), len(qb))
+    for j in range(1, 6):
+        i = head.index(f"q{j}_rad")
+        start_a = int(np.argmax(np.abs(qa[:, i] - qa[0, i]) > 0.01))
+        start_b = int(np.argmax(np.abs(qb[:, i] - qb[0, i]) > 0.01))
+        assert abs(start_a - start_b) <= START_BOUND_TICKS, (j, start_a, start_b)
+        dq = float(np.max(np.abs(qa[:n, i] - qb[:n, i])))
+        assert dq < Q_BOUND_RAD, (j, dq)
+
+
+def test_cpu_load_in_summary_and_within_budget(runs):
+    """``cpu_load_max`` per node in summary.json (fraction of 168 MHz over a 1 ms
+    tick); the image's 1 ms control step and 50 us current step use at most
+    STEP_BUDGET of their period, and no tick overruns."""
+    s, d = runs["arm"]
+    assert sorted(s["cpu_load_max"]) == [f"joint{j}" for j in range(1, 6)]
+    for name, load in s["cpu_load_max"].items():
+        st = json.loads((d / f"{name}.arm.json").read_text())
+        assert 0.0 < load == st["cpu_load_max"] < TICK_BUDGET
+        assert 0.0 < st["control_step_load_max"] < STEP_BUDGET
+        assert 0.0 < st["current_step_load_max"] < STEP_BUDGET
+        assert sum(st["cpu_load_hist_pct"]) == st["load_ticks"]
+    assert "cpu_load_max" not in runs["native"][0]
+
+
+# ---- the image alone on its port: TMCL, restart, faults ---------------------------
+
+def _start(bin_path, elf: Path, ch: str, *args: str) -> subprocess.Popen:
+    return subprocess.Popen([str(bin_path("arm_node")), "--bus", ch, "--realtime",
+                             "--elf", str(elf), "--joint", "2", *args],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def _stop(p: subprocess.Popen) -> str:
+    p.terminate()
+    try:
+        _, err = p.communicate(timeout=10)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        _, err = p.communicate()
+    return err
+
+
+@pytest.fixture
+def channel() -> Iterator[str]:
+    from hil_bridge import bus as hb
+    from hil_bridge.bus import derive_channel
+
+    base = hb.run_base("udp_multicast")
+    try:
+        yield derive_channel(base, 1)
+    finally:
+        hb.release_base(base)
+
+
+def test_pytrinamic_stores_a_parameter_that_survives_a_restart(bin_path, arm_elf, channel,
+                                                               tmp_path):
+    """SAP + STAP over PyTrinamic's own TMCL interface on the emulated image
+    (flash program and sector erase through the modelled flash interface, the
+    CPU stalled meanwhile), then a new arm_node on the same flash file reads
+    the stored value back."""
+    from hil_bridge.bus import open_bus
+    from hil_bridge.vehicles.youbot.driver import pytrinamic_interface
+
+    flash = tmp_path / "j2.flash"
+    stats = tmp_path / "j2.json"
+    bus = open_bus(channel)
+    try:
+        for round_ in (1, 2):
+            p = _start(bin_path, arm_elf, channel, "--flash", str(flash), "--stats", str(stats))
+            try:
+                iface = pytrinamic_interface(bus, joint=2, timeout_s=5.0)
+                end = time.monotonic() + 30
+                while True:  # the image boots (and answers) within a few ms of emulated time
+                    try:
+                        version = iface.get_version_string()
+                        break
+                    except Exception:
+                        if time.monotonic() > end:
+                            raise
+                assert version == "1610V200"
+                if round_ == 1:
+                    assert iface.get_axis_parameter(4, 0) == 4000  # factory max speed
+                    # three commits: slots 0 and 1 (blank), then slot 0 again (erase)
+                    for v in (3000, 3100, 3210):
+                        iface.set_axis_parameter(4, 0, v)
+                        iface.store_axis_parameter(4, 0)
+                    assert iface.get_axis_parameter(4, 0) == 3210
+                else:
+                    assert iface.get_axis_parameter(4, 0) == 3210  # from flash
+            finally:
+                bus.set_filters(None)
+                _stop(p)
+            st = json.loads(stats.read_text())
+            if round_ == 1:
+                assert st["flash_erases"] >= 1 and st["flash_programs"] >= 1
+    finally:
+        bus.shutdown()
+
+
+def _arm_run_with(build_dir: Path, out: Path, joint1_opts: str, duration_s: float) -> dict:
+    """youbot-ptp (PID) on the ARM images, joint 1 with extra node options."""
+    text = (REPO / SCENARIO).read_text()
+    text = text.replace("options = { joint = 1 }", f"options = {{ joint = 1, {joint1_opts} }}", 1)
+    out.mkdir(parents=True)
+    scn = out / "youbot-ptp.toml"
+    scn.write_text(text)
+    r = hil_run(build_dir, str(scn), "--modes", "pid", "--no-reference", "--quiet",
+                "--firmware", "arm", "--out", str(out), "--set", DEADLINE,
+                "--set", f"duration_s={duration_s}", timeout=540)
+    stats = out / "pid" / "joint1.arm.json"
+    assert stats.is_file(), r.stderr
+    return {"rc": r.returncode, "stderr": r.stderr, "stats": json.loads(stats.read_text())}
+
+
+def test_frozen_core_is_reset_by_its_watchdog(build_dir, arm_elf, tmp_path):
+    """--freeze-at-ms: the core stops at 200 ms; the IWDG (1 s, emulated LSI)
+    resets the chip once, which boots again (RCC_CSR.IWDGRSTF)."""
+    res = _arm_run_with(build_dir, tmp_path / "freeze", "freeze_at_ms = 200", 1.6)
+    st = res["stats"]
+    assert st["resets_iwdg"] == 1, res["stderr"]
+    # the boot again: a second run of the control steps' start-up
+    assert st["control_steps"] > 0
+
+
+def _tmcl_ready(iface, timeout_s: float = 30.0) -> None:
+    end = time.monotonic() + timeout_s
+    while True:
+        try:
+            assert iface.get_version_string() == "1610V200"
+            return
+        except (ConnectionError, OSError):
+            if time.monotonic() > end:
+                raise
+
+
+def test_power_cut_during_a_flash_write_keeps_the_old_value(bin_path, arm_elf, channel, tmp_path):
+    """--power-cut-at-op: the power goes half way through the 50th flash
+    program of a STAP (the new slot half written), the chip powers up again;
+    the store falls back to the older slot (CRC), and a later STAP works."""
+    from hil_bridge.bus import open_bus
+    from hil_bridge.vehicles.youbot.driver import pytrinamic_interface
+
+    flash = tmp_path / "j2.flash"
+    stats = tmp_path / "j2.json"
+    bus = open_bus(channel)
+    try:
+        for round_, extra in ((1, ()), (2, ("--power-cut-at-op", "50")), (3, ())):
+            p = _start(bin_path, arm_elf, channel, "--flash", str(flash), "--stats", str(stats),
+                       *extra)
+            try:
+                iface = pytrinamic_interface(bus, joint=2, timeout_s=2.0)
+                _tmcl_ready(iface)
+                if round_ == 1:
+                    iface.set_axis_parameter(4, 0, 3000)
+                    iface.store_axis_parameter(4, 0)
+                elif round_ == 2:
+                    iface.set_axis_parameter(4, 0, 3100)
+                    with pytest.raises(ConnectionError):
+                        iface.store_axis_parameter(4, 0)  # no reply: the power went
+                    _tmcl_ready(iface)  # booted again
+                    assert iface.get_axis_parameter(4, 0) == 3000
+                else:
+                    assert iface.get_axis_parameter(4, 0) == 3000
+                    iface.set_axis_parameter(4, 0, 3210)
+                    iface.store_axis_parameter(4, 0)
+                    assert iface.get_axis_parameter(4, 0) == 3210
+            finally:
+                bus.set_filters(None)
+                _stop(p)
+            st = json.loads(stats.read_text())
+            assert st["resets_power"] == (1 if round_ == 2 else 0)
+    finally:
+        bus.shutdown()
