@@ -9,6 +9,7 @@
  */
 #include <stdio.h>
 #include <string.h>
+#include <time.h>
 
 #include "arm_mcu.h"
 #include "hil_cli.h"
@@ -145,6 +146,11 @@ static void write_stats(arm_t *a)
     fprintf(f, " \"flash_erases\": %llu,\n \"flash_programs\": %llu,\n", (unsigned long long)s->flash_erases,
             (unsigned long long)s->flash_programs);
     fprintf(f, " \"pc_at_exit\": \"0x%08x\",\n", am_pc(a->mcu));
+    struct timespec cpu;
+    (void)clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &cpu);
+    double cpu_s = (double)cpu.tv_sec + (double)cpu.tv_nsec * 1e-9;
+    fprintf(f, " \"process_cpu_s\": %.6f,\n \"instructions_per_cpu_s\": %.0f,\n", cpu_s,
+            cpu_s > 0 ? (double)s->instructions / cpu_s : 0.0);
     fprintf(f, " \"lockup\": ");
     if (s->lockup) fprintf(f, "\"%s\",\n", s->lockup);
     else fprintf(f, "null,\n");

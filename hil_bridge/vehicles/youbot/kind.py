@@ -77,7 +77,8 @@ class PtpKind(Kind):
     }
     has_plots = True
     benches = {"youbot": "hil_bridge.vehicles.youbot.bench",
-               "firmware": "hil_bridge.vehicles.youbot.bench_firmware"}
+               "firmware": "hil_bridge.vehicles.youbot.bench_firmware",
+               "arm": "hil_bridge.vehicles.youbot.bench_arm"}
     programs = (JOINT_CTRL, ARM_JOINT)
 
     def add_arguments(self, p: argparse.ArgumentParser) -> None:
