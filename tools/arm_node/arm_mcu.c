@@ -1477,6 +1477,36 @@ static void power_on(am_mcu_t *m) { request_reset(m, RCC_CSR_PORRSTF); }
 
 /* ---- hooks and run loop ----------------------------------------------------- */
 
+/* Step markers: cycles of the 1 ms control step (its entry to the first
+ * current step) and of each 50 us current step (to the board model). */
+static void hook_mark(uc_engine *uc, uint64_t address, uint32_t size, void *ud)
+{
+    (void)uc;
+    (void)size;
+    am_mcu_t *m = ud;
+    uint32_t a = (uint32_t)address;
+    if (m->mark_state == 1 && (a == m->mark_cur || a == m->mark_model)) {
+        uint64_t d = m->cyc - m->mark_ctrl_at;
+        if (d > m->st.ctrl_cycles_max) m->st.ctrl_cycles_max = d;
+        m->st.ctrl_steps++;
+        m->mark_state = 0;
+    }
+    if (m->mark_state == 2 && (a == m->mark_model || a == m->mark_cur || a == m->mark_ctrl)) {
+        uint64_t d = m->cyc - m->mark_cur_at;
+        if (d > m->st.cur_cycles_max) m->st.cur_cycles_max = d;
+        m->st.cur_steps++;
+        m->mark_state = 0;
+    }
+    if (a == m->mark_ctrl) {
+        if (m->st.ctrl_steps == 0u && m->st.first_ctrl_cycle == 0u) m->st.first_ctrl_cycle = m->cyc;
+        m->mark_state = 1;
+        m->mark_ctrl_at = m->cyc;
+    } else if (a == m->mark_cur) {
+        m->mark_state = 2;
+        m->mark_cur_at = m->cyc;
+    }
+}
+
 /* Every instruction: one cycle. A stop at a block boundary would be cheaper
  * but Unicorn 2.0 then reports the PC of the last synchronised block, not
  * the next instruction; from a code hook the PC is exact and the
@@ -1495,6 +1525,7 @@ static void hook_code(uc_engine *uc, uint64_t address, uint32_t size, void *ud)
         return;
     }
     if (in_it) m->it_left--;
+    if (a == m->mark_ctrl || a == m->mark_cur || a == m->mark_model) hook_mark(uc, address, size, m);
     uint16_t hw = 0;
     if (a >= CODE_BASE && a + 2u <= FLASH_BASE + FLASH_SIZE) {
         const uint8_t *p = m->flash + (a - FLASH_BASE);
@@ -1524,36 +1555,6 @@ static void hook_intr(uc_engine *uc, uint32_t intno, void *ud)
     m->frozen = true;
     m->stop_req = true;
     uc_emu_stop(uc);
-}
-
-/* Step markers: cycles of the 1 ms control step (its entry to the first
- * current step) and of each 50 us current step (to the board model). */
-static void hook_mark(uc_engine *uc, uint64_t address, uint32_t size, void *ud)
-{
-    (void)uc;
-    (void)size;
-    am_mcu_t *m = ud;
-    uint32_t a = (uint32_t)address;
-    if (m->mark_state == 1 && (a == m->mark_cur || a == m->mark_model)) {
-        uint64_t d = m->cyc - m->mark_ctrl_at;
-        if (d > m->st.ctrl_cycles_max) m->st.ctrl_cycles_max = d;
-        m->st.ctrl_steps++;
-        m->mark_state = 0;
-    }
-    if (m->mark_state == 2 && (a == m->mark_model || a == m->mark_cur || a == m->mark_ctrl)) {
-        uint64_t d = m->cyc - m->mark_cur_at;
-        if (d > m->st.cur_cycles_max) m->st.cur_cycles_max = d;
-        m->st.cur_steps++;
-        m->mark_state = 0;
-    }
-    if (a == m->mark_ctrl) {
-        if (m->st.ctrl_steps == 0u && m->st.first_ctrl_cycle == 0u) m->st.first_ctrl_cycle = m->cyc;
-        m->mark_state = 1;
-        m->mark_ctrl_at = m->cyc;
-    } else if (a == m->mark_cur) {
-        m->mark_state = 2;
-        m->mark_cur_at = m->cyc;
-    }
 }
 
 static uint64_t next_event(const am_mcu_t *m)
@@ -1819,9 +1820,6 @@ int am_open(am_mcu_t **out, const am_config_t *cfg)
     uc_hook h;
     if (e == UC_ERR_OK) e = uc_hook_add(m->uc, &h, UC_HOOK_CODE, (void *)hook_code, m, 1, 0);
     if (e == UC_ERR_OK) e = uc_hook_add(m->uc, &h, UC_HOOK_INTR, (void *)hook_intr, m, 1, 0);
-    const uint32_t marks[3] = {m->mark_ctrl, m->mark_cur, m->mark_model};
-    for (int i = 0; i < 3 && e == UC_ERR_OK; i++)
-        if (marks[i]) e = uc_hook_add(m->uc, &h, UC_HOOK_CODE, (void *)hook_mark, m, marks[i], marks[i]);
     if (e != UC_ERR_OK) {
         fprintf(stderr, "arm_node: error: unicorn: %s\n", uc_strerror(e));
         goto fail;
