@@ -11,14 +11,16 @@
 * faults on the image: a frozen core is reset by its watchdog; a power cut
   half way through a flash write leaves a store the image boots from.
 
-Needs ``make firmware`` (the images) and ``libunicorn-dev`` (arm_node). Run:
+Builds the images as ``make firmware`` does; needs ``libunicorn-dev`` (arm_node). Run:
 ``tools/in_netns .venv/bin/pytest -q tests/hil/test_arm_node.py``.
 """
 
 from __future__ import annotations
 
 import csv
+import fcntl
 import json
+import os
 import subprocess
 import time
 from collections.abc import Iterator
@@ -48,10 +50,20 @@ TICK_BUDGET = 1.0
 
 @pytest.fixture(scope="session")
 def arm_elf(build_dir: Path) -> Path:
-    elf = build_dir / "arm" / "joint_ctrl.elf"
-    if not elf.is_file():
-        pytest.fail(f"{elf} is missing: run make firmware")
-    return elf
+    """``BUILD/arm/joint_ctrl.elf``, (re)built as ``make firmware`` does, under the
+    lock tests/board/test_board.py takes for the same tree."""
+    arm = build_dir / "arm"
+    lock = os.open(build_dir / f".{arm.name}.lock", os.O_CREAT | os.O_RDWR, 0o644)
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        for argv in (["cmake", "-S", str(REPO), "-B", str(arm), "-G", "Ninja",
+                      f"-DCMAKE_TOOLCHAIN_FILE={REPO / 'cmake' / 'arm-none-eabi.cmake'}"],
+                     ["cmake", "--build", str(arm)]):
+            r = subprocess.run(argv, capture_output=True, text=True, timeout=600)
+            assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    finally:
+        os.close(lock)
+    return arm / "joint_ctrl.elf"
 
 
 def _run(build_dir: Path, out: Path, *extra: str) -> dict:
