@@ -11,3 +11,7 @@ add_executable(arm_node arm_node.c arm_mcu.c)
 target_compile_options(arm_node PRIVATE ${HIL_C_WARNINGS})
 target_compile_definitions(arm_node PRIVATE _GNU_SOURCE)
 target_link_libraries(arm_node PRIVATE sim_node hil_cli hil_proto PkgConfig::UNICORN)
+# The same program under the name the heli kind's Program runs (the kinds
+# name their executable by program name).
+add_custom_command(TARGET arm_node POST_BUILD
+  COMMAND ${CMAKE_COMMAND} -E create_symlink arm_node $<TARGET_FILE_DIR:arm_node>/arm_flight VERBATIM)

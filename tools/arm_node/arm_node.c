@@ -31,6 +31,7 @@ enum {
     OPT_FREEZE_MS,
     OPT_POWER_CUT,
     OPT_BOOT_MS,
+    OPT_PERIOD,
 };
 
 typedef struct arm {
@@ -38,7 +39,7 @@ typedef struct arm {
     am_mcu_t *mcu;
     am_config_t cfg;
     const char *stats_path;
-    long node_id, kind, joint;
+    long node_id, kind, joint, period_ticks;
     double freeze_ms;
     double boot_ms;
     uint64_t boot_cycles;  /* power-on this long before the first tick */
@@ -178,6 +179,7 @@ static int app_parse_option(void *ctx, int val, const char *arg)
         return 0;
     case OPT_FREEZE_MS: return cli_opt_double("--freeze-at-ms", arg, 0, 1e9, &a->freeze_ms);
     case OPT_BOOT_MS: return cli_opt_double("--boot-ms", arg, 0, 10000, &a->boot_ms);
+    case OPT_PERIOD: return cli_opt_long("--period-ticks", arg, 1, 1000, &a->period_ticks);
     case OPT_POWER_CUT:
         e = cli_opt_long("--power-cut-at-op", arg, 0, 1000000000L, &v);
         a->cfg.power_cut_at_op = (uint32_t)v;
@@ -201,7 +203,8 @@ static int app_init(void *ctx, sn_node_t *node, const sn_config_t *cfg, sn_ident
     a->boot_cycles = (uint64_t)(a->boot_ms * 1000.0) * AM_CYCLES_PER_US;
     if (am_run_until(a->mcu, a->boot_cycles) != 0) return SN_EXIT_GONE;
     long nid = a->node_id ? a->node_id : (a->joint ? a->joint : 1);
-    *id = (sn_identity_t){.node_id = (uint8_t)nid, .node_kind = (uint8_t)a->kind, .period_ticks = 1};
+    *id = (sn_identity_t){.node_id = (uint8_t)nid, .node_kind = (uint8_t)a->kind,
+                          .period_ticks = (uint16_t)a->period_ticks};
     return 0;
 }
 
@@ -225,12 +228,14 @@ static const struct option arm_options[] = {
     {"freeze-at-ms", required_argument, 0, OPT_FREEZE_MS},
     {"power-cut-at-op", required_argument, 0, OPT_POWER_CUT},
     {"boot-ms", required_argument, 0, OPT_BOOT_MS},
+    {"period-ticks", required_argument, 0, OPT_PERIOD},
     {0, 0, 0, 0},
 };
 
 static const sn_app_t arm_app = {
     .prog = PROG,
     .synopsis = "--elf IMAGE [--flash FILE] [--joint N] [--node-id N] [--node-kind joint|flight]\n"
+                "                [--period-ticks N]\n"
                 "                [--boot-ms MS] [--stats FILE] [--freeze-at-ms MS] [--power-cut-at-op N]",
     .help = "A board image on an emulated STM32F407 (Cortex-M4F, 168 MHz; Unicorn) as a\n"
             "participant of the plant (docs/board.md \"The image in the loop\").\n"
@@ -242,6 +247,8 @@ static const sn_app_t arm_app = {
             "                       0: open, the image's build-time joint)\n"
             "  --node-id N          SIM_HELLO node id (default: the joint, else 1)\n"
             "  --node-kind K        SIM_HELLO kind, joint or flight (default joint)\n"
+            "  --period-ticks N     SIM_HELLO period: the chip runs N ticks per SIM_TICK\n"
+            "                       (default 1; the flight controller: 10)\n"
             "  --boot-ms MS         power-on MS emulated ms before the run's first tick, so the\n"
             "                       image has booted when the plant starts, as a native node\n"
             "                       (default 10; frames sent meanwhile leave with tick 0)\n"
@@ -263,6 +270,7 @@ static const sn_app_t arm_app = {
 
 int main(int argc, char **argv)
 {
-    static arm_t a = {.kind = HIL_DBC_SIM_HELLO_NODE_KIND_JOINT_CHOICE, .boot_ms = BOOT_MS_DEFAULT};
+    static arm_t a = {.kind = HIL_DBC_SIM_HELLO_NODE_KIND_JOINT_CHOICE, .boot_ms = BOOT_MS_DEFAULT,
+                      .period_ticks = 1};
     return sn_main(&arm_app, &a, argc, argv);
 }

@@ -26,10 +26,11 @@ from hil_bridge import recorder
 from hil_bridge.bus import derive_channel, release_base, run_base
 from hil_bridge.errors import ConfigError, HilError
 from hil_bridge.run import plan, run_processes, write_summary
-from hil_bridge.scenario import REPO, Scenario
+from hil_bridge.scenario import REPO, Node, Scenario
 from hil_bridge.vehicles import Check, Evidence, Kind, Program, RunOptions
 from hil_bridge.vehicles.heli import faults, fcl, terrain
 from hil_bridge.vehicles.heli import mission as heli
+from hil_bridge.vehicles.youbot.nodes import FIRMWARES, arm_image, arm_loads
 
 #: the host script of a mission run
 SCRIPT = "hil_bridge.vehicles.heli.mission:script_mission"
@@ -50,6 +51,7 @@ class HeliOptions:
     inject: list[str] = field(default_factory=list)
     inject_frames: list[str] = field(default_factory=list)
     no_plots: bool = False
+    firmware: str = "native"
 
 
 class HeliKind(Kind):
@@ -63,7 +65,8 @@ class HeliKind(Kind):
     has_plots = True
     benches = {"heli": "hil_bridge.vehicles.heli.bench"}
     #: the flight controller (its options as ``--key value``)
-    programs = (Program("flight_ctrl", "flight"),)
+    programs = (Program("flight_ctrl", "flight"),
+                Program("arm_flight", "flight", argv=lambda n, d: arm_flight_argv(n, d)))
 
     def add_arguments(self, p: argparse.ArgumentParser) -> None:
         """``--mission`` and the flight's conditions."""
@@ -168,6 +171,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="also send raw frames on the ISO-TP id at sim time T (repeatable)")
     p.add_argument("--no-plots", action="store_true",
                    help="draw no figures (flight3d.png, timeline.png)")
+    p.add_argument("--firmware", default="native", choices=FIRMWARES,
+                   help="native: the flight controller built for Linux (default); arm: the "
+                        "flashed image build/arm/flight_ctrl.elf on an emulated STM32F407 "
+                        "(docs/board.md)")
+
+
+def arm_flight_argv(n: Node, run_dir: Path) -> list[str]:
+    """``build/arm/flight_ctrl.elf`` on ``arm_node`` (as ``arm_flight``): the node's id
+    and period, its flash sectors and load figures in the run directory."""
+    return ["--elf", str(n.options.get("elf") or arm_image("flight_ctrl")), "--node-kind",
+            "flight", "--node-id", str(n.node_id), "--period-ticks", str(n.period_ticks),
+            "--flash", str(run_dir / f"{n.name}.flash"),
+            "--stats", str(run_dir / f"{n.name}.arm.json")]
 
 
 def _mission_path(scn: Scenario, opts: HeliOptions) -> Path:
@@ -299,6 +315,10 @@ def run_mission(scn: Scenario, run: RunOptions, opts: HeliOptions) -> dict[str, 
         hopts["link_loss_at_s"] = opts.link_loss_at_s
     hopts["inject"] = (list(hopts.get("inject", [])) + _inject(opts.inject)
                        + _inject_frames(opts.inject_frames))
+    if opts.firmware == "arm":
+        scn = dataclasses.replace(scn, nodes=[
+            dataclasses.replace(n, program="arm_flight") if n.program == "flight_ctrl" else n
+            for n in scn.nodes])
     own_base = run.base is None
     base = run_base(scn.transport) if run.base is None else run.base
     try:
@@ -330,6 +350,10 @@ def run_mission(scn: Scenario, run: RunOptions, opts: HeliOptions) -> dict[str, 
     s["monitor_channel"] = p.monitor or derive_channel(base, 0)
     s["limit_s"] = scn.duration_s
     s["limit_from"] = limit_from
+    if opts.firmware != "native":
+        s["firmware"] = opts.firmware
+        s["cpu_load"] = arm_loads(out_dir)
+        s["cpu_load_max"] = {k: v["cpu_load_max"] for k, v in s["cpu_load"].items()}
     tr = heli.read_trajectory(out_dir / "trajectory.csv")
     host = s.get("host", {})
     s.update(heli.analyse(tr, cmds, host, s.get("real_time_factor"),
