@@ -1,9 +1,8 @@
 """The flashed joint image in the loop: ``build/arm/joint_ctrl.elf`` on ``arm_node``.
 
 * ``hil run youbot-ptp --firmware arm`` (PID mode) against the native run of the
-  same scenario: the same job is done, the bus carries the same TMCL and
-  heartbeat traffic up to the move, and the trajectories stay within the bound
-  docs/board.md "Native and ARM runs compared" states;
+  same scenario: the same job is done, and the bus log and the trajectory are
+  the native run's byte for byte (docs/board.md "Native and ARM runs compared");
 * the CPU load of the image on the real chip (``cpu_load_max`` per node in
   ``summary.json``) and the budget of its control and current steps;
 * PyTrinamic (unmodified) sets and stores a parameter on an emulated image,
@@ -38,10 +37,6 @@ SCENARIO = "examples/youbot-ptp.toml"
 #: wall deadline per tick: this machine is shared, a loaded host must not fail a
 #: lockstep run (sim time, not wall time, is what the runs compare)
 DEADLINE = "time.deadline_ms=60000"
-#: docs/board.md "Native and ARM runs compared": the bound on |q_arm - q_native|
-Q_BOUND_RAD = 0.2
-#: and on the tick the move starts in either run
-START_BOUND_TICKS = 5
 #: CPU budget of the image's own steps, fraction of the step on the 168 MHz chip
 STEP_BUDGET = 0.5
 #: the whole image (with the PIL board model): no tick may overrun
@@ -118,27 +113,25 @@ def test_arm_run_does_the_job(runs):
         assert st["current_steps"] == 20 * st["control_steps"]
 
 
-def test_arm_matches_native_within_the_bound(runs):
-    """Same traffic up to the move (TMCL replies, heartbeats, in order and
-    content), the move starts at the same tick, and the joint angles stay
-    within Q_BOUND_RAD of the native run's (docs/board.md says why not equal)."""
+def test_arm_run_is_the_native_run_byte_for_byte(runs):
+    """The bus log and the trajectory of the ARM run are those of the native
+    run, byte for byte (docs/board.md "Native and ARM runs compared" says why
+    they can be: same frames, same ticks, same arithmetic); and the move
+    starts at the same tick, the check that would still hold if not."""
     nat, arm = runs["native"][1], runs["arm"][1]
-    move_s = 0.25
-    def tmcl(p: Path) -> list[tuple[str, str]]:
-        return [f for f in _frames(p / "bus.log", move_s)
-                if int(f[1].split("#")[0], 16) >> 4 in (0x0, 0x4, 0x7)]
-    a, b = tmcl(nat), tmcl(arm)
-    assert len(a) > 50 and a == b
     head, qa = _trajectory(nat / "trajectory.csv")
     _, qb = _trajectory(arm / "trajectory.csv")
-    n = min(len(qa), len(qb))
     for j in range(1, 6):
         i = head.index(f"q{j}_rad")
         start_a = int(np.argmax(np.abs(qa[:, i] - qa[0, i]) > 0.01))
         start_b = int(np.argmax(np.abs(qb[:, i] - qb[0, i]) > 0.01))
-        assert abs(start_a - start_b) <= START_BOUND_TICKS, (j, start_a, start_b)
-        dq = float(np.max(np.abs(qa[:n, i] - qb[:n, i])))
-        assert dq < Q_BOUND_RAD, (j, dq)
+        assert start_a == start_b, (j, start_a, start_b)
+    frames_a, frames_b = _frames(nat / "bus.log", 1e9), _frames(arm / "bus.log", 1e9)
+    assert len(frames_a) > 1000
+    first = next((k for k, (x, y) in enumerate(zip(frames_a, frames_b, strict=False)) if x != y),
+                 None)
+    assert first is None and len(frames_a) == len(frames_b), f"first difference at frame {first}"
+    assert (nat / "trajectory.csv").read_bytes() == (arm / "trajectory.csv").read_bytes()
 
 
 def test_cpu_load_in_summary_and_within_budget(runs):

@@ -205,7 +205,8 @@ int main(void)
         gp69_bps[gp69] != p->board.can_bitrate_bps) {
         (void)board_can_set_bitrate(&p->board, gp69_bps[gp69]);
     }
-    uint64_t boot_us = board_time_us(), t0 = boot_us, next = t0;
+    uint64_t boot_us = board_time_us(), next = boot_us;
+    uint64_t app_us = 0, last_step_us = boot_us; /* the time handed to the application */
     bool stepped = false; /* the first step waits for the first sample (or the timeout) */
     for (;;) {
         hal_can_frame_t f;
@@ -222,8 +223,19 @@ int main(void)
         /* next: when the next sample is due; half a tick late, the clock steps */
         bool clock = stepped ? now >= next + TICK_US / 2u : now - boot_us >= FIRST_SAMPLE_WAIT_US;
         if (sample || clock) {
+            /* The application's time advances by whole periods (the samples'
+             * nominal spacing, as SIM_TICK's tick * tick_us natively): the few
+             * us of interrupt latency before a step must not make it see
+             * 999 us and skip its control loop (jc_step_control runs the
+             * loops only when a full period has passed). A stall (flash
+             * erase) counts as the periods it lasted. */
+            if (stepped) {
+                uint64_t periods = (now - last_step_us + TICK_US / 2u) / TICK_US;
+                app_us += TICK_US * (periods > 0u ? periods : 1u);
+            }
+            last_step_us = now;
             stepped = true;
-            jc_step_control(&g_jc, now - t0);
+            jc_step_control(&g_jc, app_us);
             for (uint32_t k = 0; k < TICK_US / CUR_STEP_US; k++) {
                 jc_step_current(&g_jc);
                 jbm_step(&p->model, p->pwm, HAL_JOINT_PWM_FULL, p->enable, CUR_STEP_US * 1e-6);
