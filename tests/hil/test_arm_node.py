@@ -136,8 +136,8 @@ def test_arm_run_is_the_native_run_byte_for_byte(runs):
 
 def test_cpu_load_in_summary_and_within_budget(runs):
     """``cpu_load_max`` per node in summary.json (fraction of 168 MHz over a 1 ms
-    tick); the image's 1 ms control step and 50 us current step use at most
-    STEP_BUDGET of their period, and no tick overruns."""
+    tick) and plotted per tick; the image's 1 ms control step and 50 us current
+    step use at most STEP_BUDGET of their period, and no tick overruns."""
     s, d = runs["arm"]
     assert sorted(s["cpu_load_max"]) == [f"joint{j}" for j in range(1, 6)]
     for name, load in s["cpu_load_max"].items():
@@ -147,6 +147,12 @@ def test_cpu_load_in_summary_and_within_budget(runs):
         assert 0.0 < st["current_step_load_max"] < STEP_BUDGET
         assert sum(st["cpu_load_hist_pct"]) == st["load_ticks"]
     assert "cpu_load_max" not in runs["native"][0]
+    # plotted: cpu_load.png from the per-tick series
+    assert Path(s["figures"]["cpu_load"]) == d.parent / "cpu_load.png"
+    assert (d.parent / "cpu_load.png").stat().st_size > 10000
+    st = json.loads((d / "joint1.arm.json").read_text())
+    assert len(st["cpu_load_per_tick"]) == st["load_ticks"]
+    assert max(st["cpu_load_per_tick"]) == pytest.approx(st["cpu_load_max"], abs=1e-4)
 
 
 # ---- the image alone on its port: TMCL, restart, faults ---------------------------

@@ -20,6 +20,7 @@
 #define LOAD_BINS 101 /* per-tick CPU load histogram, 1 % bins */
 #define BOOT_MS_DEFAULT 10.0
 #define BOOT_TX_MAX 64 /* frames the image sends while booting */
+#define LOAD_SERIES_MAX (1u << 20) /* per-tick loads kept for --stats (17 min of 1 ms ticks) */
 
 enum {
     OPT_ELF = SN_OPT_APP,
@@ -54,8 +55,13 @@ typedef struct arm {
     uint64_t load_max_tick; /* ticks since power-on */
     uint64_t load_ticks;    /* ticks counted in the load figures */
     bool mcu_has_marks;     /* the image has the step symbols */
+    uint32_t period_us;     /* one step's emulated time */
     uint64_t load_hist[LOAD_BINS];
+    uint64_t load_first_tick;           /* tick index of load_series[0] */
+    uint32_t n_series;
 } arm_t;
+
+static float s_load_series[LOAD_SERIES_MAX];
 
 static void on_tx(void *ctx, const hal_can_frame_t *f)
 {
@@ -101,7 +107,10 @@ static uint16_t app_on_tick(void *ctx, const sn_tick_t *t)
     double load = (double)(s->busy_cycles - a->last_busy) / ((double)t->period_us * AM_CYCLES_PER_US);
     a->last_busy = s->busy_cycles;
     a->ticks++;
+    a->period_us = t->period_us;
     if (!booted && a->mcu_has_marks) return 0;
+    if (a->load_ticks == 0u) a->load_first_tick = a->ticks - 1u;
+    if (a->n_series < LOAD_SERIES_MAX) s_load_series[a->n_series++] = (float)load;
     a->load_ticks++;
     a->load_sum += load;
     if (load > a->load_max) {
@@ -155,6 +164,10 @@ static void write_stats(arm_t *a)
     fprintf(f, " \"lockup\": ");
     if (s->lockup) fprintf(f, "\"%s\",\n", s->lockup);
     else fprintf(f, "null,\n");
+    fprintf(f, " \"period_us\": %u,\n \"cpu_load_first_tick\": %llu,\n \"cpu_load_per_tick\": [",
+            a->period_us, (unsigned long long)a->load_first_tick);
+    for (uint32_t i = 0; i < a->n_series; i++) fprintf(f, "%s%.4f", i ? "," : "", (double)s_load_series[i]);
+    fprintf(f, "],\n");
     fprintf(f, " \"cpu_load_hist_pct\": [");
     for (int i = 0; i < LOAD_BINS; i++) fprintf(f, "%s%llu", i ? ", " : "", (unsigned long long)a->load_hist[i]);
     fprintf(f, "]\n}\n");

@@ -344,6 +344,9 @@ def run_ptp(scn: Scenario, run: RunOptions, opts: PtpOptions) -> dict[str, Any]:
             name: max(summary["cpu_load"][m][name]["cpu_load_max"] for m in modes
                       if name in summary["cpu_load"][m])
             for name in sorted({k for m in modes for k in summary["cpu_load"][m]})}
+        if scn.plots:
+            summary.setdefault("figures", {})["cpu_load"] = str(plot_cpu_load(
+                scn.name, out_dir, summary["cpu_load"]))
     write_summary(out_dir, summary)
     return summary
 
@@ -448,6 +451,27 @@ def compare(scn: Scenario, fw: dict[str, Any], fw_tr: dict[str, np.ndarray],
                                   axis=1)[tsel],
                          joint_cols(tr, "qd", "_rad_s")[tsel])
     return Comparison(result, ts, e, traces)
+
+
+def plot_cpu_load(scenario: str, out_dir: Path, loads: dict[str, dict[str, Any]]) -> Path:
+    """``cpu_load.png``: each ARM node's CPU load per tick (of 168 MHz), one panel
+    line per node and mode (``arm_node --stats`` ``cpu_load_per_tick``)."""
+    from hil_bridge.vehicles.youbot import plots  # matplotlib: only when figures are drawn
+
+    series: dict[str, np.ndarray] = {}
+    t: np.ndarray | None = None
+    for mode, nodes in loads.items():
+        for name, st in nodes.items():
+            y = np.asarray(st["cpu_load_per_tick"], dtype=float)
+            t0 = st["cpu_load_first_tick"] * st["period_us"] * 1e-6
+            tt = t0 + np.arange(len(y)) * st["period_us"] * 1e-6
+            t = tt if t is None or len(tt) < len(t) else t
+            series[f"{name} {mode}"] = y
+    assert t is not None
+    n = len(t)
+    return plots.lines(t, {k: v[:n] for k, v in series.items()}, out_dir / "cpu_load.png",
+                       "CPU load per 1 ms tick (of 168 MHz)",
+                       f"{scenario}: the ARM images' CPU load on the real chip")
 
 
 def figure_title(scenario: str, what: str, fig: int) -> str:
