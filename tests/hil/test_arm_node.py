@@ -306,15 +306,11 @@ def test_power_cut_during_a_flash_write_keeps_the_old_value(bin_path, arm_elf, c
         bus.shutdown()
 
 
-#: docs/board.md "Native and ARM runs compared", heli: position bound
-HELI_POS_BOUND_M = 0.5
-
-
 def test_heli_mission_on_the_flight_image(build_dir, bin_path, arm_elf, tmp_path):
     """``hil run heli-mission --firmware arm``: build/arm/flight_ctrl.elf flies
-    the square mission like the native flight controller: the same outcome,
-    points and end tick, positions within HELI_POS_BOUND_M, attitude within
-    0.1 rad, and its CPU load (per 10 ms step) in summary.json within budget."""
+    the square mission; its bus log and trajectory are the native flight
+    controller's byte for byte, and its CPU load (per 10 ms step) is in
+    summary.json and within budget."""
     bin_path("arm_flight")
     out = {}
     for fw in ("native", "arm"):
@@ -325,17 +321,8 @@ def test_heli_mission_on_the_flight_image(build_dir, bin_path, arm_elf, tmp_path
     nat, arm = out["native"], out["arm"]
     assert arm["outcome"] == nat["outcome"] == "success"
     assert arm["points_reached"] == nat["points_reached"] == arm["points_total"]
-    assert arm["ticks"] == nat["ticks"]
-    head, a = _trajectory(tmp_path / "native" / "trajectory.csv")
-    _, b = _trajectory(tmp_path / "arm" / "trajectory.csv")
-    n = min(len(a), len(b))
-    for c in ("x_m", "y_m", "z_m"):
-        i = head.index(c)
-        assert float(np.max(np.abs(a[:n, i] - b[:n, i]))) < HELI_POS_BOUND_M, c
-    for c in ("roll_rad", "pitch_rad", "yaw_rad"):
-        i = head.index(c)
-        d = np.angle(np.exp(1j * (a[:n, i] - b[:n, i])))  # yaw wraps at +-pi
-        assert float(np.max(np.abs(d))) < 0.1, c
+    for f in ("trajectory.csv", "bus.log"):
+        assert (tmp_path / "native" / f).read_bytes() == (tmp_path / "arm" / f).read_bytes(), f
     assert 0.0 < arm["cpu_load_max"]["fc"] < STEP_BUDGET
     st = json.loads((tmp_path / "arm" / "fc.arm.json").read_text())
     assert st["lockup"] is None and st["resets_iwdg"] == 0 and st["can_rx_overruns"] == 0

@@ -2,8 +2,8 @@
  * main_flight.c - flight_ctrl on the STM32F407 board, processor-in-the-loop:
  * the unchanged fc_ application; its sensors (HELI_POS/VEL/ATT/RATE/AGL)
  * and actuator frame (HELI_ACT) are CAN frames on the plant's bus already,
- * so the board only feeds received frames in and steps every 10 ms on
- * SysTick time. The application's parameters are factory values (it uses
+ * so the board feeds received frames in and steps every 10 ms (on the
+ * sensor frames' arrival, see main()). The application's parameters are factory values (it uses
  * no nvm).
  */
 #include <stdint.h>
@@ -12,6 +12,9 @@
 #include "fc_app.h"
 
 #define STEP_US 10000u
+#define QUIET_US 300u                /* > 2 frame times at 1 Mbit/s */
+#define FIRST_FRAME_WAIT_US 100000u
+#define HELD_MAX 32u                 /* frames held for one step (the driver's ring size) */
 
 int main(void);
 
@@ -60,23 +63,43 @@ int main(void)
             board_wait_for_interrupt(); /* the watchdog resets us */
         }
     }
-    uint64_t t0 = board_time_us(), next = t0;
+    /* The step runs when a period's frames have arrived (the plant hands a
+     * 10 ms step's sensor frames together, back to back on the wire) and the
+     * bus has then been quiet for QUIET_US; the frames reach the application
+     * at the step with its time, which advances in whole periods (as the sim
+     * runtime does on SIM_TICK). Without frames: on the own clock half a
+     * period late, or 100 ms after boot. */
+    static hal_can_frame_t held[HELD_MAX];
+    uint32_t n_held = 0;
+    uint64_t boot_us = board_time_us(), next = boot_us, last_rx_us = boot_us;
+    uint64_t app_us = 0, last_step_us = boot_us;
+    bool stepped = false;
     for (;;) {
         hal_can_frame_t f;
         uint64_t now = board_time_us();
-        while (bxcan_recv(&g_board.can, &f) == 1) {
-            fc_app_rx(&g_app, &f, now - t0);
+        while (n_held < HELD_MAX && bxcan_recv(&g_board.can, &f) == 1) {
+            held[n_held++] = f;
+            last_rx_us = now;
         }
         (void)bxcan_poll(&g_board.can, (uint32_t)now);
-        if (now >= next) {
-            fc_app_step(&g_app, now - t0);
-            board_watchdog_kick(); /* the application does not kick itself */
-            next += STEP_US;
-            if (now > next + 100000u) {
-                next = now + STEP_US;
+        bool burst = n_held > 0u && now - last_rx_us >= QUIET_US && now + STEP_US / 2u >= next;
+        bool clock = stepped ? now >= next + STEP_US / 2u : now - boot_us >= FIRST_FRAME_WAIT_US;
+        if (burst || clock || n_held == HELD_MAX) {
+            if (stepped) {
+                uint64_t periods = (now - last_step_us + STEP_US / 2u) / STEP_US;
+                app_us += STEP_US * (periods > 0u ? periods : 1u);
             }
+            stepped = true;
+            last_step_us = now;
+            for (uint32_t i = 0; i < n_held; i++) {
+                fc_app_rx(&g_app, &held[i], app_us);
+            }
+            n_held = 0;
+            fc_app_step(&g_app, app_us);
+            board_watchdog_kick(); /* the application does not kick itself */
+            next = burst ? now + STEP_US : now + STEP_US / 2u;
             continue;
         }
-        board_wait_for_interrupt();
+        board_wait_for_interrupt(); /* CAN RX or SysTick */
     }
 }
