@@ -35,7 +35,13 @@ from hil_bridge.scenario import Scenario
 from hil_bridge.vehicles import Check, Kind, RunOptions
 from hil_bridge.vehicles.youbot import faults, scripts
 from hil_bridge.vehicles.youbot.driver import YOUBOT_JOINTS
-from hil_bridge.vehicles.youbot.nodes import JOINT_CTRL
+from hil_bridge.vehicles.youbot.nodes import (
+    ARM_JOINT,
+    FIRMWARES,
+    JOINT_CTRL,
+    arm_loads,
+    with_firmware,
+)
 from hil_bridge.vehicles.youbot.scripts import SAFE_STATE_NAMES, step_profile, trapezoid
 
 MODES = ("pid", "vramp")
@@ -49,6 +55,8 @@ class PtpOptions:
     modes: str = ",".join(MODES)
     #: skip the ideal replay runs (no errors, no figures)
     no_reference: bool = False
+    #: the joints' firmware: the native build or the ARM image on ``arm_node``
+    firmware: str = "native"
 
 
 class PtpKind(Kind):
@@ -69,8 +77,9 @@ class PtpKind(Kind):
     }
     has_plots = True
     benches = {"youbot": "hil_bridge.vehicles.youbot.bench",
-               "firmware": "hil_bridge.vehicles.youbot.bench_firmware"}
-    programs = (JOINT_CTRL,)
+               "firmware": "hil_bridge.vehicles.youbot.bench_firmware",
+               "arm": "hil_bridge.vehicles.youbot.bench_arm"}
+    programs = (JOINT_CTRL, ARM_JOINT)
 
     def add_arguments(self, p: argparse.ArgumentParser) -> None:
         """``--modes``, ``--no-reference``."""
@@ -78,6 +87,10 @@ class PtpKind(Kind):
                        help="comma-separated subset of pid,vramp (default both)")
         p.add_argument("--no-reference", action="store_true",
                        help="skip the ideal replay runs (no errors, no figures)")
+        p.add_argument("--firmware", default="native", choices=FIRMWARES,
+                       help="native: the firmware built for Linux (default); arm: the flashed "
+                            "image build/arm/joint_ctrl.elf on an emulated STM32F407 "
+                            "(docs/board.md)")
 
     def run(self, scn: Scenario, run: RunOptions, opts: PtpOptions) -> dict[str, Any]:
         """The comparison test: firmware runs, reference runs, errors, figures, summary."""
@@ -273,6 +286,7 @@ def run_ptp(scn: Scenario, run: RunOptions, opts: PtpOptions) -> dict[str, Any]:
         if m not in MODES:
             raise ConfigError(f"--modes: unknown mode {m!r} (pid, vramp)")
     with_ref = not opts.no_reference
+    scn = with_firmware(scn, opts.firmware)
     if with_ref and not scn.trajectory:
         raise ConfigError(f"scenario {scn.path}: field 'outputs.trajectory': the comparison "
                           "needs the trajectory log (or pass --no-reference)")
@@ -323,6 +337,16 @@ def run_ptp(scn: Scenario, run: RunOptions, opts: PtpOptions) -> dict[str, Any]:
             release_base(base)
     summary = _analyse(scn, out_dir, modes, runs, traj, with_ref, start, goal)
     summary["monitor_channel"] = derive_channel(base, 0)
+    if opts.firmware != "native":
+        summary["firmware"] = opts.firmware
+        summary["cpu_load"] = {m: arm_loads(out_dir / m) for m in modes}
+        summary["cpu_load_max"] = {
+            name: max(summary["cpu_load"][m][name]["cpu_load_max"] for m in modes
+                      if name in summary["cpu_load"][m])
+            for name in sorted({k for m in modes for k in summary["cpu_load"][m]})}
+        if scn.plots:
+            summary.setdefault("figures", {})["cpu_load"] = str(plot_cpu_load(
+                scn.name, out_dir, summary["cpu_load"]))
     write_summary(out_dir, summary)
     return summary
 
@@ -427,6 +451,27 @@ def compare(scn: Scenario, fw: dict[str, Any], fw_tr: dict[str, np.ndarray],
                                   axis=1)[tsel],
                          joint_cols(tr, "qd", "_rad_s")[tsel])
     return Comparison(result, ts, e, traces)
+
+
+def plot_cpu_load(scenario: str, out_dir: Path, loads: dict[str, dict[str, Any]]) -> Path:
+    """``cpu_load.png``: each ARM node's CPU load per tick (of 168 MHz), one panel
+    line per node and mode (``arm_node --stats`` ``cpu_load_per_tick``)."""
+    from hil_bridge.vehicles.youbot import plots  # matplotlib: only when figures are drawn
+
+    series: dict[str, np.ndarray] = {}
+    t: np.ndarray | None = None
+    for mode, nodes in loads.items():
+        for name, st in nodes.items():
+            y = np.asarray(st["cpu_load_per_tick"], dtype=float)
+            t0 = st["cpu_load_first_tick"] * st["period_us"] * 1e-6
+            tt = t0 + np.arange(len(y)) * st["period_us"] * 1e-6
+            t = tt if t is None or len(tt) < len(t) else t
+            series[f"{name} {mode}"] = y
+    assert t is not None
+    n = len(t)
+    return plots.lines(t, {k: v[:n] for k, v in series.items()}, out_dir / "cpu_load.png",
+                       "CPU load per 1 ms tick (of 168 MHz)",
+                       f"{scenario}: the ARM images' CPU load on the real chip")
 
 
 def figure_title(scenario: str, what: str, fig: int) -> str:
