@@ -1,4 +1,4 @@
-// fuzz-build: firmware/joint_ctrl/jc.c firmware/joint_ctrl/jc_dispatch.c firmware/joint_ctrl/jc_params.c firmware/joint_ctrl/jc_tmcl.c firmware/joint_ctrl/jc_store.c firmware/proto/hil_dbc.c firmware/core/fx.c firmware/core/fx_pid.c firmware/core/fx_ramp.c firmware/core/fx_filt.c firmware/core/fx_i2t.c firmware/core/fx_crc.c | -Ifirmware/joint_ctrl -Ifirmware/core -Ifirmware/hal/include -Ifirmware/proto
+// fuzz-build: firmware/joint_ctrl/jc.c firmware/joint_ctrl/jc_dispatch.c firmware/joint_ctrl/jc_params.c firmware/joint_ctrl/jc_profile.c firmware/joint_ctrl/jc_tmcl.c firmware/joint_ctrl/jc_store.c firmware/proto/hil_dbc.c firmware/core/fx.c firmware/core/fx_pid.c firmware/core/fx_ramp.c firmware/core/fx_filt.c firmware/core/fx_i2t.c firmware/core/fx_crc.c | -Ifirmware/joint_ctrl -Ifirmware/core -Ifirmware/hal/include -Ifirmware/proto
 // fuzz-opts: -max_len=96
 /* libFuzzer harness: the joint firmware's frame handling
  * (firmware/joint_ctrl: the pure codec jc_tmcl_decode / jc_pd_decode_in and
