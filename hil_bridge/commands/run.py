@@ -150,7 +150,11 @@ def run_kind(scn: scenario_mod.Scenario, run: RunOptions, opts: Any) -> dict[str
             raise
         if run.placement is not None:
             summary["cpu_placement"] = run.placement.as_dict()
-            write_summary(run.out, summary)
+        # every run also leaves run.mcap (Foxglove, PlotJuggler; docs/view.md)
+        from hil_bridge.view import mcap_log
+
+        summary["mcap"] = [str(p) for p in mcap_log.write_all(run.out)]
+        write_summary(run.out, summary)
     return summary
 
 

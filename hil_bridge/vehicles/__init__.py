@@ -44,6 +44,11 @@ What a kind gives (override what applies; the defaults do nothing):
   defines ``run(args)``, optionally ``add_arguments(parser)`` and
   ``describe(result)``);
 * the console lines that say how a run went: :meth:`Kind.describe`;
+* its 3D scene for ``run.mcap``, ``hil view`` and ``hil render``:
+  :attr:`Kind.plant_models` (the plant models, ``plant_summary.json``
+  ``model``, whose runs it draws) and :attr:`Kind.scene_builder`
+  (``"module:function"``, ``function(run_dir, trajectory)`` returns a
+  :class:`hil_bridge.view.scene.Scene`);
 * its fault runs (``hil inject``, ``hil campaign``): :meth:`Kind.fault_plan`
   prepares the plan, :meth:`Kind.fault_evidence` adds its own analysis to the
   run record, :meth:`Kind.detectors`, :meth:`Kind.safe_states` and
@@ -203,6 +208,11 @@ class Kind(abc.ABC):
     benches: ClassVar[dict[str, str]] = {}
     #: the firmware programs this vehicle brings
     programs: ClassVar[tuple[Program, ...]] = ()
+    #: the plant models (``plant_summary.json`` ``model``) whose runs :attr:`scene_builder` draws
+    plant_models: ClassVar[tuple[str, ...]] = ()
+    #: ``"module:function"``: ``function(run_dir, trajectory)`` returns the run's 3D
+    #: scene (:class:`hil_bridge.view.scene.Scene`); None: the viewer plots the trajectory only
+    scene_builder: ClassVar[str | None] = None
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
         """Add the kind's own options to ``hil run``'s parser (optional)."""

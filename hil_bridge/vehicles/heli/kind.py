@@ -64,6 +64,8 @@ class HeliKind(Kind):
     benches = {"heli": "hil_bridge.vehicles.heli.bench"}
     #: the flight controller (its options as ``--key value``)
     programs = (Program("flight_ctrl", "flight"),)
+    plant_models = ("helicopter",)
+    scene_builder = "hil_bridge.vehicles.heli.scene:scene"
 
     def add_arguments(self, p: argparse.ArgumentParser) -> None:
         """``--mission`` and the flight's conditions."""

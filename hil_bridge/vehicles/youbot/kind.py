@@ -71,6 +71,8 @@ class PtpKind(Kind):
     benches = {"youbot": "hil_bridge.vehicles.youbot.bench",
                "firmware": "hil_bridge.vehicles.youbot.bench_firmware"}
     programs = (JOINT_CTRL,)
+    plant_models = ("youbot_arm",)
+    scene_builder = "hil_bridge.vehicles.youbot.scene:scene"
 
     def add_arguments(self, p: argparse.ArgumentParser) -> None:
         """``--modes``, ``--no-reference``."""
