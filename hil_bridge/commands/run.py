@@ -18,6 +18,9 @@ from hil_bridge.errors import ConfigError, HilError
 from hil_bridge.run import check_out, locked_out, partial_summary, write_summary
 from hil_bridge.vehicles import RunOptions
 
+#: the port of ``--view`` without a value (``hil view``'s default)
+VIEW_PORT = 8765
+
 _USAGE = "hil run [-h] SCENARIO --out DIR [options] [options of the scenario's kind]"
 
 
@@ -54,6 +57,9 @@ def common_parser(prog: str = "hil run SCENARIO", usage: str | None = None,
                         "faster; HIL_CPU_PLACEMENT=one-cpu|unpinned forces one)")
     p.add_argument("--realtime", action="store_true",
                    help="pace the run to the wall clock (time.mode = realtime)")
+    p.add_argument("--view", type=int, nargs="?", const=VIEW_PORT, metavar="PORT",
+                   help=f"serve the run's page live on 127.0.0.1:PORT while it runs (default "
+                        f"{VIEW_PORT}; 0: a free one; hil view DIR after the run)")
     p.add_argument("--quiet", action="store_true",
                    help="no progress bar and no monitor line on stderr")
     p.add_argument("-h", "--help", action="store_true", help="show this help and exit")
@@ -120,7 +126,7 @@ def parse(scenario: str, rest: list[str]) -> tuple[scenario_mod.Scenario, RunOpt
     # one CPU or unpinned: whichever a cached probe measured faster here (placement.py)
     where = placement.choose(args.cpu, realtime=scn.time_mode == "realtime")
     run = RunOptions(out=args.out, base=args.base, monitor=args.monitor, cpu=where.cpu,
-                     quiet=args.quiet, placement=where)
+                     quiet=args.quiet, placement=where, view_port=args.view)
     return scn, run, kind.options(args)
 
 
@@ -161,7 +167,20 @@ def run_kind(scn: scenario_mod.Scenario, run: RunOptions, opts: Any) -> dict[str
 def main(args: argparse.Namespace) -> int:
     """Run the scenario; print where its results are."""
     scn, run, opts = parse(args.scenario, args.rest)
-    summary = run_kind(scn, run, opts)
+    srv = None
+    if run.view_port is not None:
+        from hil_bridge.view import server
+
+        run.out.mkdir(parents=True, exist_ok=True)
+        srv = server.serve_in_thread(run.out, run.view_port, live=True, kind=scn.kind)
+        # on stderr like the monitor line: a tool (or a test) reads the address from it
+        print(f"{scn.name}: live view at {server.url(srv)}", file=sys.stderr, flush=True)
+    try:
+        summary = run_kind(scn, run, opts)
+    finally:
+        if srv is not None:
+            srv.shutdown()
+            srv.server_close()
     rtf = summary.get("real_time_factor")
     print(f"{scn.name}: {summary.get('sim_time_s', 0):.3f} s sim in "
           f"{summary.get('wall_time_s', 0):.2f} s wall"

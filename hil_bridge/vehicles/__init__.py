@@ -108,6 +108,8 @@ class RunOptions:
     quiet: bool = False
     #: how ``cpu`` was chosen (:class:`hil_bridge.placement.Placement`; reported in the summary)
     placement: Any = None
+    #: ``--view``: serve the live page on 127.0.0.1 at this port (None: no page)
+    view_port: int | None = None
 
     @property
     def progress(self) -> bool:

@@ -119,13 +119,14 @@ class RunView:
     finished: bool
 
 
-def load(run_dir: Path, name: str | None = None) -> RunView:
-    """The :class:`RunView` of a run folder (one with ``trajectory.csv``).
+def load(run_dir: Path, name: str | None = None, kind: str | None = None) -> RunView:
+    """The :class:`RunView` of a run folder (one with ``trajectory.csv``); ``kind``: the
+    scenario kind of a live run (its plant names its model only at the end).
 
     :raises RunError: no trajectory (yet).
     """
     traj = load_trajectory(run_dir)
-    scene = build_scene(run_dir, traj)
+    scene = build_scene(run_dir, traj, kind)
     frames = decode_frames(run_dir / "bus.log")
     ps = read_json(run_dir / "plant_summary.json")
     t_end = float(traj["t_s"][-1]) if len(traj["t_s"]) else 0.0

@@ -154,12 +154,13 @@ def decimate(n: int, limit: int = MAX_SAMPLES) -> np.ndarray:
 # ------------------------------------------------------------------ the run
 
 
-def is_run(d: Path) -> bool:
-    """Whether ``d`` holds one run of the plant (its trajectory and summary)."""
-    return (d / "trajectory.csv").is_file() and (d / "plant_summary.json").is_file()
+def is_run(d: Path, live: bool = False) -> bool:
+    """Whether ``d`` holds one run of the plant (its trajectory and summary; ``live``:
+    its trajectory, the summary comes at the end)."""
+    return (d / "trajectory.csv").is_file() and (live or (d / "plant_summary.json").is_file())
 
 
-def runs_in(d: Path) -> list[Path]:
+def runs_in(d: Path, live: bool = False) -> list[Path]:
     """The runs a folder holds: itself, or its sub-runs (``pid/``, ``ref_pid/``, ...),
     firmware runs (with a bus log) first.
 
@@ -167,9 +168,9 @@ def runs_in(d: Path) -> list[Path]:
     """
     if not d.is_dir():
         raise ConfigError(f"{d}: no such folder")
-    if is_run(d):
+    if is_run(d, live):
         return [d]
-    subs = sorted((s for s in d.iterdir() if s.is_dir() and is_run(s)),
+    subs = sorted((s for s in d.iterdir() if s.is_dir() and is_run(s, live)),
                   key=lambda s: (not (s / "bus.log").is_file(), s.name))
     if not subs:
         raise ConfigError(f"{d}: not a run folder (no trajectory.csv and plant_summary.json "
@@ -203,18 +204,21 @@ def run_summary(run_dir: Path) -> dict[str, Any]:
     return {}
 
 
-def build_scene(run_dir: Path, traj: dict[str, np.ndarray]) -> Scene:
-    """The run's :class:`Scene`, from the kind that draws its plant model; a kind that
-    draws none gets the trajectory's columns as plots and no bodies."""
+def build_scene(run_dir: Path, traj: dict[str, np.ndarray], kind: str | None = None) -> Scene:
+    """The run's :class:`Scene`, from the kind that draws its plant model (or from
+    ``kind``, a live run's, whose plant has not written its summary yet); a run no
+    kind draws gets the trajectory's columns as plots and no bodies."""
+    import importlib
+
     from hil_bridge import vehicles
 
     model = plant_model(run_dir)
-    for name in vehicles.names():
-        kind = vehicles.get(name)
-        if model and model in kind.plant_models and kind.scene_builder:
-            mod, _, fn = kind.scene_builder.partition(":")
-            import importlib
-
+    kinds = [vehicles.get(kind)] if kind else []
+    kinds += [vehicles.get(n) for n in vehicles.names()
+              if model and model in vehicles.get(n).plant_models]
+    for k in kinds:
+        if k.scene_builder:
+            mod, _, fn = k.scene_builder.partition(":")
             return getattr(importlib.import_module(mod), fn)(run_dir, traj)
     t = traj["t_s"]
     return Scene(t, [], plots=[Plot(k, "", {k: v}) for k, v in traj.items() if k != "t_s"][:6])

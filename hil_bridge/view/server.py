@@ -29,9 +29,10 @@ LIVE_TRACE = 2000
 class RunFolder:
     """The runs of one folder, each loaded again when its files change."""
 
-    def __init__(self, root: Path, live: bool = False) -> None:
+    def __init__(self, root: Path, live: bool = False, kind: str | None = None) -> None:
         self.root = root
         self.live = live
+        self.kind = kind
         self._cache: dict[str, tuple[tuple[float, ...], bytes]] = {}
         self._lock = threading.Lock()
 
@@ -40,7 +41,7 @@ class RunFolder:
         from hil_bridge.view.scene import runs_in
 
         try:
-            return runs_in(self.root)
+            return runs_in(self.root, self.live)
         except ConfigError:
             if self.live:
                 return []
@@ -82,7 +83,8 @@ class RunFolder:
             hit = self._cache.get(key)
             if hit and hit[0] == stamp:
                 return hit[1]
-            v = runview.load(pick, key if pick != self.root else self.root.name)
+            v = runview.load(pick, key if pick != self.root else self.root.name,
+                            self.kind if self.live else None)
             body = json.dumps(runview.to_json(v, None if v.finished else LIVE_TRACE),
                               allow_nan=False, default=_nan).encode()
             self._cache[key] = (stamp, body)
@@ -148,13 +150,16 @@ def _handler(folder: RunFolder) -> type[BaseHTTPRequestHandler]:
     return Handler
 
 
-def serve(root: Path, port: int = 0, live: bool = False) -> ThreadingHTTPServer:
+def serve(root: Path, port: int = 0, live: bool = False, kind: str | None = None
+          ) -> ThreadingHTTPServer:
     """A server for the runs of ``root`` on 127.0.0.1:``port`` (0: a free one), not yet
     serving (call ``serve_forever``, or run it in a thread).
 
+    :param kind: the scenario kind of a live run (draws its scene before the plant
+        names its model).
     :raises ConfigError: the folder is not a run (unless ``live``), or the port is taken.
     """
-    folder = RunFolder(root, live)
+    folder = RunFolder(root, live, kind)
     if not live:
         folder.runs()  # a folder that is not a run: one line, exit 2
     try:
@@ -172,8 +177,10 @@ def url(srv: ThreadingHTTPServer) -> str:
     return f"http://{HOST}:{srv.server_address[1]}/"
 
 
-def serve_in_thread(root: Path, port: int = 0, live: bool = True) -> ThreadingHTTPServer:
-    """:func:`serve` in a daemon thread (``hil run --view``); stop with ``shutdown()``."""
-    srv = serve(root, port, live)
+def serve_in_thread(root: Path, port: int = 0, live: bool = True, kind: str | None = None
+                    ) -> ThreadingHTTPServer:
+    """:func:`serve` in a daemon thread (``hil run --view``: ``kind`` the scenario's);
+    stop with ``shutdown()``."""
+    srv = serve(root, port, live, kind)
     threading.Thread(target=srv.serve_forever, name="hil-view", daemon=True).start()
     return srv

@@ -1127,6 +1127,26 @@ static void progress_write(uint64_t k, const char *state)
     }
 }
 
+/* The logs reach their files at most this often (wall), so that a live reader
+ * (hil run --view) sees the run as it goes; their 1 MiB buffers stay. */
+#define LOG_FLUSH_NS 100000000u
+
+static void logs_flush_every(uint64_t period_ns)
+{
+    static uint64_t last_ns;
+    uint64_t now = hub_now_ns();
+    if (now - last_ns < period_ns) {
+        return;
+    }
+    last_ns = now;
+    if (H.cfg->bus_log) {
+        fflush(H.cfg->bus_log);
+    }
+    if (H.cfg->traj_log) {
+        fflush(H.cfg->traj_log);
+    }
+}
+
 /* Real time: sleep to the absolute start of tick k+1, then take what came. */
 static int pace(uint64_t k, uint64_t t0_ns)
 {
@@ -1295,11 +1315,12 @@ int hub_run(const hub_cfg_t *cfg)
             break;
         }
         k++;
-        if (k % prog_every == 0) {
-            progress_write(k, "run");
-        }
         if (cfg->traj_log && k % cfg->log_every == 0) {
             cfg->model->log_row(cfg->model_self, cfg->traj_log, (double)k * dt_s);
+        }
+        if (k % prog_every == 0) {
+            progress_write(k, "run");
+            logs_flush_every(LOG_FLUSH_NS);
         }
         if (lockstep) {
             hist_add(&H.hist, (double)(hub_now_ns() - tick_start) / 1000.0);
