@@ -333,3 +333,26 @@ def test_view_bad_input(tmp_path: Path, build_dir: Path) -> None:
         assert f"port {port} on 127.0.0.1" in r.stderr and "in use" in r.stderr
     finally:
         srv.server_close()
+
+
+def test_render_gif(runs: dict[str, Path], build_dir: Path, tmp_path: Path) -> None:
+    """``hil render``: a GIF of the run whose frames show the arm moving; bad input
+    one line, exit 2."""
+    from PIL import Image, ImageChops
+
+    out = tmp_path / "ptp.gif"
+    env = hil_env(build_dir)
+    r = subprocess.run([sys.executable, "-m", "hil_bridge.cli", "render", str(runs["ptp"]),
+                        "--run", "vramp", "--frames", "4", "--out", str(out)],
+                       capture_output=True, text=True, timeout=120, env=env)
+    assert r.returncode == 0, r.stderr
+    im = Image.open(out)
+    assert im.n_frames == 4
+    first = im.convert("RGB")
+    im.seek(3)
+    assert ImageChops.difference(first, im.convert("RGB")).getbbox() is not None
+    for bad in (["--run", "nope"], ["--out", str(tmp_path / "x.mp3")]):
+        r = subprocess.run([sys.executable, "-m", "hil_bridge.cli", "render",
+                            str(runs["ptp"]), *bad], capture_output=True, text=True,
+                           timeout=60, env=env)
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr

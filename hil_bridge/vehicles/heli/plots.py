@@ -28,6 +28,45 @@ def _box(ax: Any, c: Sequence[float], h: float, hz: float, **kw: Any) -> None:
                 ax.plot([a[0], b[0]], [a[1], b[1]], [a[2], b[2]], **kw)
 
 
+#: the times the shadow of :func:`plot_flight` is drawn at (evenly spaced)
+SHADOW_SAMPLES = 40
+
+
+def _hull(p: np.ndarray) -> np.ndarray:
+    """Convex hull (counter-clockwise) of 2D points (monotone chain)."""
+    pts = sorted(map(tuple, np.round(p, 9)))
+    if len(pts) < 3:
+        return np.asarray(pts)
+
+    def half(seq: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        out: list[tuple[float, float]] = []
+        for q in seq:
+            while len(out) >= 2 and ((out[-1][0] - out[-2][0]) * (q[1] - out[-2][1])
+                                     - (out[-1][1] - out[-2][1]) * (q[0] - out[-2][0])) <= 0:
+                out.pop()
+            out.append(q)
+        return out
+
+    lower, upper = half(pts), half(pts[::-1])
+    return np.asarray(lower[:-1] + upper[:-1])
+
+
+def shadow_polygons(tr: dict[str, np.ndarray], terrain: Terrain,
+                    samples: int = SHADOW_SAMPLES) -> list[np.ndarray]:
+    """The shadow of the helicopter's parts (:mod:`hil_bridge.vehicles.heli.scene`)
+    at ``samples`` evenly spaced rows: each part's outline projected straight down,
+    its convex hull laid on the terrain (3D polygons, m)."""
+    from hil_bridge.vehicles.heli.scene import silhouettes
+
+    idx = np.unique(np.linspace(0, len(tr["t_s"]) - 1, samples).round().astype(int))
+    out = []
+    for outline in silhouettes(tr, idx):
+        h = _hull(outline[:, :2])
+        if len(h) >= 3:
+            out.append(np.column_stack([h, terrain.height(h[:, 0], h[:, 1]) + 0.02]))
+    return out
+
+
 def _point_labels(points: np.ndarray) -> list[tuple[np.ndarray, str]]:
     """One label per distinct place: mission points at the same place (the square's
     first and last) share one, ``"1, 5"``."""
@@ -96,8 +135,17 @@ def plot_flight(tr: dict[str, np.ndarray], cmds: Sequence[FclCommand], out: Path
             label="tail rotor")
     ax.plot(pos[:, 0], pos[:, 1], pos[:, 2], color="tab:blue", lw=1.5,
             label="body (centre of mass)")
-    ax.plot(pos[:, 0], pos[:, 1], tr["ground_m"], color="0.3", lw=2.0, alpha=0.6,
-            label="shadow")
+    ax.plot(pos[:, 0], pos[:, 1], tr["ground_m"], color="0.3", lw=1.0, alpha=0.6,
+            label="ground track of the centre of mass")
+    # the shadow: the silhouette of every part (body, boom, rotor discs, skids,
+    # floor) projected straight down onto the terrain, at evenly spaced times
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    polys = shadow_polygons(tr, terrain or Terrain())
+    ax.add_collection3d(Poly3DCollection(polys, facecolors="0.15", edgecolors="none",
+                                         alpha=0.45))
+    ax.plot([], [], color="0.15", lw=6, alpha=0.45,
+            label=f"shadow (parts projected down, {SHADOW_SAMPLES} times)")
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_zlim(lo[2], hi[2])

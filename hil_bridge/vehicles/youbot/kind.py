@@ -436,6 +436,18 @@ def figure_title(scenario: str, what: str, fig: int) -> str:
     return f"{scenario}: {what}" + (f" (Fig. {fig})" if scenario == PAPER_SCENARIO else "")
 
 
+def arm_poses(out_dir: Path, modes: list[str]) -> dict[str, np.ndarray]:
+    """The arm's chain at the start and the end of the first firmware run (Fig. 12's
+    grey arm); empty when that run left no trajectory."""
+    from hil_bridge.vehicles.youbot.scene import chain_points, joint_angles
+
+    for path in [out_dir / m / "trajectory.csv" for m in modes] + [out_dir / "trajectory.csv"]:
+        if path.is_file():
+            q = joint_angles(read_trajectory(path))
+            return {"start": chain_points(q[0]), "end": chain_points(q[-1])}
+    return {}
+
+
 def draw_figures(scenario: str, out_dir: Path, cmp: dict[str, Comparison]) -> dict[str, str]:
     """``ee_paths.png``, ``angle_error.png``, ``joint_velocity.png`` of the
     comparisons (one per mode) into ``out_dir``; their paths by name."""
@@ -446,7 +458,8 @@ def draw_figures(scenario: str, out_dir: Path, cmp: dict[str, Comparison]) -> di
     return {
         "ee_paths": str(plots.end_effector_paths(
             {label: tr[1] for label, tr in traces.items()}, out_dir / "ee_paths.png",
-            figure_title(scenario, "end-effector paths, firmware+plant vs ideal replay", 12))),
+            figure_title(scenario, "end-effector paths, firmware+plant vs ideal replay", 12),
+            poses=arm_poses(out_dir, list(cmp)))),
         "angle_error": str(plots.angle_error(
             {m: (c.t, c.error) for m, c in cmp.items()}, out_dir / "angle_error.png",
             figure_title(scenario, "joint angle difference to the ideal replay", 13),

@@ -37,16 +37,29 @@ START_MARK = ("o", "start: the move command")
 END_MARK = ("x", "end of the run")
 
 
-def end_effector_paths(paths: Mapping[str, np.ndarray], out: Path, title: str = "") -> Path:
+#: the grey of the arm's start and end poses in Fig. 12 (the paper draws the arm in grey)
+POSE_GREYS = {"start": "0.65", "end": "0.35"}
+
+
+def end_effector_paths(paths: Mapping[str, np.ndarray], out: Path, title: str = "",
+                       poses: Mapping[str, np.ndarray] | None = None) -> Path:
     """Fig. 12: end-effector paths in 3D; each path's start (:data:`START_MARK`)
-    and end (:data:`END_MARK`) marked in its colour, both explained in the legend.
+    and end (:data:`END_MARK`) marked in its colour, both explained in the legend;
+    the arm itself at its start and end pose in grey (:data:`POSE_GREYS`).
 
     :param paths: label -> (N, 3) positions in m (world frame).
+    :param poses: ``"start"``/``"end"`` -> (K, 3) the arm's chain (base, joint
+        origins, gripper), m.
     """
     from matplotlib.lines import Line2D
 
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(111, projection="3d")
+    for which, chain in (poses or {}).items():
+        c = np.asarray(chain)
+        ax.plot(c[:, 0], c[:, 1], c[:, 2], color=POSE_GREYS.get(which, "0.5"), lw=5,
+                solid_capstyle="round", alpha=0.8, label=f"arm, {which} pose")
+        ax.scatter(c[1:-1, 0], c[1:-1, 1], c[1:-1, 2], color="0.2", s=12)
     for label, p in paths.items():
         p = np.asarray(p)
         ax.plot(p[:, 0], p[:, 1], p[:, 2], label=label, **_style(label))
