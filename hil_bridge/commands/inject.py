@@ -131,6 +131,11 @@ def _report(args: argparse.Namespace, scn: scenario_mod.Scenario, kind: Any, scr
     report.write_text(json.dumps(res, indent=1, sort_keys=True, default=str) + "\n")
     summary = _summary(scn, args.script, mode, rec, res, report)
     summary.update(kind.fault_outputs(scn, rec, mode))
+    if (args.out / "trajectory.csv").is_file():
+        # run.mcap with the faults as events (docs/view.md)
+        from hil_bridge.view import mcap_log
+
+        summary["mcap"] = [str(mcap_log.write_run(args.out))]
     write_summary(args.out, summary)
     applied = ", ".join(f"{c['class']} x{c['applied']}" for c in res["fault_counts"])
     judged = (f"; safe state {safe} " + ("reached" if res["safe_state"] else "not reached")

@@ -140,8 +140,9 @@ def load(run_dir: Path, name: str | None = None, kind: str | None = None) -> Run
                    finished=bool(ps))
 
 
-def _f(a: np.ndarray, nd: int = 6) -> list[float]:
-    return [round(float(x), nd) for x in np.asarray(a, dtype=float)]
+def _f(a: np.ndarray, nd: int = 6) -> list[float | None]:
+    """Rounded numbers, NaN as null (JSON has no NaN; the plots show a gap)."""
+    return [round(float(x), nd) if np.isfinite(x) else None for x in np.asarray(a, dtype=float)]
 
 
 def to_json(v: RunView, max_trace: int | None = None) -> dict[str, Any]:

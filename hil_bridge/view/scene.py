@@ -235,7 +235,8 @@ def faults_events(run_dir: Path) -> list[Event]:
     out: list[Event] = []
     onsets = []
     for f in faults:
-        name = str(f.get("fault", "?"))
+        name = (f"{f.get('class', '?')} (#{f.get('fault', '?')}, script line "
+                f"{f.get('script_line', '?')})")
         if isinstance(f.get("onset_tick"), int):
             onsets.append(f["onset_tick"] * tick_s)
             out.append(Event(onsets[-1], "fault_injected", f"fault {name} injected", 3))
@@ -243,7 +244,7 @@ def faults_events(run_dir: Path) -> list[Event]:
             out.append(Event(f["end_tick"] * tick_s, "fault_ended", f"fault {name} ended", 2))
     if onsets and isinstance(rep.get("detect_ms"), (int, float)):
         out.append(Event(min(onsets) + rep["detect_ms"] / 1000.0, "fault_detected",
-                         f"fault detected ({rep.get('detect') or 'detector'}) after "
+                         f"fault detected by {rep.get('detected_by') or 'the detector'} after "
                          f"{rep['detect_ms']:.1f} ms", 4))
     return sorted(out, key=lambda e: e.t_s)
 

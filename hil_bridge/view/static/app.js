@@ -188,7 +188,7 @@ function setTime(k) {
   $("time").textContent = `t = ${t.toFixed(3)} s`;
   $("time").dataset.t = String(t);
   $("readouts").innerHTML = Object.entries(run.readouts).map(([n, r]) =>
-    `<span data-key="${n}" data-value="${r.values[k]}">${n} = ${r.values[k].toFixed(4)} ${r.unit}</span>`).join("");
+    `<span data-key="${n}" data-value="${r.values[k]}">${n} = ${r.values[k] == null ? "-" : r.values[k].toFixed(4)} ${r.unit}</span>`).join("");
   for (const li of $("event-list").children) li.classList.toggle("past", parseFloat(li.dataset.t) <= t);
   for (const u of view.plots) u.redraw(false, false);
   renderTrace();
