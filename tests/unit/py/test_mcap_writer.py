@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil_bridge.view import mcap_log, runview
 from hil_bridge.vehicles.youbot.scene import PARAMS, chain_points
+from hil_bridge.view import mcap_log, runview
 
 _Q = ["q1_rad", "q2_rad", "q3_rad", "q4_rad", "q5_rad"]
 _COLS = (["t_s", *_Q] + [f"qd{j}_rad_s" for j in range(1, 6)] + [f"i{j}_mA" for j in range(1, 6)]
