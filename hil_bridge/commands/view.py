@@ -6,9 +6,11 @@ Every script it loads ships with the project (docs/view.md). Ctrl-C stops it."""
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
+from hil_bridge.errors import HilError
 from hil_bridge.view import server
 
 DEFAULT_PORT = 8765
@@ -24,10 +26,28 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=main)
 
 
+def _going(d: Path) -> tuple[bool, str | None]:
+    """Whether a run is writing into ``d`` now, and its scenario's kind (from its
+    ``monitor.json``; None when unknown)."""
+    from hil_bridge.run import run_going
+
+    if not run_going(d):
+        return False, None
+    try:
+        from hil_bridge import scenario as scenario_mod
+
+        name = json.loads((d / "monitor.json").read_text()).get("run")
+        return True, scenario_mod.load(str(name)).kind if name else None
+    except (OSError, ValueError, HilError):
+        return True, None
+
+
 def main(args: argparse.Namespace) -> int:
-    """Serve until Ctrl-C."""
-    srv = server.serve(args.dir, args.port, live=False)
-    print(f"hil view: {args.dir} at {server.url(srv)} (Ctrl-C stops)", flush=True)
+    """Serve until Ctrl-C (a run still going: its page follows it)."""
+    live, kind = _going(args.dir)
+    srv = server.serve(args.dir, args.port, live=live, kind=kind)
+    print(f"hil view: {args.dir}{' (running)' if live else ''} at {server.url(srv)} "
+          "(Ctrl-C stops)", flush=True)
     try:
         srv.serve_forever()
     except KeyboardInterrupt:

@@ -67,10 +67,10 @@ class Chromium:
                                               suppress_origin=True)
         self._ids = itertools.count(1)
         self.console: list[str] = []
-        self.call("Runtime.enable")
-        self.call("Page.enable")
+        self.cdp("Runtime.enable")
+        self.cdp("Page.enable")
 
-    def call(self, method: str, **params: Any) -> dict[str, Any]:
+    def cdp(self, method: str, **params: Any) -> dict[str, Any]:
         """One DevTools command; its result (events seen meanwhile: console kept)."""
         i = next(self._ids)
         self.ws.send(json.dumps({"id": i, "method": method, "params": params}))
@@ -90,11 +90,11 @@ class Chromium:
 
     def goto(self, url: str) -> None:
         """Open ``url`` (returns when it is loading; wait on the page with :meth:`eval`)."""
-        self.call("Page.navigate", url=url)
+        self.cdp("Page.navigate", url=url)
 
     def eval(self, expr: str, timeout_s: float = 60.0) -> Any:
         """The value of a JavaScript expression (promises awaited)."""
-        r = self.call("Runtime.evaluate", expression=expr, awaitPromise=True,
+        r = self.cdp("Runtime.evaluate", expression=expr, awaitPromise=True,
                       returnByValue=True, timeout=int(timeout_s * 1000))
         if "exceptionDetails" in r:
             raise RunError(f"page: {r['exceptionDetails'].get('exception', {}).get('description')}")
@@ -111,7 +111,7 @@ class Chromium:
 
     def screenshot(self, out: Path) -> Path:
         """A PNG of the page's viewport."""
-        r = self.call("Page.captureScreenshot", format="png")
+        r = self.cdp("Page.captureScreenshot", format="png")
         out.write_bytes(base64.b64decode(r["data"]))
         return out
 

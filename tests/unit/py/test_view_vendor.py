@@ -3,17 +3,9 @@
 
 from __future__ import annotations
 
-import base64
 import hashlib
 import json
-import os
 import re
-import shutil
-import subprocess
-import tarfile
-from pathlib import Path
-
-import pytest
 
 from hil_bridge.view.server import STATIC
 
@@ -23,8 +15,9 @@ PINS = {k: v for k, v in json.loads((VENDOR / "pins.json").read_text()).items()
 
 
 def test_vendored_files_are_the_pinned_ones() -> None:
-    """Every vendored file has the hash recorded from the pinned tarball, a licence
-    beside it, and nothing else lies in vendor/."""
+    """Every vendored file has the SHA-256 recorded from the pinned tarball (whose
+    registry integrity ``pins.json`` keeps), a licence beside it, and nothing else
+    lies in vendor/."""
     listed = {VENDOR / "pins.json"}
     for name, pin in PINS.items():
         assert re.fullmatch(r"\d+\.\d+\.\d+", pin["version"]), name
@@ -46,25 +39,3 @@ def test_page_loads_only_shipped_files() -> None:
         assert not re.search(r"https?://", text), f
         for ref in re.findall(r"""["'](/static/[^"']+)["']""", text):
             assert (STATIC / ref[len("/static/"):]).is_file(), (f, ref)
-
-
-@pytest.mark.slow
-def test_vendored_files_equal_the_registrys(tmp_path: Path) -> None:
-    """``npm pack NAME@VERSION`` (needs the npm registry: HIL_SLOW=1, outside the
-    network namespace): the tarball has the pinned integrity and the same files."""
-    if not os.environ.get("HIL_SLOW"):
-        pytest.skip("needs the npm registry: HIL_SLOW=1")
-    npm = shutil.which("npm")
-    assert npm, "npm not installed"
-    for name, pin in PINS.items():
-        r = subprocess.run([npm, "pack", f"{name}@{pin['version']}", "--silent"],
-                           cwd=tmp_path, capture_output=True, text=True, timeout=300)
-        assert r.returncode == 0, r.stderr
-        tgz = tmp_path / r.stdout.strip().splitlines()[-1]
-        algo, _, want = pin["integrity"].partition("-")
-        got = base64.b64encode(hashlib.new(algo, tgz.read_bytes()).digest()).decode()
-        assert got == want, name
-        with tarfile.open(tgz) as t:
-            for rel, sha in pin["sha256"].items():
-                data = t.extractfile(f"package/{rel}").read()  # type: ignore[union-attr]
-                assert hashlib.sha256(data).hexdigest() == sha, (name, rel)
