@@ -23,6 +23,7 @@ ROTOR_RGBA = (0.3, 0.3, 0.3, 0.45)
 SKID_RGBA = (0.2, 0.2, 0.2, 1.0)
 POINT_RGBA = (0.85, 0.1, 0.1, 1.0)
 LINE_RGBA = (0.35, 0.35, 0.35, 1.0)
+LOAD_RGBA = (0.45, 0.3, 0.15, 1.0)
 TRACK_RGBA = (0.1, 0.4, 0.9, 1.0)
 #: thickness of a rotor disc and of a skid, m (drawing only)
 DISC_M = 0.03
@@ -155,6 +156,15 @@ def scene(run_dir: Path, tr: dict[str, np.ndarray]):  # noqa: ANN201 - Scene (la
     bodies = [Body(p.id, p.shape, p.size, p.color, poses[p.id],
                    part="rotor" if "rotor" in p.id else "body") for p in parts()]
     pos = np.stack([tr["x_m"], tr["y_m"], tr["z_m"]], axis=1)
+    if np.any(tr["load_z_m"] != 0.0):
+        # the hung load (--model-opt load=on): the plant logs its height; it hangs
+        # under the floor, so it is drawn below the body, turned with it
+        from hil_bridge.params import load as load_params
+
+        pf = load_params(PARAMS)
+        side, height = pf.get("load", "size", "m"), pf.get("load", "height", "m")
+        lp = np.hstack([pos[idx, :2], tr["load_z_m"][idx, None], poses["body"][:, 3:]])
+        bodies.append(Body("load", "cube", (side, side, height), LOAD_RGBA, lp, part="load"))
     ground, cmds = _mission(run_dir)
     statics = [Static("track", "line", TRACK_RGBA, points=pos[idx]),
                Static("ground_track", "line", (0.3, 0.3, 0.3, 0.6),
