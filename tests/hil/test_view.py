@@ -245,6 +245,14 @@ def test_page_youbot(runs: dict[str, Path], chromium: Chromium, tmp_path: Path) 
         diff = ImageChops.difference(Image.open(shot0).convert("RGB").crop(box),
                                      Image.open(shot1).convert("RGB").crop(box))
         assert diff.getbbox() is not None
+        # a chosen DBC signal gets its own plot, one point per frame of its message
+        c.eval("(() => { const s = document.getElementById('add-signal');"
+               " s.value = 'PD_OUT_A_J1.actual_pos_ticks'; s.dispatchEvent(new Event('change'));"
+               " })()")
+        assert c.eval("document.querySelector('.plot:last-child').dataset.title") == (
+            "PD_OUT_A_J1.actual_pos_ticks")
+        assert c.eval("hilView.plots[hilView.plots.length - 1].data[0].length") == sum(
+            f.id == 0x181 for f in frames)
         assert c.eval("hilView.run.name") == "pid"
         assert not [m for m in c.console if "exception" in m]
     finally:

@@ -9,7 +9,7 @@ const POLL_MS = 300;      // a live run's update period (as fast as the page tak
 const TRACE_ROWS = 300;   // bus-trace rows shown up to the slider's time
 
 const view = {
-  run: null, k: 0, follow: true, updates: 0, plots: [], meshes: {}, playing: false,
+  run: null, k: 0, follow: true, updates: 0, plots: [], meshes: {}, playing: false, chosen: [],
 };
 let readyResolve;
 view.ready = new Promise((r) => { readyResolve = r; });
@@ -114,26 +114,43 @@ function cursorPlugin() {
 }
 const PALETTE = ["#1565c0", "#ef6c00", "#2e7d32", "#6a1b9a", "#c62828", "#00838f", "#5d4037"];
 
-function buildPlots(run) {
+function addPlot(title, unit, t, series) {
   const box = $("plots");
-  box.innerHTML = "";
+  const div = document.createElement("div");
+  div.className = "plot";
+  div.dataset.title = title;
+  box.appendChild(div);
+  const names = Object.keys(series);
+  const opts = {
+    title: `${title} (${unit})`, width: Math.max(300, box.clientWidth - 4), height: 120,
+    cursor: { sync: { key: "hil" } }, legend: { live: false },
+    scales: { x: { time: false } },
+    series: [{ label: "t (s)" }, ...names.map((n, i) => ({ label: n, stroke: PALETTE[i % PALETTE.length], width: 1.2 }))],
+    plugins: [cursorPlugin()],
+  };
+  view.plots.push(new uPlot(opts, [t, ...names.map((n) => series[n])], div));
+}
+// a decoded signal of the bus trace ("MSG.signal"), at its frames' times
+function signalPlot(run, key) {
+  const [msg, sig] = key.split(".");
+  const t = [], y = [];
+  let unit = "";
+  for (const f of run.trace) {
+    if (f.name === msg && sig in f.signals) { t.push(f.t); y.push(f.signals[sig][0]); unit = f.signals[sig][1]; }
+  }
+  addPlot(key, unit || "-", t, { [sig]: y });
+}
+function buildPlots(run) {
+  $("plots").innerHTML = "";
   view.plots = [];
-  const width = Math.max(300, box.clientWidth - 4);
-  for (const p of run.plots) {
-    const div = document.createElement("div");
-    div.className = "plot";
-    div.dataset.title = p.title;
-    box.appendChild(div);
-    const names = Object.keys(p.series);
-    const opts = {
-      title: `${p.title} (${p.unit})`, width, height: 120,
-      cursor: { sync: { key: "hil" } }, legend: { live: false },
-      scales: { x: { time: false } },
-      series: [{ label: "t (s)" }, ...names.map((n, i) => ({ label: n, stroke: PALETTE[i % PALETTE.length], width: 1.2 }))],
-      plugins: [cursorPlugin()],
-    };
-    const u = new uPlot(opts, [run.t, ...names.map((n) => p.series[n])], div);
-    view.plots.push(u);
+  for (const p of run.plots) addPlot(p.title, p.unit, run.t, p.series);
+  for (const key of view.chosen) signalPlot(run, key);
+  const keys = new Set();
+  for (const f of run.trace) for (const s of Object.keys(f.signals)) keys.add(`${f.name}.${s}`);
+  const sel = $("add-signal");
+  const have = new Set([...sel.options].map((o) => o.value));
+  for (const k of [...keys].sort()) {
+    if (!have.has(k)) { const o = document.createElement("option"); o.value = k; o.textContent = k; sel.appendChild(o); }
   }
 }
 
@@ -255,13 +272,24 @@ async function start() {
   view.follow = !view.run.finished;
   if (!view.run.finished) setTimeout(() => poll(name), POLL_MS);
   else setTime(0);
-  sel.onchange = async () => { name = sel.value; view.follow = false; await load(name, true); setTime(0); };
+  sel.onchange = async () => {
+    name = sel.value; view.follow = false; view.chosen = [];
+    $("add-signal").length = 1;
+    await load(name, true); setTime(0);
+  };
   document.body.dataset.ready = "1";
   readyResolve(true);
 }
 
 $("slider").addEventListener("input", (e) => { view.follow = false; setTime(parseInt(e.target.value, 10)); });
 $("filter").addEventListener("input", () => renderTrace());
+$("add-signal").addEventListener("change", (e) => {
+  const key = e.target.value;
+  if (!key || view.chosen.includes(key)) return;
+  view.chosen.push(key);
+  signalPlot(view.run, key);
+  e.target.value = "";
+});
 $("play").addEventListener("click", () => {
   view.playing = !view.playing;
   $("play").textContent = view.playing ? "pause" : "play";
