@@ -47,6 +47,12 @@ class RunFolder:
                 return []
             raise
 
+    def going(self) -> bool:
+        """Whether a ``hil run`` still writes into the folder (its lock is held)."""
+        from hil_bridge.run import run_going
+
+        return self.live and run_going(self.root)
+
     def _stamp(self, d: Path) -> tuple[float, ...]:
         out = []
         for n in ("trajectory.csv", "bus.log", "plant_summary.json", "host_result.json"):
@@ -78,15 +84,18 @@ class RunFolder:
         if pick is None:
             raise KeyError(name)
         key = pick.name
-        stamp = self._stamp(pick)
+        going = self.going()
+        stamp = (*self._stamp(pick), going)
         with self._lock:
             hit = self._cache.get(key)
             if hit and hit[0] == stamp:
                 return hit[1]
             v = runview.load(pick, key if pick != self.root else self.root.name,
                             self.kind if self.live else None)
-            body = json.dumps(runview.to_json(v, None if v.finished else LIVE_TRACE),
-                              allow_nan=False, default=_nan).encode()
+            js = runview.to_json(v, None if v.finished else LIVE_TRACE)
+            # final: nothing will change any more (the hil run that writes it has ended)
+            js["final"] = v.finished and not going
+            body = json.dumps(js, allow_nan=False, default=_nan).encode()
             self._cache[key] = (stamp, body)
             return body
 
@@ -127,7 +136,8 @@ def _handler(folder: RunFolder) -> type[BaseHTTPRequestHandler]:
                              "id": "" if r == folder.root else r.name,
                              "finished": (r / "plant_summary.json").is_file()}
                             for r in folder.runs()]
-                    self._send(200, json.dumps({"live": folder.live, "runs": runs}).encode(),
+                    self._send(200, json.dumps({"live": folder.live, "going": folder.going(),
+                                                "runs": runs}).encode(),
                                "application/json")
                 elif u.path == "/api/run":
                     self._send(200, folder.run_json((q.get("name") or [""])[0] or None),

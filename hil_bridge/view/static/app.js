@@ -223,9 +223,9 @@ async function getJSON(url) {
 function show(run, first) {
   view.run = run;
   $("slider").max = String(Math.max(0, run.t.length - 1));
-  $("status").textContent = run.finished ? `finished: ${run.t.length} samples, ${run.frames_total} frames, ${run.events.length} events`
-    : `live: ${run.t.length} samples, ${run.frames_total} frames`;
-  $("status").dataset.finished = String(run.finished);
+  $("status").textContent = run.final ? `finished: ${run.t.length} samples, ${run.frames_total} frames, ${run.events.length} events`
+    : `live: ${run.t.length} samples, ${run.frames_total} frames, ${run.events.length} events`;
+  $("status").dataset.finished = String(run.final);
   if (first) { buildScene(run); resize(); }
   else {
     // a live run: bodies keep their meshes, the data grows
@@ -234,7 +234,7 @@ function show(run, first) {
   }
   buildPlots(run);
   buildEvents(run);
-  setTime(view.follow || first && !run.finished ? run.t.length - 1 : view.k);
+  setTime(view.follow || first && !run.final ? run.t.length - 1 : view.k);
   view.updates += 1;
   document.body.dataset.updates = String(view.updates);
 }
@@ -243,14 +243,37 @@ async function load(name, first) {
   show(run, first);
   return run;
 }
+function fillRuns(info) {
+  const sel = $("run");
+  const keep = sel.value;
+  sel.innerHTML = info.runs.map((r) => `<option value="${r.id}">${r.name}</option>`).join("");
+  if (keep && info.runs.some((r) => r.id === keep)) sel.value = keep;
+}
 async function poll(name) {
   try {
     const run = await load(name, false);
-    if (!run.finished) setTimeout(() => poll(name), POLL_MS);
-    else $("status").textContent += " (the live run ended)";
+    if (run.final) { $("status").textContent += " (the live run ended)"; return; }
+    if (run.finished && view.follow) {
+      // this part is done (youbot-ptp: pid, vramp, ...): follow the next one
+      const info = await getJSON("/api/runs");
+      fillRuns(info);
+      const next = info.runs.find((r) => !r.finished);
+      if (next && next.id !== name) {
+        $("run").value = next.id;
+        view.chosen = [];
+        await load(next.id, true);
+        name = next.id;
+      }
+    }
   } catch (e) {
-    setTimeout(() => poll(name), POLL_MS);
+    if (e instanceof TypeError) {  // no answer: hil run --view stops its server with the run
+      $("status").textContent += " (the live run ended)";
+      $("status").dataset.finished = "true";
+      return;
+    }
+    // not readable yet (503): try again
   }
+  setTimeout(() => poll(name), POLL_MS);
 }
 async function start() {
   let info;
@@ -261,16 +284,17 @@ async function start() {
     await new Promise((r) => setTimeout(r, POLL_MS));
   }
   const sel = $("run");
-  sel.innerHTML = info.runs.map((r) => `<option value="${r.id}">${r.name}</option>`).join("");
-  let name = info.runs[0].id;
+  fillRuns(info);
+  let name = (info.live && info.runs.find((r) => !r.finished) || info.runs[0]).id;
+  sel.value = name;
   for (;;) {
     try { await load(name, true); break; } catch (e) {
       $("status").textContent = String(e);
       await new Promise((r) => setTimeout(r, POLL_MS));
     }
   }
-  view.follow = !view.run.finished;
-  if (!view.run.finished) setTimeout(() => poll(name), POLL_MS);
+  view.follow = !view.run.final;
+  if (!view.run.final) setTimeout(() => poll(name), POLL_MS);
   else setTime(0);
   sel.onchange = async () => {
     name = sel.value; view.follow = false; view.chosen = [];
