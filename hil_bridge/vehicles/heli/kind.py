@@ -67,6 +67,8 @@ class HeliKind(Kind):
     #: the flight controller (its options as ``--key value``)
     programs = (Program("flight_ctrl", "flight"),
                 Program("arm_flight", "flight", argv=lambda n, d: arm_flight_argv(n, d)))
+    plant_models = ("helicopter",)
+    scene_builder = "hil_bridge.vehicles.heli.scene:scene"
 
     def add_arguments(self, p: argparse.ArgumentParser) -> None:
         """``--mission`` and the flight's conditions."""
