@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from hil_bridge import bus, vehicles
-from hil_bridge.errors import ConfigError, HilError, RunError
+from hil_bridge.errors import ConfigError, HilError
 from hil_bridge.faults import ORCH_CLASSES, FaultScript
 from hil_bridge.faults import load as load_script
 from hil_bridge.recorder import Frame, read_frames
@@ -497,21 +497,45 @@ def run_row(row: Row, out_dir: Path, base: str | None = None) -> dict[str, Any]:
 
 
 def run_campaign(path: Path, out_dir: Path, short: bool = False,
-                 only: list[str] | None = None) -> list[dict[str, Any]]:
-    """Every row (or the short ones, or the named ones); writes campaign.json and .md."""
+                 only: list[str] | None = None, *, scheduler: str | None = None,
+                 workers: int | None = None,
+                 progress: bool | None = None) -> list[dict[str, Any]]:
+    """Every row (or the short ones, or the named ones), each a Dask job in its own
+    private namespace (:mod:`hil_bridge.cluster`: on ``scheduler``, else an embedded
+    cluster of ``workers`` processes); each row's folder lands in ``out_dir/NAME``;
+    writes campaign.json and .md (rows in file order, whoever ran them)."""
+    from hil_bridge import cluster
+
     rows = load_campaign(path)
     if short:
         rows = [r for r in rows if r.short]
     if only:
         rows = [r for r in rows if r.name in only]
     out_dir.mkdir(parents=True, exist_ok=True)
-    results = []
-    for r in rows:
-        try:
-            results.append(run_row(r, out_dir))
-        except RunError as exc:  # the harness itself failed: a row that differs
-            results.append({"row": r.name, "ok": False, "diffs": [str(exc)],
-                            "expected": r.expect})
+    src = str(path.resolve().relative_to(REPO)) if path.resolve().is_relative_to(REPO) \
+        else str(path.resolve())
+    jobs = {r.name: {"type": "campaign_row", "file": src, "row": r.name} for r in rows}
+    got: dict[str, dict[str, Any]] = {}
+
+    def done(d: cluster.Done) -> None:
+        r = next(x for x in rows if x.name == d.name)
+        res = d.result or {}
+        if d.result is not None:
+            cluster.unpack(res["tar"], out_dir / r.name)
+        answer = res.get("answer") or {}
+        if answer.get("result") is not None:
+            got[r.name] = answer["result"]
+        else:  # the harness itself failed (or the worker died twice): a row that differs
+            why = d.lost or answer.get("error") or (
+                f"the row's job failed (exit {res.get('returncode')}): "
+                + " ".join((res.get("stderr") or "").split()[-30:]))
+            got[r.name] = {"row": r.name, "ok": False, "diffs": [why], "expected": r.expect}
+        if d.retried:
+            got[r.name]["retried"] = d.retried
+
+    with cluster.client(scheduler, workers) as c:
+        cluster.run_jobs(c, jobs, done, progress=progress, what="campaign")
+    results = [got[r.name] for r in rows]
     write_tables(results, out_dir)
     return results
 

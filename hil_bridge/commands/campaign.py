@@ -1,7 +1,9 @@
-"""``hil campaign --out DIR [--short] [--rows A,B]``: every row of the fault
-campaign (``examples/campaign.toml``: a fault script against a scenario with
-its expected answer); writes ``campaign.md`` and ``campaign.json`` and exits 1
-when a row differs from its expected answer."""
+"""``hil campaign --out DIR [--short] [--rows A,B] [--scheduler ADDRESS | --workers N]``:
+every row of the fault campaign (``examples/campaign.toml``: a fault script
+against a scenario with its expected answer), each row a Dask job in its own
+private namespace (an existing scheduler, or an embedded cluster on 127.0.0.1
+with one worker per CPU: docs/sweeps.md); writes ``campaign.md`` and
+``campaign.json`` and exits 1 when a row differs from its expected answer."""
 
 from __future__ import annotations
 
@@ -9,6 +11,7 @@ import argparse
 from pathlib import Path
 
 from hil_bridge import campaign
+from hil_bridge.commands.sweep import add_cluster_options
 from hil_bridge.run import locked_out
 from hil_bridge.scenario import REPO
 
@@ -22,6 +25,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="campaign file (default examples/campaign.toml)")
     p.add_argument("--short", action="store_true", help="only the rows marked short")
     p.add_argument("--rows", help="comma-separated row names")
+    add_cluster_options(p)
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="the progress bar (default: when stderr is a terminal)")
     p.set_defaults(func=main)
 
 
@@ -30,7 +36,9 @@ def main(args: argparse.Namespace) -> int:
     campaign.load_campaign(args.file)  # bad file: one line, exit 2, nothing started
     only = [r for r in args.rows.split(",") if r] if args.rows else None
     with locked_out(args.out):  # one campaign at a time in a folder
-        res = campaign.run_campaign(args.file, args.out, short=args.short, only=only)
+        res = campaign.run_campaign(args.file, args.out, short=args.short, only=only,
+                                    scheduler=args.scheduler, workers=args.workers,
+                                    progress=args.progress)
     print((args.out / "campaign.md").read_text(), end="")
     bad = [r["row"] for r in res if not r.get("ok")]
     if bad:

@@ -200,6 +200,8 @@ def ptp(host: Any, heartbeat_ms: int = 0) -> Generator[int, None, dict]:
     yield from arm.set_ap_all(AP.ACCELERATION, [accel] * n)
     if "safe_state" in o:
         yield from arm.set_ap_all(AP.SAFE_STATE, [safe_state_option(o)] * n)
+    for num, vals in ap_option(o.get("ap", {}), n):  # e.g. the loop gains, AP 130-135
+        yield from arm.set_ap_all(num, vals)
     result["safe_state_ap91"] = yield from arm.get_ap_all(AP.SAFE_STATE)
     if o.get("initialise", False):
         yield from arm.initialise()
@@ -266,7 +268,7 @@ SETTLE = {"settle_tol_deg": 0.1, "settle_speed_rad_s": 0.025, "settle_hold_s": 0
 #: the host options each script reads (``host.options``; the kind refuses others)
 PTP_OPTIONS = frozenset({"start_deg", "goal_deg", "mode", "vmax_rpm", "accel_rpm_s", "settle_s",
                          "initialise", "calib_joint_rpm", "encoder", "safe_state",
-                         "host_heartbeat_ms", *SETTLE})
+                         "host_heartbeat_ms", "ap", *SETTLE})
 CALIBRATE_OPTIONS = frozenset({"initialise", "calib_joint_rpm", "calib_timeout_s",
                                "host_heartbeat_ms"})
 
@@ -277,6 +279,26 @@ def settled(q: Sequence[float], qd: Sequence[float], goal: Sequence[float],
     (the measured angles and rates of the cyclic feedback)."""
     return all(abs(a - g) <= tol_rad for a, g in zip(q, goal, strict=True)) and \
         all(abs(w) <= speed_rad_s for w in qd)
+
+
+def ap_option(ap: Any, n: int) -> list[tuple[int, list[int]]]:
+    """Host option ``ap``: ``{"130" = 300}`` (every joint) or ``{"130" = [a, b, c, d, e]}``
+    (one value per joint), set after AP 4/11/91 (a sweep's gains): (AP, values) sorted.
+
+    :raises HilError: not a table of AP numbers to integers.
+    """
+    if not isinstance(ap, dict):
+        raise HilError(f"host option ap: want a table AP number -> value, got {ap!r}")
+    out = []
+    for k, v in ap.items():
+        if not str(k).isdigit() or not 0 <= int(k) <= 255:
+            raise HilError(f"host option ap: {k!r} is not an AP number (0..255)")
+        vals = v if isinstance(v, list) else [v] * n
+        if len(vals) != n or not all(isinstance(x, int) and not isinstance(x, bool)
+                                     for x in vals):
+            raise HilError(f"host option ap.{k}: want an integer or {n} integers, got {v!r}")
+        out.append((int(k), list(vals)))
+    return sorted(out)
 
 
 #: host option ``safe_state`` -> AP 91
