@@ -93,7 +93,15 @@ def unpack(data: bytes, dest: Path) -> None:
         shutil.rmtree(dest)
     dest.mkdir(parents=True)
     with tarfile.open(fileobj=io.BytesIO(data), mode="r:gz") as tar:
-        tar.extractall(dest, filter="data")
+        for m in tar.getmembers():  # only plain files below dest (the "data" filter's
+            # rule; by hand: not every 3.11 has extractall(filter=))
+            if not m.isfile() or m.name.startswith("/") or ".." in Path(m.name).parts:
+                raise RunError(f"a job's folder holds {m.name!r}: not a plain file in it")
+            f = tar.extractfile(m)
+            assert f is not None
+            q = dest / m.name
+            q.parent.mkdir(parents=True, exist_ok=True)
+            q.write_bytes(f.read())
 
 
 def execute(job: dict[str, Any], cpu: int | None = None) -> dict[str, Any]:
@@ -254,24 +262,35 @@ def run_jobs(c: Any, jobs: dict[str, dict[str, Any]],
     out: dict[str, Done] = {}
     key_of: dict[Any, tuple[str, int]] = {}
     ac = distributed.as_completed(loop=c.loop)
+    # fed as threads free up, never more in flight than the cluster has threads: a
+    # job waits here, not queued on a worker, so a worker's death charges only the
+    # job it was running, whatever the scheduler's worker-saturation
+    todo: list[tuple[str, int, str | None]] = [(n, 1, None) for n in jobs]
+    busy = 0
 
-    def submit(name: str, attempt: int, avoid: str | None = None) -> None:
-        kw: dict[str, Any] = {}
-        if avoid:
-            others = [w for w in c.scheduler_info(n_workers=-1)["workers"] if w != avoid]
-            if others:
+    def feed() -> None:
+        nonlocal busy
+        info = c.scheduler_info(n_workers=-1)["workers"]
+        room = max(1, sum(int(w.get("nthreads", 1)) for w in info.values())) - busy
+        while todo and room > 0:
+            name, attempt, avoid = todo.pop(0)
+            kw: dict[str, Any] = {}
+            others = [w for w in info if w != avoid]
+            if avoid and others:
                 kw = {"workers": others, "allow_other_workers": True}
-        f = c.submit(execute_on_worker, jobs[name], pin, key=f"hil-{name}-try{attempt}",
-                     pure=False, **kw)
-        key_of[f.key] = (name, attempt)
-        ac.add(f)
+            f = c.submit(execute_on_worker, jobs[name], pin, key=f"hil-{name}-try{attempt}",
+                         pure=False, **kw)
+            key_of[f.key] = (name, attempt)
+            ac.add(f)
+            busy += 1
+            room -= 1
 
-    for name in jobs:
-        submit(name, 1)
+    feed()
     killed = distributed.KilledWorker
     try:
         for f in ac:
             name, attempt = key_of[f.key]
+            busy -= 1
             if f.status == "finished":
                 try:
                     sus = c.run_on_scheduler(_suspicious, [f.key]).get(f.key, 0)
@@ -289,6 +308,7 @@ def run_jobs(c: Any, jobs: dict[str, dict[str, Any]],
                 bar.step()
                 if on_done:
                     on_done(d)
+                feed()
                 continue
             exc = f.exception()
             f.release()
@@ -302,13 +322,15 @@ def run_jobs(c: Any, jobs: dict[str, dict[str, Any]],
             d.workers.append(str(last_addr))
             if attempt == 1:
                 d.retried = f"worker {last_addr} died under it; retried once"
-                submit(name, 2, last_addr)
+                todo.insert(0, (name, 2, last_addr))
+                feed()
                 continue
             d.attempts = attempt
             d.lost = f"its worker died on both attempts ({', '.join(d.workers)})"
             bar.step()
             if on_done:
                 on_done(d)
+            feed()
     finally:
         bar.close()
     return out

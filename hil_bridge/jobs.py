@@ -30,16 +30,23 @@ from hil_bridge.cluster import RESULT_FILE
 from hil_bridge.commands.run import _parse, common_parser, run_kind
 from hil_bridge.errors import HilError
 from hil_bridge.faults import load as load_faults
+from hil_bridge.paths import REPO
 from hil_bridge.vehicles import RunOptions
+
+
+def _path(s: str) -> Path:
+    """A job's path: relative ones are in this worker's checkout."""
+    p = Path(s)
+    return p if p.is_absolute() else REPO / p
 
 
 def _run(job: dict[str, Any], out: Path) -> dict[str, Any]:
     d = Path(job["dir"])
     for name, text in job.get("files", {}).items():
         (d / name).write_text(text)
-    scn = scenario_mod.from_dict(job["raw"], Path(job["scenario"]))
+    scn = scenario_mod.from_dict(job["raw"], _path(job["scenario"]))
     if job.get("faults"):
-        rec = campaign.run_with_faults(scn, load_faults(Path(job["faults"])), out,
+        rec = campaign.run_with_faults(scn, load_faults(_path(job["faults"])), out,
                                        mode=job.get("mode", ""))
         return {"summary": rec.get("summary") or {}, "error": rec.get("error"),
                 "faults": rec.get("faults", []), "orchestrator": rec.get("orchestrator", [])}
@@ -61,11 +68,15 @@ def _run(job: dict[str, Any], out: Path) -> dict[str, Any]:
 
 
 def _campaign_row(job: dict[str, Any], out: Path) -> dict[str, Any]:
-    rows = {r.name: r for r in campaign.load_campaign(Path(job["file"]))}
+    rows = {r.name: r for r in campaign.load_campaign(_path(job["file"]))}
+    parent = Path(job["dir"], "rows")  # run_row writes into parent/NAME: that is the out
     try:
-        return {"result": campaign.run_row(rows[job["row"]], out), "error": None}
+        return {"result": campaign.run_row(rows[job["row"]], parent), "error": None}
     except HilError as exc:  # the harness failed: a row that differs (run_campaign's rule)
         return {"result": None, "error": f"{type(exc).__name__}: {exc}"}
+    finally:
+        if (parent / job["row"]).is_dir():
+            (parent / job["row"]).rename(out)
 
 
 JOBS = {"run": _run, "campaign_row": _campaign_row}

@@ -16,6 +16,7 @@ A sweep file::
     "time.tick_us" = { from = 1000, to = 3000, step = 1000 }   # a range, inclusive
     "--mission" = ["examples/square.fcl"]     # an option of the kind (a file: shipped)
     "--mission.p" = [1, 2, 4]                 # a transform of that option's file
+    "--mission+--terrain" = [["examples/hop.fcl", "flat"], ["x.fcl", "slope"]]  # together
 
     [[run]]                              # optional: only these runs, not the product
     "time.tick_us" = 1000
@@ -98,7 +99,7 @@ class Sweep:
     axes: list[Axis]
     runs: list[Run]
     figures: list[str]
-    plot: dict[str, Any] = field(default_factory=dict)
+    plots: list[dict[str, Any]] = field(default_factory=list)
     description: str = ""
 
 
@@ -185,6 +186,8 @@ def _rel(p: Path) -> str:
 
 
 def _slug(v: Any) -> str:
+    if isinstance(v, list):
+        return "+".join(_slug(x) for x in v)
     s = Path(v).stem if isinstance(v, str) and "/" in v else str(v)
     return re.sub(r"[^A-Za-z0-9.+-]+", "", s)[:16] or "x"
 
@@ -198,6 +201,17 @@ def _build(sw_path: Path, base: Path, spec: str, raw0: dict[str, Any], scn_path:
 
     raw = scenario_mod.apply_sets(raw0, sets)
     args = list(args0)
+    flat: dict[str, Any] = {}
+    for key, v in values.items():  # "A+B" = [a, b]: axes that move together
+        if "+" in key:
+            ks = key.split("+")
+            if not isinstance(v, list) or len(v) != len(ks):
+                raise ConfigError(f"{at(key)}: axes.{key}{where_run}: want a list of "
+                                  f"{len(ks)} values (one per key), got {v!r}")
+            flat.update(zip(ks, v, strict=True))
+        else:
+            flat[key] = v
+    values = flat
     files: dict[str, str] = {}
     transforms: list[tuple[str, str, Any]] = []
     for key, v in values.items():
@@ -282,7 +296,8 @@ def load(path: Path) -> Sweep:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         m = re.search(r"line (\d+)", str(exc))
-        raise ConfigError(f"{path}:{m.group(1) if m else 0}: not valid TOML: {exc}") from None
+        line = m.group(1) if m else len(text.splitlines())  # "at end of document"
+        raise ConfigError(f"{path}:{line}: not valid TOML: {exc}") from None
     lines = _lines(text)
     base = path.parent.resolve()
 
@@ -297,10 +312,12 @@ def load(path: Path) -> Sweep:
         raise ConfigError(f"{at('scenario')}: scenario: required (a name from examples/ or "
                           f"a path)")
     for k, typ in (("sets", list), ("args", list), ("figures", list), ("axes", dict),
-                   ("run", list), ("plot", dict), ("faults", str), ("mode", str),
+                   ("run", list), ("plot", (dict, list)), ("faults", str), ("mode", str),
                    ("description", str)):
         if k in doc and not isinstance(doc[k], typ):
-            raise ConfigError(f"{at(k)}: {k}: want a {typ.__name__}")
+            what = " or ".join(t.__name__ for t in typ) if isinstance(typ, tuple) \
+                else typ.__name__
+            raise ConfigError(f"{at(k)}: {k}: want a {what}")
     for k in ("sets", "args", "figures"):
         if not all(isinstance(x, str) for x in doc.get(k, [])):
             raise ConfigError(f"{at(k)}: {k}: want a list of strings")
@@ -335,12 +352,17 @@ def load(path: Path) -> Sweep:
         runs.append(Run(name[:64], vals, job))
     kind = str(raw0.get("kind", "basic"))
     figures = list(doc.get("figures", DEFAULT_FIGURES.get(kind, ["sim_time_s"])))
-    plot = dict(doc.get("plot", {}))
-    for k in ("x", "y"):
-        if plot and plot.get(k) not in names:
-            raise ConfigError(f"{at('plot')}: plot.{k}: want one of the axes "
-                              f"({', '.join(names)})")
-    return Sweep(path, spec, kind, axes, runs, figures, plot, str(doc.get("description", "")))
+    plots = doc.get("plot", [])
+    plots = [plots] if isinstance(plots, dict) else plots
+    for i, pl in enumerate(plots):
+        for k in ("x", "y"):
+            if not isinstance(pl, dict) or pl.get(k) not in names:
+                raise ConfigError(f"{at('plot')}: plot[{i}].{k}: want one of the axes "
+                                  f"({', '.join(names)})")
+        if pl.get("value", "outcome") not in ("outcome", *figures):
+            raise ConfigError(f"{at('plot')}: plot[{i}].value: want outcome or a figure "
+                              f"({', '.join(figures)})")
+    return Sweep(path, spec, kind, axes, runs, figures, plots, str(doc.get("description", "")))
 
 
 # --------------------------------------------------------------------------- results
@@ -423,21 +445,29 @@ def write_tables(sw: Sweep, rows: list[dict[str, Any]], out: Path) -> list[Path]
     return [cp, mp]
 
 
-def heatmap(sw: Sweep, rows: list[dict[str, Any]], path: Path) -> Path | None:
-    """The sweep's ``[plot]`` (x, y: axes; value: a figure or ``outcome``; good: the
-    outcome that counts as a pass) as a heat map: a numeric value's worst (max) over
-    the other axes, or for the outcome the share of ``good`` runs with the most
-    frequent other outcome written in the cell."""
-    if not sw.plot:
-        return None
+def heatmaps(sw: Sweep, rows: list[dict[str, Any]], out: Path) -> list[Path]:
+    """Each ``[[plot]]`` of the sweep as ``out/FILE`` (default ``heatmap.png``,
+    ``heatmap-2.png``, ...): see :func:`heatmap`."""
+    paths = []
+    for i, pl in enumerate(sw.plots):
+        p = out / pl.get("file", "heatmap.png" if i == 0 else f"heatmap-{i + 1}.png")
+        paths.append(heatmap(sw, pl, rows, p))
+    return paths
+
+
+def heatmap(sw: Sweep, plot: dict[str, Any], rows: list[dict[str, Any]], path: Path) -> Path:
+    """One plot (x, y: axes; value: a figure or ``outcome``; good: the outcome that
+    counts as a pass) as a heat map: a numeric value's worst (max) over the other
+    axes, or for the outcome the share of ``good`` runs, with the most frequent other
+    outcome written in the cell."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
-    x, y = sw.plot["x"], sw.plot["y"]
-    value = sw.plot.get("value", "outcome")
-    good = sw.plot.get("good", "success")
+    x, y = plot["x"], plot["y"]
+    value = plot.get("value", "outcome")
+    good = plot.get("good", "success")
     xs = next(a.values for a in sw.axes if a.key == x)
     ys = next(a.values for a in sw.axes if a.key == y)
     grid = np.full((len(ys), len(xs)), np.nan)
@@ -472,7 +502,7 @@ def heatmap(sw: Sweep, rows: list[dict[str, Any]], path: Path) -> Path | None:
         for i in range(len(xs)):
             ax.text(i, j, notes[j][i], ha="center", va="center", fontsize=7)
     fig.colorbar(im, ax=ax, label=f"share {good}" if value == "outcome" else f"max {value}")
-    ax.set_title(sw.plot.get("title", f"{sw.path.stem}: {value}"), fontsize=9)
+    ax.set_title(plot.get("title", f"{sw.path.stem}: {value}"), fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -515,9 +545,9 @@ def run_sweep(sw: Sweep, out: Path, *, scheduler: str | None = None,
     write_tables(sw, out_rows, out)
     (out / "runs.json").write_text(json.dumps({n: where[n] for n in sorted(where)}, indent=1)
                                    + "\n")
-    heatmap(sw, out_rows, out / "heatmap.png")
+    heatmaps(sw, out_rows, out)
     return out_rows
 
 
-__all__ = ["run_sweep", "Sweep", "Run", "Axis", "load", "row_of", "write_tables", "heatmap",
+__all__ = ["run_sweep", "Sweep", "Run", "Axis", "load", "row_of", "write_tables", "heatmaps",
            "bus_hash", "TRANSFORMS", "DEFAULT_FIGURES"]
