@@ -522,7 +522,8 @@ def run_campaign(path: Path, out_dir: Path, short: bool = False,
         res = d.result or {}
         if d.result is not None:
             cluster.unpack(res["tar"], out_dir / r.name)
-        answer = res.get("answer") or {}
+        answer = json.loads(json.dumps(res.get("answer") or {}).replace(
+            cluster.RUN_MARK, str(out_dir / r.name)))  # the row's folder, here
         if answer.get("result") is not None:
             got[r.name] = answer["result"]
         else:  # the harness itself failed (or the worker died twice): a row that differs

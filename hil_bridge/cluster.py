@@ -48,6 +48,8 @@ from hil_bridge.netns import netns_argv
 RUN_DIR = "run"
 #: what :mod:`hil_bridge.jobs` writes beside it (the job's answer)
 RESULT_FILE = "result.json"
+#: the run's folder in the answer's paths (they are the same wherever the job ran)
+RUN_MARK = "{run}"
 #: Dask scheduler settings the embedded cluster runs with: a dead worker's run ends
 #: in KilledWorker at once (we retry it, once, and mark it); one queued task per
 #: one-thread worker, so that a crash charges no bystander (view_and_scale.md §4)

@@ -26,7 +26,7 @@ from typing import Any
 
 from hil_bridge import campaign, placement, vehicles
 from hil_bridge import scenario as scenario_mod
-from hil_bridge.cluster import RESULT_FILE
+from hil_bridge.cluster import RESULT_FILE, RUN_MARK
 from hil_bridge.commands.run import _parse, common_parser, run_kind
 from hil_bridge.errors import HilError
 from hil_bridge.faults import load as load_faults
@@ -92,7 +92,11 @@ def main() -> int:
     except Exception as exc:  # noqa: BLE001 - the job's own failure is its answer
         traceback.print_exc()
         answer = {"error": f"{type(exc).__name__}: {exc}", "summary": {}}
-    Path(job["dir"], RESULT_FILE).write_text(json.dumps(answer, default=str) + "\n")
+    # the job's folders are temporary: paths in the answer say {run} (the run's folder,
+    # shipped back) and {job}, so that the answer is the same wherever it ran
+    text = json.dumps(answer, default=str).replace(str(out), RUN_MARK).replace(
+        job["dir"], "{job}")
+    Path(job["dir"], RESULT_FILE).write_text(text + "\n")
     return 0
 
 

@@ -40,6 +40,7 @@ from typing import Any
 
 from hil_bridge import scenario as scenario_mod
 from hil_bridge import vehicles
+from hil_bridge.cluster import RUN_MARK
 from hil_bridge.errors import ConfigError
 from hil_bridge.paths import REPO
 
@@ -186,8 +187,9 @@ def _rel(p: Path) -> str:
 
 
 def _slug(v: Any) -> str:
-    if isinstance(v, list):
-        return "+".join(_slug(x) for x in v)
+    if isinstance(v, list):  # a zipped axis' value: one part when all say the same
+        parts = list(dict.fromkeys(_slug(x) for x in v))
+        return "+".join(parts)
     s = Path(v).stem if isinstance(v, str) and "/" in v else str(v)
     return re.sub(r"[^A-Za-z0-9.+-]+", "", s)[:16] or "x"
 
@@ -403,7 +405,8 @@ def row_of(sw: Sweep, run: Run, answer: dict[str, Any] | None, run_dir: Path,
         v = _dig(summ, f)
         row[f] = round(v, 6) if isinstance(v, float) else v
     row["bus_sha256"] = bus_hash(run_dir) if not lost else None
-    row["error"] = (err or lost or "").splitlines()[0][:200] if (err or lost) else None
+    why = (err or lost or "").replace(RUN_MARK, f"runs/{run.name}")
+    row["error"] = why.splitlines()[0][:200] if why else None
     row["retried"] = retried
     return row
 

@@ -209,3 +209,18 @@ def test_sweep_as_ordinary_user(tmp_path):
             assert (out / "results.csv").stat().st_uid == NOBODY
     finally:
         shutil.rmtree(home, ignore_errors=True)
+
+
+def test_campaign_rows_on_two_workers(tmp_path):
+    """``hil campaign`` on the same engine: each row a job, its folder shipped back
+    into ``--out/ROW``, the table in row order."""
+    rows = ["node_kill_j1", "command_loss_j2"]
+    out = tmp_path / "c"
+    r = subprocess.run([sys.executable, "-m", "hil_bridge.cli", "campaign", "--out", str(out),
+                        "--rows", ",".join(rows), "--workers", "2", "--no-progress"],
+                       capture_output=True, text=True, timeout=240, cwd=REPO)
+    assert r.returncode == 0, r.stdout + r.stderr
+    res = json.loads((out / "campaign.json").read_text())
+    assert [x["row"] for x in res] == rows and all(x["ok"] for x in res), res
+    for row in rows:
+        assert (out / row / "bus.log").is_file() and (out / row / "faults.flt").is_file()
