@@ -214,7 +214,7 @@ def test_sweep_as_ordinary_user(tmp_path):
 def test_campaign_rows_on_two_workers(tmp_path):
     """``hil campaign`` on the same engine: each row a job, its folder shipped back
     into ``--out/ROW``, the table in row order."""
-    rows = ["node_kill_j1", "command_loss_j2"]
+    rows = ["command_loss_j2", "node_kill_j1"]  # in the file's order (the table's)
     out = tmp_path / "c"
     r = subprocess.run([sys.executable, "-m", "hil_bridge.cli", "campaign", "--out", str(out),
                         "--rows", ",".join(rows), "--workers", "2", "--no-progress"],

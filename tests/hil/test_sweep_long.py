@@ -1,5 +1,5 @@
 """The long sweeps of the docs (issue 13), behind ``HIL_SLOW=1``: the heli failure
-study (270 runs) and the youBot gains sweep (60 runs) run to the end on the
+study (90 runs) and the youBot gains sweep (40 runs) run to the end on the
 embedded cluster, every run accounted for, the paper's classes in the table and
 the figures drawn. docs/helicopter.md "Where it fails" and docs/youbot.md "Gains and
 payload" come from the same command (by hand: ``hil sweep FILE --out DIR``)."""
