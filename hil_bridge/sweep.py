@@ -32,6 +32,7 @@ import hashlib
 import itertools
 import json
 import re
+import textwrap
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -448,6 +449,22 @@ def write_tables(sw: Sweep, rows: list[dict[str, Any]], out: Path) -> list[Path]
     return [cp, mp]
 
 
+def _number(v: Any) -> bool:
+    if isinstance(v, bool) or v is None or v == "":
+        return False
+    try:
+        float(v)
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
+def read_table(out: Path) -> list[dict[str, Any]]:
+    """The rows of ``out/results.csv`` (as text), e.g. to draw the plots again."""
+    with (out / "results.csv").open() as f:
+        return list(csv.DictReader(f))
+
+
 def heatmaps(sw: Sweep, rows: list[dict[str, Any]], out: Path) -> list[Path]:
     """Each ``[[plot]]`` of the sweep as ``out/FILE`` (default ``heatmap.png``,
     ``heatmap-2.png``, ...): see :func:`heatmap`."""
@@ -477,7 +494,9 @@ def heatmap(sw: Sweep, plot: dict[str, Any], rows: list[dict[str, Any]], path: P
     notes = [["" for _ in xs] for _ in ys]
     for j, yv in enumerate(ys):
         for i, xv in enumerate(xs):
-            cell = [r for r in rows if r.get(x) == xv and r.get(y) == yv]
+            # by their table cells: rows read back from results.csv are text
+            cell = [r for r in rows if _cell(r.get(x)) == _cell(xv)
+                    and _cell(r.get(y)) == _cell(yv)]
             if not cell:
                 continue
             if value == "outcome":
@@ -487,9 +506,10 @@ def heatmap(sw: Sweep, plot: dict[str, Any], rows: list[dict[str, Any]], path: P
                     if r["outcome"] != good:
                         bad[r["outcome"]] = bad.get(r["outcome"], 0) + 1
                 top = max(bad.items(), key=lambda kv: (kv[1], kv[0]))[0] if bad else ""
-                notes[j][i] = f"{grid[j, i]:.0%}" + (f"\n{top}" if top else "")
+                notes[j][i] = f"{grid[j, i]:.0%}" + (
+                    "\n" + textwrap.fill(top.replace("_", " "), 14) if top else "")
             else:
-                vals = [r[value] for r in cell if isinstance(r.get(value), (int, float))]
+                vals = [float(r[value]) for r in cell if _number(r.get(value))]
                 if vals:
                     grid[j, i] = max(vals)
                     notes[j][i] = f"{grid[j, i]:.3g}"
@@ -503,7 +523,7 @@ def heatmap(sw: Sweep, plot: dict[str, Any], rows: list[dict[str, Any]], path: P
     ax.set_ylabel(y)
     for j in range(len(ys)):
         for i in range(len(xs)):
-            ax.text(i, j, notes[j][i], ha="center", va="center", fontsize=7)
+            ax.text(i, j, notes[j][i], ha="center", va="center", fontsize=6.5)
     fig.colorbar(im, ax=ax, label=f"share {good}" if value == "outcome" else f"max {value}")
     ax.set_title(plot.get("title", f"{sw.path.stem}: {value}"), fontsize=9)
     fig.tight_layout()

@@ -34,6 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_cluster_options(p)
     p.add_argument("--runs", help="comma-separated run names (default: all)")
     p.add_argument("--list", action="store_true", help="list the runs and exit")
+    p.add_argument("--plot-only", action="store_true",
+                   help="draw the sweep's [[plot]]s again from DIR/results.csv; run nothing")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                    help="the progress bar (default: when stderr is a terminal)")
     p.set_defaults(func=main)
@@ -52,6 +54,10 @@ def main(args: argparse.Namespace) -> int:
     if args.list:
         for r in sw.runs:
             print(r.name, " ".join(f"{k}={v}" for k, v in r.values.items()))
+        return 0
+    if args.plot_only:
+        for f in sweep.heatmaps(sw, sweep.read_table(args.out), args.out):
+            print(f)
         return 0
     check_out(args.out)
     with locked_out(args.out):  # one sweep at a time in a folder
