@@ -119,3 +119,33 @@ def test_tables_are_sorted_by_run_and_hash_bus_logs(tmp_path):
     assert lines[0] == "run,seed,outcome,a.b,bus_sha256,error,retried"
     assert lines[1].startswith(f"{sw.runs[0].name},1,lost,,,lost twice,worker x died")
     assert lines[2].startswith(f"{sw.runs[1].name},2,ok,1.5,{sweep.bus_hash(d)},")
+
+
+def test_plots_drawn_again_from_the_csv(tmp_path):
+    p = _write(tmp_path, """scenario = "youbot-ptp"
+figures = ["a"]
+[axes]
+seed = [1, 2]
+"time.tick_us" = [1000, 2000]
+[[plot]]
+x = "seed"
+y = "time.tick_us"
+[[plot]]
+x = "seed"
+y = "time.tick_us"
+value = "a"
+file = "a.png"
+""")
+    sw = sweep.load(p)
+    d = tmp_path / "r"
+    d.mkdir()
+    rows = [sweep.row_of(sw, r, {"summary": {"outcome": "success" if i % 2 else "too_slow",
+                                             "a": float(i)}, "error": None}, d, None, None,
+                         None) for i, r in enumerate(sw.runs)]
+    sweep.write_tables(sw, rows, tmp_path)
+    paths = sweep.heatmaps(sw, sweep.read_table(tmp_path), tmp_path)
+    assert [x.name for x in paths] == ["heatmap.png", "a.png"]
+    assert all(x.stat().st_size > 1000 for x in paths)
+    with pytest.raises(ConfigError, match=r"s.toml:\d+: plot\[0\].x: want one of the axes"):
+        sweep.load(_write(tmp_path, 'scenario = "youbot-ptp"\n[axes]\nseed = [1]\n'
+                          '[[plot]]\nx = "nope"\ny = "seed"\n'))
