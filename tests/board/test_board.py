@@ -17,7 +17,6 @@ import re
 import shutil
 import socket
 import subprocess
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -371,10 +370,9 @@ class GdbRemote:
     """Just enough of the GDB remote protocol to drive qemu's gdbstub:
     breakpoints, continue, step, registers (ARM: r0..r15 first)."""
 
-    def __init__(self, path: Path, timeout_s: float = 30.0) -> None:
-        self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    def __init__(self, sock: socket.socket, timeout_s: float = 30.0) -> None:
+        self.sock = sock
         self.sock.settimeout(timeout_s)
-        self.sock.connect(str(path))
         self.buf = b""
 
     def close(self) -> None:
@@ -437,18 +435,27 @@ def test_image_boots_under_qemu(arm_build: Path, tmp_path: Path, name: str, step
     elf = arm_build / f"{name}.elf"
     step, fault = symbol(elf, step_fn), symbol(elf, "Default_Handler")
     sock = tmp_path / "gdb.sock"
+    # We listen and qemu's gdbstub connects to us (chardev client): the
+    # connection exists once accept() returns, no window between qemu
+    # creating its socket file and listening on it.
+    listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    listener.bind(str(sock))
+    listener.listen(1)
+    listener.settimeout(60.0)
     q = subprocess.Popen(
         ["qemu-system-arm", "-M", "netduinoplus2", "-nographic", "-monitor", "none",
-         "-serial", "none", "-chardev", f"socket,id=g,path={sock},server=on,wait=off",
+         "-serial", "none", "-chardev", f"socket,id=g,path={sock}",
          "-gdb", "chardev:g", "-S", "-kernel", str(elf)],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
-        for _ in range(200):
-            if sock.exists() or q.poll() is not None:
-                break
-            time.sleep(0.05)
-        assert sock.exists(), f"qemu did not start: {q.stderr.read().decode() if q.stderr else ''}"
-        gdb = GdbRemote(sock)
+        try:
+            conn, _ = listener.accept()
+        except TimeoutError:
+            q.kill()
+            pytest.fail(f"qemu did not connect: {q.stderr.read().decode() if q.stderr else ''}")
+        finally:
+            listener.close()
+        gdb = GdbRemote(conn)
         assert gdb.cmd(f"Z0,{step:x},2") == "OK"
         assert gdb.cmd(f"Z0,{fault:x},2") == "OK"
         times: list[int] = []
