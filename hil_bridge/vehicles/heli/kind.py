@@ -65,7 +65,7 @@ class HeliKind(Kind):
     has_plots = True
     benches = {"heli": "hil_bridge.vehicles.heli.bench"}
     #: the flight controller (its options as ``--key value``)
-    programs = (Program("flight_ctrl", "flight"),
+    programs = (Program("flight_ctrl", "flight", argv=lambda n, d: flight_argv(n)),
                 Program("arm_flight", "flight", argv=lambda n, d: arm_flight_argv(n, d)))
     plant_models = ("helicopter",)
     scene_builder = "hil_bridge.vehicles.heli.scene:scene"
@@ -177,6 +177,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="native: the flight controller built for Linux (default); arm: the "
                         "flashed image build/arm/flight_ctrl.elf on an emulated STM32F407 "
                         "(docs/board.md)")
+
+
+def flight_argv(n: Node) -> list[str]:
+    """``flight_ctrl``'s arguments: the node's options as ``--key value``, and its
+    period (the scenario's ``period_ticks``, which the plant checks against the
+    node's HELLO) unless the options already give one."""
+    out = Program("flight_ctrl", "flight").options_argv(n, Path())
+    if "period_ticks" not in n.options:
+        out += ["--period-ticks", str(n.period_ticks)]
+    return out
 
 
 def arm_flight_argv(n: Node, run_dir: Path) -> list[str]:

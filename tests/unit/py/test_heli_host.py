@@ -266,3 +266,15 @@ def test_command_whose_first_frame_got_no_flow_control_is_sent_again(tmp_path):
     next(gen)
     cfs = [m for m in sent[n:] if m.arbitration_id == ISOTP_REQ_ID]
     assert cfs and all(m.data[0] >> 4 == 2 for m in cfs)
+
+
+def test_flight_ctrl_gets_the_scenario_period() -> None:
+    """A scenario's ``period_ticks`` reaches ``flight_ctrl`` (the plant checks its
+    HELLO against it), unless the node's options name one themselves."""
+    from hil_bridge.vehicles.heli.kind import flight_argv
+
+    n = scenario.Node(name="fc", program="flight_ctrl", node_id=16, period_ticks=20)
+    assert flight_argv(n) == ["--period-ticks", "20"]
+    n = scenario.Node(name="fc", program="flight_ctrl", node_id=16, period_ticks=20,
+                      options={"period_ticks": 30, "link_timeout_s": 2})
+    assert flight_argv(n) == ["--period-ticks", "30", "--link-timeout-s", "2"]
