@@ -35,3 +35,11 @@ class RunError(HilError):
 
 class DeadlineMissError(RunError):
     """A participant did not acknowledge a tick in time."""
+
+
+class IntegrityError(RunError):
+    """A run ended, but something no participant of a clean run does happened
+    (foreign lockstep frames, frames dropped, I/O frames for another node) and no
+    fault script declared it: its result is not evidence (summary ``integrity``)."""
+
+    exit_code = 5

@@ -49,8 +49,13 @@ SIM_TICK_ID = _TICK_L.frame_id
 SIM_ACK_ID = _ACK_L.frame_id
 SIM_HELLO_ID = _HELLO_L.frame_id
 SIM_STOP_ID = proto.frame_id("SIM_STOP")
+_STOP_L = proto.layout("SIM_STOP")
+_WELCOME_L = proto.layout("SIM_WELCOME")
+SIM_WELCOME_ID = _WELCOME_L.frame_id
 #: the lockstep id block (docs/architecture.md): 0x1F000000 up; never application frames
 SIM_ID_MIN = SIM_TICK_ID & ~0xFF
+#: hcan's plain-port receive size: a longer datagram is invalid there
+HCAN_DGRAM_MAX = 512
 
 #: a received frame: (arbitration id, extended, data)
 RawFrame = tuple[int, bool, bytes]
@@ -58,12 +63,20 @@ RawFrame = tuple[int, bool, bytes]
 #: SIM_HELLO.node_kind by name (the DBC's value table)
 NODE_KINDS = {name: v for v, name in proto.choices("SIM_HELLO", "node_kind").items()}
 NODE_KIND_HOST = NODE_KINDS["host"]
-PROTO_VERSION = 1
+PROTO_VERSION = 2
+#: the participant's SIM_HELLO.secret (hex 0..ffff), handed by the orchestrator
+SECRET_ENV = "HIL_SIM_SECRET"
+#: the plant's --tick-us range: a first TICK outside it is foreign
+TICK_US_MIN, TICK_US_MAX = 10, 1_000_000
+#: ``hil`` exit status of a participant that dropped foreign frames (as the C nodes)
+EXIT_INTEGRITY = 5
 HELLO_INTERVAL_S = 0.05
 MAX_DELTA = 0xFFFF
 #: SIM_END_REQ(tick): a host's job is done, the run ends after that tick
 _END_REQ_L = proto.layout("SIM_END_REQ")
 SIM_END_REQ_ID = _END_REQ_L.frame_id
+#: a node's lockstep frames: never sent to a node, foreign on its port
+_NODE_SIM_IDS = frozenset((SIM_ACK_ID, SIM_HELLO_ID, SIM_END_REQ_ID))
 
 #: python-can's udp_multicast frame map (its pack_message, key order kept) as
 #: msgpack lays it out for a data frame (timestamp 0.0, not RTR, not error,
@@ -102,7 +115,8 @@ def encode_frame(arb_id: int, ext: bool, data: bytes) -> bytes | None:
 def decode_frames(raw: bytes, out: collections.deque[tuple[int, bool, bytes]]) -> int:
     """Append the frames of ``raw`` in the fast layout to ``out``, from the
     start; returns the offset of the first map that is not in it (``len(raw)``
-    when all were)."""
+    when all were), or ``-1 - offset`` of a map in the layout that is no valid
+    frame (hcan's -EBADMSG: the datagram ends there)."""
     i = 0
     n = len(raw)
     h = len(_FR_HEAD)
@@ -143,12 +157,102 @@ def decode_frames(raw: bytes, out: collections.deque[tuple[int, bool, bytes]]) -
             j += 1
             if j + ln > n or not raw.startswith(_FR_TAIL, j + ln):
                 return i
+            dlc = raw[j - len(_FR_DATA) - 2]
+            ext = e == 0xC3
+            if dlc > 8 or ln != dlc or aid >= (0x20000000 if ext else 0x800):
+                return -1 - i  # in the layout, but no valid frame: the datagram ends here
             data = raw[j:j + ln]
             i = j + ln + len(_FR_TAIL)
-            out.append((aid, e == 0xC3, data))
+            out.append((aid, ext, data))
     except (IndexError, struct.error):
         return i
     return i
+
+
+#: the keys python-can's Message takes from a map (hcan_decode's list)
+_KNOWN_KEYS = frozenset((
+    "arbitration_id", "is_extended_id", "is_remote_frame", "is_error_frame", "is_fd",
+    "bitrate_switch", "error_state_indicator", "dlc", "data", "timestamp", "channel", "is_rx",
+))
+_BOOL_KEYS = ("is_extended_id", "is_remote_frame", "is_error_frame", "is_fd", "bitrate_switch",
+              "error_state_indicator")
+_U64 = 1 << 64
+
+#: a decoded frame with every flag: (id, extended, remote, error, dlc, data)
+WireFrame = tuple[int, bool, bool, bool, int, bytes]
+
+
+def _uint(v: Any) -> bool:
+    return type(v) is int and 0 <= v < _U64
+
+
+def frame_of_map(d: Any) -> WireFrame | None:
+    """One unpacked python-can map as a frame by hcan_decode's rules (python-can's
+    ``Message(check=True)`` for classic frames), or None when hcan refuses it:
+    unknown keys, wrong types, id out of range for its format, more than 8 data
+    bytes, FD flags, remote + error, dlc disagreeing with the data."""
+    if not isinstance(d, dict) or not all(isinstance(k, str) for k in d):
+        return None
+    if not _KNOWN_KEYS.issuperset(d):
+        return None
+    flags = {"is_extended_id": True}
+    for k in _BOOL_KEYS:
+        if k in d:
+            v = d[k]
+            if v is None:
+                flags[k] = False
+            elif type(v) is bool or _uint(v):
+                flags[k] = bool(v)
+            else:
+                return None
+    if "arbitration_id" in d and not _uint(d["arbitration_id"]):
+        return None
+    aid = int(d.get("arbitration_id", 0))
+    data = d.get("data")
+    if data is not None and type(data) is not bytes:
+        return None
+    data = data or b""
+    dlc = d.get("dlc")
+    if dlc is not None and not (_uint(dlc) and dlc <= 64):
+        return None
+    dlc = len(data) if dlc is None else int(dlc)
+    ext = flags["is_extended_id"]
+    rtr = flags.get("is_remote_frame", False)
+    err = flags.get("is_error_frame", False)
+    if (flags.get("is_fd") or flags.get("bitrate_switch") or flags.get("error_state_indicator")
+            or (rtr and err) or dlc > 8):
+        return None
+    if aid >= (0x20000000 if ext else 0x800):
+        return None
+    if (len(data) != 0) if rtr else (dlc != len(data)):
+        return None
+    return aid, ext, rtr, err, dlc, data
+
+
+def decode_datagram(raw: bytes, batched: bool, unpack: Callable[..., Any]) -> list[WireFrame]:
+    """Every frame of one datagram by hcan's rules: a plain port takes exactly one
+    map; a batched port its maps in order up to the first that is not a valid
+    frame (that one and the rest are dropped: bounded work per datagram)."""
+    import msgpack
+
+    out: list[WireFrame] = []
+    if not batched:
+        try:
+            f = frame_of_map(unpack(raw, raw=False))
+        except Exception:  # noqa: BLE001 - not one msgpack object
+            return out
+        return [f] if f is not None else out
+    up = msgpack.Unpacker(raw=False, max_buffer_size=len(raw) or 1)
+    up.feed(raw)
+    try:
+        for d in up:
+            f = frame_of_map(d)
+            if f is None:
+                break
+            out.append(f)
+    except Exception:  # noqa: BLE001 - not msgpack: the rest is dropped
+        pass
+    return out
 
 
 _TICK = _TICK_L.st
@@ -164,6 +268,15 @@ class LockstepClient:
     :param kind: ``SIM_HELLO.node_kind`` (3 host).
     :param period_ticks: registered period.
     :param watch_pid: exit when this process dies (the orchestrator).
+    :param secret: ``SIM_HELLO.secret`` (default: env ``HIL_SIM_SECRET``, hex; without
+        it TICKs count before a ``SIM_WELCOME``, run id 0: hand-made harnesses).
+
+    Run id (docs/architecture.md "Run id"): the first ``SIM_WELCOME`` echoing the
+    secret gives the run id and the plant's sender; a TICK must carry tick_us XOR
+    it (the first TICK's tick_us, ticks increasing), a STOP the run id; the ACK
+    carries tick XOR it. Any other lockstep frame, and on udp_multicast any
+    datagram from another sender than the plant's, is foreign: dropped, counted
+    in :attr:`foreign`.
     """
 
     def __init__(
@@ -173,7 +286,22 @@ class LockstepClient:
         kind: int = NODE_KIND_HOST,
         period_ticks: int = 1,
         watch_pid: int | None = None,
+        secret: int | None = None,
     ) -> None:
+        if secret is None:
+            env = os.environ.get(SECRET_ENV, "")
+            try:
+                secret = int(env, 16) if env else None
+            except ValueError:
+                secret = -1
+            if secret is not None and not 0 <= secret <= 0xFFFF:
+                raise ConfigError(f"{SECRET_ENV} {env!r}: want a hex number 0..ffff")
+        self.has_secret = secret is not None
+        self.secret = secret or 0
+        self.run_id = 0
+        self.welcomed = False
+        self._plant_src: Any = None
+        self.foreign = 0
         self.channel = channel
         self.node_id = node_id
         self.kind = kind
@@ -195,6 +323,8 @@ class LockstepClient:
         self.frames_in = 0
         self.frames_out = 0
         self._sock: socket.socket | None = None
+        self._src: Any = None
+        self._own_src: Any = None
         # a batched port (?batch=1): a tick's output in one datagram, and every
         # map of a received datagram decoded (the rest queued in _rxq)
         self._batch = self._udp and is_batched(channel)
@@ -210,6 +340,7 @@ class LockstepClient:
             self._dest = (group, port or UDP_DEFAULT_PORT)
             self._sock = socket.socket(fileno=os.dup(self.bus.fileno()))
             self._sock.setblocking(False)
+            self._own_src = self._sock.getsockname()
 
     # ---- sending
 
@@ -260,7 +391,7 @@ class LockstepClient:
         """Send one ``SIM_HELLO``."""
         self._sim(
             SIM_HELLO_ID,
-            _HELLO.pack(self.node_id, self.kind, self.period_ticks, PROTO_VERSION),
+            _HELLO.pack(self.node_id, self.kind, self.period_ticks, PROTO_VERSION, self.secret),
         )
 
     def end_run(self) -> None:
@@ -273,14 +404,15 @@ class LockstepClient:
         if not self._end_req:
             return None
         self._end_req = False
-        return _END_REQ_L.pack(self.tick & 0xFFFFFFFF)
+        return _END_REQ_L.pack(self.tick & 0xFFFFFFFF, self.run_id)
 
     def ack(self, next_tick_delta: int = 0) -> None:
         """Send the queued frames, ``SIM_END_REQ`` if :meth:`end_run` was called,
         then ``SIM_ACK`` for the current tick."""
         n = len(self._out)
         delta = max(0, min(MAX_DELTA, int(next_tick_delta)))
-        ack = _ACK.pack(self.tick & 0xFFFFFFFF, min(n, 0xFFFF), delta)
+        # SIM_ACK.tick carries tick XOR the run id
+        ack = _ACK.pack((self.tick & 0xFFFFFFFF) ^ self.run_id, min(n, 0xFFFF), delta)
         end = self._take_end_req()
         if self._batch:
             for m in self._out:
@@ -315,13 +447,13 @@ class LockstepClient:
         assert sock is not None
         cap = 65536 if self._batch else 256
         try:
-            raw = sock.recv(cap)
+            raw, src = sock.recvfrom(cap)
         except BlockingIOError:
             r, _, _ = select.select([sock], [], [], timeout)
             if not r:
                 return None
             try:
-                raw = sock.recv(cap)
+                raw, src = sock.recvfrom(cap)
             except BlockingIOError:
                 return None
         dg = self._sent_dg
@@ -331,32 +463,76 @@ class LockstepClient:
                 if sent:
                     sent.popleft()
             return (-1, False, b"")
+        self._src = src
+        if self._plant_src is not None and src != self._plant_src and not self._is_own_src(src):
+            self._foreign("a datagram from another sender than the plant")
+            return (-1, False, b"")
         if self._batch:
             self._decode_batch(raw)
             return self._rxq.popleft() if self._rxq else (-1, False, b"")
-        try:
-            d = self._unpack(raw, raw=False)
-            return int(d["arbitration_id"]), bool(d["is_extended_id"]), bytes(d["data"])
-        except Exception:  # noqa: BLE001 - a foreign datagram: skip it
-            return (-1, False, b"")
+        if len(raw) > HCAN_DGRAM_MAX:
+            return (-1, False, b"")  # hcan's plain ports read at most this much
+        got = decode_datagram(raw, False, self._unpack)
+        return (got[0][0], got[0][1], got[0][5]) if got else (-1, False, b"")
+
+    def _is_own_src(self, src: Any) -> bool:
+        """Our own sending socket (an echo the FIFO did not recognise)."""
+        return src == self._own_src
 
     def _decode_batch(self, raw: bytes) -> None:
-        """Queue every frame of a batched datagram in order; a map that is no frame
-        is skipped, a tail that is not msgpack dropped (as hcan does)."""
+        """Queue every frame of a batched datagram in order up to the first map that
+        is no valid frame (it and the rest are dropped), as hcan does."""
         off = decode_frames(raw, self._rxq)
-        if off >= len(raw):
+        if off < 0 or off >= len(raw):
             return
-        up = self._msgpack.Unpacker(raw=False)
-        up.feed(raw[off:] if off else raw)
-        try:
-            for d in up:
-                try:
-                    self._rxq.append((int(d["arbitration_id"]), bool(d["is_extended_id"]),
-                                      bytes(d["data"])))
-                except Exception:  # noqa: BLE001 - not a frame: skip it
-                    continue
-        except Exception:  # noqa: BLE001 - not msgpack: the rest is dropped
+        for f in decode_datagram(raw[off:] if off else raw, True, self._unpack):
+            self._rxq.append((f[0], f[1], f[5]))
+
+    def _foreign(self, why: str) -> None:
+        if self.foreign == 0:
+            print(f"hil-host: warning: dropped a foreign lockstep frame ({why})", file=sys.stderr)
+        self.foreign += 1
+
+    def _welcome(self, data: bytes) -> None:
+        if len(data) < _WELCOME_L.length:
+            self._foreign("short SIM_WELCOME")
             return
+        run_id, secret, _version = _WELCOME_L.unpack(data)
+        if secret != self.secret or run_id == 0:
+            self._foreign("SIM_WELCOME without this node's secret")
+        elif not self.welcomed:
+            self.welcomed = True
+            self.run_id = run_id
+            if self._udp:
+                self._plant_src = self._src
+        elif run_id != self.run_id:
+            self._foreign("SIM_WELCOME of another run")
+
+    def _tick_ok(self, data: bytes) -> bool:
+        """Whether a SIM_TICK is this run's next; sets tick and tick_us."""
+        if len(data) < _TICK.size:
+            self._foreign("short SIM_TICK")
+            return False
+        if self.has_secret and not self.welcomed:
+            self._foreign("SIM_TICK before SIM_WELCOME")
+            return False
+        tick, tag = _TICK.unpack_from(data, 0)
+        tick_us = tag ^ self.run_id
+        if (not TICK_US_MIN <= tick_us <= TICK_US_MAX if self.tick < 0
+                else tick_us != self.tick_us or tick <= self.tick):
+            self._foreign("SIM_TICK of another run or out of order")
+            return False
+        self.tick, self.tick_us = tick, tick_us
+        return True
+
+    def _stop_ok(self, data: bytes) -> bool:
+        run_id = _STOP_L.unpack(data)[1] if len(data) >= _STOP_L.length else 0
+        if not data or run_id != self.run_id:
+            self._foreign("SIM_STOP of another run")
+            return False
+        self.stopped = True
+        self.stop_reason = data[0]
+        return True
 
     def _recv_any(self, timeout: float) -> tuple[int, bool, bytes] | None:
         if self._udp:
@@ -393,14 +569,17 @@ class LockstepClient:
             if self._udp and self._is_own(arb_id, data):
                 continue
             if ext and arb_id >= SIM_ID_MIN:
-                if arb_id == SIM_TICK_ID and len(data) >= _TICK.size:
-                    self.tick, self.tick_us = _TICK.unpack_from(data, 0)
-                    return True
-                if arb_id == SIM_STOP_ID:
-                    self.stopped = True
-                    self.stop_reason = data[0] if data else 0
-                    return False
-                continue  # other nodes' sim traffic never reaches us; HELLO/ACK echoes
+                if arb_id == SIM_TICK_ID:
+                    if self._tick_ok(data):
+                        return True
+                elif arb_id == SIM_STOP_ID:
+                    if self._stop_ok(data):
+                        return False
+                elif arb_id == SIM_WELCOME_ID:
+                    self._welcome(data)
+                elif arb_id in _NODE_SIM_IDS:
+                    self._foreign("a node's lockstep frame on this node's port")
+                continue
             self.frames_in += 1
             frames.append((arb_id, ext, data))
 
@@ -420,7 +599,7 @@ class LockstepClient:
             if arb_id < 0 or (self._udp and self._is_own(arb_id, data)):
                 continue
             if ext and arb_id >= SIM_ID_MIN:
-                if arb_id == SIM_STOP_ID:
+                if arb_id == SIM_STOP_ID:  # real time has no WELCOME: not authenticated
                     self.stopped = True
                     return False
                 continue
@@ -626,11 +805,22 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--tick-s", type=float, default=0.001)
     p.add_argument("--realtime", action="store_true",
                    help="wall-clock loop (the plant sends no TICK in real time)")
+    p.add_argument("--secret", default=None,
+                   help=f"SIM_HELLO.secret, hex 0..ffff (default: env {SECRET_ENV})")
     a = p.parse_args(argv)
     out = Path(a.out)
     try:
         script = load_script(a.script)
-        client = LockstepClient(a.channel, a.node_id, NODE_KIND_HOST, a.period, a.watch_pid)
+        secret = None
+        if a.secret is not None:
+            try:
+                secret = int(a.secret, 16)
+            except ValueError:
+                secret = -1
+            if not 0 <= secret <= 0xFFFF:
+                raise ConfigError(f"--secret {a.secret!r}: want a hex number 0..ffff")
+        client = LockstepClient(a.channel, a.node_id, NODE_KIND_HOST, a.period, a.watch_pid,
+                                secret=secret)
         host = Host(client.send, json.loads(a.options), out, a.period, a.tick_s)
         try:
             if os.environ.get("HIL_HOST_PROFILE"):  # cProfile of the host loop -> host.prof
@@ -651,7 +841,12 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     t = os.times()
     result["host_cpu_s"] = round(t.user + t.system, 4)
+    result["foreign_frames"] = client.foreign
     (out / "host_result.json").write_text(json.dumps(result, indent=1, sort_keys=True) + "\n")
+    if client.foreign:
+        print(f"hil-host: integrity: {client.foreign} foreign lockstep frames dropped",
+              file=sys.stderr)
+        return EXIT_INTEGRITY
     return 0
 
 

@@ -19,6 +19,7 @@ import fcntl
 import json
 import os
 import re
+import secrets
 import shutil
 import signal
 import subprocess
@@ -31,7 +32,7 @@ from typing import Any
 
 from hil_bridge import vehicles
 from hil_bridge.bus import batched, derive_channel, run_base
-from hil_bridge.errors import ConfigError, DeadlineMissError, HilError, RunError
+from hil_bridge.errors import ConfigError, DeadlineMissError, HilError, IntegrityError, RunError
 from hil_bridge.paths import build_dir, executable  # noqa: F401  (re-exported)
 from hil_bridge.scenario import Node, Scenario
 from hil_bridge.vehicles import opt_str
@@ -88,6 +89,9 @@ class RunPlan:
     #: off for
     #: a host that changes a joint's module id (GP 71) during the run
     port_filters: bool = True
+    #: integrity counters a fault script makes move (plant ``--expect-anomaly``): not a
+    #: failure of the run (docs/architecture.md "Integrity")
+    expect_anomalies: list[str] = field(default_factory=list)
 
     def node_channel(self, k: int) -> str:
         """Channel of participant *k*: the base's channel k, batched on udp_multicast."""
@@ -157,6 +161,13 @@ def build_children(p: RunPlan, run_dir: Path) -> tuple[list[Child], Child]:
     logs.mkdir(parents=True, exist_ok=True)
     parts: list[Child] = []
     node_specs: list[tuple[str, str, int, int, str]] = []  # name, kind, id, period, channel
+    # one secret per participant: its SIM_HELLO must carry it (docs/architecture.md "Run id")
+    secret: dict[str, str] = {}
+
+    def new_secret(name: str) -> str:
+        secret[name] = f"{secrets.randbelow(0x10000):04x}"
+        return secret[name]
+
     port_filters: list[str] = []
     k = 1
     if p.with_nodes:
@@ -164,8 +175,8 @@ def build_children(p: RunPlan, run_dir: Path) -> tuple[list[Child], Child]:
             ch = p.node_channel(k)
             prog = vehicles.program(n.program)
             kind = prog.node_kind
-            parts.append(Child(n.name, "node", _node_argv(n, ch, scn, run_dir, me),
-                               logs / f"{n.name}.log"))
+            argv = _node_argv(n, ch, scn, run_dir, me) + ["--sim-secret", new_secret(n.name)]
+            parts.append(Child(n.name, "node", argv, logs / f"{n.name}.log"))
             node_specs.append((n.name, kind, n.node_id, n.period_ticks, ch))
             pf = prog.port_filter(n) if p.port_filters and prog.port_filter else None
             if pf:
@@ -178,7 +189,7 @@ def build_children(p: RunPlan, run_dir: Path) -> tuple[list[Child], Child]:
                 "--script", vehicles.resolve_host_script(p.host_script),
                 "--options", json.dumps(p.host_options),
                 "--out", str(run_dir), "--watch-pid", str(me),
-                "--tick-s", str(scn.tick_us * 1e-6)]
+                "--tick-s", str(scn.tick_us * 1e-6), "--secret", new_secret("host")]
         if scn.time_mode == "realtime":
             argv.append("--realtime")
         parts.append(Child("host", "host", argv, logs / "host.log"))
@@ -194,7 +205,10 @@ def build_children(p: RunPlan, run_dir: Path) -> tuple[list[Child], Child]:
     for key, val in p.plant_options.items():
         argv += ["--model-opt", f"{key}={opt_str(val)}"]
     for name, kind, nid, period, ch in node_specs:
-        argv += ["--participant", f"{name}:{kind}:{nid}:{period}:{ch}"]
+        argv += ["--participant", f"{name}:{kind}:{nid}:{period}:{ch}",
+                 "--secret", f"{name}={secret[name]}"]
+    for anomaly in p.expect_anomalies:
+        argv += ["--expect-anomaly", anomaly]
     if port_filters:
         for pf in port_filters:
             argv += ["--port-filter", pf]
@@ -661,6 +675,9 @@ def _collect(
     log_text = plant.log.read_text(errors="replace") if plant.log.is_file() else ""
     m = _PLANT_MSG.search(log_text)
     logs = run_dir / "logs"
+    integ = integrity_block(ps, parts)
+    if not integ["ok"] and not m and rc in (0, None, EXIT_INTEGRITY):
+        raise IntegrityError(f"integrity: {integ['why']}; the run is no evidence; logs in {logs}")
     if rc not in (0, None) or m:
         if m:
             node, tick = m.group("node"), int(m.group("tick"))
@@ -708,13 +725,47 @@ def _collect(
         "host": host,
         "transport": p.base.split(":", 1)[0],
         "base": p.base,
+        "integrity": integ,
     }
     return out
 
 
+#: exit status of a participant (C node or Python host) that dropped foreign
+#: lockstep frames, and of a plant whose integrity counters moved unasked
+EXIT_INTEGRITY = IntegrityError.exit_code
+
+
+def integrity_block(ps: dict[str, Any], parts: list[Child] | None = None) -> dict[str, Any]:
+    """The run's ``integrity`` block (docs/architecture.md "Integrity"): the plant's
+    counters and what no fault script declared, plus each participant that ended
+    with :data:`EXIT_INTEGRITY` (it dropped foreign lockstep frames); ``why`` the
+    one line saying it (empty when ``ok``)."""
+    pi = ps.get("integrity") or {}
+    why = [str(pi["unexpected"])] if pi.get("unexpected") else []
+    nodes = []
+    for c in parts or []:
+        if c.returncode == EXIT_INTEGRITY:
+            own = last_line(c.log)
+            nodes.append(c.name)
+            why.append(f"{c.name}: {own}" if own else f"{c.name} dropped foreign frames")
+    return {"ok": not why and bool(pi.get("ok", True)), "why": "; ".join(why),
+            "plant": pi, "participants_with_foreign_frames": nodes}
+
+
 def write_summary(out_dir: Path, summary: dict[str, Any]) -> Path:
-    """Write ``summary.json`` (sorted keys, one value per line)."""
+    """Write ``summary.json`` (sorted keys, one value per line), with a top-level
+    ``integrity`` block: the summary's own, or one over its ``runs`` (ok when every
+    run's is)."""
     out_dir.mkdir(parents=True, exist_ok=True)
+    if "integrity" not in summary:
+        runs = summary.get("runs")
+        per = {name: r.get("integrity") for name, r in runs.items()
+               if isinstance(r, dict) and r.get("integrity") is not None} if isinstance(
+                   runs, dict) else {}
+        summary = {**summary, "integrity": {
+            "ok": all(bool(i.get("ok")) for i in per.values()),
+            "why": "; ".join(f"{n}: {i['why']}" for n, i in per.items() if i.get("why")),
+            "runs": per}}
     path = out_dir / "summary.json"
     path.write_text(json.dumps(summary, indent=1, sort_keys=True, default=str) + "\n")
     return path
@@ -829,5 +880,11 @@ def partial_summary(scn: Scenario, out: Path, why: BaseException) -> dict[str, A
         "sim_time_s": sum(r["sim_time_s"] for r in runs.values()),
         "end": next(reversed(runs.values()))["end"] if runs else None,
         "runs": runs,
+        "integrity": {
+            "ok": not isinstance(why, IntegrityError)
+            and all((r["plant"].get("integrity") or {}).get("ok", True) for r in runs.values()),
+            "why": str(why) if isinstance(why, IntegrityError) else "",
+            "runs": {name: r["plant"].get("integrity") for name, r in runs.items()},
+        },
     }
     return summary

@@ -75,11 +75,18 @@ static void usage(FILE *f)
             "                        hub delivers to that participant, like a CAN controller's\n"
             "                        filter; an ID above 7FF is extended; default accept all;\n"
             "                        the monitor always gets everything\n"
+            "  --secret NAME=HEX     the SIM_HELLO.secret (0..ffff) participant NAME must send\n"
+            "                        (its HIL_SIM_SECRET); a HELLO without it is foreign\n"
+            "  --expect-anomaly NAME an integrity counter a fault script makes move (not an\n"
+            "                        integrity failure): foreign_frames, io_rejected,\n"
+            "                        frames_dropped_queue_full, rx_overflow, rx_invalid,\n"
+            "                        stale_acks, ack_count_mismatch\n"
             "  --cpu N               pin the plant to CPU N\n"
             "  --help                this text\n"
             "\n"
             "exit: 0 end of run, 2 bad input, 3 deadline miss / dead or missing participant,\n"
-            "130 SIGINT/SIGTERM.\n");
+            "5 the run ended but an integrity counter moved that no --expect-anomaly named\n"
+            "(summary \"integrity\"), 130 SIGINT/SIGTERM.\n");
 }
 
 /* User mistakes exit with the hub's configuration code (hil_cli's cli_error). */
@@ -229,7 +236,7 @@ enum {
     OPT_MODEL = 256, OPT_PARAMS, OPT_MODEL_OPT, OPT_BASE, OPT_MONITOR, OPT_PARTICIPANT,
     OPT_TICK_US, OPT_DURATION, OPT_BITRATE, OPT_STUFFING, OPT_DEADLINE, OPT_HELLO, OPT_REALTIME,
     OPT_LOG, OPT_LOG_EVERY, OPT_BUS_LOG, OPT_SUMMARY, OPT_FAULTS, OPT_MONITOR_SIM, OPT_WATCH,
-    OPT_CPU, OPT_HELP, OPT_ALLOW_RESTART, OPT_PROGRESS, OPT_PROGRESS_EVERY, OPT_PORT_FILTER,
+    OPT_CPU, OPT_HELP, OPT_ALLOW_RESTART, OPT_SECRET, OPT_EXPECT_ANOMALY, OPT_PROGRESS, OPT_PROGRESS_EVERY, OPT_PORT_FILTER,
 };
 
 static pp_file_t params;
@@ -260,6 +267,8 @@ int main(int argc, char **argv)
         {"watch-pid", required_argument, 0, OPT_WATCH},
         {"cpu", required_argument, 0, OPT_CPU},
         {"allow-restart", required_argument, 0, OPT_ALLOW_RESTART},
+        {"secret", required_argument, 0, OPT_SECRET},
+        {"expect-anomaly", required_argument, 0, OPT_EXPECT_ANOMALY},
         {"progress", required_argument, 0, OPT_PROGRESS},
         {"progress-every", required_argument, 0, OPT_PROGRESS_EVERY},
         {"port-filter", required_argument, 0, OPT_PORT_FILTER},
@@ -273,6 +282,8 @@ int main(int argc, char **argv)
     const char *watch[MAX_WATCH];
     int n_watch = 0;
     const char *restartable[MAX_WATCH];
+    const char *secrets[MAX_WATCH];
+    int n_secrets = 0;
     int n_restartable = 0;
     const char *pfilters[MAX_WATCH];
     int n_pfilters = 0;
@@ -364,6 +375,21 @@ int main(int argc, char **argv)
             }
             watch[n_watch++] = optarg;
             break;
+        case OPT_SECRET:
+            if (n_secrets == MAX_WATCH) {
+                return cli_error("too many --secret");
+            }
+            secrets[n_secrets++] = optarg;
+            break;
+        case OPT_EXPECT_ANOMALY: {
+            int a = hub_integrity_parse(optarg);
+            if (a < 0) {
+                return cli_error("--expect-anomaly '%s': not an integrity counter (see --help)",
+                                 optarg);
+            }
+            cfg.expect_anomaly |= 1u << a;
+            break;
+        }
         case OPT_ALLOW_RESTART:
             if (n_restartable == MAX_WATCH) {
                 return cli_error("too many --allow-restart");
@@ -475,6 +501,24 @@ int main(int argc, char **argv)
         }
         if (!found) {
             return cli_error("--allow-restart '%s': not a --participant name", restartable[r]);
+        }
+    }
+    for (int w = 0; w < n_secrets; w++) {
+        const char *eq = strchr(secrets[w], '=');
+        long sv = 0;
+        int found = 0;
+        if (eq && cli_parse_long(eq + 1, 16, 0, 0xFFFF, &sv) == 0) {
+            for (int i = 0; i < cfg.n_parts; i++) {
+                if (strlen(cfg.parts[i].name) == (size_t)(eq - secrets[w]) &&
+                    !strncmp(cfg.parts[i].name, secrets[w], (size_t)(eq - secrets[w]))) {
+                    cfg.parts[i].secret = (uint16_t)sv;
+                    found = 1;
+                }
+            }
+        }
+        if (!found) {
+            return cli_error("--secret '%s': want NAME=HEX (0..ffff) of a --participant",
+                             secrets[w]);
         }
     }
     for (int r = 0; r < n_pfilters; r++) {

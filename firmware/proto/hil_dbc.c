@@ -327,6 +327,8 @@ int hil_dbc_sim_hello_pack(
     dst_p[2] |= pack_left_shift_u16(src_p->period_ticks, 0u, 0xffu);
     dst_p[3] |= pack_right_shift_u16(src_p->period_ticks, 8u, 0xffu);
     dst_p[4] |= pack_left_shift_u8(src_p->proto_version, 0u, 0xffu);
+    dst_p[6] |= pack_left_shift_u16(src_p->secret, 0u, 0xffu);
+    dst_p[7] |= pack_right_shift_u16(src_p->secret, 8u, 0xffu);
 
     return (8);
 }
@@ -345,6 +347,8 @@ int hil_dbc_sim_hello_unpack(
     dst_p->period_ticks = unpack_right_shift_u16(src_p[2], 0u, 0xffu);
     dst_p->period_ticks |= unpack_left_shift_u16(src_p[3], 8u, 0xffu);
     dst_p->proto_version = unpack_right_shift_u8(src_p[4], 0u, 0xffu);
+    dst_p->secret = unpack_right_shift_u16(src_p[6], 0u, 0xffu);
+    dst_p->secret |= unpack_left_shift_u16(src_p[7], 8u, 0xffu);
 
     return (0);
 }
@@ -404,20 +408,36 @@ bool hil_dbc_sim_hello_proto_version_is_in_phys_range(double value)
     return ((value >= 0.0) && (value <= 255.0));
 }
 
+bool hil_dbc_sim_hello_secret_is_in_range(uint16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_sim_hello_secret_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 65535.0));
+}
+
 int hil_dbc_sim_stop_pack(
     uint8_t *dst_p,
     const struct hil_dbc_sim_stop_t *src_p,
     size_t size)
 {
-    if (size < 1u) {
+    if (size < 5u) {
         return (-EINVAL);
     }
 
-    memset(&dst_p[0], 0, 1);
+    memset(&dst_p[0], 0, 5);
 
     dst_p[0] |= pack_left_shift_u8(src_p->reason, 0u, 0xffu);
+    dst_p[1] |= pack_left_shift_u32(src_p->run_id, 0u, 0xffu);
+    dst_p[2] |= pack_right_shift_u32(src_p->run_id, 8u, 0xffu);
+    dst_p[3] |= pack_right_shift_u32(src_p->run_id, 16u, 0xffu);
+    dst_p[4] |= pack_right_shift_u32(src_p->run_id, 24u, 0xffu);
 
-    return (1);
+    return (5);
 }
 
 int hil_dbc_sim_stop_unpack(
@@ -425,11 +445,15 @@ int hil_dbc_sim_stop_unpack(
     const uint8_t *src_p,
     size_t size)
 {
-    if (size < 1u) {
+    if (size < 5u) {
         return (-EINVAL);
     }
 
     dst_p->reason = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->run_id = unpack_right_shift_u32(src_p[1], 0u, 0xffu);
+    dst_p->run_id |= unpack_left_shift_u32(src_p[2], 8u, 0xffu);
+    dst_p->run_id |= unpack_left_shift_u32(src_p[3], 16u, 0xffu);
+    dst_p->run_id |= unpack_left_shift_u32(src_p[4], 24u, 0xffu);
 
     return (0);
 }
@@ -453,6 +477,18 @@ bool hil_dbc_sim_stop_reason_is_in_range(uint8_t value)
 bool hil_dbc_sim_stop_reason_is_in_phys_range(double value)
 {
     return ((value >= 0.0) && (value <= 255.0));
+}
+
+bool hil_dbc_sim_stop_run_id_is_in_range(uint32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_sim_stop_run_id_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 4294967295.0));
 }
 
 int hil_dbc_joint_sense_pack(
@@ -4526,18 +4562,22 @@ int hil_dbc_sim_end_req_pack(
     const struct hil_dbc_sim_end_req_t *src_p,
     size_t size)
 {
-    if (size < 4u) {
+    if (size < 8u) {
         return (-EINVAL);
     }
 
-    memset(&dst_p[0], 0, 4);
+    memset(&dst_p[0], 0, 8);
 
     dst_p[0] |= pack_left_shift_u32(src_p->tick, 0u, 0xffu);
     dst_p[1] |= pack_right_shift_u32(src_p->tick, 8u, 0xffu);
     dst_p[2] |= pack_right_shift_u32(src_p->tick, 16u, 0xffu);
     dst_p[3] |= pack_right_shift_u32(src_p->tick, 24u, 0xffu);
+    dst_p[4] |= pack_left_shift_u32(src_p->run_id, 0u, 0xffu);
+    dst_p[5] |= pack_right_shift_u32(src_p->run_id, 8u, 0xffu);
+    dst_p[6] |= pack_right_shift_u32(src_p->run_id, 16u, 0xffu);
+    dst_p[7] |= pack_right_shift_u32(src_p->run_id, 24u, 0xffu);
 
-    return (4);
+    return (8);
 }
 
 int hil_dbc_sim_end_req_unpack(
@@ -4545,7 +4585,7 @@ int hil_dbc_sim_end_req_unpack(
     const uint8_t *src_p,
     size_t size)
 {
-    if (size < 4u) {
+    if (size < 8u) {
         return (-EINVAL);
     }
 
@@ -4553,6 +4593,10 @@ int hil_dbc_sim_end_req_unpack(
     dst_p->tick |= unpack_left_shift_u32(src_p[1], 8u, 0xffu);
     dst_p->tick |= unpack_left_shift_u32(src_p[2], 16u, 0xffu);
     dst_p->tick |= unpack_left_shift_u32(src_p[3], 24u, 0xffu);
+    dst_p->run_id = unpack_right_shift_u32(src_p[4], 0u, 0xffu);
+    dst_p->run_id |= unpack_left_shift_u32(src_p[5], 8u, 0xffu);
+    dst_p->run_id |= unpack_left_shift_u32(src_p[6], 16u, 0xffu);
+    dst_p->run_id |= unpack_left_shift_u32(src_p[7], 24u, 0xffu);
 
     return (0);
 }
@@ -4576,4 +4620,103 @@ bool hil_dbc_sim_end_req_tick_is_in_range(uint32_t value)
 bool hil_dbc_sim_end_req_tick_is_in_phys_range(double value)
 {
     return ((value >= 0.0) && (value <= 4294967295.0));
+}
+
+bool hil_dbc_sim_end_req_run_id_is_in_range(uint32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_sim_end_req_run_id_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 4294967295.0));
+}
+
+int hil_dbc_sim_welcome_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_sim_welcome_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    memset(&dst_p[0], 0, 8);
+
+    dst_p[0] |= pack_left_shift_u32(src_p->run_id, 0u, 0xffu);
+    dst_p[1] |= pack_right_shift_u32(src_p->run_id, 8u, 0xffu);
+    dst_p[2] |= pack_right_shift_u32(src_p->run_id, 16u, 0xffu);
+    dst_p[3] |= pack_right_shift_u32(src_p->run_id, 24u, 0xffu);
+    dst_p[4] |= pack_left_shift_u16(src_p->secret, 0u, 0xffu);
+    dst_p[5] |= pack_right_shift_u16(src_p->secret, 8u, 0xffu);
+    dst_p[6] |= pack_left_shift_u8(src_p->proto_version, 0u, 0xffu);
+
+    return (8);
+}
+
+int hil_dbc_sim_welcome_unpack(
+    struct hil_dbc_sim_welcome_t *dst_p,
+    const uint8_t *src_p,
+    size_t size)
+{
+    if (size < 8u) {
+        return (-EINVAL);
+    }
+
+    dst_p->run_id = unpack_right_shift_u32(src_p[0], 0u, 0xffu);
+    dst_p->run_id |= unpack_left_shift_u32(src_p[1], 8u, 0xffu);
+    dst_p->run_id |= unpack_left_shift_u32(src_p[2], 16u, 0xffu);
+    dst_p->run_id |= unpack_left_shift_u32(src_p[3], 24u, 0xffu);
+    dst_p->secret = unpack_right_shift_u16(src_p[4], 0u, 0xffu);
+    dst_p->secret |= unpack_left_shift_u16(src_p[5], 8u, 0xffu);
+    dst_p->proto_version = unpack_right_shift_u8(src_p[6], 0u, 0xffu);
+
+    return (0);
+}
+
+int hil_dbc_sim_welcome_init(struct hil_dbc_sim_welcome_t *msg_p)
+{
+    if (msg_p == NULL) return -1;
+
+    memset(msg_p, 0, sizeof(struct hil_dbc_sim_welcome_t));
+
+    return 0;
+}
+
+bool hil_dbc_sim_welcome_run_id_is_in_range(uint32_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_sim_welcome_run_id_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 4294967295.0));
+}
+
+bool hil_dbc_sim_welcome_secret_is_in_range(uint16_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_sim_welcome_secret_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 65535.0));
+}
+
+bool hil_dbc_sim_welcome_proto_version_is_in_range(uint8_t value)
+{
+    (void)value;
+
+    return (true);
+}
+
+bool hil_dbc_sim_welcome_proto_version_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 255.0));
 }

@@ -95,12 +95,13 @@ extern "C" {
 #define HIL_DBC_HEARTBEAT_FLIGHT_FRAME_ID (0x710u)
 #define HIL_DBC_HELI_AGL_FRAME_ID (0x1f020004u)
 #define HIL_DBC_SIM_END_REQ_FRAME_ID (0x1f000005u)
+#define HIL_DBC_SIM_WELCOME_FRAME_ID (0x1f000006u)
 
 /* Frame lengths in bytes. */
 #define HIL_DBC_SIM_TICK_LENGTH (8u)
 #define HIL_DBC_SIM_ACK_LENGTH (8u)
 #define HIL_DBC_SIM_HELLO_LENGTH (8u)
-#define HIL_DBC_SIM_STOP_LENGTH (1u)
+#define HIL_DBC_SIM_STOP_LENGTH (5u)
 #define HIL_DBC_JOINT_SENSE_LENGTH (8u)
 #define HIL_DBC_JOINT_SUPPLY_LENGTH (8u)
 #define HIL_DBC_JOINT_DRIVE_LENGTH (8u)
@@ -146,7 +147,8 @@ extern "C" {
 #define HIL_DBC_FC_STATUS_LENGTH (8u)
 #define HIL_DBC_HEARTBEAT_FLIGHT_LENGTH (1u)
 #define HIL_DBC_HELI_AGL_LENGTH (3u)
-#define HIL_DBC_SIM_END_REQ_LENGTH (4u)
+#define HIL_DBC_SIM_END_REQ_LENGTH (8u)
+#define HIL_DBC_SIM_WELCOME_LENGTH (8u)
 
 /* Extended or standard frame types. */
 #define HIL_DBC_SIM_TICK_IS_EXTENDED (1)
@@ -199,6 +201,7 @@ extern "C" {
 #define HIL_DBC_HEARTBEAT_FLIGHT_IS_EXTENDED (0)
 #define HIL_DBC_HELI_AGL_IS_EXTENDED (1)
 #define HIL_DBC_SIM_END_REQ_IS_EXTENDED (1)
+#define HIL_DBC_SIM_WELCOME_IS_EXTENDED (1)
 
 /* Frame cycle times in milliseconds. */
 
@@ -293,6 +296,7 @@ extern "C" {
 #define HIL_DBC_HEARTBEAT_FLIGHT_NAME "HEARTBEAT_FLIGHT"
 #define HIL_DBC_HELI_AGL_NAME "HELI_AGL"
 #define HIL_DBC_SIM_END_REQ_NAME "SIM_END_REQ"
+#define HIL_DBC_SIM_WELCOME_NAME "SIM_WELCOME"
 
 /* Signal Names. */
 #define HIL_DBC_SIM_TICK_TICK_NAME "tick"
@@ -304,7 +308,9 @@ extern "C" {
 #define HIL_DBC_SIM_HELLO_NODE_KIND_NAME "node_kind"
 #define HIL_DBC_SIM_HELLO_PERIOD_TICKS_NAME "period_ticks"
 #define HIL_DBC_SIM_HELLO_PROTO_VERSION_NAME "proto_version"
+#define HIL_DBC_SIM_HELLO_SECRET_NAME "secret"
 #define HIL_DBC_SIM_STOP_REASON_NAME "reason"
+#define HIL_DBC_SIM_STOP_RUN_ID_NAME "run_id"
 #define HIL_DBC_JOINT_SENSE_POS_TICKS_NAME "pos_ticks"
 #define HIL_DBC_JOINT_SENSE_MOTOR_SPEED_RPM_NAME "motor_speed_rpm"
 #define HIL_DBC_JOINT_SENSE_HALL_STATE_NAME "hall_state"
@@ -439,11 +445,15 @@ extern "C" {
 #define HIL_DBC_HELI_AGL_AGL_NAME "agl"
 #define HIL_DBC_HELI_AGL_VALID_NAME "valid"
 #define HIL_DBC_SIM_END_REQ_TICK_NAME "tick"
+#define HIL_DBC_SIM_END_REQ_RUN_ID_NAME "run_id"
+#define HIL_DBC_SIM_WELCOME_RUN_ID_NAME "run_id"
+#define HIL_DBC_SIM_WELCOME_SECRET_NAME "secret"
+#define HIL_DBC_SIM_WELCOME_PROTO_VERSION_NAME "proto_version"
 
 /**
  * Signals in message SIM_TICK.
  *
- * Lockstep: run the work due at sim time tick*tick_us; answer with frames, then SIM_ACK.
+ * Lockstep: run the work due at sim time tick*tick_us; answer with frames, then SIM_ACK. The tick_us field carries tick_us XOR the run id (SIM_WELCOME): a TICK of another run or a forger fails the check.
  *
  * All signal values are as on the CAN bus.
  */
@@ -466,7 +476,7 @@ struct hil_dbc_sim_tick_t {
 /**
  * Signals in message SIM_ACK.
  *
- * Lockstep: node finished tick; next_tick_delta 0 means its registered period.
+ * Lockstep: node finished tick; next_tick_delta 0 means its registered period. The tick field carries tick XOR the run id (SIM_WELCOME).
  *
  * All signal values are as on the CAN bus.
  */
@@ -496,7 +506,7 @@ struct hil_dbc_sim_ack_t {
 /**
  * Signals in message SIM_HELLO.
  *
- * Registration, repeated every 50 ms wall until the first SIM_TICK arrives.
+ * Registration, repeated every 50 ms wall until the first SIM_TICK arrives. secret: the participant's (HIL_SIM_SECRET, plant --secret NAME=HEX); a HELLO with another is foreign.
  *
  * All signal values are as on the CAN bus.
  */
@@ -528,12 +538,19 @@ struct hil_dbc_sim_hello_t {
      * Offset: 0
      */
     uint8_t proto_version;
+
+    /**
+     * Range: 0..65535 (0..65535 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint16_t secret;
 };
 
 /**
  * Signals in message SIM_STOP.
  *
- * End of run: node exits 0.
+ * End of run: node exits 0 (5 when it dropped foreign frames). run_id: the run's (SIM_WELCOME); a STOP with another is foreign.
  *
  * All signal values are as on the CAN bus.
  */
@@ -544,6 +561,13 @@ struct hil_dbc_sim_stop_t {
      * Offset: 0
      */
     uint8_t reason;
+
+    /**
+     * Range: 0..4294967295 (0..4294967295 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint32_t run_id;
 };
 
 /**
@@ -1896,6 +1920,43 @@ struct hil_dbc_sim_end_req_t {
      * Offset: 0
      */
     uint32_t tick;
+
+    /**
+     * Range: 0..4294967295 (0..4294967295 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint32_t run_id;
+};
+
+/**
+ * Signals in message SIM_WELCOME.
+ *
+ * Lockstep: the plant's answer to each SIM_HELLO that carries the participant's secret: the run id (random, never 0) every later SIM frame of the run carries. A node takes the first WELCOME echoing its own secret; any other is foreign.
+ *
+ * All signal values are as on the CAN bus.
+ */
+struct hil_dbc_sim_welcome_t {
+    /**
+     * Range: 0..4294967295 (0..4294967295 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint32_t run_id;
+
+    /**
+     * Range: 0..65535 (0..65535 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint16_t secret;
+
+    /**
+     * Range: 0..255 (0..255 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t proto_version;
 };
 
 /**
@@ -2208,6 +2269,28 @@ bool hil_dbc_sim_hello_proto_version_is_in_range(uint8_t value);
 bool hil_dbc_sim_hello_proto_version_is_in_phys_range(double value);
 
 /**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_sim_hello_secret_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_sim_hello_secret_is_in_phys_range(double value);
+
+/**
  * Pack message SIM_STOP.
  *
  * @param[out] dst_p Buffer to pack the message into.
@@ -2265,6 +2348,28 @@ bool hil_dbc_sim_stop_reason_is_in_range(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool hil_dbc_sim_stop_reason_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_sim_stop_run_id_is_in_range(uint32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_sim_stop_run_id_is_in_phys_range(double value);
 
 /**
  * Pack message JOINT_SENSE.
@@ -6915,6 +7020,131 @@ bool hil_dbc_sim_end_req_tick_is_in_range(uint32_t value);
  * @return true if in range, false otherwise.
  */
 bool hil_dbc_sim_end_req_tick_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_sim_end_req_run_id_is_in_range(uint32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_sim_end_req_run_id_is_in_phys_range(double value);
+
+/**
+ * Pack message SIM_WELCOME.
+ *
+ * @param[out] dst_p Buffer to pack the message into.
+ * @param[in] src_p Data to pack.
+ * @param[in] size Size of dst_p.
+ *
+ * @return Size of packed data, or negative error code.
+ */
+int hil_dbc_sim_welcome_pack(
+    uint8_t *dst_p,
+    const struct hil_dbc_sim_welcome_t *src_p,
+    size_t size);
+
+/**
+ * Unpack message SIM_WELCOME.
+ *
+ * @param[out] dst_p Object to unpack the message into.
+ * @param[in] src_p Message to unpack.
+ * @param[in] size Size of src_p.
+ *
+ * @return zero(0) or negative error code.
+ */
+int hil_dbc_sim_welcome_unpack(
+    struct hil_dbc_sim_welcome_t *dst_p,
+    const uint8_t *src_p,
+    size_t size);
+
+/**
+ * Init message fields to default values from SIM_WELCOME.
+ *
+ * @param[in] msg_p Message to init.
+ *
+ * @return zero(0) on success or (-1) in case of nullptr argument.
+ */
+int hil_dbc_sim_welcome_init(struct hil_dbc_sim_welcome_t *msg_p);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_sim_welcome_run_id_is_in_range(uint32_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_sim_welcome_run_id_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_sim_welcome_secret_is_in_range(uint16_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_sim_welcome_secret_is_in_phys_range(double value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_sim_welcome_proto_version_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool hil_dbc_sim_welcome_proto_version_is_in_phys_range(double value);
 
 
 #ifdef __cplusplus

@@ -17,6 +17,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/epoll.h>
+#include <sys/random.h>
 #include <sys/syscall.h>
 #include <time.h>
 #include <unistd.h>
@@ -43,6 +44,7 @@
 #define SIM_HELLO_ID (HIL_DBC_SIM_HELLO_FRAME_ID | HAL_CAN_EFF_FLAG)
 #define SIM_STOP_ID (HIL_DBC_SIM_STOP_FRAME_ID | HAL_CAN_EFF_FLAG)
 #define SIM_END_REQ_ID (HIL_DBC_SIM_END_REQ_FRAME_ID | HAL_CAN_EFF_FLAG)
+#define SIM_WELCOME_ID (HIL_DBC_SIM_WELCOME_FRAME_ID | HAL_CAN_EFF_FLAG)
 
 /* SocketCAN error frame classes and controller bits (linux/can/error.h):
  * what a node's controller reports when it changes error state. */
@@ -99,6 +101,8 @@ typedef struct hub_port {
     uint64_t error_frames;
     bool gone;           /* restartable participant exited: not ticked until SIM_HELLO */
     uint64_t exits, rejoins;
+    uint64_t src;        /* sender bound at the authenticated SIM_HELLO (0: any) */
+    uint64_t foreign;    /* lockstep frames of another run, a forger or another sender */
 } hub_port_t;
 
 typedef struct hub_hist {
@@ -144,6 +148,7 @@ static struct hub {
     const char *end_reason;
     int end_port;        /* > 0: that host's SIM_END_REQ ends the run after this tick */
     int progress_fd;     /* -1: no --progress */
+    uint32_t run_id;     /* random, never 0: in every SIM frame of this run */
 } H;
 
 static volatile sig_atomic_t hub_signal;
@@ -295,7 +300,7 @@ static void mirror_sim(const hal_can_frame_t *f)
 static void send_stop_all(uint8_t reason)
 {
     hal_can_frame_t f = {.id = SIM_STOP_ID, .dlc = HIL_DBC_SIM_STOP_LENGTH};
-    const struct hil_dbc_sim_stop_t m = {.reason = reason};
+    const struct hil_dbc_sim_stop_t m = {.reason = reason, .run_id = H.run_id};
     (void)hil_dbc_sim_stop_pack(f.data, &m, sizeof f.data);
     for (int i = 1; i < H.n_ports; i++) {
         port_put(&H.ports[i], &f);
@@ -308,14 +313,42 @@ static void send_stop_all(uint8_t reason)
 
 /* ---- receiving ---------------------------------------------------------- */
 
+/* A lockstep frame that fails the run's checks: dropped, counted, said once
+ * per port (the run then ends with the integrity status). */
+static void port_foreign(hub_port_t *p, const char *why)
+{
+    if (p->foreign++ == 0) {
+        fprintf(stderr, "plant: dropped a foreign frame on port %d (%s): %s\n",
+                (int)(p - H.ports), p->name, why);
+    }
+}
+
+static void send_welcome(hub_port_t *p)
+{
+    hal_can_frame_t w = {.id = SIM_WELCOME_ID, .dlc = HIL_DBC_SIM_WELCOME_LENGTH};
+    const struct hil_dbc_sim_welcome_t m = {.run_id = H.run_id, .secret = p->cfg->secret,
+                                            .proto_version = HUB_PROTO_VERSION};
+    (void)hil_dbc_sim_welcome_pack(w.data, &m, sizeof w.data);
+    port_put(p, &w);
+    mirror_sim(&w);
+    port_flush(p);
+}
+
 static void handle_hello(hub_port_t *p, const hal_can_frame_t *f, int *bad)
 {
-    if (p->hello) {
-        p->late_hello++;
+    struct hil_dbc_sim_hello_t m;
+    if (hil_dbc_sim_hello_unpack(&m, f->data, f->dlc) != 0 || m.secret != p->cfg->secret ||
+        m.proto_version != HUB_PROTO_VERSION) {
+        port_foreign(p, "SIM_HELLO without the participant's secret");
         return;
     }
-    struct hil_dbc_sim_hello_t m;
-    if (hil_dbc_sim_hello_unpack(&m, f->data, f->dlc) != 0) {
+    if (p->hello) {
+        if (p->src != 0 && hcan_last_source(p->bus) != p->src) {
+            port_foreign(p, "SIM_HELLO from another sender");
+            return;
+        }
+        p->late_hello++; /* repeated until the first TICK: answered again */
+        send_welcome(p);
         return;
     }
     int node_id = m.node_id, kind = m.node_kind, period = m.period_ticks;
@@ -331,6 +364,8 @@ static void handle_hello(hub_port_t *p, const hal_can_frame_t *f, int *bad)
     }
     p->hello = true;
     p->period = period;
+    p->src = hcan_last_source(p->bus); /* from now on only this sender counts */
+    send_welcome(p);
     if (p->gone) {
         /* a restarted participant: ticked from the next tick on */
         p->gone = false;
@@ -355,6 +390,9 @@ static void handle_end_req(int i, const hal_can_frame_t *f)
         why = "only a host may end the run";
     } else if (hil_dbc_sim_end_req_unpack(&m, f->data, f->dlc) != 0) {
         why = "too short";
+    } else if (m.run_id != H.run_id && !H.cfg->realtime) { /* realtime: no WELCOME */
+        port_foreign(p, "SIM_END_REQ of another run");
+        return;
     } else if (!H.cfg->realtime && (!p->due || m.tick != (uint32_t)H.tick)) {
         why = "not for the current tick";
     }
@@ -393,12 +431,32 @@ static void handle_frame(int i, const hal_can_frame_t *f, int *bad)
         p->stale_acks++; /* a left participant's last datagrams, or a restart's early ones */
         return;
     }
+    if (f->id == SIM_HELLO_ID) {
+        handle_hello(p, f, bad);
+        return;
+    }
+    /* Tie the port to its participant: before its HELLO nothing counts, after
+     * it only the sender of that HELLO (udp_multicast; socketcan has no
+     * sender address). */
+    if (!p->hello && !H.cfg->realtime) {
+        port_foreign(p, "a frame before the participant's SIM_HELLO");
+        return;
+    }
+    if (p->src != 0 && hcan_last_source(p->bus) != p->src) {
+        port_foreign(p, "a frame from another sender than the participant");
+        return;
+    }
     if (is_sim(f->id)) {
         if (f->id == SIM_ACK_ID) {
             mirror_sim(f);
             struct hil_dbc_sim_ack_t a;
-            if (hil_dbc_sim_ack_unpack(&a, f->data, f->dlc) == 0 && p->due && !p->acked &&
-                a.tick == (uint32_t)H.tick) {
+            if (hil_dbc_sim_ack_unpack(&a, f->data, f->dlc) != 0 ||
+                (a.tick ^ H.run_id) > (uint32_t)H.tick) {
+                port_foreign(p, "SIM_ACK of another run");
+                return;
+            }
+            a.tick ^= H.run_id; /* SIM_ACK.tick carries tick XOR the run id */
+            if (p->due && !p->acked && a.tick == (uint32_t)H.tick) {
                 p->acked = true;
                 p->acks++;
                 uint32_t sent = a.frames_sent;
@@ -410,13 +468,11 @@ static void handle_frame(int i, const hal_can_frame_t *f, int *bad)
             } else {
                 p->stale_acks++;
             }
-        } else if (f->id == SIM_HELLO_ID) {
-            handle_hello(p, f, bad);
         } else if (f->id == SIM_END_REQ_ID) {
             mirror_sim(f);
             handle_end_req(i, f);
-        } else if (f->id == SIM_TICK_ID || f->id == SIM_STOP_ID) {
-            p->stale_acks++; /* not a node's frame: ignore */
+        } else if (f->id == SIM_TICK_ID || f->id == SIM_STOP_ID || f->id == SIM_WELCOME_ID) {
+            port_foreign(p, "the plant's own lockstep frame"); /* never a node's */
         } else {
             mirror_sim(f);
             p->rx_since_tick++;
@@ -743,7 +799,9 @@ static int send_ticks(uint64_t k, bool lockstep)
         }
         if (lockstep) {
             hal_can_frame_t t = {.id = SIM_TICK_ID, .dlc = HIL_DBC_SIM_TICK_LENGTH};
-            const struct hil_dbc_sim_tick_t m = {.tick = (uint32_t)k, .tick_us = H.cfg->tick_us};
+            /* tick_us XOR the run id: a TICK of another run fails the node's check */
+            const struct hil_dbc_sim_tick_t m = {.tick = (uint32_t)k,
+                                                 .tick_us = H.cfg->tick_us ^ H.run_id};
             (void)hil_dbc_sim_tick_pack(t.data, &m, sizeof t.data);
             port_put(p, &t);
             mirror_sim(&t);
@@ -772,6 +830,77 @@ static int send_ticks(uint64_t k, bool lockstep)
 }
 
 /* ---- reporting ---------------------------------------------------------- */
+
+static void json_str(FILE *f, const char *s);
+
+/* The run's integrity: every counter that moves only when something no
+ * participant of a clean run does happened (docs/architecture.md
+ * "Integrity"). */
+static void integrity_counts(uint64_t out[HUB_INTEGRITY_N])
+{
+    memset(out, 0, sizeof(uint64_t) * HUB_INTEGRITY_N);
+    for (int i = 0; i < H.n_ports; i++) {
+        const hub_port_t *p = &H.ports[i];
+        hcan_stats_t st = {0};
+        if (p->bus) {
+            hcan_get_stats(p->bus, &st);
+        }
+        out[HUB_INTEGRITY_FOREIGN] += p->foreign;
+        out[HUB_INTEGRITY_RX_INVALID] += st.rx_invalid;
+        out[HUB_INTEGRITY_RX_OVERFLOW] += p->rx_overflow;
+        out[HUB_INTEGRITY_STALE_ACKS] += p->stale_acks;
+        out[HUB_INTEGRITY_ACK_MISMATCH] += p->ack_count_mismatch;
+    }
+    out[HUB_INTEGRITY_QUEUE_FULL] = H.frames_dropped_queue_full;
+    out[HUB_INTEGRITY_IO_REJECTED] =
+        H.cfg->model->io_rejected ? H.cfg->model->io_rejected(H.cfg->model_self) : 0;
+}
+
+static const char *const integrity_names[HUB_INTEGRITY_N] = HUB_INTEGRITY_NAMES;
+
+int hub_integrity_parse(const char *name)
+{
+    for (int i = 0; i < HUB_INTEGRITY_N; i++) {
+        if (strcmp(name, integrity_names[i]) == 0) {
+            return i;
+        }
+    }
+    return -1;
+}
+
+/* The anomalies no --expect-anomaly declared, as "name N, name N" (empty: none). */
+static void integrity_unexpected(const uint64_t n[HUB_INTEGRITY_N], char *buf, size_t len)
+{
+    size_t at = 0;
+    buf[0] = '\0';
+    for (int i = 0; i < HUB_INTEGRITY_N && at < len; i++) {
+        if (n[i] != 0 && !(H.cfg->expect_anomaly & (1u << i))) {
+            at += (size_t)snprintf(buf + at, len - at, "%s%s %" PRIu64, at ? ", " : "",
+                                   integrity_names[i], n[i]);
+        }
+    }
+}
+
+static void write_integrity(FILE *f)
+{
+    uint64_t n[HUB_INTEGRITY_N];
+    char why[512];
+    integrity_counts(n);
+    integrity_unexpected(n, why, sizeof why);
+    fprintf(f, ",\n  \"integrity\": {\"ok\": %s, \"unexpected\": ", why[0] ? "false" : "true");
+    json_str(f, why);
+    fprintf(f, ", \"expected\": [");
+    for (int i = 0, k = 0; i < HUB_INTEGRITY_N; i++) {
+        if (H.cfg->expect_anomaly & (1u << i)) {
+            fprintf(f, "%s\"%s\"", k++ ? ", " : "", integrity_names[i]);
+        }
+    }
+    fprintf(f, "], \"counts\": {");
+    for (int i = 0; i < HUB_INTEGRITY_N; i++) {
+        fprintf(f, "%s\"%s\": %" PRIu64, i ? ", " : "", integrity_names[i], n[i]);
+    }
+    fprintf(f, "}}");
+}
 
 static void json_str(FILE *f, const char *s)
 {
@@ -822,6 +951,8 @@ static void write_summary(uint64_t ticks)
     fprintf(f, ",\n  \"frames_fault_dropped\": %" PRIu64, H.frames_fault_dropped);
     fprintf(f, ",\n  \"frames_injected\": %" PRIu64, H.frames_injected);
     fprintf(f, ",\n  \"max_queue_delay_us\": %" PRIu64, H.max_queue_delay_us);
+    fprintf(f, ",\n  \"run_id\": \"%08" PRIx32 "\"", H.run_id);
+    write_integrity(f);
     fprintf(f, ",\n  \"deadline_misses\": [");
     for (int m = 0; m < H.n_misses; m++) {
         fprintf(f, "%s{\"node\": ", m ? ", " : "");
@@ -864,10 +995,10 @@ static void write_summary(uint64_t ticks)
                 ", \"tx_errors\": %" PRIu64 ", \"rx_invalid\": %" PRIu64
                 ", \"exits\": %" PRIu64 ", \"rejoins\": %" PRIu64 ", \"gone_at_end\": %s"
                 ", \"error_frames\": %" PRIu64 ", \"end_requests\": %" PRIu64
-                ", \"end_requests_ignored\": %" PRIu64 "}",
+                ", \"end_requests_ignored\": %" PRIu64 ", \"foreign\": %" PRIu64 "}",
                 p->dropped_mute, p->rx_overflow, p->stale_acks, p->ack_count_mismatch,
                 p->tx_errors, st.rx_invalid, p->exits, p->rejoins, p->gone ? "true" : "false",
-                p->error_frames, p->end_requests, p->end_requests_ignored);
+                p->error_frames, p->end_requests, p->end_requests_ignored, p->foreign);
     }
     fprintf(f, "\n  ]");
     if (c->flt) {
@@ -1227,6 +1358,12 @@ int hub_run(const hub_cfg_t *cfg)
         }
     }
     hub_signal = 0;
+    while (H.run_id == 0) {
+        if (getrandom(&H.run_id, sizeof H.run_id, 0) != (ssize_t)sizeof H.run_id) {
+            fprintf(stderr, "plant: error: no random run id: %s\n", strerror(errno));
+            return HUB_EXIT_CONFIG;
+        }
+    }
     H.budget_bits = (uint64_t)cfg->tick_us * cfg->bitrate_bps / 1000000u;
     if (H.budget_bits == 0) {
         H.budget_bits = 1;
@@ -1326,6 +1463,16 @@ int hub_run(const hub_cfg_t *cfg)
         fflush(cfg->traj_log);
     }
     write_summary(k);
+    if (rc == 0) {
+        uint64_t n[HUB_INTEGRITY_N];
+        char why[512];
+        integrity_counts(n);
+        integrity_unexpected(n, why, sizeof why);
+        if (why[0]) {
+            fprintf(stderr, "plant: integrity: %s (no fault script declared them)\n", why);
+            rc = HUB_EXIT_INTEGRITY;
+        }
+    }
     progress_write(k, "end"); /* after the summary: "end" means the summary is there */
     if (H.progress_fd >= 0) {
         close(H.progress_fd);

@@ -31,6 +31,28 @@
 #define HUB_EXIT_OK 0
 #define HUB_EXIT_CONFIG 2       /* a port could not be opened, HELLO disagrees with the CLI */
 #define HUB_EXIT_PARTICIPANT 3  /* deadline miss, dead participant, HELLO timeout */
+#define HUB_EXIT_INTEGRITY 5    /* the run ended, but an integrity counter moved unasked */
+
+#define HUB_PROTO_VERSION 2     /* SIM_HELLO / SIM_WELCOME proto_version */
+
+/* Integrity counters (summary "integrity"; docs/architecture.md "Integrity"):
+ * any non-zero one that no --expect-anomaly declared ends the run with
+ * HUB_EXIT_INTEGRITY. */
+enum {
+    HUB_INTEGRITY_FOREIGN,       /* lockstep frames of another run / sender / forger */
+    HUB_INTEGRITY_IO_REJECTED,   /* I/O frames naming another node than their port's */
+    HUB_INTEGRITY_QUEUE_FULL,    /* application frames dropped: routing queue full */
+    HUB_INTEGRITY_RX_OVERFLOW,   /* frames dropped: a port's per-tick input full */
+    HUB_INTEGRITY_RX_INVALID,    /* datagrams that were no valid frame */
+    HUB_INTEGRITY_STALE_ACKS,    /* ACKs of this run not for a tick waited on */
+    HUB_INTEGRITY_ACK_MISMATCH,  /* SIM_ACK.frames_sent != frames received */
+    HUB_INTEGRITY_N
+};
+#define HUB_INTEGRITY_NAMES                                                             \
+    {"foreign_frames", "io_rejected", "frames_dropped_queue_full", "rx_overflow",        \
+     "rx_invalid", "stale_acks", "ack_count_mismatch"}
+/** The integrity counter called name (HUB_INTEGRITY_*), or -1. */
+int hub_integrity_parse(const char *name);
 #define HUB_EXIT_SIGNAL 130
 
 /* SIM_STOP.reason values (the DBC's VAL_). */
@@ -65,6 +87,7 @@ typedef struct hub_participant_cfg {
     char channel[HUB_CHANNEL_MAX];
     int watch_pid;          /* 0: none; else the run ends when this process exits */
     bool allow_restart;     /* its exit is not fatal: port kept, re-admitted on SIM_HELLO */
+    uint16_t secret;        /* SIM_HELLO.secret it must send (--secret NAME=HEX; 0 without) */
     /* Acceptance filters on the routed (application) frames this port gets,
      * like a CAN controller's hardware filter: pass when
      * (id & mask) == (filter_id & mask), id with HAL_CAN_EFF_FLAG for
@@ -97,6 +120,7 @@ typedef struct hub_cfg {
     int cpu;                     /* -1: not pinned */
     const char *progress_path;   /* may be NULL: sim-time progress file (docs/plant.md) */
     uint32_t progress_every;     /* ticks between progress updates (>= 1) */
+    uint32_t expect_anomaly;     /* bit HUB_INTEGRITY_*: declared by --expect-anomaly */
 } hub_cfg_t;
 
 /** Run to the end. Prints `plant: ...` lines to stderr for failures and

@@ -83,6 +83,7 @@ typedef struct heli {
     unsigned delay_steps;
     double dt_last;
     uint64_t act_frames;
+    uint64_t io_rejected;  /* HELI_ACT from another port than the flight controller's */
     int fc_node; /* node id of the flight controller (pm_actuator_gain) */
 } heli_t;
 
@@ -621,9 +622,12 @@ static void heli_actuate(void *self, int node_kind, int node_id, const hal_can_f
 {
     heli_t *h = self;
     (void)node_id;
-    if (node_kind != HK_FLIGHT || (f->id & HAL_CAN_EFF_MASK) != HIL_DBC_HELI_ACT_FRAME_ID) return;
+    if ((f->id & HAL_CAN_EFF_MASK) != HIL_DBC_HELI_ACT_FRAME_ID) return;
     struct hil_dbc_heli_act_t m;
-    if (hil_dbc_heli_act_unpack(&m, f->data, f->dlc)) return;
+    if (node_kind != HK_FLIGHT || hil_dbc_heli_act_unpack(&m, f->data, f->dlc)) {
+        h->io_rejected++; /* only the flight controller's port drives, with a whole frame */
+        return;
+    }
     h->f_main = fmin(h->thrust_max, HELI_PHYS(m.main_force, HIL_DBC_HELI_ACT_MAIN_FORCE));
     h->f_tail = fmax(-h->tail_max, fmin(h->tail_max, HELI_PHYS(m.tail_force, HIL_DBC_HELI_ACT_TAIL_FORCE)));
     h->tilt_x = fmax(-h->tilt_max, fmin(h->tilt_max, HELI_PHYS(m.tilt_x, HIL_DBC_HELI_ACT_TILT_X)));
@@ -631,6 +635,8 @@ static void heli_actuate(void *self, int node_kind, int node_id, const hal_can_f
     h->act_frames++;
     h->fc_node = node_id;
 }
+
+static uint64_t heli_io_rejected(void *self) { return ((heli_t *)self)->io_rejected; }
 
 static void heli_safe_default(void *self, int node_kind, int node_id)
 {
@@ -774,6 +780,7 @@ const pm_model_ops_t pm_helicopter_ops = {
     .step = heli_step,
     .log_header = heli_log_header,
     .log_row = heli_log_row,
+    .io_rejected = heli_io_rejected,
 };
 
 void pm_helicopter_probe(void *self, pm_heli_probe_t *out)

@@ -52,6 +52,12 @@ typedef struct pm_model_ops {
     /** Trajectory log: header line(s) and one row at sim time t_s. */
     void (*log_header)(void *self, FILE *f);
     void (*log_row)(void *self, FILE *f, double t_s);
+    /** Optional (NULL: none refused): how many I/O frames actuate refused
+     *  because they name another node than the participant's (node_id) whose
+     *  port they came on. actuate must take the node from its node_id
+     *  argument, never from the frame: a port drives only its own node. The
+     *  hub reports the count as the integrity counter io_rejected. */
+    uint64_t (*io_rejected)(void *self);
 } pm_model_ops_t;
 
 /** NULL-terminated table of models compiled in. */

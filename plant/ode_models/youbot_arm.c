@@ -76,6 +76,7 @@ struct ya_arm {
     double drive_age_s[YA_N];/* sim time since the last JOINT_DRIVE */
     int drive_seen[YA_N];
     int node_of[YA_N];       /* node id that drives joint i (pm_actuator_gain) */
+    uint64_t io_rejected;    /* JOINT_DRIVE naming another joint than its port's */
     double extra_Nm[YA_N];
     double tau_motor_Nm[YA_N];
     double q_unwrapped[YA_N], q_last_raw[YA_N];
@@ -1046,14 +1047,20 @@ static int ya_op_sense(void *self, int node_kind, int node_id, double t_s, uint6
 static void ya_op_actuate(void *self, int node_kind, int node_id, const hal_can_frame_t *f)
 {
     ya_arm_t *a = self;
-    if (node_kind != HIL_DBC_SIM_HELLO_NODE_KIND_JOINT_CHOICE || (f->id & HAL_CAN_EFF_MASK) != HIL_DBC_JOINT_DRIVE_FRAME_ID)
+    if ((f->id & HAL_CAN_EFF_MASK) != HIL_DBC_JOINT_DRIVE_FRAME_ID)
         return;
     struct hil_dbc_joint_drive_t d;
-    if (hil_dbc_joint_drive_unpack(&d, f->data, f->dlc) != 0)
+    if (node_kind != HIL_DBC_SIM_HELLO_NODE_KIND_JOINT_CHOICE ||
+        hil_dbc_joint_drive_unpack(&d, f->data, f->dlc) != 0) {
+        a->io_rejected++; /* only a joint node drives, with a whole frame */
         return;
-    int j = (d.joint >= 1 && d.joint <= YA_N) ? d.joint : node_id;
-    if (j < 1 || j > YA_N)
+    }
+    /* The joint is the port's node: a frame naming another is refused. */
+    int j = node_id;
+    if (j < 1 || j > YA_N || d.joint != j) {
+        a->io_rejected++;
         return;
+    }
     a->i_A[j - 1] = d.motor_enable ? d.winding_current_m_a / 1000.0 : 0.0;
     a->drive_age_s[j - 1] = 0.0;
     a->drive_seen[j - 1] = 1;
@@ -1066,6 +1073,8 @@ static void ya_op_safe_default(void *self, int node_kind, int node_id)
     if (node_kind == HIL_DBC_SIM_HELLO_NODE_KIND_JOINT_CHOICE && node_id >= 1 && node_id <= YA_N)
         a->i_A[node_id - 1] = 0.0;
 }
+
+static uint64_t ya_op_io_rejected(void *self) { return ((ya_arm_t *)self)->io_rejected; }
 
 static int ya_op_step(void *self, const pm_env_t *env, double dt_s)
 {
@@ -1120,4 +1129,5 @@ const pm_model_ops_t pm_youbot_arm_ops = {
     .step = ya_op_step,
     .log_header = ya_op_log_header,
     .log_row = ya_op_log_row,
+    .io_rejected = ya_op_io_rejected,
 };

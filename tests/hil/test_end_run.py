@@ -124,11 +124,11 @@ def test_end_requests_not_from_a_host_for_this_tick_are_ignored(bin_path, procs,
     def host_tick(k: int) -> tuple[list[can.Message], int]:
         if k == 10:
             mon.send(can.Message(arbitration_id=SIM_END_REQ_ID, is_extended_id=True,
-                                 data=struct.pack("<I", k + 1)))
+                                 data=struct.pack("<II", k + 1, host.run_id)))
             sent_mon.set()
         if k == 20:
             return [can.Message(arbitration_id=SIM_END_REQ_ID, is_extended_id=True,
-                                data=struct.pack("<I", k + 1))], 0
+                                data=struct.pack("<II", k + 1, host.run_id))], 0
         if k == 30:
             return [can.Message(arbitration_id=SIM_END_REQ_ID, is_extended_id=True,
                                 data=struct.pack("<H", k))], 0

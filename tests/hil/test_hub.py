@@ -27,7 +27,8 @@ from hil_bridge.bus import derive_channel, open_bus
 
 pytestmark = pytest.mark.hil
 
-TICK, ACK, HELLO, STOP = 0x1F000001, 0x1F000002, 0x1F000003, 0x1F000004
+TICK, ACK, HELLO, STOP, END_REQ, WELCOME = (0x1F000001, 0x1F000002, 0x1F000003, 0x1F000004,
+                                           0x1F000005, 0x1F000006)
 KIND = {"joint": 1, "flight": 2, "host": 3, "echo": 4}
 WAIT_S = 20  # a hang fails the test after this, never blocks the suite
 ARM_PARAMS = Path(__file__).resolve().parents[2] / "plant" / "params" / "youbot_arm.params"
@@ -71,7 +72,9 @@ class PyParticipant(threading.Thread):
 
     def _loop(self) -> None:
         hello = can.Message(arbitration_id=HELLO, is_extended_id=True,
-                            data=struct.pack("<BBHBxxx", self.node_id, self.kind, self.period, 1))
+                            data=struct.pack("<BBHBxH", self.node_id, self.kind, self.period, 2,
+                                             0))  # proto 2, secret 0 (the plant got no --secret)
+        self.run_id = 0  # from SIM_WELCOME; the ACK carries tick XOR it
         own: list[tuple[int, bytes]] = []  # python-can hears its own frames, in order
         started, last_hello, end = False, 0.0, time.monotonic() + WAIT_S
         while time.monotonic() < end:
@@ -86,16 +89,21 @@ class PyParticipant(threading.Thread):
                 if aid == STOP:
                     self.stopped = True
                     return
-                if aid == TICK:
+                if aid == WELCOME:
+                    self.run_id = struct.unpack_from("<I", m.data)[0]
+                elif aid == TICK:
                     started = True
                     k = struct.unpack_from("<I", m.data)[0]
                     self.ticks.append(k)
                     frames, delta = self.on_tick(k)
+                    # SIM_ACK.frames_sent does not count a SIM_END_REQ
+                    n_app = sum(1 for f in frames if f.arbitration_id != END_REQ)
                     for f in frames:
                         own.append((f.arbitration_id, bytes(f.data)))
                         self.bus.send(f)
                     self.bus.send(can.Message(arbitration_id=ACK, is_extended_id=True,
-                                              data=struct.pack("<IHH", k, len(frames), delta)))
+                                              data=struct.pack("<IHH", k ^ self.run_id, n_app,
+                                                               delta)))
                 elif aid not in (ACK, HELLO):
                     self.sense.append(m)
             elif (aid, bytes(m.data)) in own:

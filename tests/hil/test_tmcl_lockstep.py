@@ -117,7 +117,7 @@ def plant(bin_path, run_base) -> Iterator[tuple[Plant, subprocess.Popen]]:
     )
     try:
         pl = Plant(b)
-        assert pl.wait_hello() == (JOINT, 1, 1, 1)
+        assert pl.wait_hello() == (JOINT, 1, 1, 2)  # proto 2: run id + secret
         yield pl, p
     finally:
         if p.poll() is None:

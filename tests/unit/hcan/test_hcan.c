@@ -267,8 +267,8 @@ static int same(const hal_can_frame_t *a, const hal_can_frame_t *b)
 }
 
 /* A batched datagram (python-can maps concatenated) decodes to every frame
- * in order; an invalid map is counted and skipped; a non-msgpack tail is
- * counted once and dropped. */
+ * in order; the first invalid map (or a non-msgpack tail) is counted once
+ * and drops the rest of the datagram (bounded decode work per datagram). */
 static void test_batch_codec(void)
 {
     hal_can_frame_t in[3] = {mkframe(0x101, 5, 1), mkframe(HAL_CAN_EFF_FLAG | 0x9F000001u, 8, 7),
@@ -290,8 +290,9 @@ static void test_batch_codec(void)
     size_t l1 = (size_t)hcan_encode(&in[0], buf, sizeof buf);
     memcpy(buf + l1, "\x81\xa1x\x01", 4);
     int l2 = hcan_encode(&in[1], buf + l1 + 4, sizeof buf - l1 - 4);
-    CHECK(hcan_decode_batch(buf, l1 + 4 + (size_t)l2, out, 8, &bad) == 2 && bad == 1);
-    CHECK(same(&out[0], &in[0]) && same(&out[1], &in[1]));
+    /* the first invalid map ends the datagram: the frame after it is dropped too */
+    CHECK(hcan_decode_batch(buf, l1 + 4 + (size_t)l2, out, 8, &bad) == 1 && bad == 1);
+    CHECK(same(&out[0], &in[0]));
     /* a garbage tail (0xc1 is never msgpack) after one frame */
     memcpy(buf + l1, "\xc1garbage", 8);
     CHECK(hcan_decode_batch(buf, l1 + 8, out, 8, &bad) == 1 && bad == 1 && same(&out[0], &in[0]));

@@ -27,7 +27,8 @@ def _frames(rng: random.Random, n: int) -> list[tuple[int, bool, bytes]]:
     for _ in range(n):
         aid = rng.choice(ids) if rng.random() < 0.5 else rng.randrange(0, 1 << 29)
         data = bytes(rng.randrange(256) for _ in range(rng.randrange(9)))
-        out.append((aid, rng.random() < 0.5, data))
+        ext = rng.random() < 0.5
+        out.append((aid if ext else aid & 0x7FF, ext, data))  # valid frames (hcan's rules)
     return out
 
 

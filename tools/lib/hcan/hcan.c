@@ -348,6 +348,11 @@ int hcan_fd(const hcan_t *bus)
     return bus ? bus->fd : -EINVAL;
 }
 
+uint64_t hcan_last_source(const hcan_t *bus)
+{
+    return bus->kind == HCAN_UDP ? bus->last_src : 0;
+}
+
 void hcan_get_stats(const hcan_t *bus, hcan_stats_t *stats)
 {
     if (bus && stats) {

@@ -57,6 +57,11 @@ int hcan_fd(const hcan_t *bus);
  *  (batched udp_multicast ports only), else 0. */
 int hcan_pending(const hcan_t *bus);
 void hcan_get_stats(const hcan_t *bus, hcan_stats_t *stats);
+/** Who sent the frame hcan_recv returned last: udp_multicast: the source
+ *  address and port of its datagram ((IPv4 << 16) | port, never 0); socketcan:
+ *  0 (the medium has no sender address). The plant binds each port to the
+ *  sender of its participant's authenticated SIM_HELLO. */
+uint64_t hcan_last_source(const hcan_t *bus);
 
 /** Derive channel k of a run from a base channel string (see
  *  docs/architecture.md, "Channels"). Writes into out (size out_len).

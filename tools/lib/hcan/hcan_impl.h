@@ -33,6 +33,7 @@ struct hcan {
     int tx_fd;           /* udp: send socket, connected to the group */
     uint16_t tx_port_be; /* udp: our send socket's source port (network order) */
     hcan_stats_t stats;
+    uint64_t last_src;   /* udp: source (addr << 16 | port) of the last datagram read */
     int n_filters;       /* udp software filters */
     hcan_filter_t filters[HCAN_FILTERS_MAX];
     msgpack_zone zone;   /* udp: unpack zone, cleared per datagram */

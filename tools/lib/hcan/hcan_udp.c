@@ -244,9 +244,10 @@ int hcan_udp_send(hcan_t *bus, const hal_can_frame_t *frame)
 }
 
 /* Batched port: the next frame of the buffered datagram. 1 frame, 0 when
- * it is used up (or the rest was skipped). A map that is not a valid frame
- * is counted invalid and skipped; a tail that is not msgpack at all is
- * counted once and dropped. */
+ * it is used up or dropped. The first map that is not a valid frame (or a
+ * tail that is not msgpack) is counted once and drops the rest of the
+ * datagram: the decode work of one datagram is bounded by its valid frames
+ * (64 KiB of 0xff are 65507 msgpack objects, not 65507 decodes). */
 static int hcan_next_buffered(hcan_t *b, hal_can_frame_t *f)
 {
     while (b->rx_off < b->rx_len) {
@@ -254,25 +255,15 @@ static int hcan_next_buffered(hcan_t *b, hal_can_frame_t *f)
         size_t left = b->rx_len - b->rx_off;
         size_t used = 0;
         int c = hcan_decode_canonical((const char *)p, left, f, &used);
-        if (c != 0) { /* the usual layout: its length is known, no walk */
-            b->rx_off += used;
-            if (c < 0) {
-                b->stats.rx_invalid++;
-                continue;
-            }
-        } else {
-            size_t ol = hcan_mp_walk(p, left);
-            if (ol == 0) {
-                b->stats.rx_invalid++;
-                b->rx_off = b->rx_len = 0;
-                return 0;
-            }
-            b->rx_off += ol;
-            if (hcan_decode((const char *)p, ol, &b->zone, f) < 0) {
-                b->stats.rx_invalid++;
-                continue;
-            }
+        if (c == 0) { /* another layout: walk it, then the general decoder */
+            used = hcan_mp_walk(p, left);
+            c = (used != 0 && hcan_decode((const char *)p, used, &b->zone, f) == 0) ? 1 : -1;
         }
+        if (c < 0) {
+            b->stats.rx_invalid++;
+            break;
+        }
+        b->rx_off += used;
         if (!hcan_pass_filters(b, f->id)) {
             b->stats.rx_filtered++;
             continue;
@@ -306,6 +297,7 @@ int hcan_udp_try_recv(hcan_t *b, hal_can_frame_t *f, bool *again)
     if (src.sin_port == b->tx_port_be && src.sin_addr.s_addr == htonl(INADDR_LOOPBACK)) {
         return 0; /* our own frame looped back */
     }
+    b->last_src = ((uint64_t)ntohl(src.sin_addr.s_addr) << 16) | ntohs(src.sin_port);
     if (b->batch && (size_t)r <= cap) {
         b->rx_off = 0;
         b->rx_len = (size_t)r;

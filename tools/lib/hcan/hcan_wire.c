@@ -316,7 +316,8 @@ size_t hcan_mp_walk(const unsigned char *p, size_t len)
                 if (len - i < (size_t)n) {
                     return 0;
                 }
-                add = hcan_be(p + i, n) * ((b >= 0xde) ? 2u : 1u);
+                /* 64-bit: a map32 of 2^31 entries is 2^32 objects, not 0 */
+                add = (uint64_t)hcan_be(p + i, n) * ((b >= 0xde) ? 2u : 1u);
                 i += (size_t)n;
                 break;
             }
@@ -469,9 +470,12 @@ int hcan_decode_batch(const char *buf, size_t len, hal_can_frame_t *frames, int 
     while (off < len && n < max) {
         size_t used = 0;
         int c = hcan_decode_canonical(buf + off, len - off, &frames[n], &used);
-        if (c != 0) { /* the usual layout: decoded without a walk */
-            n += c > 0;
-            bad += c < 0;
+        if (c < 0) {
+            bad++; /* the first invalid map ends the datagram (bounded work) */
+            break;
+        }
+        if (c > 0) { /* the usual layout: decoded without a walk */
+            n++;
             off += used;
             continue;
         }
@@ -480,11 +484,11 @@ int hcan_decode_batch(const char *buf, size_t len, hal_can_frame_t *frames, int 
             bad++; /* not msgpack: the rest is dropped, as on a bus */
             break;
         }
-        if (hcan_decode(buf + off, ol, &zone, &frames[n]) == 0) {
-            n++;
-        } else {
-            bad++;
+        if (hcan_decode(buf + off, ol, &zone, &frames[n]) != 0) {
+            bad++; /* the first invalid map ends the datagram (bounded work) */
+            break;
         }
+        n++;
         off += ol;
     }
     msgpack_zone_destroy(&zone);

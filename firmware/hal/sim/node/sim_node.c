@@ -4,7 +4,9 @@
 #include "sim_node.h"
 
 #include <errno.h>
+#include <inttypes.h>
 #include <signal.h>
+#include <stdlib.h>
 #include <string.h>
 #include <sys/prctl.h>
 
@@ -20,6 +22,10 @@
 #define SN_LATE_BIN_US 10u          /* realtime lateness histogram bin */
 #define SN_LATE_BINS 1000
 #define SN_PID_MAX 4194304L         /* Linux PID_MAX_LIMIT */
+#define SN_SECRET_ENV "HIL_SIM_SECRET" /* the participant's SIM_HELLO.secret (hex) */
+#define SN_SECRET_MAX 0xFFFFu
+#define SN_TICK_US_MIN 10u          /* the plant's --tick-us range */
+#define SN_TICK_US_MAX 1000000u
 
 enum {
     SN_OPT_BUS = 1,
@@ -29,6 +35,7 @@ enum {
     SN_OPT_WATCH_PID,
     SN_OPT_VERBOSE,
     SN_OPT_HELP,
+    SN_OPT_SECRET,
 };
 
 struct sn_node {
@@ -45,6 +52,15 @@ struct sn_node {
     hal_can_frame_t pending[SN_MAX_PENDING];
     int n_pending;
     uint64_t dropped;
+    /* run authentication (docs/architecture.md "Run id") */
+    uint16_t secret;         /* HIL_SIM_SECRET; 0 without */
+    bool has_secret;         /* set: no TICK counts before a WELCOME echoing it */
+    bool welcomed;
+    uint32_t run_id;         /* from SIM_WELCOME; 0 before (an unauthenticated harness) */
+    uint32_t tick_us;        /* fixed by the first TICK */
+    uint32_t last_tick;
+    uint64_t foreign;        /* SIM frames of another run, a forger, or not for a node */
+    uint64_t plant_src;      /* sender of the WELCOME (udp_multicast; 0: any) */
     /* realtime lateness of each step against its schedule */
     uint64_t late_hist[SN_LATE_BINS + 1];
     uint64_t late_max_us, rt_steps, rt_skipped;
@@ -95,7 +111,7 @@ static int sn_send_hello(sn_node_t *n)
 {
     struct hil_dbc_sim_hello_t h = {.node_id = n->id.node_id, .node_kind = n->id.node_kind,
                                     .period_ticks = n->id.period_ticks,
-                                    .proto_version = SN_PROTO_VERSION};
+                                    .proto_version = SN_PROTO_VERSION, .secret = n->secret};
     uint8_t d[HIL_DBC_SIM_HELLO_LENGTH];
     (void)sn_flush(n);
     sn_push_sim(n, HIL_DBC_SIM_HELLO_FRAME_ID, d, hil_dbc_sim_hello_pack(d, &h, sizeof d));
@@ -134,7 +150,7 @@ static int sn_bus_error(const sn_node_t *n, const char *what, int rc)
  * with the SIM_ACK. 0 or an exit code. */
 static int sn_lockstep_tick(sn_node_t *n, const struct hil_dbc_sim_tick_t *t, bool first)
 {
-    const uint64_t now_us = (uint64_t)t->tick * t->tick_us;
+    const uint64_t now_us = (uint64_t)t->tick * t->tick_us; /* t->tick_us: checked, plain */
     for (int i = 0; i < n->n_pending && n->app->on_frame; i++)
         n->app->on_frame(n->ctx, &n->pending[i], now_us);
     n->n_pending = 0;
@@ -143,7 +159,7 @@ static int sn_lockstep_tick(sn_node_t *n, const struct hil_dbc_sim_tick_t *t, bo
                           .first = first};
     uint16_t delta = n->app->on_tick(n->ctx, &st);
     struct hil_dbc_sim_ack_t a = {
-        .tick = t->tick,
+        .tick = t->tick ^ n->run_id, /* SIM_ACK.tick carries tick XOR the run id */
         .frames_sent = (uint16_t)(n->frames_sent > UINT16_MAX ? UINT16_MAX : n->frames_sent),
         .next_tick_delta = delta};
     uint8_t d[HIL_DBC_SIM_ACK_LENGTH];
@@ -151,6 +167,69 @@ static int sn_lockstep_tick(sn_node_t *n, const struct hil_dbc_sim_tick_t *t, bo
     n->frames_sent = 0;
     int rc = sn_flush(n);
     return rc < 0 ? sn_bus_error(n, "send", rc) : 0;
+}
+
+/* A SIM frame that fails the run's checks: dropped, counted, said once. */
+static void sn_foreign(sn_node_t *n, const char *why)
+{
+    if (n->foreign++ == 0)
+        fprintf(stderr, "%s: warning: dropped a foreign lockstep frame (%s)\n", n->app->prog, why);
+}
+
+/* SIM_WELCOME: the first that echoes our secret gives the run id. */
+static void sn_welcome(sn_node_t *n, const hal_can_frame_t *f)
+{
+    struct hil_dbc_sim_welcome_t w;
+    if (hil_dbc_sim_welcome_unpack(&w, f->data, f->dlc) != 0 || w.secret != n->secret ||
+        w.run_id == 0) {
+        sn_foreign(n, "SIM_WELCOME without this node's secret");
+    } else if (!n->welcomed) {
+        n->welcomed = true;
+        n->run_id = w.run_id;
+        n->plant_src = hcan_last_source(n->bus); /* from now on only the plant counts */
+    } else if (w.run_id != n->run_id) {
+        sn_foreign(n, "SIM_WELCOME of another run");
+    } /* else: the answer to a repeated HELLO */
+}
+
+/* SIM_TICK: true when it is this run's next tick; t->tick_us made plain. */
+static bool sn_tick_ok(sn_node_t *n, struct hil_dbc_sim_tick_t *t, bool started)
+{
+    if (n->has_secret && !n->welcomed) {
+        sn_foreign(n, "SIM_TICK before SIM_WELCOME");
+        return false;
+    }
+    const uint32_t tick_us = t->tick_us ^ n->run_id;
+    if (!started ? (tick_us < SN_TICK_US_MIN || tick_us > SN_TICK_US_MAX)
+                 : (tick_us != n->tick_us || t->tick <= n->last_tick)) {
+        sn_foreign(n, "SIM_TICK of another run or out of order");
+        return false;
+    }
+    n->tick_us = tick_us;
+    n->last_tick = t->tick;
+    t->tick_us = tick_us;
+    return true;
+}
+
+/* SIM_STOP: this run's (DLC 1, no run id: an unauthenticated harness's). */
+static bool sn_stop_ok(sn_node_t *n, const hal_can_frame_t *f)
+{
+    struct hil_dbc_sim_stop_t m = {0};
+    if (f->dlc >= HIL_DBC_SIM_STOP_LENGTH) (void)hil_dbc_sim_stop_unpack(&m, f->data, f->dlc);
+    if (f->dlc < 1 || m.run_id != n->run_id) {
+        sn_foreign(n, "SIM_STOP of another run");
+        return false;
+    }
+    return true;
+}
+
+/* End on SIM_STOP: 0, or SN_EXIT_INTEGRITY when foreign frames were dropped. */
+static int sn_stop_exit(const sn_node_t *n)
+{
+    if (n->foreign == 0) return SN_EXIT_STOP;
+    fprintf(stderr, "%s: integrity: %" PRIu64 " foreign lockstep frames dropped\n", n->app->prog,
+            n->foreign);
+    return SN_EXIT_INTEGRITY;
 }
 
 static int sn_run_lockstep(sn_node_t *n)
@@ -181,17 +260,34 @@ static int sn_run_lockstep(sn_node_t *n)
             continue;
         }
         last_rx = cli_now_us();
-        if (sn_is_sim(&f, HIL_DBC_SIM_STOP_FRAME_ID)) return SN_EXIT_STOP;
+        if (n->plant_src != 0 && hcan_last_source(n->bus) != n->plant_src) {
+            sn_foreign(n, "a frame from another sender than the plant");
+            continue;
+        }
+        if (sn_is_sim(&f, HIL_DBC_SIM_STOP_FRAME_ID)) {
+            if (sn_stop_ok(n, &f)) return sn_stop_exit(n);
+            continue;
+        }
+        if (sn_is_sim(&f, HIL_DBC_SIM_WELCOME_FRAME_ID)) {
+            sn_welcome(n, &f);
+            continue;
+        }
         if (sn_is_sim(&f, HIL_DBC_SIM_TICK_FRAME_ID)) {
             struct hil_dbc_sim_tick_t t;
-            if (hil_dbc_sim_tick_unpack(&t, f.data, f.dlc) != 0) continue;
+            if (hil_dbc_sim_tick_unpack(&t, f.data, f.dlc) != 0 || !sn_tick_ok(n, &t, started)) {
+                if (f.dlc < HIL_DBC_SIM_TICK_LENGTH) sn_foreign(n, "short SIM_TICK");
+                continue;
+            }
             rc = sn_lockstep_tick(n, &t, !started);
             if (rc != 0) return rc;
             started = true;
             continue;
         }
-        if (sn_is_sim(&f, HIL_DBC_SIM_ACK_FRAME_ID) || sn_is_sim(&f, HIL_DBC_SIM_HELLO_FRAME_ID))
+        if (sn_is_sim(&f, HIL_DBC_SIM_ACK_FRAME_ID) || sn_is_sim(&f, HIL_DBC_SIM_HELLO_FRAME_ID) ||
+            sn_is_sim(&f, HIL_DBC_SIM_END_REQ_FRAME_ID)) {
+            sn_foreign(n, "a node's lockstep frame on this node's port");
             continue;
+        }
         if (n->n_pending < SN_MAX_PENDING) {
             n->pending[n->n_pending++] = f;
         } else if (n->dropped++ == 0) {
@@ -264,6 +360,7 @@ static int sn_run_realtime(sn_node_t *n)
         }
         if (r == 1) {
             if (sn_is_sim(&f, HIL_DBC_SIM_STOP_FRAME_ID)) {
+                /* realtime has no HELLO/WELCOME: its STOP is not authenticated */
                 rc = SN_EXIT_STOP;
                 break;
             }
@@ -294,6 +391,9 @@ void sn_print_common_usage(FILE *f, const sn_app_t *app)
             "                        (default %g; 0 = never)\n"
             "  --watch-pid PID       exit 3 when process PID is gone (checked every 200 ms;\n"
             "                        default: not watched)\n"
+            "  --sim-secret HEX      the run's secret for this node (0..ffff; default env\n"
+            "                        HIL_SIM_SECRET): SIM_HELLO carries it, the plant's\n"
+            "                        SIM_WELCOME must echo it (docs/architecture.md \"Run id\")\n"
             "  --verbose             print what the node does on stderr\n"
             "  --help                this text\n"
             "\n"
@@ -303,7 +403,7 @@ void sn_print_common_usage(FILE *f, const sn_app_t *app)
             "Realtime: frames reach it as they arrive, stamped with the node's clock.\n"
             "\n"
             "exit: 0 on SIM_STOP, 2 bad option, 3 bus error / plant or watched process gone,\n"
-            "130 on signal.\n",
+            "5 on SIM_STOP after foreign lockstep frames were dropped, 130 on signal.\n",
             app->default_channel ? "default " : "required",
             app->default_channel ? app->default_channel : "", app->default_idle_timeout_s);
 }
@@ -319,6 +419,17 @@ static void sn_usage(FILE *f, const sn_app_t *app)
     sn_print_common_usage(f, app);
 }
 
+/* The participant's SIM_HELLO.secret, hex 0..ffff. 0 or an exit code. */
+static int sn_set_secret(sn_node_t *n, const char *what, const char *arg)
+{
+    long v = 0;
+    if (cli_parse_long(arg, 16, 0, SN_SECRET_MAX, &v) != 0)
+        return cli_error("%s '%s': want a hex number 0..ffff", what, arg);
+    n->secret = (uint16_t)v;
+    n->has_secret = true;
+    return 0;
+}
+
 /* Parse argv into n->cfg and the application; -1 to go on, else an exit code. */
 static int sn_parse(sn_node_t *n, int argc, char **argv)
 {
@@ -331,6 +442,7 @@ static int sn_parse(sn_node_t *n, int argc, char **argv)
         {"watch-pid", required_argument, 0, SN_OPT_WATCH_PID},
         {"verbose", no_argument, 0, SN_OPT_VERBOSE},
         {"help", no_argument, 0, SN_OPT_HELP},
+        {"sim-secret", required_argument, 0, SN_OPT_SECRET},
     };
     const int n_common = (int)(sizeof common / sizeof common[0]);
     static struct option all[SN_MAX_OPTIONS + 1];
@@ -364,6 +476,7 @@ static int sn_parse(sn_node_t *n, int argc, char **argv)
             n->cfg.watch_pid = v;
             break;
         case SN_OPT_VERBOSE: n->cfg.verbose++; break;
+        case SN_OPT_SECRET: e = sn_set_secret(n, "--sim-secret", optarg); break;
         case 'h':
         case SN_OPT_HELP: sn_usage(stdout, app); return 0;
         case ':': return cli_error("option %s needs a value", argv[optind - 1]);
@@ -390,6 +503,10 @@ int sn_main(const sn_app_t *app, void *ctx, int argc, char **argv)
     int rc = sn_parse(n, argc, argv);
     if (rc >= 0) return rc;
 
+    const char *sec = getenv(SN_SECRET_ENV);
+    if (!n->has_secret && sec != NULL && *sec != '\0' &&
+        (rc = sn_set_secret(n, SN_SECRET_ENV, sec)) != 0)
+        return rc;
     const char *err = NULL;
     rc = hcan_open(&n->bus, n->cfg.channel, &err);
     if (rc != 0) return cli_error("--bus %s: %s", n->cfg.channel, err ? err : strerror(-rc));

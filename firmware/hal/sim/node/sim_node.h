@@ -30,9 +30,17 @@
  * Application options parse with hil_cli's cli_opt_long/cli_opt_double.
  * Common options (every node, see sn_print_common_usage): --bus CHANNEL
  * (alias --channel), --realtime, --hello-ms MS, --idle-timeout-s S,
- * --watch-pid PID, --verbose, --help.
+ * --watch-pid PID, --sim-secret HEX, --verbose, --help.
+ * Run id (docs/architecture.md "Run id"): SIM_HELLO carries the secret of
+ * --sim-secret HEX or env HIL_SIM_SECRET (0..ffff; the orchestrator hands it); the first
+ * SIM_WELCOME echoing it gives the run id; a TICK must carry tick_us XOR it
+ * (the tick_us of the first TICK, ticks increasing), a STOP the run id, the
+ * ACK tick XOR it. Anything else on the port that is a lockstep frame is
+ * foreign: dropped and counted. Without HIL_SIM_SECRET a node takes TICKs
+ * before any WELCOME (run id 0: hand-made test harnesses).
  * Exit codes: 0 on SIM_STOP, 2 bad option, 3 bus error / plant gone /
- * watched process gone, 130 on SIGINT/SIGTERM.
+ * watched process gone, 5 on SIM_STOP after foreign frames, 130 on
+ * SIGINT/SIGTERM.
  */
 #ifndef SIM_NODE_H
 #define SIM_NODE_H
@@ -48,9 +56,10 @@
 #define SN_EXIT_STOP 0      /* SIM_STOP received */
 #define SN_EXIT_USAGE CLI_EXIT_USAGE /* bad option */
 #define SN_EXIT_GONE 3      /* bus error, plant silent, watched process gone */
+#define SN_EXIT_INTEGRITY 5 /* SIM_STOP after foreign lockstep frames were dropped */
 #define SN_EXIT_SIGNAL 130  /* SIGINT/SIGTERM */
 
-#define SN_PROTO_VERSION 1        /* SIM_HELLO.proto_version */
+#define SN_PROTO_VERSION 2        /* SIM_HELLO.proto_version: 2 = run id + secret */
 #define SN_REALTIME_TICK_US 1000u /* realtime: one tick of the node's period */
 #define SN_OPT_APP 256            /* application option values start here */
 #define SN_MAX_OUT 64             /* frames per tick before an early flush */
