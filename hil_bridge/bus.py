@@ -13,8 +13,8 @@ import ipaddress
 import os
 import re
 import socket
+import stat
 import struct
-import tempfile
 from typing import Any
 
 import can
@@ -215,13 +215,46 @@ _held: dict[str, int] = {}  # base -> lock fd, held for the life of the process
 
 
 def _lock_dir() -> str:
-    d = os.environ.get("HIL_LOCK_DIR") or os.path.join(tempfile.gettempdir(), "hil-run-bases")
-    os.makedirs(d, exist_ok=True)
-    if not os.access(d, os.W_OK | os.X_OK):  # another user's (e.g. root's): use our own
-        d = os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"),
-                         "hil", "run-bases")
-        os.makedirs(d, exist_ok=True)
+    """The directory of the slot locks: one per user, only that user may open it
+    (mode 0700, owned by us, not a symlink), whatever TMPDIR says: two shells with
+    different TMPDIRs share it, another local user cannot hold (or read) a lock.
+    ``HIL_LOCK_DIR`` names another, under the same rule.
+
+    :raises BusError: the directory is not private to this user.
+    """
+    d = os.environ.get("HIL_LOCK_DIR")
+    if not d:
+        rt = os.environ.get("XDG_RUNTIME_DIR")
+        if rt and os.path.isdir(rt) and os.access(rt, os.W_OK | os.X_OK):
+            d = os.path.join(rt, "hil-run-bases")
+        else:
+            d = os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"),
+                             "hil", "run-bases")
+    try:
+        os.makedirs(d, mode=0o700, exist_ok=True)
+        st = os.lstat(d)
+    except OSError as exc:
+        raise BusError(f"run-base lock directory {d}: {exc.strerror}") from None
+    if not stat.S_ISDIR(st.st_mode) or st.st_uid != os.geteuid() or st.st_mode & 0o077:
+        raise BusError(f"run-base lock directory {d}: not a directory only this user can open "
+                       f"(want mode 0700, owner uid {os.geteuid()})")
     return d
+
+
+def _ports_free(first: int, n: int) -> bool:
+    """Whether udp ports first..first+n-1 can be bound the way hcan binds them (a
+    process holding one without SO_REUSEADDR/SO_REUSEPORT makes the plant exit 2)."""
+    for port in range(first, min(first + n, 65536)):
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
+            s.bind(("", port))
+        except OSError:
+            return False
+        finally:
+            s.close()
+    return True
 
 
 def _worker_index() -> int:
@@ -235,7 +268,8 @@ def run_base(transport: str = "udp_multicast") -> str:
 
     Slots are blocks of 64 udp ports from 43113 (or 8 vcan interfaces); the search
     starts at the pytest-xdist worker's index and takes the first slot whose lock
-    file (``$TMPDIR/hil-run-bases``) it can ``flock``. The lock is held until
+    file (in the user's private :func:`_lock_dir`) it can ``flock`` and, on udp,
+    whose ports are free to bind as hcan binds them. The lock is held until
     :func:`release_base` or the process exits, so a crashed run frees its slot.
 
     :param transport: ``udp_multicast`` or ``socketcan``.
@@ -258,10 +292,18 @@ def run_base(transport: str = "udp_multicast") -> str:
             base = f"socketcan:vcan{slot * CAN_BLOCK}"
         if base in _held:
             continue
-        fd = os.open(os.path.join(d, f"{transport}-{slot}.lock"), os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fd = os.open(os.path.join(d, f"{transport}-{slot}.lock"),
+                         os.O_CREAT | os.O_RDWR | os.O_NOFOLLOW | os.O_CLOEXEC, 0o600)
+        except OSError as exc:
+            raise BusError(f"run-base lock {d}/{transport}-{slot}.lock: {exc.strerror}") from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
+            os.close(fd)
+            continue
+        if transport == "udp_multicast" and not _ports_free(UDP_DEFAULT_PORT + slot * UDP_BLOCK,
+                                                            UDP_BLOCK):
             os.close(fd)
             continue
         _held[base] = fd
