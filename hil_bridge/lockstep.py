@@ -186,12 +186,33 @@ def _uint(v: Any) -> bool:
     return type(v) is int and 0 <= v < _U64
 
 
+#: containers nested in one object at most: msgpack-c's parse stack
+#: (MSGPACK_EMBED_STACK_SIZE), so deeper datagrams are refused by hcan too
+MP_DEPTH_MAX = 32
+
+
+def _depth_ok(obj: Any, limit: int = MP_DEPTH_MAX) -> bool:
+    stack = [(obj, 1)]
+    while stack:
+        o, d = stack.pop()
+        if isinstance(o, dict):
+            items: Any = [*o.keys(), *o.values()]
+        elif isinstance(o, list):
+            items = o
+        else:
+            continue
+        if d > limit:
+            return False
+        stack.extend((x, d + 1) for x in items)
+    return True
+
+
 def frame_of_map(d: Any) -> WireFrame | None:
     """One unpacked python-can map as a frame by hcan_decode's rules (python-can's
     ``Message(check=True)`` for classic frames), or None when hcan refuses it:
     unknown keys, wrong types, id out of range for its format, more than 8 data
     bytes, FD flags, remote + error, dlc disagreeing with the data."""
-    if not isinstance(d, dict) or not all(isinstance(k, str) for k in d):
+    if not isinstance(d, dict) or not all(isinstance(k, str) for k in d) or not _depth_ok(d):
         return None
     if not _KNOWN_KEYS.issuperset(d):
         return None
@@ -232,18 +253,25 @@ def frame_of_map(d: Any) -> WireFrame | None:
 def decode_datagram(raw: bytes, batched: bool, unpack: Callable[..., Any]) -> list[WireFrame]:
     """Every frame of one datagram by hcan's rules: a plain port takes exactly one
     map; a batched port its maps in order up to the first that is not a valid
-    frame (that one and the rest are dropped: bounded work per datagram)."""
+    frame (that one and the rest are dropped: bounded work per datagram). The
+    canonical layout decodes by slicing (:func:`decode_frames`), the rest through
+    msgpack (``unpack``: ``msgpack.unpackb``)."""
     import msgpack
 
     out: list[WireFrame] = []
     if not batched:
         try:
-            f = frame_of_map(unpack(raw, raw=False))
+            f = frame_of_map(unpack(raw, raw=False, strict_map_key=False))
         except Exception:  # noqa: BLE001 - not one msgpack object
             return out
         return [f] if f is not None else out
-    up = msgpack.Unpacker(raw=False, max_buffer_size=len(raw) or 1)
-    up.feed(raw)
+    fast: collections.deque[tuple[int, bool, bytes]] = collections.deque()
+    off = decode_frames(raw, fast)
+    out.extend((aid, ext, False, False, len(data), data) for aid, ext, data in fast)
+    if off < 0 or off >= len(raw):
+        return out
+    up = msgpack.Unpacker(raw=False, strict_map_key=False, max_buffer_size=len(raw))
+    up.feed(raw[off:] if off else raw)
     try:
         for d in up:
             f = frame_of_map(d)
@@ -485,7 +513,7 @@ class LockstepClient:
         off = decode_frames(raw, self._rxq)
         if off < 0 or off >= len(raw):
             return
-        for f in decode_datagram(raw[off:] if off else raw, True, self._unpack):
+        for f in decode_datagram(raw[off:], True, self._unpack):
             self._rxq.append((f[0], f[1], f[5]))
 
     def _foreign(self, why: str) -> None:

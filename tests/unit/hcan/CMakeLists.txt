@@ -8,3 +8,9 @@ add_test(NAME hcan_unit COMMAND test_hcan)
 add_test(NAME hcan_batch_sockets
          COMMAND ${CMAKE_SOURCE_DIR}/tools/in_netns $<TARGET_FILE:test_hcan> --sockets)
 set_tests_properties(hcan_batch_sockets PROPERTIES TIMEOUT 30)
+# the one corpus of datagram rules the Python host is held to as well
+add_executable(hcan_wire_rules wire_rules.c)
+target_compile_options(hcan_wire_rules PRIVATE ${HIL_C_WARNINGS})
+target_link_libraries(hcan_wire_rules PRIVATE hcan)
+add_test(NAME hcan_wire_rules
+         COMMAND hcan_wire_rules ${CMAKE_SOURCE_DIR}/tests/fuzz/corpus/wire_rules.txt)
