@@ -9,7 +9,7 @@ NETNS := tools/in_netns
 JOBS ?= $(shell nproc)
 PYTEST_ARGS ?=
 
-.PHONY: all deps build demo test test-c test-py test-vcan test-san lint firmware bench clean codecs
+.PHONY: all deps build demo test test-c test-py test-vcan test-san lint firmware bench clean codecs fuzz-long
 
 all: build
 
@@ -62,6 +62,10 @@ bench: build
 	$(NETNS) $(HIL) bench plant
 	$(NETNS) $(HIL) bench firmware
 	$(NETNS) $(HIL) bench youbot
+
+# every libFuzzer harness for 10^7 executions (docs/transport.md "Fuzzing", the figures)
+fuzz-long: deps
+	HIL_FUZZ_RUNS=10000000 tests/fuzz/run.sh
 
 clean:
 	rm -rf $(BUILD) $(BUILD)-san out
