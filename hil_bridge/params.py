@@ -7,12 +7,31 @@ plant reads. Format: docs/architecture.md, "Parameter files".
 
 from __future__ import annotations
 
+import functools
 import math
+import os
 import re
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 
 from hil_bridge.errors import ConfigError
+from hil_bridge.paths import REPO
+
+#: the physical range of a value by its unit: the one table, read by plant/params.c too
+UNITS_DEF = REPO / "plant" / "params_units.def"
+_UNIT_LINE = re.compile(r'^PP_UNIT\("([^"]+)",\s*([^,]+),\s*([^)]+)\)\s*$')
+
+
+@functools.cache
+def unit_ranges() -> dict[str, tuple[float, float]]:
+    """``unit -> (lo, hi)`` from :data:`UNITS_DEF`."""
+    out = {}
+    for line in UNITS_DEF.read_text().splitlines():
+        m = _UNIT_LINE.match(line.strip())
+        if m:
+            out[m.group(1)] = (float(m.group(2)), float(m.group(3)))
+    return out
 
 _NAME = re.compile(r"^[A-Za-z0-9_.\-]+$")
 _NUMBER = re.compile(r"^[0-9+\-.eE]+$")
@@ -63,6 +82,9 @@ class ParamFile:
         """
         p = str(path)
         try:
+            # only a regular file: a FIFO would hang the reader, a directory is no file
+            if not stat.S_ISREG(os.stat(p).st_mode):
+                raise ConfigError(f"{p}: not a regular file")
             lines = Path(p).read_text(encoding="utf-8").splitlines()
         except OSError as exc:
             raise ConfigError(f"{p}: cannot open: {exc.strerror}") from None
@@ -128,6 +150,10 @@ class ParamFile:
             raise self.error(section, key, f"wrong unit '{e.unit}' (expected '{unit}')")
         if e.value is None:
             raise self.error(section, key, f"'{e.text}' is not a number")
+        rng = unit_ranges().get(unit)
+        if rng is not None and not rng[0] <= e.value <= rng[1]:
+            raise self.error(section, key,
+                             f"{e.text} {unit} out of range {rng[0]:g}..{rng[1]:g} {unit}")
         return e.value
 
     def get_text(self, section: str, key: str) -> str:

@@ -7,11 +7,25 @@
 
 #include <ctype.h>
 #include <errno.h>
+#include <fcntl.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+/* The physical range of a value by its unit (params_units.def, also read by
+ * hil_bridge/params.py). */
+static const struct pp_unit_range {
+    const char *unit;
+    double lo, hi;
+} pp_units[] = {
+#define PP_UNIT(u, l, h) {(u), (l), (h)},
+#include "params_units.def"
+#undef PP_UNIT
+};
 
 static char *pp_strip(char *s)
 {
@@ -53,9 +67,23 @@ int pp_load(pp_file_t *pf, const char *path, char *err, size_t err_len)
 {
     memset(pf, 0, sizeof(*pf));
     snprintf(pf->path, sizeof(pf->path), "%s", path);
-    FILE *f = fopen(path, "r");
+    /* O_NONBLOCK: a FIFO must not hang the plant; only a regular file is read */
+    int fd = open(path, O_RDONLY | O_NONBLOCK | O_NOCTTY | O_CLOEXEC);
+    if (fd < 0) {
+        snprintf(err, err_len, "%s: cannot open: %s", path, strerror(errno));
+        return -ENOENT;
+    }
+    struct stat st;
+    if (fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+        snprintf(err, err_len, "%s: not a regular file", path);
+        close(fd);
+        return -EINVAL;
+    }
+    (void)fcntl(fd, F_SETFL, 0);
+    FILE *f = fdopen(fd, "r");
     if (!f) {
         snprintf(err, err_len, "%s: cannot open: %s", path, strerror(errno));
+        close(fd);
         return -ENOENT;
     }
     char line[1024];
@@ -201,6 +229,11 @@ int pp_get(const pp_file_t *pf, const char *section, const char *key, const char
                         e->unit, unit);
     if (!e->is_number)
         return pp_error(pf, section, key, err, err_len, "'%s' is not a number", e->text);
+    for (size_t i = 0; i < sizeof pp_units / sizeof pp_units[0]; i++)
+        if (!strcmp(pp_units[i].unit, unit) &&
+            (e->value < pp_units[i].lo || e->value > pp_units[i].hi))
+            return pp_error(pf, section, key, err, err_len, "%s %s out of range %g..%g %s",
+                            e->text, unit, pp_units[i].lo, pp_units[i].hi, unit);
     *out = e->value;
     return 0;
 }

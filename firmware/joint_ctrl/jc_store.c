@@ -79,6 +79,18 @@ static bool blank(const uint8_t *b, size_t n)
     return ff || zero;
 }
 
+int jc_store_file_check(const uint8_t *img, uint32_t len)
+{
+    bool all_blank = true, any_store = false;
+    for (uint32_t off = 0; off + JC_STORE_SLOT_SIZE <= len; off += JC_STORE_SLOT_SIZE) {
+        const uint8_t *slot = img + off;
+        all_blank = all_blank && blank(slot, JC_STORE_SLOT_SIZE);
+        any_store = any_store || (get_u32(slot) == JC_STORE_MAGIC &&
+                                  (uint32_t)(slot[4] | (slot[5] << 8)) == JC_STORE_LAYOUT);
+    }
+    return (len >= JC_STORE_SLOT_SIZE && (all_blank || any_store)) ? 0 : -HAL_EINVAL;
+}
+
 void jc_store_load(jc_store_t *st, const hal_ops_t *ops, void *ctx, uint16_t joint)
 {
     memset(&st->img, 0, sizeof st->img);

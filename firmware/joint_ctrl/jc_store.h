@@ -65,6 +65,13 @@ void jc_store_load(jc_store_t *st, const hal_ops_t *ops, void *ctx, uint16_t joi
 /** Write st->img (seq incremented) to the other slot. 0 or negative errno. */
 int jc_store_commit(jc_store_t *st);
 
+/** Whether len bytes (the whole store: its slots one after another) are a
+ *  joint_ctrl store: every slot blank, or at least one slot with the store's
+ *  magic (JC_STORE_MAGIC) and layout version (JC_STORE_LAYOUT); a torn or
+ *  damaged slot beside it is the store's own business (jc_store_load). 0, or
+ *  -HAL_EINVAL for anything else (a user's file that must not be written). */
+int jc_store_file_check(const uint8_t *img, uint32_t len);
+
 /** Serialize / parse one slot image (used by tests and the board port). */
 void jc_store_encode(const jc_store_img_t *img, uint16_t joint, uint8_t *buf);
 /** 0 when buf holds a valid image (magic, layout, len, CRC), else -HAL_EIO. */

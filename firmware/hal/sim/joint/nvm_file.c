@@ -3,10 +3,15 @@
 
 #include <errno.h>
 #include <fcntl.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
 #include <unistd.h>
+
+#include "jc_store.h"
+
+#define NVM_FILE_MAX (2u * JC_STORE_SLOT_SIZE) /* the largest store checked before use */
 
 int nvm_file_open(nvm_file_t *n, const char *path, uint32_t size, const char **err)
 {
@@ -22,7 +27,10 @@ int nvm_file_open(nvm_file_t *n, const char *path, uint32_t size, const char **e
         memset(n->ram, 0xFF, size);
         return 0;
     }
-    int fd = open(path, O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    /* An existing file is written only when it is a store (magic and layout
+     * version, or erased): a user's text file given by mistake stays intact. */
+    int fd = open(path, O_RDWR | O_CLOEXEC | O_NOCTTY | O_NONBLOCK);
+    if (fd < 0 && errno == ENOENT) fd = open(path, O_RDWR | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
     if (fd < 0) {
         *err = strerror(errno);
         return -errno;
@@ -32,6 +40,22 @@ int nvm_file_open(nvm_file_t *n, const char *path, uint32_t size, const char **e
         close(fd);
         *err = "not a regular file";
         return -EINVAL;
+    }
+    (void)fcntl(fd, F_SETFL, 0);
+    if (st.st_size != 0) {
+        static uint8_t img[NVM_FILE_MAX];
+        ssize_t r = (uint64_t)st.st_size == size && size <= sizeof img ? pread(fd, img, size, 0)
+                                                                       : -1;
+        if (r != (ssize_t)size || jc_store_file_check(img, size) != 0) {
+            close(fd);
+            static char msg[160];
+            snprintf(msg, sizeof msg,
+                     "not a joint_ctrl store (a new file, or %u bytes with magic 0x%08x layout "
+                     "%u): left untouched", (unsigned)size, (unsigned)JC_STORE_MAGIC,
+                     (unsigned)JC_STORE_LAYOUT);
+            *err = msg;
+            return -EINVAL;
+        }
     }
     if ((uint64_t)st.st_size < size) {
         /* Extend with 0xFF (erased flash), keep what is there. */
