@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import re
+import subprocess
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,6 +43,12 @@ HUB_CLASSES = (
 ORCH_CLASSES = ("node_kill", "node_restart")
 CLASSES = HUB_CLASSES + ORCH_CLASSES
 
+#: expect_integrity names at most (the plant's FLT_MAX_EXPECT)
+EXPECT_MAX = 8
+#: a seed the plant's loader takes (uint64)
+SEED_MAX = 2**64 - 1
+#: at_ms / duration_ms at most (a year of sim time: the tick count stays far inside uint64)
+MS_MAX = 3.2e10
 _COMMON = {"class", "name", "at_ms", "duration_ms", "on", "seed", "from"}
 _MATCH = {"frame", "id", "mask", "extended", "where"}
 _FIELDS: dict[str, set[str]] = {
@@ -118,6 +125,8 @@ class FaultScript:
     faults: list[Fault]
     seed: int = 0
     source: str = "<api>"
+    #: integrity counters this script's faults make move (plant: not a failure)
+    expect_integrity: list[str] = field(default_factory=list)
     _lines: dict[tuple[int, str], int] = field(default_factory=dict, repr=False)
 
     # -- construction -------------------------------------------------------
@@ -126,9 +135,14 @@ class FaultScript:
         """Read and validate a TOML fault script."""
         p = Path(path)
         try:
-            text = p.read_text()
+            if not p.is_file():
+                raise ConfigError(f"{p}: cannot read fault script: not a regular file")
+            text = p.read_text(encoding="utf-8")
         except OSError as exc:
             raise ConfigError(f"{p}: cannot read fault script: {exc.strerror}") from None
+        except UnicodeDecodeError as exc:
+            raise ConfigError(f"{p}: not a fault script: not UTF-8 text (byte {exc.start})"
+                              ) from None
         return cls.loads(text, source=str(p))
 
     @classmethod
@@ -138,13 +152,16 @@ class FaultScript:
             doc = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+        except RecursionError:
+            raise ConfigError(f"{source}: not valid TOML: nested too deeply") from None
         headers, keys, top = _line_index(text)
         for k in doc:
-            if k not in ("seed", "fault", "name", "description"):
+            if k not in ("seed", "fault", "name", "description", "expect_integrity"):
                 raise ConfigError(f"{source}:{top.get(k, 1)}: {k}: unknown top-level field")
         seed = doc.get("seed", 0)
-        if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
-            raise ConfigError(f"{source}:{top.get('seed', 1)}: seed: must be an integer >= 0")
+        if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed <= SEED_MAX:
+            raise ConfigError(f"{source}:{top.get('seed', 1)}: seed: must be an integer in "
+                              f"[0, {SEED_MAX}] (the plant's 64-bit seed)")
         raw = doc.get("fault", [])
         if not isinstance(raw, list) or not raw:
             raise ConfigError(f"{source}:1: fault: the script needs at least one [[fault]] table")
@@ -153,7 +170,15 @@ class FaultScript:
             hline = headers[i] if i < len(headers) else 1
             faults.append(Fault(cls=str(tbl.get("class", "")), params=dict(tbl), index=i,
                                 line=hline))
-        script = cls(faults=faults, seed=seed, source=source, _lines=keys)
+        expect = doc.get("expect_integrity", [])
+        if not isinstance(expect, list) or not all(
+                isinstance(x, str) and re.fullmatch(r"[a-z_]{1,31}", x) for x in expect) or len(
+                    expect) > EXPECT_MAX:
+            raise ConfigError(f"{source}:{top.get('expect_integrity', 1)}: expect_integrity: "
+                              f"must be a list of at most {EXPECT_MAX} integrity counter names "
+                              "(docs/architecture.md \"Integrity\")")
+        script = cls(faults=faults, seed=seed, source=source, _lines=keys,
+                     expect_integrity=list(expect))
         script.validate()
         return script
 
@@ -207,9 +232,10 @@ class FaultScript:
         return v
 
     def _check_common(self, f: Fault) -> None:
-        self._num(f, "at_ms", 0)
-        self._num(f, "duration_ms", 0)
-        self._num(f, "seed", 0, integer=True)
+        self._num(f, "at_ms", 0, MS_MAX)
+        if self._num(f, "duration_ms", 0, MS_MAX) == 0:
+            raise self._err(f, "duration_ms", "must be > 0 (leave it out: to the end of the run)")
+        self._num(f, "seed", 0, SEED_MAX, integer=True)
         if "probability" in f.params:
             self._num(f, "probability", 0, 1)
         if "name" in f.params and not isinstance(f.params["name"], str):
@@ -238,6 +264,9 @@ class FaultScript:
             raise self._err(f, "on.op", f"must be one of {' '.join(_CMP)}")
         if "signal" in on and "value" not in on:
             raise self._err(f, "on.value", "needed with on.signal")
+        v = on.get("value", 0)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise self._err(f, "on.value", f"must be a finite number (got {v!r})")
 
     def _require(self, f: Fault, *keys: str) -> None:
         for k in keys:
@@ -407,8 +436,8 @@ class FaultScript:
                 msg.get_signal_by_name(k)
             except KeyError:
                 raise self._err(f, f"where.{k}", f"frame {msg.name} has no signal {k!r}") from None
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise self._err(f, f"where.{k}", "must be a number")
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise self._err(f, f"where.{k}", "must be a finite number")
 
     def _node(self, f: Fault, key: str) -> None:
         v = f.params[key]
@@ -456,6 +485,8 @@ class FaultScript:
                                 "syntax OP:FIELDS:ID.DLC.DATA, OP in AND OR XOR SET, "
                                 "FIELDS of I L D, e.g. XOR:D:000.0.00000000000000FF")
             op, flds, sid, sdlc, sdata = mm.groups()
+            if int(sdlc, 16) > 8:
+                raise self._err(f, "modify", f"bad modification {m!r}: DLC {sdlc} > 8")
             out.append((op, flds, int(sid, 16), int(sdlc, 16), bytes.fromhex(sdata)))
         bits = f.params.get("flip_bits", [])
         if not isinstance(bits, list) or any(
@@ -484,14 +515,21 @@ class FaultScript:
         ports = dict(ports or {})
         ports.setdefault("monitor", 0)
         lines = ["HILFLT 1", f"seed {self.seed}", f"tick_us {tick_us}", f"bitrate {bitrate}"]
+        lines += [f"expect_anomaly {name}" for name in self.expect_integrity]
         for f in self.faults:
             lines.append(self._compile_one(f, ports, tick_us, bitrate))
         return "\n".join(lines) + "\n"
 
     def write_rules(self, path: str | Path, **kw: Any) -> Path:
-        """Compile and write the rule file; returns its path."""
+        """Compile and write the rule file, then have the plant's own loader read it
+        (``plant --check-faults``: what it refuses is refused here, one line, before
+        any run); returns its path.
+
+        :raises ConfigError: the script, or the plant's loader refusing its rules.
+        """
         p = Path(path)
         p.write_text(self.compile(**kw))
+        check_rules(p, self.source)
         return p
 
     def port_of(self, f: Fault, key: str, ports: dict[str, int]) -> int:
@@ -515,7 +553,11 @@ class FaultScript:
         start = self._ticks(p.get("at_ms", 0), tick_us)
         kv.append(("start", start))
         if "duration_ms" in p:
-            kv.append(("dur", max(1, self._ticks(p["duration_ms"], tick_us))))
+            dur = self._ticks(p["duration_ms"], tick_us)
+            if dur == 0:
+                raise self._err(f, "duration_ms", f"{p['duration_ms']} ms is less than one "
+                                f"tick ({tick_us} us)")
+            kv.append(("dur", dur))
         seed = p.get("seed", (self.seed * 1000003 + f.index * 7919 + 1) & 0xFFFFFFFFFFFF)
         kv.append(("seed", seed))
         if "from" in p:
@@ -668,6 +710,25 @@ class FaultScript:
 
     def to_dict(self) -> dict[str, Any]:
         return {"seed": self.seed, "fault": [dict(f.params) for f in self.faults]}
+
+
+def check_rules(path: Path, source: str = "") -> None:
+    """Have the plant's loader read a compiled rule file (skipped when the plant
+    is not built: then the run that needs it cannot start either).
+
+    :raises ConfigError: with the loader's one line.
+    """
+    from hil_bridge.paths import executable
+
+    exe = executable("plant")
+    if not exe.is_file():
+        return
+    r = subprocess.run([str(exe), "--check-faults", str(path)], capture_output=True, text=True,
+                       timeout=30)
+    if r.returncode != 0:
+        why = (r.stderr.strip().splitlines() or [f"exit {r.returncode}"])[-1]
+        why = why.removeprefix("plant: error: ")
+        raise ConfigError(f"{source or path}: the plant's fault loader refuses it: {why}")
 
 
 def dbc():

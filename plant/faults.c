@@ -96,6 +96,9 @@ typedef struct flt_rule {
 struct flt {
     uint64_t seed;
     uint32_t tick_us, bitrate;
+    /* "expect_anomaly NAME": integrity counters the script's faults make move */
+    int n_expect;
+    char expect[FLT_MAX_EXPECT][FLT_EXPECT_NAME];
     int n;
     flt_rule_t r[FLT_MAX_RULES];
 };
@@ -1062,6 +1065,16 @@ int flt_load(flt_t **out, const char *path, char *err, size_t err_len)
                 break;
             }
             flt->tick_us = (uint32_t)v;
+        } else if (!strncmp(p, "expect_anomaly ", 15)) {
+            const char *name = p + 15;
+            size_t nlen = strlen(name);
+            if (flt->n_expect == FLT_MAX_EXPECT || nlen == 0 || nlen >= FLT_EXPECT_NAME ||
+                strspn(name, "abcdefghijklmnopqrstuvwxyz_") != nlen) {
+                rc = perr(&c, "expect_anomaly", "want at most %d counter names [a-z_]",
+                          FLT_MAX_EXPECT);
+                break;
+            }
+            memcpy(flt->expect[flt->n_expect++], name, nlen + 1);
         } else if (!strncmp(p, "bitrate ", 8)) {
             if ((rc = p_u64(&c, "bitrate", p + 8, &v)))
                 break;
@@ -1090,4 +1103,9 @@ int flt_load(flt_t **out, const char *path, char *err, size_t err_len)
 void flt_free(flt_t *flt)
 {
     free(flt);
+}
+
+const char *flt_expected_anomaly(const flt_t *flt, int i)
+{
+    return (flt && i >= 0 && i < flt->n_expect) ? flt->expect[i] : NULL;
 }

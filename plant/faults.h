@@ -19,6 +19,13 @@ typedef struct flt flt_t;
 int flt_load(flt_t **out, const char *path, char *err, size_t err_len);
 void flt_free(flt_t *flt);
 
+#define FLT_MAX_EXPECT 8    /* "expect_anomaly NAME" lines per rule file */
+#define FLT_EXPECT_NAME 32
+/** The i-th integrity counter the rule file declares its faults make move
+ *  ("expect_anomaly NAME"; the hub's names, docs/architecture.md "Integrity"),
+ *  or NULL past the last. */
+const char *flt_expected_anomaly(const flt_t *flt, int i);
+
 /** Called for every frame about to be routed at tick `tick` from `src_port`
  *  (0 = monitor). Writes 0..max_out frames (0 = dropped, 2 = duplicated,
  *  modified = corrupted) with a per-output extra delay in ticks. Applies to

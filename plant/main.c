@@ -81,6 +81,8 @@ static void usage(FILE *f)
             "                        integrity failure): foreign_frames, io_rejected,\n"
             "                        frames_dropped_queue_full, rx_overflow, rx_invalid,\n"
             "                        stale_acks, ack_count_mismatch\n"
+            "  --check-faults FILE   only load a compiled fault rule file: exit 0, or one\n"
+            "                        line and 2 (what hil_bridge.faults checks compiles by)\n"
             "  --cpu N               pin the plant to CPU N\n"
             "  --help                this text\n"
             "\n"
@@ -236,7 +238,7 @@ enum {
     OPT_MODEL = 256, OPT_PARAMS, OPT_MODEL_OPT, OPT_BASE, OPT_MONITOR, OPT_PARTICIPANT,
     OPT_TICK_US, OPT_DURATION, OPT_BITRATE, OPT_STUFFING, OPT_DEADLINE, OPT_HELLO, OPT_REALTIME,
     OPT_LOG, OPT_LOG_EVERY, OPT_BUS_LOG, OPT_SUMMARY, OPT_FAULTS, OPT_MONITOR_SIM, OPT_WATCH,
-    OPT_CPU, OPT_HELP, OPT_ALLOW_RESTART, OPT_SECRET, OPT_EXPECT_ANOMALY, OPT_PROGRESS, OPT_PROGRESS_EVERY, OPT_PORT_FILTER,
+    OPT_CPU, OPT_HELP, OPT_ALLOW_RESTART, OPT_SECRET, OPT_EXPECT_ANOMALY, OPT_CHECK_FAULTS, OPT_PROGRESS, OPT_PROGRESS_EVERY, OPT_PORT_FILTER,
 };
 
 static pp_file_t params;
@@ -268,6 +270,7 @@ int main(int argc, char **argv)
         {"cpu", required_argument, 0, OPT_CPU},
         {"allow-restart", required_argument, 0, OPT_ALLOW_RESTART},
         {"secret", required_argument, 0, OPT_SECRET},
+        {"check-faults", required_argument, 0, OPT_CHECK_FAULTS},
         {"expect-anomaly", required_argument, 0, OPT_EXPECT_ANOMALY},
         {"progress", required_argument, 0, OPT_PROGRESS},
         {"progress-every", required_argument, 0, OPT_PROGRESS_EVERY},
@@ -368,6 +371,24 @@ int main(int argc, char **argv)
         case OPT_BUS_LOG: bus_log_path = optarg; break;
         case OPT_SUMMARY: cfg.summary_path = optarg; break;
         case OPT_FAULTS: faults_path = optarg; break;
+        case OPT_CHECK_FAULTS: {
+            /* the loader alone (hil_bridge.faults.check_rules): 0, or one line and 2 */
+            flt_t *chk = NULL;
+            char cerr[512] = "";
+            if (flt_load(&chk, optarg, cerr, sizeof cerr) < 0) {
+                return cli_error("%s", cerr[0] ? cerr : "cannot load fault rules");
+            }
+            for (int e = 0; flt_expected_anomaly(chk, e) != NULL; e++) {
+                if (hub_integrity_parse(flt_expected_anomaly(chk, e)) < 0) {
+                    int r = cli_error("%s: expect_anomaly '%s': not an integrity counter",
+                                      optarg, flt_expected_anomaly(chk, e));
+                    flt_free(chk);
+                    return r;
+                }
+            }
+            flt_free(chk);
+            return 0;
+        }
         case OPT_MONITOR_SIM: cfg.monitor_sim = true; break;
         case OPT_WATCH:
             if (n_watch == MAX_WATCH) {
@@ -546,6 +567,14 @@ int main(int argc, char **argv)
         if (flt_load(&cfg.flt, faults_path, err, sizeof err) < 0) {
             model->destroy(cfg.model_self);
             return cli_error("%s", err);
+        }
+        for (int e = 0; flt_expected_anomaly(cfg.flt, e) != NULL; e++) {
+            int a = hub_integrity_parse(flt_expected_anomaly(cfg.flt, e));
+            if (a < 0) {
+                return cli_error("--faults %s: expect_anomaly '%s': not an integrity counter",
+                                 faults_path, flt_expected_anomaly(cfg.flt, e));
+            }
+            cfg.expect_anomaly |= 1u << a;
         }
     }
     if (log_path && (cfg.traj_log = open_out("--log", log_path, &rc)) == NULL) {

@@ -17,7 +17,7 @@ from typing import Any
 from hil_bridge import campaign, vehicles
 from hil_bridge import faults as faults_mod
 from hil_bridge import scenario as scenario_mod
-from hil_bridge.errors import ConfigError, HilError
+from hil_bridge.errors import ConfigError, HilError, IntegrityError
 from hil_bridge.run import check_out, locked_out, partial_summary, write_summary
 
 #: exit status when a fault of the script never fired (the run and its report are complete)
@@ -145,4 +145,6 @@ def _report(args: argparse.Namespace, scn: scenario_mod.Scenario, kind: Any, scr
     for c in res["never_fired"]:
         print(f"hil inject: warning: {args.script}:{c['line']}: fault[{c['fault']}] "
               f"({c['class']}) never fired: {c['why']}", file=sys.stderr)
+    if str(rec.get("error") or "").startswith(IntegrityError.__name__):
+        return IntegrityError.exit_code  # anomalies the script did not declare: no evidence
     return EXIT_NOT_FIRED if res["never_fired"] else 0
