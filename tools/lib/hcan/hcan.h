@@ -78,18 +78,20 @@ int hcan_encode(const hal_can_frame_t *frame, char *buf, size_t cap);
  *  (classic frames only). 0 or -EBADMSG. Allocates: not for the fast path. */
 int hcan_decode_datagram(const char *buf, size_t len, hal_can_frame_t *frame);
 /** Decode a batched datagram (concatenated maps) as a ?batch=1 port does:
- *  up to max frames into frames[], in order; *n_invalid (if non-NULL) counts
- *  maps that are not valid frames (skipped) plus 1 for a non-msgpack tail
- *  (dropped). Returns the number of frames or -EINVAL. Allocates. */
+ *  up to max frames into frames[], in order, up to the first map that is not
+ *  a valid frame (or a non-msgpack tail); *n_invalid (if non-NULL) is 1 when
+ *  one ended the datagram early, else 0. Returns the number of frames or
+ *  -EINVAL. Allocates. */
 int hcan_decode_batch(const char *buf, size_t len, hal_can_frame_t *frames, int max,
                       int *n_invalid);
 
 /* Batching (udp_multicast only, ?batch=1; docs/transport.md "Batched ports"):
  * hcan_send_many packs all frames of the call into one datagram, python-can's
- * per-frame maps concatenated; hcan_recv decodes every map of a datagram and
- * returns them one per call, in order (a map that is not a valid frame counts
- * in rx_invalid and is skipped; a tail that is not msgpack counts once and is
- * dropped). Both ends of a port must agree; python-can's own udp_multicast
+ * per-frame maps concatenated; hcan_recv decodes the maps of a datagram and
+ * returns them one per call, in order, up to the first map that is not a
+ * valid frame (or a tail that is not msgpack): that one counts once in
+ * rx_invalid and drops the rest, so one datagram costs at most one decode per
+ * valid frame plus one. Both ends of a port must agree; python-can's own udp_multicast
  * bus cannot read a batched port (it decodes one map per datagram). hcan_send
  * and single-frame datagrams stay python-can's format.
  *
