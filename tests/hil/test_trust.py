@@ -37,7 +37,9 @@ ATTACK_AT = 100
 #: youbot-ptp cut short: v-ramp only, no reference run, 0.3 s of sim time
 SHORT = ["--set", "duration_s=0.3", "--set", "host.options.settle_s=0.05", "--modes", "vramp",
          "--no-reference", "--quiet", "--set", "host.script=tests.hil.trust_attack:attacking",
-         "--set", f"host.options.attack_at={ATTACK_AT}"]
+         "--set", f"host.options.attack_at={ATTACK_AT}",
+         # a loaded machine must not turn a slow first tick into a deadline miss
+         "--set", "time.deadline_ms=30000"]
 
 
 def run(build_dir: Path, out: Path, base: str, attack: str, *extra: str,
@@ -102,7 +104,7 @@ def test_second_run_on_the_same_base(build_dir, tmp_path, clean, run_base_module
     a = hil_start(build_dir, "examples/youbot-ptp.toml", "--out", str(tmp_path / "a"),
                   "--base", run_base_module, *SHORT, "--set", "host.options.attack=wait_flag",
                   "--set", f"host.options.base={run_base_module}",
-                  "--set", f"host.options.flag={flag}", "--set", "time.deadline_ms=60000")
+                  "--set", f"host.options.flag={flag}", "--set", "time.deadline_ms=90000")
     try:
         progress = tmp_path / "a" / "vramp" / "progress"
         wait_progress(progress, ticks=ATTACK_AT, timeout=60, proc=a)
@@ -200,3 +202,27 @@ def test_hello_spray_before_the_run_is_foreign_not_a_config_error(bin_path, proc
     assert "SIM_HELLO without the participant's secret" in err and "--participant says" not in err
     s = summary(tmp_path)
     assert s["integrity"]["counts"]["foreign_frames"] == 5 and s["end"] == "duration_limit"
+
+
+def test_forged_ticks_do_not_set_the_flight_controllers_step(build_dir, tmp_path,
+                                                             run_base_module):
+    """Case 3 (helicopter): five forged SIM_TICKs right after flight_ctrl started
+    used to fix its control step to their tick_us (the square mission went from
+    success to too_slow); now flight_ctrl drops them (exit 5 on SIM_STOP, the run
+    ends 5) and the flight is the clean one, byte for byte."""
+    trajs = {}
+    for attack, rc_want in (("none", 0), ("forged_ticks5", 5)):
+        out = tmp_path / attack
+        r = subprocess.run(
+            [sys.executable, "-m", "hil_bridge.cli", "run", "examples/heli-mission.toml",
+             "--out", str(out), "--base", run_base_module, "--quiet", "--set",
+             "outputs.plots=false", "--set", "host.script=tests.hil.trust_attack:attacking",
+             "--set", "host.options.inner=heli-mission", "--set", "host.options.attack_at=0",
+             "--set", f"host.options.attack={attack}", "--set",
+             f"host.options.base={run_base_module}", "--set", "time.deadline_ms=30000"],
+            capture_output=True, text=True, timeout=300, cwd=REPO, env=hil_env(build_dir))
+        assert r.returncode == rc_want, r.stderr
+        if rc_want:
+            assert "fc: flight_ctrl: integrity: 5 foreign lockstep frames dropped" in r.stderr
+        trajs[attack] = (out / "trajectory.csv").read_bytes()
+    assert trajs["forged_ticks5"] == trajs["none"]

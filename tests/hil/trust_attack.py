@@ -88,6 +88,13 @@ def forged_tick_max(s: Sender, tick: int) -> None:
     s.frame(1, SIM_TICK, struct.pack("<II", 2**31 - 1, 1000))
 
 
+def forged_ticks5(s: Sender, tick: int) -> None:
+    """Case 3: five SIM_TICKs with a plausible tick_us (20 ms) on port 1 (the
+    helicopter's flight_ctrl), right after it started."""
+    for k in range(tick + 1, tick + 6):
+        s.frame(1, SIM_TICK, struct.pack("<II", k, 20000))
+
+
 def host_port_tmcl(s: Sender, tick: int) -> None:
     """Case 6: TMCL MST (stop motor) to joint 1, sent on the host's port."""
     s.frame(HOST_PORT, 1, bytes([3, 0, 0, 0, 0, 0, 0]), ext=False)
@@ -124,7 +131,8 @@ def none(s: Sender, tick: int) -> None:
 
 ATTACKS: dict[str, Callable[[Sender, int], None]] = {
     f.__name__: f for f in (none, drive_other_joint, forged_ack, forged_tick_us, forged_tick_max,
-                            host_port_tmcl, stop, hello_spray, junk, monitor_babble)
+                            forged_ticks5, host_port_tmcl, stop, hello_spray, junk,
+                            monitor_babble)
 }
 #: how long ``wait_flag`` holds its tick at most
 WAIT_FLAG_S = 60.0
@@ -148,12 +156,14 @@ def attack(base: str, name: str, tick: int) -> None:
 
 
 def attacking(host: Any) -> Generator[int, None, dict]:
-    """Host script: ``youbot-ptp``'s, with the attack sent at tick ``attack_at``."""
-    from hil_bridge.vehicles.youbot.scripts import script_ptp
+    """Host script: the kind's own (``host.options.inner``, default ``youbot-ptp``),
+    with the attack sent at tick ``attack_at``."""
+    from hil_bridge import vehicles
+    from hil_bridge.lockstep import load_script
 
     opts = host.options
     at = int(opts["attack_at"])
-    gen = script_ptp(host)
+    gen = load_script(vehicles.resolve_host_script(str(opts.get("inner", "youbot-ptp"))))(host)
     sent = False
     while True:
         try:
