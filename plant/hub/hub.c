@@ -848,7 +848,8 @@ static void integrity_counts(uint64_t out[HUB_INTEGRITY_N])
         out[HUB_INTEGRITY_FOREIGN] += p->foreign;
         out[HUB_INTEGRITY_RX_INVALID] += st.rx_invalid;
         out[HUB_INTEGRITY_RX_OVERFLOW] += p->rx_overflow;
-        out[HUB_INTEGRITY_STALE_ACKS] += p->stale_acks;
+        /* a participant that left (restart allowed) sends its last datagrams late */
+        out[HUB_INTEGRITY_STALE_ACKS] += p->exits ? 0 : p->stale_acks;
         out[HUB_INTEGRITY_ACK_MISMATCH] += p->ack_count_mismatch;
     }
     out[HUB_INTEGRITY_QUEUE_FULL] = H.frames_dropped_queue_full;
