@@ -74,7 +74,7 @@ for row in "${HARNESSES[@]}"; do
   if "$bin" -runs="$RUNS" -seed="$SEED" -max_len=512 -timeout=10 -rss_limit_mb=1024 -malloc_limit_mb=256 \
        $opts -artifact_prefix="$OUT/crash_${name}_" "$corpus" "${seeds[@]}" >"$OUT/$name.log" 2>&1; then
     t1=$(date +%s.%N)
-    cov=$(grep -o 'cov: [0-9]*' "$OUT/$name.log" | tail -1 || true)
+    cov=$(grep -a -o 'cov: [0-9]*' "$OUT/$name.log" | tail -1 || true)
     printf 'fuzz %s: ok %s runs, %s, %.1f s\n' "$name" "$RUNS" "${cov:-cov: ?}" "$(echo "$t1 - $t0" | bc)"
   else
     echo "fuzz $name: FAILED (log $OUT/$name.log; crash input $OUT/crash_${name}_*)"
