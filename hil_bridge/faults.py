@@ -232,8 +232,11 @@ class FaultScript:
         return v
 
     def _check_common(self, f: Fault) -> None:
-        self._num(f, "at_ms", 0, MS_MAX)
-        if self._num(f, "duration_ms", 0, MS_MAX) == 0:
+        for key in ("at_ms", "duration_ms"):
+            v = self._num(f, key, 0)  # "must not be negative" first
+            if v is not None and v > MS_MAX:
+                raise self._err(f, key, f"must be in [0, {MS_MAX:g}] (got {v!r})")
+        if f.params.get("duration_ms", 1) == 0:
             raise self._err(f, "duration_ms", "must be > 0 (leave it out: to the end of the run)")
         self._num(f, "seed", 0, SEED_MAX, integer=True)
         if "probability" in f.params:
