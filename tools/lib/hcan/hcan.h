@@ -57,6 +57,11 @@ int hcan_fd(const hcan_t *bus);
  *  (batched udp_multicast ports only), else 0. */
 int hcan_pending(const hcan_t *bus);
 void hcan_get_stats(const hcan_t *bus, hcan_stats_t *stats);
+/** Who sent the frame hcan_recv returned last: udp_multicast: the source
+ *  address and port of its datagram ((IPv4 << 16) | port, never 0); socketcan:
+ *  0 (the medium has no sender address). The plant binds each port to the
+ *  sender of its participant's authenticated SIM_HELLO. */
+uint64_t hcan_last_source(const hcan_t *bus);
 
 /** Derive channel k of a run from a base channel string (see
  *  docs/architecture.md, "Channels"). Writes into out (size out_len).
@@ -73,18 +78,20 @@ int hcan_encode(const hal_can_frame_t *frame, char *buf, size_t cap);
  *  (classic frames only). 0 or -EBADMSG. Allocates: not for the fast path. */
 int hcan_decode_datagram(const char *buf, size_t len, hal_can_frame_t *frame);
 /** Decode a batched datagram (concatenated maps) as a ?batch=1 port does:
- *  up to max frames into frames[], in order; *n_invalid (if non-NULL) counts
- *  maps that are not valid frames (skipped) plus 1 for a non-msgpack tail
- *  (dropped). Returns the number of frames or -EINVAL. Allocates. */
+ *  up to max frames into frames[], in order, up to the first map that is not
+ *  a valid frame (or a non-msgpack tail); *n_invalid (if non-NULL) is 1 when
+ *  one ended the datagram early, else 0. Returns the number of frames or
+ *  -EINVAL. Allocates. */
 int hcan_decode_batch(const char *buf, size_t len, hal_can_frame_t *frames, int max,
                       int *n_invalid);
 
 /* Batching (udp_multicast only, ?batch=1; docs/transport.md "Batched ports"):
  * hcan_send_many packs all frames of the call into one datagram, python-can's
- * per-frame maps concatenated; hcan_recv decodes every map of a datagram and
- * returns them one per call, in order (a map that is not a valid frame counts
- * in rx_invalid and is skipped; a tail that is not msgpack counts once and is
- * dropped). Both ends of a port must agree; python-can's own udp_multicast
+ * per-frame maps concatenated; hcan_recv decodes the maps of a datagram and
+ * returns them one per call, in order, up to the first map that is not a
+ * valid frame (or a tail that is not msgpack): that one counts once in
+ * rx_invalid and drops the rest, so one datagram costs at most one decode per
+ * valid frame plus one. Both ends of a port must agree; python-can's own udp_multicast
  * bus cannot read a batched port (it decodes one map per datagram). hcan_send
  * and single-frame datagrams stay python-can's format.
  *
