@@ -147,8 +147,9 @@ def campaign_table(rows: list[dict], heading: str = "") -> list[str]:
              "| " + " | ".join("---" for _ in CAMPAIGN_COLUMNS) + " |"]
     lines += ["| " + " | ".join(_cell(bool(r[k]) if k == "known_gap" else r.get(k))
                                 for k, _ in CAMPAIGN_COLUMNS) + " |" for r in rows]
-    notes = [f"* {r['row']}: {'; '.join(r['limits'])}" + (
-        f". Known gap: {r['known_gap']}" if r["known_gap"] else "")
+    notes = ["* " + r["row"] + ": " + ". ".join(
+        p for p in ("; ".join(r["limits"]),
+                    f"Known gap: {r['known_gap']}" if r["known_gap"] else "") if p)
         for r in rows if r["limits"] or r["known_gap"]]
     return lines + ([""] + notes if notes else []) + [""]
 
