@@ -17,6 +17,7 @@
  * are sized for the 1 ms step (the parameter file's notes, docs/plant.md).
  */
 #include "service_robot.h"
+#include "m3.h"
 
 #include <errno.h>
 #include <math.h>
@@ -94,40 +95,16 @@ typedef struct sr_tf {
     double R[9], p[3];
 } sr_tf_t;
 
-static void sr_mul(const double a[9], const double b[9], double out[9])
-{
-    double t[9];
-    for (int i = 0; i < 3; i++)
-        for (int k = 0; k < 3; k++)
-            t[i * 3 + k] = a[i * 3] * b[k] + a[i * 3 + 1] * b[3 + k] + a[i * 3 + 2] * b[6 + k];
-    memcpy(out, t, sizeof(t));
-}
-
-static void sr_mulv(const double a[9], const double v[3], double out[3])
-{
-    double t[3];
-    for (int i = 0; i < 3; i++)
-        t[i] = a[i * 3] * v[0] + a[i * 3 + 1] * v[1] + a[i * 3 + 2] * v[2];
-    memcpy(out, t, sizeof(t));
-}
-
-static void sr_cross(const double a[3], const double b[3], double out[3])
-{
-    double t[3] = {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                   a[0] * b[1] - a[1] * b[0]};
-    memcpy(out, t, sizeof(t));
-}
-
 /** T = T * A(theta, d, a, alpha) = T * Rz(theta) Tz(d) Tx(a) Rx(alpha). */
 static void sr_dh(sr_tf_t *T, double th, double d, double a, double al)
 {
     double ct = cos(th), st = sin(th), ca = cos(al), sa = sin(al);
     double R[9] = {ct, -st * ca, st * sa, st, ct * ca, -ct * sa, 0, sa, ca};
     double t[3] = {a * ct, a * st, d}, tw[3];
-    sr_mulv(T->R, t, tw);
+    m3_mulv(T->R, t, tw);
     for (int k = 0; k < 3; k++)
         T->p[k] += tw[k];
-    sr_mul(T->R, R, T->R);
+    m3_mul(T->R, R, T->R);
 }
 
 static void sr_to_ode(const double R[9], dMatrix3 M)
@@ -569,13 +546,13 @@ void sr_set_state(sr_robot_t *r, const double q[SR_NQ], const double qd[SR_NQ],
             w[k] += qd[i] * F[i].R[k * 3 + 2];
         double d[3] = {F[i + 1].p[0] - po[0], F[i + 1].p[1] - po[1], F[i + 1].p[2] - po[2]};
         double wxd[3];
-        sr_cross(w, d, wxd);
+        m3_cross(w, d, wxd);
         for (int k = 0; k < 3; k++)
             vo[k] += wxd[k];
         memcpy(po, F[i + 1].p, sizeof(po));
         double cw[3], wxc[3];
-        sr_mulv(F[i + 1].R, r->link[i].c, cw);
-        sr_cross(w, cw, wxc);
+        m3_mulv(F[i + 1].R, r->link[i].c, cw);
+        m3_cross(w, cw, wxc);
         dMatrix3 M;
         sr_to_ode(F[i + 1].R, M);
         dBodySetPosition(r->body[i], F[i + 1].p[0] + cw[0], F[i + 1].p[1] + cw[1],
@@ -741,7 +718,7 @@ static void sr_grip_now(const sr_robot_t *r, sr_tf_t *G)
     sr_tf_t F6;
     sr_from_ode(R6, F6.R);
     double cw[3];
-    sr_mulv(F6.R, r->link[SR_NQ - 1].c, cw);
+    m3_mulv(F6.R, r->link[SR_NQ - 1].c, cw);
     for (int k = 0; k < 3; k++)
         F6.p[k] = c6[k] - cw[k];
     sr_grip_tf(r, &F6, G);
@@ -754,9 +731,9 @@ void sr_load_to_grip(sr_robot_t *r)
     sr_tf_t G;
     sr_grip_now(r, &G);
     double Rx[9] = {1, 0, 0, 0, -1, 0, 0, 0, -1}, Rl[9];
-    sr_mul(G.R, Rx, Rl);
+    m3_mul(G.R, Rx, Rl);
     double top[3] = {0, 0, r->lc[0][2]}, tw[3];
-    sr_mulv(Rl, top, tw);
+    m3_mulv(Rl, top, tw);
     dMatrix3 M;
     sr_to_ode(Rl, M);
     dBodySetPosition(r->load, G.p[0] - tw[0], G.p[1] - tw[1], G.p[2] - tw[2]);
@@ -873,7 +850,7 @@ static void sr_connector(const sr_robot_t *r, int which, int k, double out[3])
     if (which == 0) {
         sr_tf_t G;
         sr_grip_now(r, &G);
-        sr_mulv(G.R, r->gc[k], out);
+        m3_mulv(G.R, r->gc[k], out);
         for (int i = 0; i < 3; i++)
             out[i] += G.p[i];
     } else {

@@ -10,6 +10,7 @@
  * Frames, units and the reasons: docs/plant.md "Arm model".
  */
 #include "youbot_arm.h"
+#include "m3.h"
 
 #include <errno.h>
 #include <math.h>
@@ -100,38 +101,14 @@ static void ya_rot(int axis, double a, double r[9])
     }
 }
 
-static void ya_mul(const double a[9], const double b[9], double out[9])
-{
-    double t[9];
-    for (int i = 0; i < 3; i++)
-        for (int k = 0; k < 3; k++)
-            t[i * 3 + k] = a[i * 3] * b[k] + a[i * 3 + 1] * b[3 + k] + a[i * 3 + 2] * b[6 + k];
-    memcpy(out, t, sizeof(t));
-}
-
-static void ya_mulv(const double a[9], const double v[3], double out[3])
-{
-    double t[3];
-    for (int i = 0; i < 3; i++)
-        t[i] = a[i * 3] * v[0] + a[i * 3 + 1] * v[1] + a[i * 3 + 2] * v[2];
-    memcpy(out, t, sizeof(t));
-}
-
-static void ya_cross(const double a[3], const double b[3], double out[3])
-{
-    double t[3] = {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                   a[0] * b[1] - a[1] * b[0]};
-    memcpy(out, t, sizeof(t));
-}
-
 static void ya_rxyz(const double rxyz[3], double r[9])
 {
     double a[9], b[9], c[9];
     ya_rot(0, rxyz[0], a);
     ya_rot(1, rxyz[1], b);
     ya_rot(2, rxyz[2], c);
-    ya_mul(a, b, r);
-    ya_mul(r, c, r);
+    m3_mul(a, b, r);
+    m3_mul(r, c, r);
 }
 
 /* ---------- parameters ---------- */
@@ -495,13 +472,13 @@ static void ya_fk(const ya_arm_t *a, const double q[YA_N], double p[YA_N][3], do
     double Rp[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1}, pp[3] = {0, 0, 0};
     for (int i = 0; i < YA_N; i++) {
         double t[3], Rf[9], Rq[9];
-        ya_mulv(Rp, a->j[i].t_m, t);
+        m3_mulv(Rp, a->j[i].t_m, t);
         for (int k = 0; k < 3; k++)
             p[i][k] = pp[k] + t[k];
         ya_rxyz(a->j[i].rxyz_rad, Rf);
         ya_rot(2, q[i], Rq);
-        ya_mul(Rp, Rf, R[i]);
-        ya_mul(R[i], Rq, R[i]);
+        m3_mul(Rp, Rf, R[i]);
+        m3_mul(R[i], Rq, R[i]);
         memcpy(Rp, R[i], sizeof(Rp));
         memcpy(pp, p[i], sizeof(pp));
     }
@@ -523,15 +500,15 @@ void ya_set_state(ya_arm_t *a, const double q[YA_N], const double qd[YA_N])
     for (int i = 0; i < YA_N; i++) {
         /* origin velocity of frame i from the parent's motion */
         double d[3] = {p[i][0] - po[0], p[i][1] - po[1], p[i][2] - po[2]}, wxd[3];
-        ya_cross(w, d, wxd);
+        m3_cross(w, d, wxd);
         for (int k = 0; k < 3; k++)
             vo[k] += wxd[k];
         for (int k = 0; k < 3; k++)
             w[k] += qd[i] * R[i][k * 3 + 2];
         double cl[3], cw[3], wxc[3];
         ya_com_local(a, i, cl);
-        ya_mulv(R[i], cl, cw);
-        ya_cross(w, cw, wxc);
+        m3_mulv(R[i], cl, cw);
+        m3_cross(w, cw, wxc);
         dMatrix3 M;
         for (int r = 0; r < 3; r++) {
             for (int c = 0; c < 3; c++)
@@ -587,7 +564,7 @@ static int ya_build(ya_arm_t *a)
         if (a->payload_kg > 0) {
             /* point mass at the payload point of the gripper frame */
             double cp[3];
-            ya_mulv(Rg, a->payload.c_m, cp);
+            m3_mulv(Rg, a->payload.c_m, cp);
             dMassSetZero(&mp);
             mp.mass = a->payload_kg;
             dMassTranslate(&mp, a->grip_t_m[0] + cp[0], a->grip_t_m[1] + cp[1],
@@ -891,11 +868,11 @@ void ya_gripper_pose(const ya_arm_t *a, double pw[3], double quat[4])
             R5[r * 3 + c] = R[r * 4 + c];
     for (int k = 0; k < 3; k++)
         off[k] = a->grip_t_m[k] - a->c5_m[k];
-    ya_mulv(R5, off, ow);
+    m3_mulv(R5, off, ow);
     for (int k = 0; k < 3; k++)
         pw[k] = pc[k] + ow[k];
     ya_rxyz(a->grip_rxyz_rad, Rg);
-    ya_mul(R5, Rg, Rw);
+    m3_mul(R5, Rg, Rw);
     dMatrix3 M;
     for (int r = 0; r < 3; r++) {
         for (int c = 0; c < 3; c++)
