@@ -682,6 +682,12 @@ def _collect(
         if m:
             node, tick = m.group("node"), int(m.group("tick"))
             dead = [c for c in parts if c.name == node]
+            if (tick == 0 and "dead" in m.group(1) and dead and dead[0].returncode is not None
+                    and dead[0].returncode > 0):
+                # it ended by itself before the first tick (a bad option, a config
+                # error): its own error line is the cause, whether the plant saw it
+                # exit while registering or only found it gone (--watch-pid)
+                raise _child_failure(dead[0], run_dir, None)
             how = ""
             if dead and dead[0].ended_early and dead[0].returncode is not None:
                 own = last_line(dead[0].log)
