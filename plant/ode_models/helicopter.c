@@ -654,6 +654,25 @@ static void pd_hinge(dJointID j, double k, double d, double qref, double q, doub
     dJointAddHingeTorque(j, k * (qref - q) + d * (dqref - dq));
 }
 
+/* One load spring-damper ([load] k, d) from body point (bx, by, bz) (body frame) to
+ * load point (lx, ly, lz) (load frame), force on both; returns its length (m).
+ * Also the run-time load of a combined model (pm_heli_load_spring). */
+static double load_spring(heli_t *h, dBodyID load, double bx, double by, double bz, double lx, double ly,
+                          double lz)
+{
+    dVector3 pb, vb, pl, vl;
+    dBodyGetRelPointPos(h->body, bx, by, bz, pb);
+    dBodyGetRelPointVel(h->body, bx, by, bz, vb);
+    dBodyGetRelPointPos(load, lx, ly, lz, pl);
+    dBodyGetRelPointVel(load, lx, ly, lz, vl);
+    double f[3];
+    for (int k = 0; k < 3; k++) f[k] = h->load_k * (pb[k] - pl[k]) + h->load_d * (vb[k] - vl[k]);
+    dBodyAddForceAtPos(load, f[0], f[1], f[2], pl[0], pl[1], pl[2]);
+    dBodyAddForceAtPos(h->body, -f[0], -f[1], -f[2], pb[0], pb[1], pb[2]);
+    return sqrt((pb[0] - pl[0]) * (pb[0] - pl[0]) + (pb[1] - pl[1]) * (pb[1] - pl[1]) +
+                (pb[2] - pl[2]) * (pb[2] - pl[2]));
+}
+
 static int heli_step(void *self, const pm_env_t *env, double dt)
 {
     heli_t *h = self;
@@ -720,15 +739,7 @@ static int heli_step(void *self, const pm_env_t *env, double dt)
         double hs = 0.5 * h->load_size, hz = 0.5 * h->load_h;
         for (int i = 0; i < 4; i++) {
             double lx = (i & 1) ? hs : -hs, ly = (i & 2) ? hs : -hs;
-            dVector3 pb, vb, pl, vl;
-            dBodyGetRelPointPos(h->body, lx, ly, h->platform_z, pb);
-            dBodyGetRelPointVel(h->body, lx, ly, h->platform_z, vb);
-            dBodyGetRelPointPos(h->load, lx, ly, hz, pl);
-            dBodyGetRelPointVel(h->load, lx, ly, hz, vl);
-            double f[3];
-            for (int k = 0; k < 3; k++) f[k] = h->load_k * (pb[k] - pl[k]) + h->load_d * (vb[k] - vl[k]);
-            dBodyAddForceAtPos(h->load, f[0], f[1], f[2], pl[0], pl[1], pl[2]);
-            dBodyAddForceAtPos(h->body, -f[0], -f[1], -f[2], pb[0], pb[1], pb[2]);
+            load_spring(h, h->load, lx, ly, h->platform_z, lx, ly, hz);
             contact(h, h->load, lx, ly, -hz);
         }
     }
@@ -797,4 +808,19 @@ void pm_helicopter_probe(void *self, pm_heli_probe_t *out)
     out->ground_m = terrain_h(h, s->pos[0], s->pos[1], n);
     out->gear_contacts = h->contacts;
     out->hull_contact = h->hull_contact;
+}
+
+/* ---- combined models (plant/ode_models/robot_heli.c) ------------------------
+ * The helicopter beside another model's bodies: its body (for forces between the
+ * two, e.g. a load resting on its floor), its floor height and the load springs
+ * attached at run time to a body of the other model. Each model steps its own
+ * world; forces between them are explicit (helicopter.h). */
+
+dBodyID pm_heli_body(void *self) { return ((heli_t *)self)->body; }
+
+double pm_heli_platform_z(void *self) { return ((heli_t *)self)->platform_z; }
+
+double pm_heli_load_spring(void *self, dBodyID load, const double body_pt[3], const double load_pt[3])
+{
+    return load_spring(self, load, body_pt[0], body_pt[1], body_pt[2], load_pt[0], load_pt[1], load_pt[2]);
 }

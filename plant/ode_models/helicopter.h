@@ -17,4 +17,20 @@ typedef struct pm_heli_probe {
 extern const pm_model_ops_t pm_helicopter_ops;
 void pm_helicopter_probe(void *self, pm_heli_probe_t *out);
 
+/* Combined models (robot_heli.c): the helicopter beside another model's bodies in
+ * the same plant. Each model steps its own ODE world (bodies of two worlds share
+ * no joint, so this is the same integration as two islands of one world); the
+ * forces between them are explicit spring-dampers from the state at t, added
+ * before either world steps. */
+struct dxBody;
+/** The main body (the load platform is merged into it). */
+struct dxBody *pm_heli_body(void *self);
+/** [load_platform] z: the floor's height in the body frame (m). */
+double pm_heli_platform_z(void *self);
+/** One of the helicopter's load springs ([load] k, d) between body_pt (body
+ *  frame, m) and load_pt (frame of load, a body of another world), force on
+ *  both; returns the spring's length (m). */
+double pm_heli_load_spring(void *self, struct dxBody *load, const double body_pt[3],
+                           const double load_pt[3]);
+
 #endif

@@ -32,7 +32,6 @@
 
 #define SR_PI 3.14159265358979323846
 #define SR_FMAX_ROW 1.0e7      /* the inertia row never saturates */
-#define SR_NBOX 4              /* container boxes: floor, far wall, two side walls */
 
 typedef struct sr_joint {
     /* arm joints: DH; platform axes: unused */
@@ -355,15 +354,13 @@ static int sr_read_world(sr_robot_t *r, const pp_file_t *pf, char *err, size_t n
         k->n_slots = (int)ns;
         /* Inner box from slot_d - slot_s/2 along x (the front, towards the
          * reference point, is open), centred on y = 0; floor top at floor_z. */
-        double x0 = k->d - k->s / 2, x1 = x0 + k->sx, w = k->wall, y = k->sy / 2;
-        double z0 = k->floor_z, z1 = k->floor_z + k->sz;
-        sr_box_t b[SR_NBOX] = {
-            {{x0 - w, -y - w, z0 - w}, {x1 + w, y + w, z0}}, /* floor */
-            {{x1, -y - w, z0}, {x1 + w, y + w, z1}},         /* far (back) wall */
-            {{x0 - w, y, z0}, {x1 + w, y + w, z1}},          /* side walls */
-            {{x0 - w, -y - w, z0}, {x1 + w, -y, z1}},
-        };
-        memcpy(k->box, b, sizeof(b));
+        double x0 = k->d - k->s / 2, x1 = x0 + k->sx;
+        double lo[SR_NBOX][3], hi[SR_NBOX][3];
+        sr_container_boxes(k->sx, k->sy, k->sz, k->wall, k->floor_z, k->s, k->d, lo, hi);
+        for (int b = 0; b < SR_NBOX; b++) {
+            memcpy(k->box[b].lo, lo[b], sizeof(lo[b]));
+            memcpy(k->box[b].hi, hi[b], sizeof(hi[b]));
+        }
         if (k->d + (k->n_slots - 1) * k->s + r->load_a / 2 > x1 ||
             k->d - r->load_a / 2 < x0)
             return pp_error(pf, sec, "size_x", err, n, "the slots (with the load) do not fit");
@@ -902,22 +899,56 @@ static void sr_grip_forces(sr_robot_t *r)
 /** Contact of one vertex (world p, velocity v) along outward normal n at
  *  depth pen > 0: spring-damper (pushes only) plus friction, tangential
  *  damping capped at mu * normal force. */
-static void sr_contact(sr_robot_t *r, const double p[3], const double v[3], const double n[3],
-                       double pen)
+static int sr_contact_f(sr_robot_t *r, const double p[3], const double v[3], const double n[3],
+                        double pen, double f[3])
 {
     double vn = v[0] * n[0] + v[1] * n[1] + v[2] * n[2];
     double fn = r->contact_k * pen - r->contact_c * vn;
     if (fn <= 0)
-        return;
+        return 0;
     double vt[3] = {v[0] - vn * n[0], v[1] - vn * n[1], v[2] - vn * n[2]};
     double vts = sqrt(vt[0] * vt[0] + vt[1] * vt[1] + vt[2] * vt[2]);
     double ft = r->friction ? r->fric_c * vts : 0.0;
     if (ft > r->mu * fn)
         ft = r->mu * fn;
-    double f[3];
     for (int i = 0; i < 3; i++)
         f[i] = fn * n[i] - (vts > 0 ? ft * vt[i] / vts : 0.0);
     dBodyAddForceAtPos(r->load, f[0], f[1], f[2], p[0], p[1], p[2]);
+    return 1;
+}
+
+static void sr_contact(sr_robot_t *r, const double p[3], const double v[3], const double n[3],
+                       double pen)
+{
+    double f[3];
+    sr_contact_f(r, p, v, n, pen, f);
+}
+
+/** Point l inside box bx (strictly): 1, the outward normal of the nearest
+ *  face in nl and the depth below it in *depth; else 0. */
+static int sr_box_depth(const double l[3], const sr_box_t *bx, double nl[3], double *depth)
+{
+    if (l[0] <= bx->lo[0] || l[0] >= bx->hi[0] || l[1] <= bx->lo[1] || l[1] >= bx->hi[1] ||
+        l[2] <= bx->lo[2] || l[2] >= bx->hi[2])
+        return 0;
+    /* out through the nearest face */
+    double best = INFINITY;
+    nl[0] = nl[1] = nl[2] = 0;
+    for (int ax = 0; ax < 3; ax++) {
+        double dlo = l[ax] - bx->lo[ax], dhi = bx->hi[ax] - l[ax];
+        if (dlo < best) {
+            best = dlo;
+            nl[0] = nl[1] = nl[2] = 0;
+            nl[ax] = -1;
+        }
+        if (dhi < best) {
+            best = dhi;
+            nl[0] = nl[1] = nl[2] = 0;
+            nl[ax] = 1;
+        }
+    }
+    *depth = best;
+    return 1;
 }
 
 static void sr_load_contacts(sr_robot_t *r)
@@ -938,25 +969,9 @@ static void sr_load_contacts(sr_robot_t *r)
             double dx = p[0] - ct->x, dy = p[1] - ct->y;
             double l[3] = {cy * dx + sy * dy, -sy * dx + cy * dy, p[2]}; /* container frame */
             for (int b = 0; b < SR_NBOX; b++) {
-                const sr_box_t *bx = &ct->box[b];
-                if (l[0] <= bx->lo[0] || l[0] >= bx->hi[0] || l[1] <= bx->lo[1] ||
-                    l[1] >= bx->hi[1] || l[2] <= bx->lo[2] || l[2] >= bx->hi[2])
+                double best, nl[3];
+                if (!sr_box_depth(l, &ct->box[b], nl, &best))
                     continue;
-                /* out through the nearest face */
-                double best = INFINITY, nl[3] = {0, 0, 0};
-                for (int ax = 0; ax < 3; ax++) {
-                    double dlo = l[ax] - bx->lo[ax], dhi = bx->hi[ax] - l[ax];
-                    if (dlo < best) {
-                        best = dlo;
-                        nl[0] = nl[1] = nl[2] = 0;
-                        nl[ax] = -1;
-                    }
-                    if (dhi < best) {
-                        best = dhi;
-                        nl[0] = nl[1] = nl[2] = 0;
-                        nl[ax] = 1;
-                    }
-                }
                 double nw[3] = {cy * nl[0] - sy * nl[1], sy * nl[0] + cy * nl[1], nl[2]};
                 sr_contact(r, p, vel, nw, best);
             }
@@ -1243,3 +1258,52 @@ const pm_model_ops_t pm_service_robot_ops = {
     .log_header = sr_op_log_header,
     .log_row = sr_op_log_row,
 };
+
+/* ---------- combined models (plant/ode_models/robot_heli.c) ----------
+ * The load beside another model's bodies: its body, its size, and the load's
+ * vertex contact law against an open box carried by another body (the
+ * helicopter's load platform as a container). service_robot.h. */
+
+dBodyID sr_load_body(const sr_robot_t *r)
+{
+    return r->load;
+}
+
+double sr_load_size(const sr_robot_t *r)
+{
+    return r->load_a;
+}
+
+int sr_container_boxes(double size_x, double size_y, double size_z, double wall, double floor_z,
+                       double slot_s, double slot_d, double lo[SR_NBOX][3], double hi[SR_NBOX][3])
+{
+    /* floor, far (back) wall, side walls; the front (towards the reference
+     * point) and the top are open */
+    double x0 = slot_d - slot_s / 2, x1 = x0 + size_x, w = wall, y = size_y / 2;
+    double z0 = floor_z, z1 = floor_z + size_z;
+    const double b[SR_NBOX][2][3] = {
+        {{x0 - w, -y - w, z0 - w}, {x1 + w, y + w, z0}},
+        {{x1, -y - w, z0}, {x1 + w, y + w, z1}},
+        {{x0 - w, y, z0}, {x1 + w, y + w, z1}},
+        {{x0 - w, -y - w, z0}, {x1 + w, -y, z1}},
+    };
+    for (int i = 0; i < SR_NBOX; i++)
+        for (int k = 0; k < 3; k++) {
+            lo[i][k] = b[i][0][k];
+            hi[i][k] = b[i][1][k];
+        }
+    return SR_NBOX;
+}
+
+int sr_load_box_contact(sr_robot_t *r, const double l[3], const double lo[3], const double hi[3],
+                        const double R[9], const double p[3], const double v[3], double f[3])
+{
+    sr_box_t bx;
+    memcpy(bx.lo, lo, sizeof(bx.lo));
+    memcpy(bx.hi, hi, sizeof(bx.hi));
+    double nl[3], depth, nw[3];
+    if (!sr_box_depth(l, &bx, nl, &depth))
+        return 0;
+    m3_mulv(R, nl, nw);
+    return sr_contact_f(r, p, v, nw, depth, f);
+}

@@ -65,4 +65,25 @@ int sr_slot(const sr_robot_t *r, int c, int k, double p_m[3], double *yaw_rad);
 /** Reflected rotor inertia per driven joint (kg*m^2 or kg). */
 void sr_armature(const sr_robot_t *r, double a[SR_NJ]);
 
+/* Combined models (plant/ode_models/robot_heli.c): the load beside another
+ * model's bodies (each model steps its own world; forces between them are
+ * explicit, from the state at t). */
+#define SR_NBOX 4 /* an open box: floor, far wall, two side walls */
+struct dxBody;
+/** The load's ODE body. */
+struct dxBody *sr_load_body(const sr_robot_t *r);
+/** The load's edge (m). */
+double sr_load_size(const sr_robot_t *r);
+/** A container's open box (the cell's shape, docs/robot.md) in its own frame:
+ *  x along the slots from the reference point, floor top at floor_z. */
+int sr_container_boxes(double size_x, double size_y, double size_z, double wall, double floor_z,
+                       double slot_s, double slot_d, double lo[SR_NBOX][3], double hi[SR_NBOX][3]);
+/** The load's contact law at one vertex: l the vertex in the box's frame, box
+ *  [lo, hi] there; R that frame's rotation (row-major, to the world), p the
+ *  vertex (world) and v its velocity relative to the box. Inside: the force
+ *  is added to the load at p and returned in f (the box's body takes -f), 1;
+ *  else 0. */
+int sr_load_box_contact(sr_robot_t *r, const double l[3], const double lo[3], const double hi[3],
+                        const double R[9], const double p[3], const double v[3], double f[3]);
+
 #endif /* SR_SERVICE_ROBOT_H */
