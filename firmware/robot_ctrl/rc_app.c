@@ -168,7 +168,8 @@ int rc_config_check(const rc_config_t *c)
           c->platf_y_max_m >= 0.0f))
         return -HAL_EINVAL; /* the origin (Table 1 step 0) must be inside the travel */
     for (int k = 0; k < c->n_containers; k++)
-        if (c->cont[k].slot_count < 1 || c->cont[k].slot_count > RC_MAX_SLOTS) return -HAL_EINVAL;
+        if (c->cont[k].slot_count < 1 || c->cont[k].slot_count > RC_MAX_SLOTS || c->cont[k].tag > RC_TAG_HELI)
+            return -HAL_EINVAL;
     if (c->start_container > c->n_containers ||
         (c->start_container && (c->start_slot < 1 || c->start_slot > c->cont[c->start_container - 1].slot_count)))
         return -HAL_EINVAL;
@@ -376,7 +377,10 @@ void rc_app_on_text(rc_app_t *self, const uint8_t *text, uint16_t len)
 {
     self->mission_seq++;
     rc_rcl_world_t w = {.n_containers = self->cfg.n_containers};
-    for (int k = 0; k < self->cfg.n_containers; k++) w.slot_count[k] = self->cfg.cont[k].slot_count;
+    for (int k = 0; k < self->cfg.n_containers; k++) {
+        w.slot_count[k] = self->cfg.cont[k].slot_count;
+        w.tag[k] = self->cfg.cont[k].tag;
+    }
     rc_rcl_error_t err;
     uint8_t save_cur = self->cur, save_step = self->step;
     self->cur = 0;

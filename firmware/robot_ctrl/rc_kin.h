@@ -25,7 +25,7 @@
 
 #define RC_N_ARM 6          /* arm joints J1..J6 */
 #define RC_N_AXES 8         /* + platform x (J7), y (J8) */
-#define RC_N_CONTAINERS 2
+#define RC_N_CONTAINERS 3   /* the cell's c1, c2 and one more (the helicopter's h1) */
 #define RC_MAX_SLOTS 8
 #define RC_IK_BRANCHES 8    /* arm left/right x elbow up/down x wrist flip */
 
@@ -49,7 +49,13 @@ typedef struct rc_container {
     uint8_t slot_count;             /* 1..RC_MAX_SLOTS */
     float slot_s_m, slot_d_m;       /* spacing, offset of slot 1 */
     float park_x_m, park_y_m;       /* platform position serving it */
+    uint8_t tag;                    /* its RCL letter: RC_TAG_CELL ("c1") or RC_TAG_HELI ("h1") */
 } rc_container_t;
+
+/* A container's RCL name is its letter and its number among the containers of
+ * that letter, in configuration order: c1, c2, h1 (docs/robot.md). */
+#define RC_TAG_CELL 0u      /* "c": the cell's containers (0: what a zeroed config says) */
+#define RC_TAG_HELI 1u      /* "h": a container carried by the helicopter */
 
 /** A pose: position and rotation matrix (columns: the frame's x, y, z axes). */
 typedef struct rc_pose {

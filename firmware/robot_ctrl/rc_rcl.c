@@ -77,16 +77,21 @@ static uint8_t parse_uint(cursor_t *c, unsigned *out)
     return 0;
 }
 
-/* c<k>[.s<j>] */
+/* (c|h)<k>[.s<j>]: the k-th container of that letter (rc_kin.h, RC_TAG_*) */
 static uint8_t parse_end(cursor_t *c, const rc_rcl_world_t *w, rc_end_t *e, size_t *err_at)
 {
+    static const char k_letter[] = {[RC_TAG_CELL] = 'C', [RC_TAG_HELI] = 'H'};
     *err_at = c->i;
-    if (!(c->i < c->n && up(c->s[c->i]) == 'C')) return CODE(SYNTAX);
+    char letter = c->i < c->n ? up(c->s[c->i]) : 0;
+    if (letter != k_letter[RC_TAG_CELL] && letter != k_letter[RC_TAG_HELI]) return CODE(SYNTAX);
     c->i++;
-    unsigned k, j = 0;
+    unsigned k, j = 0, seen = 0, idx = 0;
     size_t num_at = c->i;
     if (parse_uint(c, &k)) return CODE(SYNTAX);
-    if (k < 1 || k > w->n_containers) { *err_at = num_at - 1; return CODE(UNKNOWN_CONTAINER); }
+    for (unsigned m = 0; m < w->n_containers && !idx; m++)
+        if (w->tag[m] < sizeof k_letter && k_letter[w->tag[m]] == letter && ++seen == k) idx = m + 1;
+    if (k < 1 || !idx) { *err_at = num_at - 1; return CODE(UNKNOWN_CONTAINER); }
+    k = idx;
     if (at(c, '.')) {
         c->i++;
         *err_at = c->i;

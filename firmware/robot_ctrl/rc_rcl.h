@@ -4,7 +4,8 @@
  *   MOVE(src, dst)                      the Table 1 step machine: the load from
  *                                       src to dst; each end is a container "c1"
  *                                       (src: its occupied slot, dst: its first
- *                                       free slot) or a slot "c1.s2"
+ *                                       free slot) or a slot "c1.s2"; "h1" is
+ *                                       the first container tagged helicopter
  *   MOVETO(x, y, z, roll, pitch, yaw)   the grip to a world pose: m, degrees
  *                                       (ZYX Euler angles, rc_kin.h)
  *   HOME()                              platform to the origin, arm home
@@ -46,6 +47,7 @@ typedef struct rc_cmd {
 typedef struct rc_rcl_world {
     uint8_t n_containers;                   /* 1..RC_N_CONTAINERS */
     uint8_t slot_count[RC_N_CONTAINERS];
+    uint8_t tag[RC_N_CONTAINERS];           /* RC_TAG_CELL "c", RC_TAG_HELI "h" */
 } rc_rcl_world_t;
 
 typedef struct rc_rcl_error {

@@ -100,9 +100,37 @@ static void test_refuses(void)
     REFUSED(many, HIL_DBC_RC_EVENT_CODE_TOO_MANY_CHOICE, RC_MAX_CMDS * 7);
 }
 
+/* the helicopter's container: the first container tagged RC_TAG_HELI is h1,
+ * whatever its index; c counts only the cell's */
+static void test_heli_container(void)
+{
+    static const rc_rcl_world_t w = {.n_containers = 3, .slot_count = {3, 3, 2},
+                                     .tag = {RC_TAG_CELL, RC_TAG_CELL, RC_TAG_HELI}};
+    rc_cmd_t c[RC_MAX_CMDS];
+    rc_rcl_error_t e;
+    const char *t = "MOVE(c1.s1, h1.s2)\nMOVE(H1, c2)";
+    CHECK_EQ(rc_rcl_parse(t, strlen(t), &w, c, RC_MAX_CMDS, &e), 2);
+    CHECK(c[0].dst.container == 3 && c[0].dst.slot == 2 && c[1].src.container == 3 && c[1].src.slot == 0);
+    static const struct { const char *text; int code; size_t off; } bad[] = {
+        {"MOVE(c1.s1, h2.s1)", HIL_DBC_RC_EVENT_CODE_UNKNOWN_CONTAINER_CHOICE, 12},
+        {"MOVE(c3.s1, h1.s1)", HIL_DBC_RC_EVENT_CODE_UNKNOWN_CONTAINER_CHOICE, 5},
+        {"MOVE(c1.s1, h1.s3)", HIL_DBC_RC_EVENT_CODE_UNKNOWN_SLOT_CHOICE, 15},
+        {"MOVE(c1.s1, x1.s1)", HIL_DBC_RC_EVENT_CODE_SYNTAX_CHOICE, 12},
+    };
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        int n = rc_rcl_parse(bad[i].text, strlen(bad[i].text), &w, c, RC_MAX_CMDS, &e);
+        CHECK(n == -HAL_EINVAL && e.code == bad[i].code && e.offset == bad[i].off, "%s: code %d offset %zu",
+              bad[i].text, e.code, e.offset);
+    }
+    /* the cell's world (no tags): h1 is no container */
+    CHECK(parse("MOVE(c1.s1, h1.s1)", c, &e) == -HAL_EINVAL &&
+          e.code == HIL_DBC_RC_EVENT_CODE_UNKNOWN_CONTAINER_CHOICE);
+}
+
 int main(void)
 {
     test_accepts();
+    test_heli_container();
     test_refuses();
     return check_summary("test_rc_rcl");
 }

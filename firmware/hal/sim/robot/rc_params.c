@@ -80,12 +80,46 @@ static int get_count(const pp_file_t *pf, const char *sec, const char *key, long
     return 0;
 }
 
+static int read_container(const pp_file_t *pf, const char *sec, uint8_t tag, rc_container_t *ct)
+{
+    long n;
+    GET(sec, "x", U_M, ct->x_m);
+    GET(sec, "y", U_M, ct->y_m);
+    GET(sec, "yaw", U_RAD, ct->yaw_rad);
+    GET(sec, "floor_z", U_M, ct->floor_z_m);
+    int rc = get_count(pf, sec, "slot_count", 1, RC_MAX_SLOTS, &n);
+    if (rc) return rc;
+    ct->slot_count = (uint8_t)n;
+    GET(sec, "slot_s", U_M, ct->slot_s_m);
+    GET(sec, "slot_d", U_M, ct->slot_d_m);
+    GET(sec, "park_x", U_M, ct->park_x_m);
+    GET(sec, "park_y", U_M, ct->park_y_m);
+    ct->tag = tag;
+    return 0;
+}
+
+/* A file of the combined plant (plant/params/robot_heli.params) names the cell's own
+ * file in [parts] robot (relative to itself) and adds the helicopter's containers
+ * [h1], [h2], ...: the cell is read from that file, then those. */
 int rc_params_load(const char *path, rc_config_t *c)
 {
-    static pp_file_t file; /* large: not on the stack */
-    pp_file_t *pf = &file;
+    static pp_file_t top_file, cell_file; /* large: not on the stack */
+    pp_file_t *pf = &top_file;
     char err[512];
     if (pp_load(pf, path, err, sizeof err) != 0) return cli_error("%s", err);
+    const pp_file_t *top = NULL;
+    if (pp_find(pf, "parts", "robot")) {
+        const char *name = NULL;
+        char cell[sizeof cell_file.path];
+        if (pp_get_text(pf, "parts", "robot", &name, err, sizeof err) < 0) return cli_error("%s", err);
+        const char *slash = strrchr(path, '/');
+        int len = name[0] == '/' || !slash ? snprintf(cell, sizeof cell, "%s", name)
+                                           : snprintf(cell, sizeof cell, "%.*s/%s", (int)(slash - path), path, name);
+        if (len < 0 || (size_t)len >= sizeof cell) return cli_error("%s: parts.robot: path too long", path);
+        if (pp_load(&cell_file, cell, err, sizeof err) != 0) return cli_error("%s", err);
+        top = pf;
+        pf = &cell_file;
+    }
     rc_config_defaults(c);
     for (int i = 0; i < RC_N_ARM; i++) {
         char sec[16];
@@ -136,22 +170,21 @@ int rc_params_load(const char *path, rc_config_t *c)
         char sec[16];
         snprintf(sec, sizeof sec, "container%d", k + 1);
         if (!pp_find(pf, sec, "x")) break;
-        rc_container_t *ct = &c->cont[k];
-        long n;
-        GET(sec, "x", U_M, ct->x_m);
-        GET(sec, "y", U_M, ct->y_m);
-        GET(sec, "yaw", U_RAD, ct->yaw_rad);
-        GET(sec, "floor_z", U_M, ct->floor_z_m);
-        int rc = get_count(pf, sec, "slot_count", 1, RC_MAX_SLOTS, &n);
+        int rc = read_container(pf, sec, RC_TAG_CELL, &c->cont[k]);
         if (rc) return rc;
-        ct->slot_count = (uint8_t)n;
-        GET(sec, "slot_s", U_M, ct->slot_s_m);
-        GET(sec, "slot_d", U_M, ct->slot_d_m);
-        GET(sec, "park_x", U_M, ct->park_x_m);
-        GET(sec, "park_y", U_M, ct->park_y_m);
         c->n_containers++;
     }
-    if (c->n_containers == 0) return cli_error("%s: no [container1] section", path);
+    if (c->n_containers == 0) return cli_error("%s: no [container1] section", pf->path);
+    for (int k = 1; top && pp_find(top, "h1", "x"); k++) {
+        char sec[16];
+        snprintf(sec, sizeof sec, "h%d", k);
+        if (!pp_find(top, sec, "x")) break;
+        if (c->n_containers >= RC_N_CONTAINERS)
+            return cli_error("%s: [%s]: at most %d containers in all", path, sec, RC_N_CONTAINERS);
+        int rc = read_container(top, sec, RC_TAG_HELI, &c->cont[c->n_containers]);
+        if (rc) return rc;
+        c->n_containers++;
+    }
     long sc = 0, ss = 0;
     if (pp_find(pf, "load", "start_container")) {
         int rc = get_count(pf, "load", "start_container", 0, c->n_containers, &sc);
@@ -280,7 +313,7 @@ void rc_params_print_config_c(FILE *f, const rc_config_t *c, const char *source)
         flt(f, ct->x_m); fputs(", ", f); flt(f, ct->y_m); fputs(", ", f); flt(f, ct->yaw_rad); fputs(", ", f);
         flt(f, ct->floor_z_m); fprintf(f, ", %u, ", ct->slot_count); flt(f, ct->slot_s_m); fputs(", ", f);
         flt(f, ct->slot_d_m); fputs(", ", f); flt(f, ct->park_x_m); fputs(", ", f); flt(f, ct->park_y_m);
-        fputs("},\n", f);
+        fprintf(f, ", %u},\n", ct->tag);
     }
     fprintf(f, "    },\n    .start_container = %u,\n    .start_slot = %u,\n", c->start_container, c->start_slot);
     F1("approach_dz_m", c->approach_dz_m);
