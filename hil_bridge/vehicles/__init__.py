@@ -83,6 +83,7 @@ KINDS: dict[str, str] = {
     "youbot-ptp": "hil_bridge.vehicles.youbot.kind:PtpKind",
     "heli": "hil_bridge.vehicles.heli.kind:HeliKind",
     "robot-move": "hil_bridge.vehicles.robot.kind:RobotKind",
+    "robot-heli": "hil_bridge.vehicles.robot_heli.kind:RobotHeliKind",
 }
 
 #: Entry-point group of out-of-tree kinds (name -> ``module:Class``).

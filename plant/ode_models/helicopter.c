@@ -654,11 +654,11 @@ static void pd_hinge(dJointID j, double k, double d, double qref, double q, doub
     dJointAddHingeTorque(j, k * (qref - q) + d * (dqref - dq));
 }
 
-/* One load spring-damper ([load] k, d) from body point (bx, by, bz) (body frame) to
- * load point (lx, ly, lz) (load frame), force on both; returns its length (m).
+/* One load spring-damper (k N/m, d N*s/m) from body point (bx, by, bz) (body frame)
+ * to load point (lx, ly, lz) (load frame), force on both; returns its length (m).
  * Also the run-time load of a combined model (pm_heli_load_spring). */
-static double load_spring(heli_t *h, dBodyID load, double bx, double by, double bz, double lx, double ly,
-                          double lz)
+static double load_spring(heli_t *h, dBodyID load, double k_n_m, double d_ns_m, double bx, double by,
+                          double bz, double lx, double ly, double lz)
 {
     dVector3 pb, vb, pl, vl;
     dBodyGetRelPointPos(h->body, bx, by, bz, pb);
@@ -666,7 +666,7 @@ static double load_spring(heli_t *h, dBodyID load, double bx, double by, double 
     dBodyGetRelPointPos(load, lx, ly, lz, pl);
     dBodyGetRelPointVel(load, lx, ly, lz, vl);
     double f[3];
-    for (int k = 0; k < 3; k++) f[k] = h->load_k * (pb[k] - pl[k]) + h->load_d * (vb[k] - vl[k]);
+    for (int k = 0; k < 3; k++) f[k] = k_n_m * (pb[k] - pl[k]) + d_ns_m * (vb[k] - vl[k]);
     dBodyAddForceAtPos(load, f[0], f[1], f[2], pl[0], pl[1], pl[2]);
     dBodyAddForceAtPos(h->body, -f[0], -f[1], -f[2], pb[0], pb[1], pb[2]);
     return sqrt((pb[0] - pl[0]) * (pb[0] - pl[0]) + (pb[1] - pl[1]) * (pb[1] - pl[1]) +
@@ -739,7 +739,7 @@ static int heli_step(void *self, const pm_env_t *env, double dt)
         double hs = 0.5 * h->load_size, hz = 0.5 * h->load_h;
         for (int i = 0; i < 4; i++) {
             double lx = (i & 1) ? hs : -hs, ly = (i & 2) ? hs : -hs;
-            load_spring(h, h->load, lx, ly, h->platform_z, lx, ly, hz);
+            load_spring(h, h->load, h->load_k, h->load_d, lx, ly, h->platform_z, lx, ly, hz);
             contact(h, h->load, lx, ly, -hz);
         }
     }
@@ -820,7 +820,9 @@ dBodyID pm_heli_body(void *self) { return ((heli_t *)self)->body; }
 
 double pm_heli_platform_z(void *self) { return ((heli_t *)self)->platform_z; }
 
-double pm_heli_load_spring(void *self, dBodyID load, const double body_pt[3], const double load_pt[3])
+double pm_heli_load_spring(void *self, dBodyID load, double k_n_m, double d_ns_m, const double body_pt[3],
+                           const double load_pt[3])
 {
-    return load_spring(self, load, body_pt[0], body_pt[1], body_pt[2], load_pt[0], load_pt[1], load_pt[2]);
+    return load_spring(self, load, k_n_m, d_ns_m, body_pt[0], body_pt[1], body_pt[2], load_pt[0], load_pt[1],
+                       load_pt[2]);
 }

@@ -27,10 +27,11 @@ struct dxBody;
 struct dxBody *pm_heli_body(void *self);
 /** [load_platform] z: the floor's height in the body frame (m). */
 double pm_heli_platform_z(void *self);
-/** One of the helicopter's load springs ([load] k, d) between body_pt (body
+/** One of the helicopter's load springs (its law; stiffness k_n_m, damping
+ *  d_ns_m: [load] k, d are sized for its own 10 kg load) between body_pt (body
  *  frame, m) and load_pt (frame of load, a body of another world), force on
  *  both; returns the spring's length (m). */
-double pm_heli_load_spring(void *self, struct dxBody *load, const double body_pt[3],
-                           const double load_pt[3]);
+double pm_heli_load_spring(void *self, struct dxBody *load, double k_n_m, double d_ns_m,
+                           const double body_pt[3], const double load_pt[3]);
 
 #endif

@@ -51,7 +51,7 @@ typedef struct rh {
     double slot_s, slot_d;
     int n_slots;
     /* handover */
-    double attach_dist, attach_speed, attach_hold_s;
+    double attach_dist, attach_speed, attach_hold_s, spring_k, spring_d;
     double rest_s;                 /* how long the attach condition has held */
     int attached, slot;            /* the slot it was attached in (1-based) */
     double body_pt[RH_CORNERS][3], load_pt[RH_CORNERS][3];
@@ -132,12 +132,16 @@ static int rh_read_tray(rh_t *m, const pp_file_t *pf, double hx, double hy, char
         rh_get(pf, "h1", "slot_d", "m", &m->slot_d, err, n) ||
         rh_get(pf, "handover", "attach_dist", "m", &m->attach_dist, err, n) ||
         rh_get(pf, "handover", "attach_speed", "m/s", &m->attach_speed, err, n) ||
-        rh_get(pf, "handover", "attach_hold", "s", &m->attach_hold_s, err, n))
+        rh_get(pf, "handover", "attach_hold", "s", &m->attach_hold_s, err, n) ||
+        rh_get(pf, "handover", "k", "N/m", &m->spring_k, err, n) ||
+        rh_get(pf, "handover", "d", "N*s/m", &m->spring_d, err, n))
         return -EINVAL;
     if (!(ns >= 1 && ns <= 8 && ns == floor(ns)))
         return pp_error(pf, "h1", "slot_count", err, n, "must be an integer 1..8");
     if (!(sx > 0 && sy > 0 && sz > 0 && wall > 0 && m->slot_s > 0))
         return pp_error(pf, "h1", "size_x", err, n, "sizes, wall and slot_s must be > 0");
+    if (!(m->spring_k > 0 && m->spring_d >= 0))
+        return pp_error(pf, "handover", "k", err, n, "k must be > 0, d >= 0");
     if (!(m->attach_dist > 0 && m->attach_speed > 0 && m->attach_hold_s >= 0))
         return pp_error(pf, "handover", "attach_dist", err, n,
                         "attach_dist and attach_speed must be > 0, attach_hold >= 0");
@@ -271,7 +275,8 @@ static void rh_springs(rh_t *m)
         return;
     dBodyID load = sr_load_body(m->robot);
     for (int i = 0; i < RH_CORNERS; i++)
-        m->stretch_m = fmax(m->stretch_m, pm_heli_load_spring(m->heli, load, m->body_pt[i], m->load_pt[i]));
+        m->stretch_m = fmax(m->stretch_m, pm_heli_load_spring(m->heli, load, m->spring_k, m->spring_d, m->body_pt[i],
+                                                             m->load_pt[i]));
 }
 
 /** The slot (1-based) whose rest position the cube's centre is within attach_dist
@@ -380,7 +385,7 @@ static void rh_log_header(void *self, FILE *f)
     for (int i = 1; i <= SR_NQ; i++)
         fprintf(f, ",q%d", i);
     fputs(",px,py,load_x,load_y,load_z,load_qw,load_qx,load_qy,load_qz,grip_x,grip_y,grip_z,grab,"
-          "gap_mm,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad,vz_mps,gear_contacts,hull_contact,"
+          "gap_mm,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad,vz_mps,ground_m,gear_contacts,hull_contact,"
           "attached,attach_slot,stretch_mm,tray_contacts\n",
           f);
 }
@@ -400,8 +405,8 @@ static void rh_log_row(void *self, FILE *f, double t_s)
     fprintf(f, ",%.9g,%.9g", p[0], p[1]);
     fprintf(f, ",%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%d,%.4f", lp[0], lp[1], lp[2], lq[0],
             lq[1], lq[2], lq[3], gp[0], gp[1], gp[2], sr_grabbed(m->robot), sr_gap(m->robot) * 1e3);
-    fprintf(f, ",%.4f,%.4f,%.4f,%.5f,%.5f,%.5f,%.4f,%d,%d,%d,%d,%.4f,%d\n", hp.pos_m[0], hp.pos_m[1],
-            hp.pos_m[2], hp.att_rad[0], hp.att_rad[1], hp.att_rad[2], hp.vel_mps[2], hp.gear_contacts,
+    fprintf(f, ",%.4f,%.4f,%.4f,%.5f,%.5f,%.5f,%.4f,%.4f,%d,%d,%d,%d,%.4f,%d\n", hp.pos_m[0], hp.pos_m[1],
+            hp.pos_m[2], hp.att_rad[0], hp.att_rad[1], hp.att_rad[2], hp.vel_mps[2], hp.ground_m, hp.gear_contacts,
             hp.hull_contact, m->attached, m->slot, m->stretch_m * 1e3, m->tray_contacts);
 }
 

@@ -24,6 +24,12 @@ from hil_bridge.paths import REPO
 PARAMS = REPO / "plant" / "params" / "service_robot.params"
 #: the containers' sections, in order: ``c1`` is ``[container1]``
 CONTAINER_SECTIONS = ("container1", "container2")
+#: a file of the combined plant (``plant/params/robot_heli.params``) names the cell's
+#: own file here (relative to itself) and adds the helicopter's containers ``[h1]``, ...
+PARTS_SECTION, PARTS_ROBOT = "parts", "robot"
+#: the helicopter's containers: section ``h1`` is container ``h1`` (robot_ctrl's
+#: ``rc_params.c`` reads the same, at most its RC_N_CONTAINERS in all)
+HELI_PREFIX = "h"
 
 
 @dataclass(frozen=True)
@@ -64,6 +70,9 @@ class Cell:
     x_max: float
     y_min: float
     y_max: float
+    #: the file the robot's own sections (arm, platform, grip) are in: ``path``, or the
+    #: one a combined file names in ``[parts] robot``
+    robot_path: Path | None = None
 
     def container(self, name: str) -> Container | None:
         """The container called ``name`` (``c1``), or None."""
@@ -95,19 +104,17 @@ def load(path: Path | str = PARAMS) -> Cell:
 
     :raises ConfigError: a missing key or a wrong unit (file:line: field: ...).
     """
-    pf = params.load(path)
-    conts = []
-    for i, sec in enumerate(CONTAINER_SECTIONS, 1):
-        def g(key: str, unit: str = "m", sec: str = sec) -> float:
-            return pf.get(sec, key, unit)
-
-        n = g("slot_count", "-")
-        if n < 1 or n != int(n):
-            raise pf.error(sec, "slot_count", f"want a whole number >= 1, got {n:g}")
-        conts.append(Container(
-            f"c{i}", g("x"), g("y"), math.radians(g("yaw", "deg")) if _unit(pf, sec, "yaw") == "deg"
-            else g("yaw", "rad"), g("size_x"), g("size_y"), g("size_z"), g("wall"),
-            g("floor_z"), int(n), g("slot_s"), g("slot_d"), g("park_x"), g("park_y")))
+    top = params.load(path)
+    pf, robot_path, heli = top, Path(path), []
+    if top.has(PARTS_SECTION, PARTS_ROBOT):
+        robot_path = Path(path).parent / top.get_text(PARTS_SECTION, PARTS_ROBOT)
+        pf = params.load(robot_path)
+        k = 1
+        while top.has(f"{HELI_PREFIX}{k}", "x"):
+            heli.append(_container(top, f"{HELI_PREFIX}{k}", f"{HELI_PREFIX}{k}"))
+            k += 1
+    conts = [_container(pf, sec, f"c{i}") for i, sec in enumerate(CONTAINER_SECTIONS, 1)]
+    conts += heli
     start_c = pf.get_text("load", "start_container")
     start_k = pf.get("load", "start_slot", "-")
     idx = _container_index(start_c)
@@ -118,7 +125,20 @@ def load(path: Path | str = PARAMS) -> Cell:
         raise pf.error("load", "start_slot", f"want 1..{conts[idx - 1].slot_count}")
     return Cell(Path(path), tuple(conts), pf.get("load", "size", "m"), idx, int(start_k),
                 pf.get("platform", "x_min", "m"), pf.get("platform", "x_max", "m"),
-                pf.get("platform", "y_min", "m"), pf.get("platform", "y_max", "m"))
+                pf.get("platform", "y_min", "m"), pf.get("platform", "y_max", "m"), robot_path)
+
+
+def _container(pf: params.ParamFile, sec: str, name: str) -> Container:
+    def g(key: str, unit: str = "m") -> float:
+        return pf.get(sec, key, unit)
+
+    n = g("slot_count", "-")
+    if n < 1 or n != int(n):
+        raise pf.error(sec, "slot_count", f"want a whole number >= 1, got {n:g}")
+    return Container(
+        name, g("x"), g("y"), math.radians(g("yaw", "deg")) if _unit(pf, sec, "yaw") == "deg"
+        else g("yaw", "rad"), g("size_x"), g("size_y"), g("size_z"), g("wall"),
+        g("floor_z"), int(n), g("slot_s"), g("slot_d"), g("park_x"), g("park_y"))
 
 
 def _unit(pf: params.ParamFile, sec: str, key: str) -> str | None:

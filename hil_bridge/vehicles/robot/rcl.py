@@ -65,7 +65,8 @@ COMMANDS = ("MOVE", "MOVETO", "HOME")
 BLANKS = " \t\r"
 _NUM = r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)"
 _NUM_RE = re.compile(rf"^{_NUM}$")
-_END_RE = re.compile(r"^c(\d+)(?:\.s(\d+))?$", re.IGNORECASE)
+#: a MOVE end: ``cN`` (the cell's containers) or ``hN`` (the helicopter's), ``.sK``
+_END_RE = re.compile(r"^([ch])(\d+)(?:\.s(\d+))?$", re.IGNORECASE)
 
 
 @dataclass(frozen=True)
@@ -238,14 +239,14 @@ def _end(a: str, col: int, cell: Cell) -> tuple[str, int]:
     m = _END_RE.match(a)
     if not m:
         raise _Err(col, f"MOVE: {a!r} is not a container cN or a slot cN.sK")
-    name = f"c{int(m.group(1))}"
+    name = f"{m.group(1).lower()}{int(m.group(2))}"
     cont = cell.container(name)
     if cont is None:
         names = ", ".join(c.name for c in cell.containers)
         raise _Err(col, f"MOVE: unknown container {name!r} (the cell has {names})")
-    if m.group(2) is None:
+    if m.group(3) is None:
         return (name, 0)
-    k = int(m.group(2))
+    k = int(m.group(3))
     if not 1 <= k <= cont.slot_count:
         raise _Err(col, f"MOVE: unknown slot {a!r} ({name} has slots s1..s{cont.slot_count})")
     return (name, k)
