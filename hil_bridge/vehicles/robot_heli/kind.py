@@ -165,6 +165,13 @@ def run_robot_heli(scn: Scenario, run: Any, opts: RobotHeliOptions) -> dict[str,
         scn = dataclasses.replace(scn, duration_s=_limit_s(m, cmds))
     scn = dataclasses.replace(scn, nodes=nodes(scn))
     ho = scn.host_options
+    for key, known in (("robot", rm.MISSION_OPTIONS), ("heli", hm.MISSION_OPTIONS)):
+        sub = ho.get(key, {})
+        if not isinstance(sub, dict):
+            raise ConfigError(f"{scn.path}: host.options.{key}: must be a table")
+        for k in sorted(set(sub) - set(known)):
+            raise ConfigError(f"{scn.path}: host.options.{key}.{k}: unknown (known: "
+                              f"{', '.join(sorted(known))})")
     hopts = {"robot": {**dict(ho.get("robot", {})), "text": m.text},
              "heli": {**dict(ho.get("heli", {})), "commands": [c.text for c in cmds]}}
     own_base = run.base is None

@@ -66,8 +66,9 @@ def script_robot_heli(host: Any) -> Generator[int, None, dict[str, Any]]:
     Options: ``robot`` (the robot script's options: ``text`` the RCL, ...), ``heli``
     (the helicopter script's: ``commands`` the FCL lines, ...).
     """
-    robot = Phase(host, dict(host.options.get("robot", {})))
-    heli = Phase(host, dict(host.options.get("heli", {})))
+    o = host.options
+    robot = Phase(host, dict(o.get("robot", {})))
+    heli = Phase(host, dict(o.get("heli", {})))
     phases: dict[str, Any] = {"robot_end_t_s": None, "heli_start_t_s": None,
                               "heli_end_t_s": None}
     g = rm.script_mission(robot)
