@@ -6,7 +6,8 @@ mission flies and lands with it still on board; a failed robot mission sends no 
 bad input is one line and exit 2; the same scenario twice gives byte-identical bus
 logs; [h1] floor_z is where the landed helicopter's load platform really is.
 About a minute (two runs of the scenario, one cut at 25 s); the two whole runs
-compared byte for byte are ``slow`` (HIL_SLOW=1)."""
+compared byte for byte and the magnet taking the cube back from the springs are
+``slow`` (HIL_SLOW=1)."""
 
 from __future__ import annotations
 
@@ -158,3 +159,18 @@ def test_whole_scenario_twice_gives_byte_identical_bus_logs(full_run, build_dir,
     out_full, _ = full_run
     run(build_dir, tmp_path, "--no-plots")
     assert (tmp_path / "bus.log").read_bytes() == (out_full / "bus.log").read_bytes()
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(os.environ.get("HIL_SLOW") != "1", reason="two MOVEs and a flight: HIL_SLOW=1")
+def test_the_magnet_takes_the_cube_back_from_the_springs(bin_path, build_dir, tmp_path):
+    """MOVE into h1.s2, then out again into c2.s1: the springs attach, the magnet's
+    grab detaches them, the cube ends in c2.s1 and the helicopter flies without it."""
+    bin_path("robot_ctrl")
+    rcl = tmp_path / "in_out.rcl"
+    rcl.write_text("MOVE(c1.s1, h1.s2)\nMOVE(h1.s2, c2.s1)\n")
+    _, s = run(build_dir, tmp_path / "out", "--rcl", str(rcl), "--no-plots")
+    assert s is not None
+    assert s["robot_outcome"] == "success" and s["target_slot"] == "c2.s1"
+    assert s["attached_t_s"] is not None and s["attach_slot"] == 2
+    assert not s["attached_at_flight_start"] and s["outcome"] == "not_loaded"
