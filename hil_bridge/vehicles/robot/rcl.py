@@ -6,7 +6,8 @@ are case-insensitive, numbers are plain decimals:
 
 * ``MOVE(src, dst)``: carry the load from ``src`` to ``dst``; each end is a
   slot ``cN.sK`` or a container ``cN`` (its occupied slot as a source, its
-  first free slot as a destination);
+  first free slot as a destination); ``hN``, ``hN.sK`` are the helicopter's
+  containers of a combined parameter file (``cell.HELI_PREFIX``);
 * ``MOVETO(x, y, z, roll, pitch, yaw)``: the grip to that pose (world, m and
   degrees);
 * ``HOME()``: platform to the origin, manipulator home.
