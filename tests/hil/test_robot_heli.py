@@ -174,3 +174,21 @@ def test_the_magnet_takes_the_cube_back_from_the_springs(bin_path, build_dir, tm
     assert s["robot_outcome"] == "success" and s["target_slot"] == "c2.s1"
     assert s["attached_t_s"] is not None and s["attach_slot"] == 2
     assert not s["attached_at_flight_start"] and s["outcome"] == "not_loaded"
+
+
+def test_python_slot_table_with_h1_equals_robot_ctrl(bin_path):
+    """The combined file: robot_ctrl (rc_params.c) and the host (cell.py) read the same
+    containers, h1 the third, with the same slots."""
+    from hil_bridge.vehicles.robot import cell as cell_mod
+
+    r = subprocess.run([str(bin_path("robot_ctrl")), "--params", str(PARAMS), "--print-slots"],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0, r.stderr
+    rows = [ln.split() for ln in r.stdout.splitlines()[1:] if ln.strip()]
+    cell = cell_mod.load(PARAMS)
+    assert [c.name for c in cell.containers] == ["c1", "c2", "h1"]
+    want = cell.slots()
+    assert len(rows) == len(want) and [row[0] for row in rows][-3:] == ["3"] * 3
+    for row, (_, k, centre) in zip(rows, want, strict=True):
+        assert int(row[1]) == k
+        assert [float(v) for v in row[2:5]] == pytest.approx(centre, abs=2e-6)
