@@ -78,6 +78,12 @@ def test_robot_loads_the_helicopter_which_flies_and_lands_with_it(full_run):
     # both vehicles' firmware on the one bus: RC_EVENT and FC_EVENT in the log
     ids = {f.id for f in recorder.read_frames(tmp_path / "bus.log", missing_ok=False)}
     assert {proto.frame_id("RC_EVENT"), proto.frame_id("FC_EVENT")} <= ids
+    # hil view / run.mcap: the helicopter's parts and the cube, the cube's track
+    from hil_bridge.view.scene import build_scene, load_trajectory
+
+    sc = build_scene(tmp_path, load_trajectory(tmp_path))
+    assert {"body", "main_rotor", "cube"} <= {b.id for b in sc.bodies}
+    assert "cube_track" in {st.id for st in sc.statics} and sc.events
     # [h1] floor_z (robot_ctrl's) is the landed helicopter's load platform (the plant's)
     tr = recorder.read_trajectory(tmp_path / "trajectory.csv", min_rows=2)
     before = tr["t_s"] < s["heli_start_t_s"]

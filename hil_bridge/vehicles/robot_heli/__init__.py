@@ -5,5 +5,6 @@ FCL mission with it and lands (``docs/robot.md``, "The helicopter as a container
 * :mod:`.kind`: the ``robot-heli`` kind (``hil run robot-heli``): both vehicles'
   nodes (their own scenarios'), one plant (model ``robot_heli``), the outputs;
 * :mod:`.mission`: the host script (the robot's then the helicopter's) and the
-  run's analysis; :mod:`.plots`: its pictures.
+  run's analysis; :mod:`.plots`: its pictures; :mod:`.scene`: its 3D scene
+  (``hil view``, ``run.mcap``).
 """

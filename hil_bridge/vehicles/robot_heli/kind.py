@@ -103,6 +103,8 @@ class RobotHeliKind(Kind):
     host_scripts = {"robot-heli": SCRIPT}
     host_script_options = {"robot-heli": rhm.SCRIPT_OPTIONS}
     has_plots = True
+    plant_models = ("robot_heli",)
+    scene_builder = "hil_bridge.vehicles.robot_heli.scene:scene"
 
     def add_arguments(self, p: argparse.ArgumentParser) -> None:
         """``--rcl``, ``--fcl``, ``--no-plots``."""
@@ -186,6 +188,7 @@ def run_robot_heli(scn: Scenario, run: Any, opts: RobotHeliOptions) -> dict[str,
         if own_base:
             release_base(base)
     s["rcl"], s["fcl"] = str(rpath), str(fpath)
+    s["plant_params"] = str(scn.plant_params)
     s["outputs"] = recorder.finish_outputs(scn, out_dir)
     s["monitor_channel"] = p.monitor or derive_channel(base, 0)
     s["limit_s"], s["limit_from"] = scn.duration_s, limit_from
