@@ -10,6 +10,7 @@ the time mode, the host script, the duration, the seed and the outputs.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import re
 import tomllib
@@ -343,7 +344,7 @@ def from_dict(raw: dict[str, Any], path: Path | None = None) -> Scenario:
         if duration is None:
             raise v.fail("duration_s", "missing")
 
-    return Scenario(
+    scn = Scenario(
         name=name, path=path, kind=kind, description=description, duration_s=duration,
         seed=seed, time_mode=time_mode, tick_us=tick_us, deadline_ms=deadline_ms,
         transport=transport, bitrate=bitrate, plant_model=model, plant_params=params,
@@ -351,3 +352,8 @@ def from_dict(raw: dict[str, Any], path: Path | None = None) -> Scenario:
         host_period_ticks=hperiod, host_options=dict(hopts), bus_log=bus_log,
         trajectory=traj, plots=plots, log_every=log_every, raw=raw, kind_options=dict(kopts),
     )
+    if not nodes and kind in vehicles.names():
+        own = vehicles.get(kind).default_nodes(scn)
+        if own:
+            scn = dataclasses.replace(scn, nodes=list(own))
+    return scn

@@ -238,6 +238,11 @@ class Kind(abc.ABC):
         """Console lines saying how the run went, beyond its times (e.g. its outcome)."""
         return []
 
+    def default_nodes(self, scn: Scenario) -> list[Node]:
+        """The nodes of a scenario that lists none (``[[nodes]]`` omitted): empty,
+        or a kind's own set (robot-heli: the two vehicles' nodes)."""
+        return []
+
     def default_duration_s(self, raw: dict[str, Any]) -> float | None:
         """The limit of a scenario (its parsed TOML, ``raw``) that gives no
         ``duration_s`` (None: it must give one)."""

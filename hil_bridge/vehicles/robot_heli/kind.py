@@ -125,6 +125,18 @@ class RobotHeliKind(Kind):
         r, f = _paths(o, RobotHeliOptions())
         return _limit_s(rcl.load_mission(r, _cell(REPO / params)), fcl.load_mission(f))
 
+    def default_nodes(self, scn: Scenario) -> list[Any]:
+        """The two vehicles' nodes (:func:`nodes`), so that fault scripts and campaign
+        rows name them (``j7``, ``fc``) as in a run."""
+        return nodes(scn)
+
+    def fault_plan(self, scn: Scenario, p: Any, mode: str) -> None:
+        """Both missions (the scenario's ``options.rcl``, ``options.fcl``), checked, as
+        the host's options, as a plain run starts them."""
+        hopts = _prepare(scn, RobotHeliOptions())[1]
+        p.host_script = p.host_script or SCRIPT
+        p.host_options = hopts
+
     def run(self, scn: Scenario, run: Any, opts: RobotHeliOptions) -> dict[str, Any]:
         """Both missions in one run: run, analyse, draw, write ``summary.json``."""
         return run_robot_heli(scn, run, opts)
@@ -151,9 +163,11 @@ def nodes(scn: Scenario) -> list[Any]:
     return out
 
 
-def run_robot_heli(scn: Scenario, run: Any, opts: RobotHeliOptions) -> dict[str, Any]:
-    """One run into ``run.out``."""
-    out_dir = run.out
+def _prepare(scn: Scenario, opts: RobotHeliOptions) -> tuple[
+        Scenario, dict[str, Any], rcl.Mission, list[fcl.FclCommand], cell_mod.Cell,
+        Path, Path, str]:
+    """Both missions checked, the run's nodes and limit, the host's options: what a
+    plain run and a fault run (:meth:`RobotHeliKind.fault_plan`) start alike."""
     rpath, fpath = _paths(scn.kind_options, opts)
     cell = _cell(scn.plant_params)
     m = rcl.load_mission(rpath, cell)
@@ -176,6 +190,13 @@ def run_robot_heli(scn: Scenario, run: Any, opts: RobotHeliOptions) -> dict[str,
                               f"{', '.join(sorted(known))})")
     hopts = {"robot": {**dict(ho.get("robot", {})), "text": m.text},
              "heli": {**dict(ho.get("heli", {})), "commands": [c.text for c in cmds]}}
+    return scn, hopts, m, cmds, cell, rpath, fpath, limit_from
+
+
+def run_robot_heli(scn: Scenario, run: Any, opts: RobotHeliOptions) -> dict[str, Any]:
+    """One run into ``run.out``."""
+    out_dir = run.out
+    scn, hopts, m, cmds, cell, rpath, fpath, limit_from = _prepare(scn, opts)
     own_base = run.base is None
     base = run_base(scn.transport) if run.base is None else run.base
     try:

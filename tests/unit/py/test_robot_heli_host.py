@@ -98,3 +98,21 @@ def _res(**kw):
 def test_outcome_classes(kw, want):
     out, why = rhm.classify(_res(**kw))
     assert out == want and out in rhm.OUTCOMES and why
+
+
+def test_fault_runs_name_both_vehicles_nodes(tmp_path):
+    """The scenario lists no nodes: the kind's (both vehicles') are the scenario's,
+    so a fault script names ``j7`` or ``fc`` and the fault run gets both missions."""
+    from hil_bridge import campaign, faults, run, scenario, vehicles
+
+    scn = scenario.load("robot-heli")
+    names = [n.name for n in scn.nodes]
+    assert {"j1", "j7", "j8", "rc", "fc"} <= set(names), names
+    script = faults.load(Path(__file__).parents[3] / "examples" / "faults" /
+                         "robot_platform_kill.toml")
+    ports = campaign._ports(scn)
+    script.compile(ports=ports, tick_us=scn.tick_us, bitrate=scn.bitrate)
+    p = run.plan(scn, tmp_path, base="t")
+    vehicles.get(scn.kind).fault_plan(scn, p, "default")
+    assert "MOVE(c1.s1, h1.s2)" in p.host_options["robot"]["text"]
+    assert p.host_options["heli"]["commands"]
