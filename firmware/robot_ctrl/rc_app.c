@@ -362,6 +362,18 @@ static uint8_t validate(rc_app_t *self, uint8_t *bad_cmd, uint16_t *detail)
             }
             memcpy(p->platf, platf, sizeof platf);
             memcpy(q_arm, p->q_target, sizeof q_arm);
+        } else if (c->kind == RC_CMD_MOVEJ) {
+            /* a joint-space target: no inverse geometry, only the travel of every axis */
+            for (int i = 0; i < RC_N_ARM; i++)
+                if (c->q[i] < cfg->arm.q_min_rad[i] || c->q[i] > cfg->arm.q_max_rad[i]) {
+                    *detail = (uint16_t)(i + 1);
+                    return CODE(JOINT_LIMIT);
+                }
+            if (!platf_ok(cfg, c->q[AX_X], c->q[AX_Y])) return CODE(PLATFORM_LIMIT);
+            memcpy(p->q_target, c->q, sizeof p->q_target);
+            platf[0] = p->platf[0] = c->q[AX_X];
+            platf[1] = p->platf[1] = c->q[AX_Y];
+            memcpy(q_arm, p->q_target, sizeof q_arm);
         } else {
             platf[0] = platf[1] = 0.0f;
             memcpy(q_arm, cfg->arm.q_home_rad, sizeof q_arm);
@@ -498,7 +510,7 @@ static uint8_t step_end(const rc_app_t *self)
 {
     uint8_t kind = self->cmds[self->cur].kind;
     if (kind == RC_CMD_MOVETO) return END_MANIP;
-    if (kind == RC_CMD_HOME) return END_PLATF_MANIP;
+    if (kind == RC_CMD_HOME || kind == RC_CMD_MOVEJ) return END_PLATF_MANIP;
     switch (self->step) {
     case ST_PLATF_SRC: case ST_PLATF_DST: case ST_PLATF_ORIGIN: return END_PLATF;
     case ST_MANIP_SRC: case ST_MANIP_DST: return END_MANIP;
@@ -518,7 +530,7 @@ static void build_step(rc_app_t *self)
     self->n_seg = 0;
     self->seg_i = 0;
     self->seg_since_us = self->now_us;
-    if (c->kind == RC_CMD_MOVETO) {
+    if (c->kind == RC_CMD_MOVETO || c->kind == RC_CMD_MOVEJ) {
         memcpy(goal, p->q_target, sizeof p->q_target);
         goal[AX_X] = p->platf[0];
         goal[AX_Y] = p->platf[1];
@@ -574,7 +586,8 @@ static void build_step(rc_app_t *self)
 static uint8_t first_step(const rc_app_t *self)
 {
     uint8_t kind = self->cmds[self->cur].kind;
-    return kind == RC_CMD_MOVETO ? ST_MANIP_DST : kind == RC_CMD_HOME ? ST_PLATF_ORIGIN : ST_ORIGIN;
+    if (kind == RC_CMD_MOVETO || kind == RC_CMD_MOVEJ) return ST_MANIP_DST; /* one step: to the target */
+    return kind == RC_CMD_HOME ? ST_PLATF_ORIGIN : ST_ORIGIN;
 }
 
 static bool last_step(const rc_app_t *self)

@@ -87,8 +87,8 @@ typedef struct rc_feedback {
 typedef struct rc_plan {
     uint8_t src_slot, dst_slot;            /* MOVE: resolved 1-based slots */
     float q_src_app[RC_N_ARM], q_src[RC_N_ARM], q_dst_app[RC_N_ARM], q_dst[RC_N_ARM];
-    float q_target[RC_N_ARM];              /* MOVETO */
-    float platf[2];                        /* MOVETO: where the platform stays */
+    float q_target[RC_N_ARM];              /* MOVETO (solved), MOVEJ (as given) */
+    float platf[2];                        /* MOVETO: where the platform stays; MOVEJ: its target */
 } rc_plan_t;
 
 typedef struct rc_segment {

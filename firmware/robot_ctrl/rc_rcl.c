@@ -111,6 +111,7 @@ static uint8_t parse_one(cursor_t *c, const rc_rcl_world_t *w, rc_cmd_t *cmd, si
         {"MOVE", RC_CMD_MOVE, 2},
         {"MOVETO", RC_CMD_MOVETO, 6},
         {"HOME", RC_CMD_HOME, 0},
+        {"MOVEJ", RC_CMD_MOVEJ, RC_N_AXES},
     };
     size_t name_at = c->i;
     char name[8];
@@ -149,11 +150,16 @@ static uint8_t parse_one(cursor_t *c, const rc_rcl_world_t *w, rc_cmd_t *cmd, si
             uint8_t rc;
             if (cmd->kind == RC_CMD_MOVE) {
                 rc = parse_end(c, w, got == 0 ? &cmd->src : &cmd->dst, err_at);
-            } else {
+            } else if (cmd->kind == RC_CMD_MOVETO) {
                 float v = 0.0f;
                 bool angle = got >= 3;
                 rc = parse_number(c, angle ? RC_RCL_ANGLE_MAX_DEG : RC_RCL_XYZ_MAX_M, &v);
                 cmd->pose[got] = angle ? v / RC_DEG_PER_RAD_F : v;
+            } else { /* MOVEJ: q1..q6 in degrees, then px, py in m */
+                float v = 0.0f;
+                bool angle = got < RC_N_ARM;
+                rc = parse_number(c, angle ? RC_RCL_ANGLE_MAX_DEG : RC_RCL_PLATF_MAX_M, &v);
+                cmd->q[got] = angle ? v / RC_DEG_PER_RAD_F : v;
             }
             if (rc) return rc;
             got++;

@@ -8,6 +8,10 @@
  *   MOVETO(x, y, z, roll, pitch, yaw)   the grip to a world pose: m, degrees
  *                                       (ZYX Euler angles, rc_kin.h)
  *   HOME()                              platform to the origin, arm home
+ *   MOVEJ(q1, .., q6, px, py)           every axis to a joint-space target:
+ *                                       the arm joints in degrees, the
+ *                                       platform's axes in m (a saved joint
+ *                                       trajectory replayed, docs/robot.md)
  *
  * One command per line; '#' starts a comment; blanks (space, tab, CR) are
  * free around tokens. Names are case-insensitive; numbers are decimal
@@ -25,9 +29,10 @@
 
 #define RC_MAX_CMDS 32
 #define RC_RCL_XYZ_MAX_M 100.0f   /* |x|, |y|, |z| of a MOVETO */
-#define RC_RCL_ANGLE_MAX_DEG 360.0f
+#define RC_RCL_ANGLE_MAX_DEG 360.0f /* MOVETO's angles and MOVEJ's q1..q6 */
+#define RC_RCL_PLATF_MAX_M 100.0f /* |px|, |py| of a MOVEJ */
 
-enum rc_cmd_kind { RC_CMD_MOVE = 1, RC_CMD_MOVETO = 2, RC_CMD_HOME = 3 };
+enum rc_cmd_kind { RC_CMD_MOVE = 1, RC_CMD_MOVETO = 2, RC_CMD_HOME = 3, RC_CMD_MOVEJ = 4 };
 
 /** One end of a MOVE: container 1..n; slot 1..slot_count, or 0 for "the
  *  container's occupied (src) / first free (dst) slot". */
@@ -39,6 +44,7 @@ typedef struct rc_cmd {
     uint8_t kind;             /* enum rc_cmd_kind */
     rc_end_t src, dst;        /* MOVE */
     float pose[6];            /* MOVETO: x, y, z (m), roll, pitch, yaw (rad) */
+    float q[RC_N_AXES];       /* MOVEJ: q1..q6 (rad), px, py (m) */
     uint16_t offset;          /* byte offset of the command's name */
 } rc_cmd_t;
 

@@ -3,7 +3,8 @@
  * (firmware/robot_ctrl/rc_rcl.c). Properties: no out-of-bounds access; the
  * result is 1..max commands or -HAL_EINVAL with a nonzero code and an offset
  * inside the text; accepted commands name existing containers and slots, sit
- * at offsets inside the text, and carry finite numbers within the ranges. */
+ * at offsets inside the text, and carry finite numbers within the ranges
+ * (MOVETO's pose, MOVEJ's joints and platform axes). */
 #include <stddef.h>
 #include <stdint.h>
 #include <string.h>
@@ -33,6 +34,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         } else if (c->kind == RC_CMD_MOVETO) {
             for (int k = 0; k < 6; k++) {
                 float v = c->pose[k], lim = k < 3 ? RC_RCL_XYZ_MAX_M : 6.3f;
+                if (!(v >= -lim && v <= lim)) __builtin_trap();
+            }
+        } else if (c->kind == RC_CMD_MOVEJ) {
+            for (int k = 0; k < RC_N_AXES; k++) {
+                float v = c->q[k], lim = k < RC_N_ARM ? 6.3f : RC_RCL_PLATF_MAX_M;
                 if (!(v >= -lim && v <= lim)) __builtin_trap();
             }
         } else if (c->kind != RC_CMD_HOME) {

@@ -13,9 +13,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hil_bridge.vehicles.robot import cell as cell_mod
+from hil_bridge.vehicles.robot import mission as rm
 from hil_bridge.vehicles.robot.mission import (
     LOAD_POSITION_BOUND_MM,
     LOAD_TILT_BOUND_DEG,
@@ -29,6 +31,14 @@ MISSIONS = REPO / "examples" / "robot"
 #: joint travel (rad, m) below which "nothing moved" (the joints hold the start pose
 #: against gravity within a milliradian)
 STILL = 5e-3
+JOINTS = ("q1", "q2", "q3", "q4", "q5", "q6", "px", "py")
+#: a replay against the Cartesian run, per pose: Dmanip's and Dplatf's thresholds
+#: (robot_ctrl's defaults, docs/robot.md) on the joints and axes; the grip point within
+#: this (mm; 0.002 rad on J1..J3 at this path's lever arms could move it ~4 mm at
+#: worst; measured: 0.12 mm, the joints 0.0002 rad)
+MANIP_EPS_RAD = 0.002
+PLATF_EPS_M = 0.001
+REPLAY_GRIP_MM = 2.0
 
 
 def robot_run(build_dir: Path, out: Path, *args: str, timeout: float = 280,
@@ -174,7 +184,17 @@ def test_python_slot_table_equals_robot_ctrl(bin_path):
         assert [float(v) for v in row[2:5]] == pytest.approx(centre, abs=2e-6)
 
 
-def test_cartesian_moves_and_path_reach_their_poses(bin_path, build_dir, run_base, tmp_path):
+@pytest.fixture(scope="module")
+def square_path(build_dir, tmp_path_factory) -> tuple[Path, dict]:
+    """``hil run robot-move --path examples/robot/square.path``, once for the module: its
+    output directory and summary."""
+    out = tmp_path_factory.mktemp("square_path")
+    return out, robot_run(build_dir, out, "--path", str(MISSIONS / "square.path"),
+                          "--no-plots")
+
+
+def test_cartesian_moves_and_path_reach_their_poses(bin_path, build_dir, run_base, tmp_path,
+                                                    square_path):
     """MOVETOs (the firmware's inverse geometry, checked against the plant's grip point)
     and a Cartesian path file: every pose reached within the bound, the path's joint
     trajectory saved."""
@@ -184,13 +204,72 @@ def test_cartesian_moves_and_path_reach_their_poses(bin_path, build_dir, run_bas
     assert s["outcome"] == "success", s["outcome_reason"]
     assert len(s["moveto_errors_mm"]) == 2
     assert max(s["moveto_errors_mm"]) < MOVETO_BOUND_MM
-    s = robot_run(build_dir, tmp_path / "p", "--path", str(MISSIONS / "square.path"),
-                  "--base", run_base, "--no-plots")
+    out, s = square_path
     assert s["outcome"] == "success", s["outcome_reason"]
     assert s["path_poses"] == s["path_poses_reached"] == 5
-    rows = (tmp_path / "p" / "joint_path.csv").read_text().splitlines()
+    rows = (out / "joint_path.csv").read_text().splitlines()
     assert rows[0].startswith("pose,t_path_s,t_s,x,y,z,roll,pitch,yaw,q1,") and len(rows) == 6
     assert max(s["moveto_errors_mm"]) < MOVETO_BOUND_MM
+
+
+def _reached(out: Path) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per pose reached (its step_done): the joints and axes (q1..q6 rad, px, py m) and
+    the grip point (m) in the run's trajectory.csv."""
+    s = json.loads((out / "summary.json").read_text())
+    tr = rm.read_trajectory(out / "trajectory.csv")
+    res = []
+    for st in s["steps"]:
+        k = min(int(np.searchsorted(tr["t_s"], st["done_s"])), len(tr["t_s"]) - 1)
+        res.append((np.array([tr[c][k] for c in JOINTS]),
+                    np.array([tr[c][k] for c in ("grip_x", "grip_y", "grip_z")])))
+    return res
+
+
+def test_replayed_joint_trajectory_reaches_the_cartesian_poses(bin_path, build_dir,
+                                                               square_path, tmp_path):
+    """--replay OUT/joint_path.csv (one MOVEJ per row) reaches the poses the Cartesian
+    run reached: per pose every arm joint within Dmanip's threshold (manip_eps 0.002 rad)
+    and each platform axis within Dplatf's (platf_eps 1 mm) of the Cartesian run's (both
+    runs stop within those of the same angles), the grip point within REPLAY_GRIP_MM;
+    and the replay is deterministic (two replays: byte-identical bus logs and joint
+    trajectories)."""
+    bin_path("robot_ctrl")
+    cart_dir, _ = square_path
+    runs = []
+    for i in range(2):
+        out = tmp_path / f"replay{i}"
+        s = robot_run(build_dir, out, "--replay", str(cart_dir / "joint_path.csv"),
+                      "--no-plots")
+        assert s["outcome"] == "success", s["outcome_reason"]
+        assert s["path_poses"] == s["path_poses_reached"] == 5
+        assert max(s["replay_errors_mm"]) < MOVETO_BOUND_MM
+        assert [x["step"] for x in s["steps"]] == [5] * 5
+        runs.append(out)
+    cart, rep = _reached(cart_dir), _reached(runs[0])
+    assert len(cart) == len(rep) == 5
+    for (q_c, g_c), (q_r, g_r) in zip(cart, rep, strict=True):
+        assert np.abs(q_r[:6] - q_c[:6]).max() < MANIP_EPS_RAD
+        assert np.abs(q_r[6:] - q_c[6:]).max() < PLATF_EPS_M
+        assert np.linalg.norm(g_r - g_c) * 1e3 < REPLAY_GRIP_MM
+    a, b = runs
+    assert (a / "bus.log").read_bytes() == (b / "bus.log").read_bytes()
+    assert (a / "joint_path.csv").read_bytes() == (b / "joint_path.csv").read_bytes()
+
+
+def test_movej_beyond_a_joints_travel_is_refused_by_the_firmware(bin_path, build_dir,
+                                                                 run_base, tmp_path):
+    """Past the host check (--unchecked) robot_ctrl itself refuses a MOVEJ outside a
+    joint's travel when the mission arrives: joint_limit with the joint, nothing moves."""
+    bin_path("robot_ctrl")
+    bad = tmp_path / "bad.rcl"
+    bad.write_text("MOVEJ(10, -20, -70, 0, -80, 0, 0.2, 0)\nMOVEJ(0, -15, -75, 0, -105, 0, 0, 0)\n")
+    s = robot_run(build_dir, tmp_path / "out", "--mission", str(bad), "--unchecked",
+                  "--base", run_base, "--no-plots")
+    err = s["firmware_error"]
+    assert err["event"] == "error" and err["code"] == "joint_limit", err
+    assert err["move"] == 1 and err["detail"] == 5
+    assert s["outcome"] == "unreachable"
+    assert not events(s, "step_start") and s["max_joint_travel"] < STILL
 
 
 @pytest.mark.slow

@@ -24,6 +24,8 @@ from hil_bridge.paths import REPO
 PARAMS = REPO / "plant" / "params" / "service_robot.params"
 #: the containers' sections, in order: ``c1`` is ``[container1]``
 CONTAINER_SECTIONS = ("container1", "container2")
+#: the arm joints' sections, J1..J6
+ARM_SECTIONS = tuple(f"joint{i}" for i in range(1, 7))
 
 
 @dataclass(frozen=True)
@@ -64,6 +66,9 @@ class Cell:
     x_max: float
     y_min: float
     y_max: float
+    #: the arm joints' travel ``[joint1..6] q_min, q_max`` (rad)
+    q_min: tuple[float, ...]
+    q_max: tuple[float, ...]
 
     def container(self, name: str) -> Container | None:
         """The container called ``name`` (``c1``), or None."""
@@ -118,12 +123,21 @@ def load(path: Path | str = PARAMS) -> Cell:
         raise pf.error("load", "start_slot", f"want 1..{conts[idx - 1].slot_count}")
     return Cell(Path(path), tuple(conts), pf.get("load", "size", "m"), idx, int(start_k),
                 pf.get("platform", "x_min", "m"), pf.get("platform", "x_max", "m"),
-                pf.get("platform", "y_min", "m"), pf.get("platform", "y_max", "m"))
+                pf.get("platform", "y_min", "m"), pf.get("platform", "y_max", "m"),
+                tuple(_angle(pf, s, "q_min") for s in ARM_SECTIONS),
+                tuple(_angle(pf, s, "q_max") for s in ARM_SECTIONS))
 
 
 def _unit(pf: params.ParamFile, sec: str, key: str) -> str | None:
     e = pf.find(sec, key)
     return e.unit if e else None
+
+
+def _angle(pf: params.ParamFile, sec: str, key: str) -> float:
+    """An angle in rad or deg (the firmware's reader takes both), in rad."""
+    if _unit(pf, sec, key) == "deg":
+        return math.radians(pf.get(sec, key, "deg"))
+    return pf.get(sec, key, "rad")
 
 
 def _container_index(text: str) -> int | None:

@@ -54,6 +54,7 @@ class RobotOptions:
 
     mission: Path | None = None
     path: Path | None = None
+    replay: Path | None = None
     step: str = "auto"
     operator: str = "stdin"
     unchecked: bool = False
@@ -73,7 +74,8 @@ class RobotKind(Kind):
     programs = (ROBOT_CTRL,)
 
     def add_arguments(self, p: argparse.ArgumentParser) -> None:
-        """``--mission``, ``--step``, ``--operator``, ``--unchecked``, ``--no-plots``."""
+        """``--mission``, ``--path``, ``--replay``, ``--step``, ``--operator``, ``--unchecked``,
+        ``--no-plots``."""
         add_arguments(p)
 
     def run(self, scn: Scenario, run: Any, opts: RobotOptions) -> dict[str, Any]:
@@ -177,6 +179,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--path", type=Path,
                    help="a Cartesian path file (t_s,x,y,z,roll,pitch,yaw) instead of --mission: "
                         "one MOVETO per pose; writes joint_path.csv (docs/robot.md)")
+    p.add_argument("--replay", type=Path,
+                   help="a joint trajectory saved by --path (OUT/joint_path.csv) instead of "
+                        "--mission: one MOVEJ per row; writes this run's joint_path.csv")
     p.add_argument("--step", choices=("auto", "manual"), default="auto",
                    help="manual: each Table 1 step starts only on an operator command "
                         "(RC_OPERATOR next-step)")
@@ -289,11 +294,16 @@ def run_mission(scn: Scenario, run: Any, opts: RobotOptions) -> dict[str, Any]:
     out_dir = run.out
     cell = _cell(scn)
     poses = None
+    given = [f for f, v in (("--mission", opts.mission), ("--path", opts.path),
+                            ("--replay", opts.replay)) if v is not None]
+    if len(given) > 1:
+        raise ConfigError(f"give one of --mission, --path, --replay, not {' and '.join(given)}")
     if opts.path is not None:
-        if opts.mission is not None:
-            raise ConfigError("give --mission or --path, not both")
         path = _resolve(str(opts.path), "--path")
         m, poses = cpath.to_mission(path, cell)
+    elif opts.replay is not None:
+        path = _resolve(str(opts.replay), "--replay")
+        m, poses = cpath.replay_mission(path, cell)
     elif opts.mission is not None and str(opts.mission) == "-":
         path = _typed_in(out_dir)
     else:

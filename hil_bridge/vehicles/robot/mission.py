@@ -77,7 +77,8 @@ MISSION_OPTIONS = frozenset({"text", "step", "operator", "operator_delay_s", "se
 #: success: the load within this of the target slot's rest position and this upright
 LOAD_POSITION_BOUND_MM = 15.0
 LOAD_TILT_BOUND_DEG = 5.0
-#: a MOVETO counts as reached when the grip point is within this of its position
+#: a MOVETO (a replayed MOVEJ: the pose it was recorded at) counts as reached when the
+#: grip point is within this of its position
 MOVETO_BOUND_MM = 10.0
 #: the load moved this far before it was first grabbed: something hit it (collision)
 COLLISION_PUSH_MM = 5.0
@@ -300,29 +301,34 @@ def analyse(tr: dict[str, np.ndarray], mission: Mission, cell: Cell, host: dict[
         # where in the text: the firmware's byte offset as the file's line and column
         line, col = line_col(mission.text, int(rej[0]["detail"]))
         res["firmware_error"]["at"] = f"{mission.path}:{line}:{col}"
-    res["moveto_errors_mm"] = moveto_errors_mm(tr, mission, events)
+    res["moveto_errors_mm"] = pose_errors_mm(tr, mission, events)
+    if any(c.expect_pose is not None for c in mission.commands):
+        res["replay_errors_mm"] = pose_errors_mm(tr, mission, events, "MOVEJ")
     if ended is not None:
         res["ended_by"] = ended
     res["outcome"], res["outcome_reason"] = classify(res, mission)
     return res
 
 
-def moveto_errors_mm(tr: dict[str, np.ndarray], mission: Mission,
-                     events: list[dict[str, Any]]) -> list[float | None]:
-    """Per MOVETO: the grip point's distance (mm) from the commanded position when the
-    firmware reported it reached (its ``step_done``); None when it was not."""
+def pose_errors_mm(tr: dict[str, np.ndarray], mission: Mission,
+                   events: list[dict[str, Any]], kind: str = "MOVETO") -> list[float | None]:
+    """Per MOVETO (``kind`` MOVEJ: per MOVEJ of a replay, against the pose its joints
+    were recorded at, ``expect_pose``): the grip point's distance (mm) from that
+    position when the firmware reported it reached (its ``step_done``); None when it
+    was not."""
     done = {int(e["move"]): float(e["t_s"]) for e in events if e["event"] == "step_done"}
     t = tr["t_s"]
     out: list[float | None] = []
     for i, c in enumerate(mission.commands):
-        if c.kind != "MOVETO" or c.pose is None:
+        want = c.pose if kind == "MOVETO" else c.expect_pose
+        if c.kind != kind or want is None:
             continue
         if i not in done or "grip_x" not in tr:
             out.append(None)
             continue
         k = min(int(np.searchsorted(t, done[i])), len(t) - 1)
         g = np.array([tr["grip_x"][k], tr["grip_y"][k], tr["grip_z"][k]])
-        out.append(round(float(np.linalg.norm(g - np.asarray(c.pose[:3]))) * 1e3, 2))
+        out.append(round(float(np.linalg.norm(g - np.asarray(want[:3]))) * 1e3, 2))
     return out
 
 
@@ -356,7 +362,14 @@ def classify(res: dict[str, Any], mission: Mission) -> tuple[str, str]:
     if errs and max(errs) > MOVETO_BOUND_MM:
         return "collision", (f"a MOVETO ended {max(errs):.0f} mm from its pose "
                              f"(> {MOVETO_BOUND_MM:g})")
+    rep = [e for e in res.get("replay_errors_mm", []) if e is not None]
+    if rep and max(rep) > MOVETO_BOUND_MM:
+        return "collision", (f"a replayed MOVEJ ended {max(rep):.0f} mm from the pose it "
+                             f"was recorded at (> {MOVETO_BOUND_MM:g})")
     if target is None:
+        if rep:
+            return "success", (f"mission done, every replayed pose within {max(rep):.1f} mm "
+                               "of where it was recorded")
         return "success", ("mission done" + (f", every MOVETO within {max(errs):.1f} mm of "
                                              "its pose" if errs else " (no MOVE)"))
     e_mm, tilt = res["load_position_error_mm"], res["load_tilt_deg"]

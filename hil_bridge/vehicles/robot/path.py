@@ -11,11 +11,20 @@ each to its criterion. The run writes ``joint_path.csv``: per pose the sim time
 the firmware reached it (its ``step_done``), the pose, and the joint angles
 ``q1..q6`` and platform axes ``px, py`` the plant had then: the joint
 trajectory of the path.
+
+``hil run robot-move --replay OUT/joint_path.csv`` replays it: one ``MOVEJ`` per
+row (:func:`replay_mission`), the joints driven to the saved angles with the
+same criteria, the arm's inverse geometry not involved; each MOVEJ carries the
+pose its row was recorded at, which the analysis compares the grip with
+(``replay_errors_mm``). The replay writes its own ``joint_path.csv`` (same
+columns), so a replay of a replay works the same way.
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
+import math
 from pathlib import Path
 from typing import Any
 
@@ -70,8 +79,8 @@ def load_path(path: Path) -> list[tuple[float, ...]]:
     return rows
 
 
-def _g(v: float) -> str:
-    s = f"{v:.5f}".rstrip("0").rstrip(".")
+def _g(v: float, digits: int = 5) -> str:
+    s = f"{v:.{digits}f}".rstrip("0").rstrip(".")
     return s if s not in ("", "-0") else "0"
 
 
@@ -111,3 +120,84 @@ def write_joint_trajectory(rows: list[list[float]], out: Path) -> Path:
         w.writerow(JOINT_COLUMNS)
         w.writerows(rows)
     return out
+
+
+#: decimals of MOVEJ's numbers in a replay: 1e-6 deg and 1e-6 m, finer than the
+#: joint trajectory's own 1e-6 rad and 1e-6 m (and than the firmware's float)
+REPLAY_DIGITS = 6
+
+
+def load_joint_trajectory(path: Path) -> list[tuple[float, ...]]:
+    """The rows of a ``joint_path.csv`` (:data:`JOINT_COLUMNS`, as written by
+    :func:`write_joint_trajectory`).
+
+    :raises ConfigError: ``FILE:LINE:COL: reason`` for the first bad row.
+    """
+    return [r for _, r in _joint_rows(path)]
+
+
+def _joint_rows(path: Path) -> list[tuple[int, tuple[float, ...]]]:
+    """(line number, row) of every row of a ``joint_path.csv``."""
+    try:
+        lines = path.read_text().splitlines()
+    except OSError as exc:
+        raise ConfigError(f"--replay {path}: cannot read: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}:1:1: not UTF-8 text") from None
+    if not lines or tuple(c.strip() for c in lines[0].split(",")) != JOINT_COLUMNS:
+        raise ConfigError(f"{path}:1:1: want the header {','.join(JOINT_COLUMNS)} "
+                          "(a joint_path.csv of hil run robot-move --path)")
+    rows: list[tuple[int, tuple[float, ...]]] = []
+    for n, raw in enumerate(lines[1:], 2):
+        if not raw.strip():
+            continue
+        cells = [c.strip() for c in raw.split(",")]
+        if len(cells) != len(JOINT_COLUMNS):
+            raise ConfigError(f"{path}:{n}:1: want {len(JOINT_COLUMNS)} values, "
+                              f"got {len(cells)}")
+        vals = []
+        col = 1
+        for c, name in zip(cells, JOINT_COLUMNS, strict=True):
+            try:
+                v = float(c)
+            except ValueError:
+                v = math.nan
+            if not math.isfinite(v):
+                raise ConfigError(f"{path}:{n}:{col}: {name} {c!r} is not a number")
+            vals.append(v)
+            col += len(c) + 1
+        rows.append((n, tuple(vals)))
+    if not rows:
+        raise ConfigError(f"{path}:2:1: no pose (the path reached none)")
+    return rows
+
+
+def replay_mission(path: Path, cell: Cell) -> tuple[rcl.Mission, list[tuple[float, ...]]]:
+    """A saved joint trajectory as a mission of one ``MOVEJ`` per row (q in deg), checked
+    as RCL (the joints' and the platform's travel, the firmware's limits), each command
+    carrying the pose its row was recorded at (``expect_pose``); and the rows' poses
+    (``t_path_s`` and the pose, as :func:`load_path` gives them) for the replay's own
+    joint trajectory."""
+    numbered = _joint_rows(path)
+    rows = [r for _, r in numbered]
+    ix = {c: i for i, c in enumerate(JOINT_COLUMNS)}
+    q_at = [ix[f"q{j}"] for j in range(1, 7)]
+    pose_at = [ix[c] for c in COLUMNS[1:]]
+    text = ""
+    for r in rows:
+        nums = [_g(math.degrees(r[i]), REPLAY_DIGITS) for i in q_at]
+        nums += [_g(r[ix["px"]], REPLAY_DIGITS), _g(r[ix["py"]], REPLAY_DIGITS)]
+        text += f"MOVEJ({', '.join(nums)})  # pose {int(r[ix['pose']])}\n"
+    where = f"<{path.name} as MOVEJ>"
+    try:
+        m = rcl.parse_rcl(text, cell, where)
+    except ConfigError as exc:
+        # the generated text's line k is the file's k-th row: name that row's line
+        head, _, reason = str(exc).partition(": ")
+        k = int(head.split(":")[-2]) if head.startswith(where) else 0
+        line = numbered[k - 1][0] if 1 <= k <= len(numbered) else 1
+        raise ConfigError(f"{path}:{line}:1: {reason} (the row as a MOVEJ)") from None
+    cmds = tuple(dataclasses.replace(c, expect_pose=tuple(r[i] for i in pose_at))
+                 for c, r in zip(m.commands, rows, strict=True))
+    poses = [(r[ix["t_path_s"]], *(r[i] for i in pose_at)) for r in rows]
+    return rcl.Mission(m.path, m.text, cmds), poses

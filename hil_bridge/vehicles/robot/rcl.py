@@ -9,7 +9,10 @@ are case-insensitive, numbers are plain decimals:
   first free slot as a destination);
 * ``MOVETO(x, y, z, roll, pitch, yaw)``: the grip to that pose (world, m and
   degrees);
-* ``HOME()``: platform to the origin, manipulator home.
+* ``HOME()``: platform to the origin, manipulator home;
+* ``MOVEJ(q1, q2, q3, q4, q5, q6, px, py)``: every axis to a joint-space
+  target (arm joints deg, platform axes m; a saved joint trajectory replayed,
+  :mod:`hil_bridge.vehicles.robot.path`), each within its travel.
 
 A bad line is one :class:`~hil_bridge.errors.ConfigError`
 ``FILE:LINE:COL: reason`` (``hil`` prints it and exits 2) before anything
@@ -21,6 +24,7 @@ last MOVE's target slot.
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,11 +37,11 @@ from hil_bridge.vehicles.robot.cell import Cell
 #: reads them from there rather than repeating them.
 FIRMWARE_RCL_H = REPO / "firmware" / "robot_ctrl" / "rc_rcl.h"
 _LIMITS = {"RC_MAX_CMDS": "max_commands", "RC_RCL_XYZ_MAX_M": "xyz_max_m",
-           "RC_RCL_ANGLE_MAX_DEG": "angle_max_deg"}
+           "RC_RCL_ANGLE_MAX_DEG": "angle_max_deg", "RC_RCL_PLATF_MAX_M": "platf_max_m"}
 
 
 def firmware_limits(path: Path = FIRMWARE_RCL_H) -> dict[str, float]:
-    """``max_commands``, ``xyz_max_m``, ``angle_max_deg`` of ``rc_rcl.h``.
+    """``max_commands``, ``xyz_max_m``, ``angle_max_deg``, ``platf_max_m`` of ``rc_rcl.h``.
 
     :raises ConfigError: the file cannot be read or lacks one of them.
     """
@@ -60,7 +64,10 @@ LIMITS = firmware_limits()
 #: the most bytes one mission may have (one ISO-TP message: 4095)
 MAX_BYTES = 4095
 #: the firmware's command names
-COMMANDS = ("MOVE", "MOVETO", "HOME")
+COMMANDS = ("MOVE", "MOVETO", "HOME", "MOVEJ")
+#: MOVEJ's arguments: the arm joints (deg), the platform's axes (m)
+ARM_JOINTS = ("q1", "q2", "q3", "q4", "q5", "q6")
+MOVEJ_ARGS = (*ARM_JOINTS, "px", "py")
 #: the blanks the firmware skips around tokens (rc_rcl.c)
 BLANKS = " \t\r"
 _NUM = r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)"
@@ -72,7 +79,9 @@ _END_RE = re.compile(r"^c(\d+)(?:\.s(\d+))?$", re.IGNORECASE)
 class RclCommand:
     """One RCL command. For ``MOVE``: ``src``/``dst`` as written and resolved
     to ``(container, slot)``; for ``MOVETO``: ``pose`` (x, y, z m; roll, pitch,
-    yaw deg)."""
+    yaw deg); for ``MOVEJ``: ``joints`` (q1..q6 deg, px, py m) and, when it
+    replays a recorded joint trajectory, ``expect_pose``: the grip pose it was
+    recorded at (as ``pose``)."""
 
     kind: str
     text: str
@@ -84,6 +93,8 @@ class RclCommand:
     src_slot: tuple[str, int] | None = None
     dst_slot: tuple[str, int] | None = None
     pose: tuple[float, float, float, float, float, float] | None = None
+    joints: tuple[float, ...] | None = None
+    expect_pose: tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -196,6 +207,8 @@ def parse_rcl(text: str, cell: Cell, where: str = "<text>") -> Mission:
                     vals.append(float(a))
                 cmds.append(RclCommand("MOVETO", s, lineno, off,
                                        pose=tuple(vals)))  # type: ignore[arg-type]
+            elif name == "MOVEJ":
+                cmds.append(RclCommand("MOVEJ", s, lineno, off, joints=_movej(args, cell)))
             else:  # MOVE
                 if len(args) != 2:
                     raise _Err(len(name), f"MOVE takes 2 ends (src, dst: cN or cN.sK), "
@@ -231,6 +244,39 @@ def parse_rcl(text: str, cell: Cell, where: str = "<text>") -> Mission:
     if not cmds:
         raise ConfigError(f"{where}:1:1: no RCL command")
     return Mission(where, text, tuple(cmds))
+
+
+def _movej(args: list[tuple[int, str]], cell: Cell) -> tuple[float, ...]:
+    """MOVEJ's eight numbers, each within the firmware's range and its axis's travel
+    (what ``robot_ctrl`` checks before anything moves: ``joint_limit``,
+    ``platform_limit``)."""
+    n = len(MOVEJ_ARGS)
+    if len(args) != n:
+        raise _Err(len("MOVEJ"), f"MOVEJ takes {n} numbers (q1..q6 deg, px, py m), "
+                                 f"got {len(args)}")
+    vals = []
+    for i, (col, a) in enumerate(args):
+        name = MOVEJ_ARGS[i]
+        if not _NUM_RE.match(a):
+            raise _Err(col, f"MOVEJ: {name} {a!r} is not a plain decimal number")
+        v = float(a)
+        arm = i < len(ARM_JOINTS)
+        hi = LIMITS["angle_max_deg"] if arm else LIMITS["platf_max_m"]
+        if abs(v) > hi:
+            raise _Err(col, f"MOVEJ: {name} {a} outside -{hi:g}..{hi:g} "
+                            f"({'deg' if arm else 'm'})")
+        if arm:
+            lo_q, hi_q = (math.degrees(cell.q_min[i]), math.degrees(cell.q_max[i]))
+            if not lo_q <= v <= hi_q:
+                raise _Err(col, f"MOVEJ: {name} {a} deg outside joint {i + 1}'s travel "
+                                f"{lo_q:.2f}..{hi_q:.2f} deg")
+        else:
+            lo_p, hi_p = (cell.x_min, cell.x_max) if name == "px" else (cell.y_min, cell.y_max)
+            if not lo_p <= v <= hi_p:
+                raise _Err(col, f"MOVEJ: {name} {a} m outside the platform's travel "
+                                f"{lo_p:g}..{hi_p:g} m")
+        vals.append(v)
+    return tuple(vals)
 
 
 def _end(a: str, col: int, cell: Cell) -> tuple[str, int]:

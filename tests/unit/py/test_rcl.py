@@ -53,7 +53,8 @@ slot_s = 0.12 m  # source: test
 slot_d = 0.08 m  # source: test
 park_x = -1.0 m  # source: test
 park_y = 0 m  # source: test
-"""
+""" + "".join(f"[joint{i}]\nq_min = -{100 + i} deg  # source: test\n"
+              f"q_max = {2.0 + i / 10} rad  # source: test\n" for i in range(1, 7))
 
 
 @pytest.fixture
@@ -178,3 +179,101 @@ def test_limits_are_the_firmwares(cell, tmp_path):
     h.write_text("#define RC_MAX_CMDS 32\n")
     with pytest.raises(ConfigError, match=r"no #define RC_RCL_XYZ_MAX_M"):
         rcl.firmware_limits(h)
+
+
+def test_movej_is_checked_as_the_firmware_checks_it(cell):
+    """MOVEJ(q1..q6 deg, px, py m): eight plain decimals, the firmware's ranges, and (as
+    robot_ctrl does before anything moves) every joint's travel and the platform's."""
+    assert cell.q_min[0] == pytest.approx(math.radians(-101)) and cell.q_max[5] == 2.6
+    m = rcl.parse_rcl("HOME()\nmovej(10, -20, -70.5, 0, -80, 30, 0.25, -0.5)  # j\n",
+                      cell, "m.rcl")
+    c = m.commands[1]
+    assert c.kind == "MOVEJ" and c.offset == 7 and c.line == 2
+    assert c.joints == (10.0, -20.0, -70.5, 0.0, -80.0, 30.0, 0.25, -0.5)
+    assert c.expect_pose is None and m.final_slot is None
+    assert "RC_RCL_PLATF_MAX_M" in rcl.FIRMWARE_RCL_H.read_text() and \
+        rcl.LIMITS["platf_max_m"] == 100
+    for text, where, words in (
+            ("MOVEJ(1, 2, 3, 4, 5, 6, 7)", "m.rcl:1:6:", "MOVEJ takes 8 numbers"),
+            ("MOVEJ(1, 2, 3, 4, 5, x, 0, 0)", "m.rcl:1:22:", "q6 'x' is not a plain"),
+            ("MOVEJ(1, 2, 3, 4, 5, 6, 0, 1e2)", "m.rcl:1:28:", "py '1e2' is not a plain"),
+            ("MOVEJ(1, 2, 3, 4, 5, 361, 0, 0)", "m.rcl:1:22:", "q6 361 outside -360..360"),
+            ("MOVEJ(1, 2, 3, 4, 5, 6, 101, 0)", "m.rcl:1:25:", "px 101 outside -100..100"),
+            ("MOVEJ(1, -102.5, 3, 4, 5, 6, 0, 0)", "m.rcl:1:10:",
+             "q2 -102.5 deg outside joint 2's travel -102.00..126.05 deg"),
+            ("MOVEJ(1, 2, 3, 4, 5, 6, 0, 2.5)", "m.rcl:1:28:",
+             "py 2.5 m outside the platform's travel -2..2 m"),
+    ):
+        with pytest.raises(ConfigError) as ei:
+            rcl.parse_rcl(text + "\n", cell, "m.rcl")
+        assert str(ei.value).startswith(where) and words in str(ei.value), str(ei.value)
+
+
+def test_a_saved_joint_trajectory_becomes_movejs(cell, tmp_path):
+    """--replay: joint_path.csv (as the path run writes it) -> one MOVEJ per row, q in
+    degrees, each carrying the pose it was recorded at; a bad file names its line."""
+    from hil_bridge.vehicles.robot import path as cpath
+
+    rows = [[1, 0.0, 2.672, 0.5, -0.1, 0.85, 180.0, 0.0, 0.0,
+             0.101273, -0.211875, -1.721484, -0.0, -1.20822, -1.040222, 0.0, 0.0],
+            [2, 2.0, 3.842, 0.5, 0.1, 0.85, 180.0, 0.0, 0.0,
+             0.496073, -0.211718, -1.721575, 0.0, -1.20822, -0.645584, 0.3, -0.25]]
+    jp = cpath.write_joint_trajectory(rows, tmp_path / "joint_path.csv")
+    assert cpath.load_joint_trajectory(jp) == [tuple(float(v) for v in r) for r in rows]
+    m, poses = cpath.replay_mission(jp, cell)
+    assert [c.kind for c in m.commands] == ["MOVEJ", "MOVEJ"]
+    got = m.commands[1].joints
+    assert got is not None
+    assert [math.radians(v) for v in got[:6]] == pytest.approx(rows[1][9:15], abs=1e-7)
+    assert got[6:] == (0.3, -0.25)
+    assert m.commands[1].expect_pose == (0.5, 0.1, 0.85, 180.0, 0.0, 0.0)
+    assert poses == [(0.0, 0.5, -0.1, 0.85, 180.0, 0.0, 0.0),
+                     (2.0, 0.5, 0.1, 0.85, 180.0, 0.0, 0.0)]
+    head = ",".join(cpath.JOINT_COLUMNS)
+    ok = ",".join(str(v) for v in rows[0])
+    for body, where, words in (
+            ("t_s,x\n", "joint_path.csv:1:1:", "want the header pose,t_path_s"),
+            (f"{head}\n", "joint_path.csv:2:1:", "no pose"),
+            (f"{head}\n{ok}\n1,2\n", "joint_path.csv:3:1:", "want 17 values, got 2"),
+            (f"{head}\n{ok.replace('0.101273', 'nan')}\n", "joint_path.csv:2:",
+             "q1 'nan' is not a number"),
+            (f"{head}\n\n{ok}\n{ok.replace('-1.20822', '-2.5')}\n", "joint_path.csv:4:1:",
+             "q5 -143.239449 deg outside joint 5's travel"),
+    ):
+        jp.write_text(body)
+        with pytest.raises(ConfigError) as ei:
+            cpath.replay_mission(jp, cell)
+        assert str(ei.value).startswith(str(tmp_path / where)) and words in str(ei.value), \
+            str(ei.value)
+
+
+def test_replayed_movejs_are_measured_against_their_recorded_poses(cell):
+    """analyse: replay_errors_mm per MOVEJ (the grip at its step_done against the pose the
+    row was recorded at); success within MOVETO_BOUND_MM, else collision."""
+    import dataclasses
+
+    import numpy as np
+
+    from hil_bridge.vehicles.robot import mission as rm
+
+    m = rcl.parse_rcl("MOVEJ(0, 0, 0, 0, 0, 0, 0, 0)\nMOVEJ(1, 0, 0, 0, 0, 0, 0, 0)\n",
+                      cell, "r")
+    cmds = tuple(dataclasses.replace(c, expect_pose=(0.5, 0.0, 0.8 + i * 0.1, 180, 0, 0))
+                 for i, c in enumerate(m.commands))
+    m = rcl.Mission(m.path, m.text, cmds)
+    t = np.linspace(0, 2, 201)
+    z = np.where(t < 1.0, 0.8, 0.9 + 0.004)
+    tr = {"t_s": t, "grip_x": t * 0 + 0.5, "grip_y": t * 0, "grip_z": z,
+          **{k: t * 0 for k in ("load_x", "load_y", "load_z", "load_qx", "load_qy", "load_qz",
+                                "grab", "px", "py", *(f"q{j}" for j in range(1, 7)))},
+          "load_qw": t * 0 + 1}
+    evs = [{"event": "accepted", "move": 2, "step": 0, "t_s": 0.0},
+           {"event": "step_done", "move": 0, "step": 5, "t_s": 0.5},
+           {"event": "step_done", "move": 1, "step": 5, "t_s": 1.5},
+           {"event": "mission_done", "move": 1, "step": 5, "t_s": 1.5}]
+    res = rm.analyse(tr, m, cell, {}, "job_done", evs)
+    assert res["replay_errors_mm"] == [0.0, 4.0] and res["moveto_errors_mm"] == []
+    assert res["outcome"] == "success", res["outcome_reason"]
+    tr["grip_z"] = np.where(t < 1.0, 0.8, 0.95)
+    res = rm.analyse(tr, m, cell, {}, "job_done", evs)
+    assert res["outcome"] == "collision" and "replayed MOVEJ ended 50 mm" in res["outcome_reason"]

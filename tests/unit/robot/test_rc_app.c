@@ -11,6 +11,7 @@
 #include "hil_dbc.h"
 #include "isotp.h"
 #include "rc_app.h"
+#include "rc_math.h"
 #include "rc_params.h"
 
 #define MAX_OUT 256
@@ -294,6 +295,47 @@ static void test_refused(void)
             HIL_DBC_RC_EVENT_EVENT_REJECTED_CHOICE, HIL_DBC_RC_EVENT_CODE_UNKNOWN_CONTAINER_CHOICE);
 }
 
+/* MOVEJ: every axis to a joint-space target in one step (numbered 5, as MOVETO), ending
+ * on Dplatf and Dmanip; the travel of every axis checked before anything moves. */
+static void test_movej(void)
+{
+    refused("MOVEJ(0, 140, -75, 0, -90, 0, 0, 0)", HIL_DBC_RC_EVENT_EVENT_ERROR_CHOICE,
+            HIL_DBC_RC_EVENT_CODE_JOINT_LIMIT_CHOICE);
+    CHECK_EQ(W.ev[0].detail, 2); /* the joint */
+    refused("HOME()\nMOVEJ(0, -15, -75, 0, -90, 0, 1.6, 0)", HIL_DBC_RC_EVENT_EVENT_ERROR_CHOICE,
+            HIL_DBC_RC_EVENT_CODE_PLATFORM_LIMIT_CHOICE);
+    CHECK(W.ev[0].move == 1 && W.ev[0].detail == 7, "the second command (offset 7): move %d detail %d",
+          W.ev[0].move, W.ev[0].detail);
+    /* a valid MOVEJ after a bad one in the same text: nothing moves either */
+    refused("MOVEJ(10, -20, -70, 5, -80, 30, 0.2, -0.1)\nMOVEJ(0, 0, 0, 0, 0, 267, 0, 0)",
+            HIL_DBC_RC_EVENT_EVENT_ERROR_CHOICE, HIL_DBC_RC_EVENT_CODE_JOINT_LIMIT_CHOICE);
+    CHECK(W.ev[0].move == 1 && W.ev[0].detail == 6, "move %d detail %d", W.ev[0].move, W.ev[0].detail);
+
+    reset(false);
+    run_ms(200);
+    const float deg[RC_N_ARM] = {10.0f, -20.0f, -70.0f, 5.0f, -80.0f, 30.0f};
+    const float platf[2] = {0.2f, -0.1f};
+    text("MOVEJ(10, -20, -70, 5, -80, 30, 0.2, -0.1)\nMOVETO(0.7, -0.1, 0.85, 180, 0, 0)");
+    CHECK(W.ev[0].event == HIL_DBC_RC_EVENT_EVENT_ACCEPTED_CHOICE && W.ev[0].move == 2, "accepted, 2 commands");
+    int i = run_until(HIL_DBC_RC_EVENT_EVENT_STEP_DONE_CHOICE, 30000);
+    CHECK(i >= 0 && W.ev[i].step == 5 && W.ev[i].move == 0, "MOVEJ's step 5 done");
+    for (int j = 0; j < RC_N_ARM; j++) {
+        float q = (float)(W.pos_ticks[j] / CFG.axis[j].ticks_per_unit);
+        CHECK(fabsf(q - deg[j] / RC_DEG_PER_RAD_F) < CFG.manip_eps_rad, "J%d at %f", j + 1, (double)q);
+    }
+    for (int j = 0; j < 2; j++) {
+        float p = (float)(W.pos_ticks[6 + j] / CFG.axis[6 + j].ticks_per_unit);
+        CHECK(fabsf(p - platf[j]) < CFG.platf_eps_m, "platform axis %d at %f", j, (double)p);
+    }
+    /* the MOVETO after it is solved with the platform where the MOVEJ left it */
+    CHECK(run_until(HIL_DBC_RC_EVENT_EVENT_MISSION_DONE_CHOICE, 30000) >= 0);
+    float g[3];
+    grip_world(g);
+    CHECK(fabsf(g[0] - 0.7f) < 2e-3f && fabsf(g[1] + 0.1f) < 2e-3f && fabsf(g[2] - 0.85f) < 2e-3f,
+          "grip at %f %f %f", (double)g[0], (double)g[1], (double)g[2]);
+    CHECK(fabsf((float)(W.pos_ticks[6] / CFG.axis[6].ticks_per_unit) - platf[0]) < CFG.platf_eps_m);
+}
+
 static void test_manual(void)
 {
     reset(true);
@@ -450,6 +492,7 @@ int main(int argc, char **argv)
     if (rc_params_load(argv[1], &CFG) != 0) return 2;
     test_move();
     test_refused();
+    test_movej();
     test_manual();
     test_faults();
     test_isotp();

@@ -56,6 +56,14 @@ static void test_accepts(void)
     char many[RC_MAX_CMDS * 8 + 1] = "";
     for (int i = 0; i < RC_MAX_CMDS; i++) strcat(many, "HOME()\n");
     CHECK_EQ(parse(many, c, &e), RC_MAX_CMDS);
+    /* MOVEJ: q1..q6 in degrees (to rad), px, py in m */
+    CHECK_EQ(parse("HOME()\nmovej(5.8, -12.1, -98.6, 0, -69.2, -174.2, 0.25, -0.5)  # a replay\n", c, &e), 2);
+    CHECK(c[1].kind == RC_CMD_MOVEJ);
+    CHECK_EQ(c[1].offset, 7);
+    const float want[RC_N_AXES] = {5.8f, -12.1f, -98.6f, 0.0f, -69.2f, -174.2f};
+    for (int i = 0; i < RC_N_ARM; i++) CHECK(fabsf(c[1].q[i] - want[i] / RC_DEG_PER_RAD_F) < 1e-6f, "q%d", i + 1);
+    CHECK(fabsf(c[1].q[6] - 0.25f) < 1e-7f && fabsf(c[1].q[7] + 0.5f) < 1e-7f);
+    CHECK_EQ(parse("MOVEJ(360, -360, 0, 0, 0, 0, 100, -100)", c, &e), 1);
 }
 
 static void test_refuses(void)
@@ -90,6 +98,13 @@ static void test_refuses(void)
     REFUSED("MOVETO(1, 2, 3, 0, 0, 361)", HIL_DBC_RC_EVENT_CODE_BAD_VALUE_CHOICE, 22);
     REFUSED("MOVETO(1, 2, 3, 0, 0, 1.2.3)", HIL_DBC_RC_EVENT_CODE_BAD_VALUE_CHOICE, 22);
     REFUSED("MOVETO(1, 2, 3, 0, 0, 99999999)", HIL_DBC_RC_EVENT_CODE_BAD_VALUE_CHOICE, 22);
+    REFUSED("MOVEJ(1, 2, 3, 4, 5, 6, 7)", HIL_DBC_RC_EVENT_CODE_ARITY_CHOICE, 0);
+    REFUSED("MOVEJ(1, 2, 3, 4, 5, 6, 7, 8, 9)", HIL_DBC_RC_EVENT_CODE_ARITY_CHOICE, 30);
+    REFUSED("MOVEJ()", HIL_DBC_RC_EVENT_CODE_ARITY_CHOICE, 0);
+    REFUSED("MOVEJ(1, 2, 3, 4, 5, 360.5, 0, 0)", HIL_DBC_RC_EVENT_CODE_BAD_VALUE_CHOICE, 21);
+    REFUSED("MOVEJ(1, 2, 3, 4, 5, 6, 0, 100.5)", HIL_DBC_RC_EVENT_CODE_BAD_VALUE_CHOICE, 27);
+    REFUSED("MOVEJ(1, 2, 3, 4, 5, 6, 1e2, 0)", HIL_DBC_RC_EVENT_CODE_BAD_VALUE_CHOICE, 24);
+    REFUSED("MOVEJ(1, 2, 3, 4, 5, 6, 0 0)", HIL_DBC_RC_EVENT_CODE_SYNTAX_CHOICE, 26);
     const char nul[] = "HOME()\n\0HOME()";
     rc_cmd_t o[RC_MAX_CMDS];
     rc_rcl_error_t e;
