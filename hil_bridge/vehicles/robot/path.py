@@ -44,11 +44,32 @@ def load_path(path: Path) -> list[tuple[float, ...]]:
 
     :raises ConfigError: ``FILE:LINE:COL: reason`` for the first bad row.
     """
+    rows: list[tuple[float, ...]] = []
+    for n, vals in _rows(path, COLUMNS, "path", plain=True):
+        if rows and vals[0] <= rows[-1][0]:
+            raise ConfigError(f"{path}:{n}:1: t_s {vals[0]:g} not after the previous "
+                              f"row's {rows[-1][0]:g}")
+        rows.append(vals)
+    if not rows:
+        raise ConfigError(f"{path}:1:1: no pose")
+    return rows
+
+
+def _rows(path: Path, columns: tuple[str, ...], what: str, plain: bool,
+          hint: str = "") -> list[tuple[int, tuple[float, ...]]]:
+    """(line number, values) of every row of a CSV file with the header ``columns``;
+    ``#`` comments and blank lines skipped. ``plain``: every value a plain decimal (as
+    RCL's numbers), else any finite number (what :mod:`csv` wrote).
+
+    :raises ConfigError: ``FILE:LINE:COL: reason`` for the first bad row.
+    """
     try:
         lines = path.read_text().splitlines()
     except OSError as exc:
-        raise ConfigError(f"path {path}: cannot read: {exc.strerror}") from None
-    rows: list[tuple[float, ...]] = []
+        raise ConfigError(f"{what} {path}: cannot read: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}:1:1: not UTF-8 text") from None
+    rows: list[tuple[int, tuple[float, ...]]] = []
     head_seen = False
     for n, raw in enumerate(lines, 1):
         s = raw.split("#", 1)[0].strip()
@@ -56,27 +77,33 @@ def load_path(path: Path) -> list[tuple[float, ...]]:
             continue
         cells = [c.strip() for c in s.split(",")]
         if not head_seen:
-            if tuple(cells) != COLUMNS:
-                raise ConfigError(f"{path}:{n}:1: want the header {','.join(COLUMNS)}")
+            if tuple(cells) != columns:
+                raise ConfigError(f"{path}:{n}:1: want the header {','.join(columns)}{hint}")
             head_seen = True
             continue
-        if len(cells) != len(COLUMNS):
-            raise ConfigError(f"{path}:{n}:1: want {len(COLUMNS)} values "
-                              f"({','.join(COLUMNS)}), got {len(cells)}")
+        if len(cells) != len(columns):
+            raise ConfigError(f"{path}:{n}:1: want {len(columns)} values "
+                              f"({','.join(columns)}), got {len(cells)}")
         vals = []
         col = 1
-        for c, name in zip(cells, COLUMNS, strict=True):
-            if not rcl._NUM_RE.match(c):
-                raise ConfigError(f"{path}:{n}:{col}: {name} {c!r} is not a plain decimal")
-            vals.append(float(c))
+        for c, name in zip(cells, columns, strict=True):
+            vals.append(_number(c, plain))
+            if not math.isfinite(vals[-1]):
+                raise ConfigError(f"{path}:{n}:{col}: {name} {c!r} is not a "
+                                  f"{'plain decimal' if plain else 'number'}")
             col += len(c) + 1
-        if rows and vals[0] <= rows[-1][0]:
-            raise ConfigError(f"{path}:{n}:1: t_s {vals[0]:g} not after the previous "
-                              f"row's {rows[-1][0]:g}")
-        rows.append(tuple(vals))
-    if not rows:
-        raise ConfigError(f"{path}:1:1: no pose")
+        rows.append((n, tuple(vals)))
     return rows
+
+
+def _number(c: str, plain: bool) -> float:
+    """``c`` as a number; NaN when it is none (or, ``plain``, not a plain decimal)."""
+    if plain and not rcl._NUM_RE.match(c):
+        return math.nan
+    try:
+        return float(c)
+    except ValueError:
+        return math.nan
 
 
 def _g(v: float, digits: int = 5) -> str:
@@ -138,35 +165,8 @@ def load_joint_trajectory(path: Path) -> list[tuple[float, ...]]:
 
 def _joint_rows(path: Path) -> list[tuple[int, tuple[float, ...]]]:
     """(line number, row) of every row of a ``joint_path.csv``."""
-    try:
-        lines = path.read_text().splitlines()
-    except OSError as exc:
-        raise ConfigError(f"--replay {path}: cannot read: {exc.strerror}") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{path}:1:1: not UTF-8 text") from None
-    if not lines or tuple(c.strip() for c in lines[0].split(",")) != JOINT_COLUMNS:
-        raise ConfigError(f"{path}:1:1: want the header {','.join(JOINT_COLUMNS)} "
-                          "(a joint_path.csv of hil run robot-move --path)")
-    rows: list[tuple[int, tuple[float, ...]]] = []
-    for n, raw in enumerate(lines[1:], 2):
-        if not raw.strip():
-            continue
-        cells = [c.strip() for c in raw.split(",")]
-        if len(cells) != len(JOINT_COLUMNS):
-            raise ConfigError(f"{path}:{n}:1: want {len(JOINT_COLUMNS)} values, "
-                              f"got {len(cells)}")
-        vals = []
-        col = 1
-        for c, name in zip(cells, JOINT_COLUMNS, strict=True):
-            try:
-                v = float(c)
-            except ValueError:
-                v = math.nan
-            if not math.isfinite(v):
-                raise ConfigError(f"{path}:{n}:{col}: {name} {c!r} is not a number")
-            vals.append(v)
-            col += len(c) + 1
-        rows.append((n, tuple(vals)))
+    rows = _rows(path, JOINT_COLUMNS, "--replay", plain=False,
+                 hint=" (a joint_path.csv of hil run robot-move --path)")
     if not rows:
         raise ConfigError(f"{path}:2:1: no pose (the path reached none)")
     return rows

@@ -234,7 +234,7 @@ def test_a_saved_joint_trajectory_becomes_movejs(cell, tmp_path):
     for body, where, words in (
             ("t_s,x\n", "joint_path.csv:1:1:", "want the header pose,t_path_s"),
             (f"{head}\n", "joint_path.csv:2:1:", "no pose"),
-            (f"{head}\n{ok}\n1,2\n", "joint_path.csv:3:1:", "want 17 values, got 2"),
+            (f"{head}\n{ok}\n1,2\n", "joint_path.csv:3:1:", "want 17 values (pose,t_path_s,"),
             (f"{head}\n{ok.replace('0.101273', 'nan')}\n", "joint_path.csv:2:",
              "q1 'nan' is not a number"),
             (f"{head}\n\n{ok}\n{ok.replace('-1.20822', '-2.5')}\n", "joint_path.csv:4:1:",
