@@ -17,6 +17,7 @@
  * are sized for the 1 ms step (the parameter file's notes, docs/plant.md).
  */
 #include "service_robot.h"
+#include "joint_io.h"
 #include "m3.h"
 
 #include <errno.h>
@@ -80,8 +81,8 @@ struct sr_robot {
     dBodyID rail, plat, body[SR_NQ], load;
     dJointID slider[2], hinge[SR_NQ], row_inertia[SR_NJ], row_coulomb[SR_NJ];
 
-    double i_A[SR_NJ], i_eff_A[SR_NJ], gain[SR_NJ], drive_age_s[SR_NJ], extra[SR_NJ];
-    int drive_seen[SR_NJ], node_of[SR_NJ];
+    jio_drive_t drive[SR_NJ];   /* last JOINT_DRIVE (winding current commanded), its node */
+    double i_eff_A[SR_NJ], gain[SR_NJ], extra[SR_NJ];
     double q_unwrapped[SR_NQ], q_last_raw[SR_NQ];
     double servo_target[SR_NJ], servo_tau_s; /* probe servo (sr_set_servo) */
     int magnet_on, magnet_power;
@@ -434,7 +435,6 @@ static int sr_parse_options(sr_robot_t *r, const char *const *opt, int n_opt, ch
         }
         size_t kl = (size_t)(eq - o);
         const char *v = eq + 1;
-        char *end = NULL;
 #define SR_IS(name) (kl == strlen(name) && strncmp(o, name, kl) == 0)
         if (SR_IS("friction")) {
             if (strcmp(v, "on") && strcmp(v, "off")) {
@@ -476,15 +476,8 @@ static int sr_parse_options(sr_robot_t *r, const char *const *opt, int n_opt, ch
                 return -EINVAL;
             r->have_load_p |= is_p;
         } else if (SR_IS("drive_timeout_ms")) {
-            double t = strtod(v, &end);
-            if (!strcmp(v, "off"))
-                r->drive_timeout_s = INFINITY;
-            else if (end == v || *end || !(t > 0)) {
-                snprintf(err, n, "option drive_timeout_ms=%s: expected a time > 0 in ms or off",
-                         v);
+            if (jio_drive_timeout_option(v, &r->drive_timeout_s, err, n))
                 return -EINVAL;
-            } else
-                r->drive_timeout_s = t * 1e-3;
         } else {
             snprintf(err, n,
                      "option '%.*s': unknown (known: friction, q0, p0, load_at, load_p, "
@@ -759,7 +752,7 @@ int sr_create(const pp_file_t *params, const char *const *options, int n_options
     r->magnet_power = 1;
     for (int i = 0; i < SR_NJ; i++) {
         r->gain[i] = 1.0;
-        r->node_of[i] = i + 1;
+        r->drive[i].node = i + 1;
     }
     if (sr_read_params(r, params, err, err_len)) {
         free(r);
@@ -974,14 +967,7 @@ int sr_step(sr_robot_t *r, double h)
         sr_joint_t *j = &r->j[i];
         double v = i < SR_NQ ? dJointGetHingeAngleRate(r->hinge[i])
                              : dJointGetSliderPositionRate(r->slider[i - SR_NQ]);
-        /* board power stage: no JOINT_DRIVE for drive_timeout -> bridge off */
-        double i_cmd = r->i_A[i];
-        if (r->drive_seen[i]) {
-            if (r->drive_age_s[i] + 1e-9 >= r->drive_timeout_s)
-                i_cmd = 0.0;
-            r->drive_age_s[i] += h;
-        }
-        r->i_eff_A[i] = i_cmd * r->gain[i];
+        r->i_eff_A[i] = jio_drive_current(&r->drive[i], r->drive_timeout_s, h) * r->gain[i];
         double f = r->i_eff_A[i] * j->gain;
         /* gear losses oppose motion: eta driving, 1/eta back-driven */
         f = (f * v < 0 && fabs(v) >= 1e-3) ? f / j->eta : f * j->eta;
@@ -1014,16 +1000,8 @@ int sr_step(sr_robot_t *r, double h)
     sr_load_contacts(r);
     dWorldStep(r->world, h);
     r->t_s += h;
-    for (int i = 0; i < SR_NQ; i++) {
-        double raw = dJointGetHingeAngle(r->hinge[i]);
-        double d = raw - r->q_last_raw[i];
-        while (d > SR_PI)
-            d -= 2 * SR_PI;
-        while (d < -SR_PI)
-            d += 2 * SR_PI;
-        r->q_unwrapped[i] += d;
-        r->q_last_raw[i] = raw;
-    }
+    for (int i = 0; i < SR_NQ; i++)
+        r->q_unwrapped[i] += jio_unwrap_delta(&r->q_last_raw[i], dJointGetHingeAngle(r->hinge[i]));
     return 0;
 }
 
@@ -1065,28 +1043,6 @@ static void sr_op_destroy(void *self)
     sr_destroy(self);
 }
 
-static int32_t sr_sat_i32(double v)
-{
-    return v > 2147483647.0 ? INT32_MAX : (v < -2147483648.0 ? INT32_MIN : (int32_t)v);
-}
-
-static int16_t sr_sat_i16(double v)
-{
-    return v > 32767.0 ? INT16_MAX : (v < -32768.0 ? INT16_MIN : (int16_t)v);
-}
-
-/** Hall code of three sensors 120 deg (electrical) apart (youbot_arm.c). */
-static uint8_t sr_hall(double theta_e_rad)
-{
-    double e = fmod(theta_e_rad * 180.0 / SR_PI, 360.0);
-    if (e < 0)
-        e += 360.0;
-    int h1 = e < 180.0;
-    int h2 = e >= 120.0 && e < 300.0;
-    int h3 = e >= 240.0 || e < 60.0;
-    return (uint8_t)(h1 | (h2 << 1) | (h3 << 2));
-}
-
 static int sr_sense_joint(sr_robot_t *r, int node_id, uint64_t tick, hal_can_frame_t *out,
                           int max)
 {
@@ -1101,31 +1057,10 @@ static int sr_sense_joint(sr_robot_t *r, int node_id, uint64_t tick, hal_can_fra
         motor_rad = j->dir * k * dJointGetSliderPosition(r->slider[i - SR_NQ]);
         motor_rad_s = j->dir * k * dJointGetSliderPositionRate(r->slider[i - SR_NQ]);
     }
-    struct hil_dbc_joint_sense_t s = {0};
-    s.pos_ticks = sr_sat_i32(floor(motor_rad / (2 * SR_PI) * j->cpr + 0.5));
-    s.motor_speed_rpm = sr_sat_i16(floor(motor_rad_s * 60.0 / (2 * SR_PI) + 0.5));
-    s.hall_state = sr_hall(motor_rad * j->poles / 2.0);
-    s.joint = (uint8_t)node_id;
-    int n = 0;
-    out[n].id = HIL_DBC_JOINT_SENSE_FRAME_ID | HAL_CAN_EFF_FLAG;
-    out[n].dlc = HIL_DBC_JOINT_SENSE_LENGTH;
-    hil_dbc_joint_sense_pack(out[n].data, &s, sizeof(out[n].data));
-    n++;
-    if (tick % 100 == 0 && n < max) {
-        struct hil_dbc_joint_supply_t p = {0};
-        p.supply_c_v = (uint16_t)lround((r->supply_V - HIL_DBC_JOINT_SUPPLY_SUPPLY_C_V_OFFSET) *
-                                        HIL_DBC_JOINT_SUPPLY_SUPPLY_C_V_PER_UNIT);
-        p.temperature_d_c =
-            sr_sat_i16(floor((r->temp_C - HIL_DBC_JOINT_SUPPLY_TEMPERATURE_D_C_OFFSET) *
-                                 HIL_DBC_JOINT_SUPPLY_TEMPERATURE_D_C_PER_UNIT +
-                             0.5));
-        p.joint = (uint8_t)node_id;
-        out[n].id = HIL_DBC_JOINT_SUPPLY_FRAME_ID | HAL_CAN_EFF_FLAG;
-        out[n].dlc = HIL_DBC_JOINT_SUPPLY_LENGTH;
-        hil_dbc_joint_supply_pack(out[n].data, &p, sizeof(out[n].data));
-        n++;
-    }
-    return n;
+    jio_sense_t js = {.joint = node_id, .motor_rad = motor_rad, .motor_rad_s = motor_rad_s,
+                      .ticks_per_rev = j->cpr, .poles = j->poles, .noise_ticks = 0.0,
+                      .supply_V = r->supply_V, .temp_C = r->temp_C};
+    return jio_sense_frames(&js, tick, out, max);
 }
 
 static int sr_op_sense(void *self, int node_kind, int node_id, double t_s, uint64_t tick,
@@ -1157,18 +1092,12 @@ static void sr_op_actuate(void *self, int node_kind, int node_id, const hal_can_
 {
     sr_robot_t *r = self;
     uint32_t id = f->id & HAL_CAN_EFF_MASK;
-    if (node_kind == HIL_DBC_SIM_HELLO_NODE_KIND_JOINT_CHOICE && id == HIL_DBC_JOINT_DRIVE_FRAME_ID) {
-        struct hil_dbc_joint_drive_t d;
-        /* the port's node is the joint it drives (not the frame's joint field) */
-        if (node_id < 1 || node_id > SR_NJ || hil_dbc_joint_drive_unpack(&d, f->data, f->dlc) != 0)
-            return;
-        int j = node_id - 1;
-        r->i_A[j] = d.motor_enable ? d.winding_current_m_a / 1000.0 : 0.0;
-        r->drive_age_s[j] = 0.0;
-        r->drive_seen[j] = 1;
-        r->node_of[j] = node_id;
-    } else if (node_kind == HIL_DBC_SIM_HELLO_NODE_KIND_ROBOT_CHOICE &&
-               node_id == r->robot_node && id == HIL_DBC_ROBOT_GRIP_CMD_FRAME_ID) {
+    /* a JOINT_DRIVE: the port's node is the joint it drives (not the frame's
+     * joint field); one refused is ignored */
+    if (jio_drive_rx(r->drive, SR_NJ, node_kind, node_id, f, 0) <= 0)
+        return;
+    if (node_kind == HIL_DBC_SIM_HELLO_NODE_KIND_ROBOT_CHOICE && node_id == r->robot_node &&
+        id == HIL_DBC_ROBOT_GRIP_CMD_FRAME_ID) {
         struct hil_dbc_robot_grip_cmd_t g;
         if (hil_dbc_robot_grip_cmd_unpack(&g, f->data, f->dlc) == 0)
             r->magnet_on = g.magnet_on != 0;
@@ -1181,7 +1110,7 @@ static void sr_op_safe_default(void *self, int node_kind, int node_id)
     /* a joint that missed its deadline: no current; the magnet's command is
      * latched on its board (it keeps the load) */
     if (node_kind == HIL_DBC_SIM_HELLO_NODE_KIND_JOINT_CHOICE && node_id >= 1 && node_id <= SR_NJ)
-        r->i_A[node_id - 1] = 0.0;
+        r->drive[node_id - 1].i_A = 0.0;
 }
 
 static int sr_op_step(void *self, const pm_env_t *env, double dt_s)
@@ -1190,7 +1119,7 @@ static int sr_op_step(void *self, const pm_env_t *env, double dt_s)
     /* actuator_loss channel 0: a joint's current path gain; the robot
      * node's: the magnet's supply (lost below 0.5) */
     for (int i = 0; i < SR_NJ; i++) {
-        double g = pm_actuator_gain(env, r->node_of[i], 0);
+        double g = pm_actuator_gain(env, r->drive[i].node, 0);
         r->gain[i] = g < 0 ? 0 : (g > 1 ? 1 : g);
     }
     r->magnet_power = pm_actuator_gain(env, r->robot_node, 0) >= 0.5;

@@ -10,6 +10,7 @@
  * Frames, units and the reasons: docs/plant.md "Arm model".
  */
 #include "youbot_arm.h"
+#include "joint_io.h"
 #include "m3.h"
 
 #include <errno.h>
@@ -71,12 +72,9 @@ struct ya_arm {
     dWorldID world;
     dBodyID body[YA_N];
     dJointID hinge[YA_N], inertia_row[YA_N], coulomb_row[YA_N];
-    double i_A[YA_N];        /* winding current commanded (last JOINT_DRIVE) */
+    jio_drive_t drive[YA_N]; /* last JOINT_DRIVE (winding current commanded), its node */
     double i_eff_A[YA_N];    /* current that flowed in the last step (phase fault, timeout) */
     double phase_gain[YA_N]; /* phase U path gain: 1 intact, 0 open (actuator_loss) */
-    double drive_age_s[YA_N];/* sim time since the last JOINT_DRIVE */
-    int drive_seen[YA_N];
-    int node_of[YA_N];       /* node id that drives joint i (pm_actuator_gain) */
     uint64_t io_rejected;    /* JOINT_DRIVE naming another joint than its port's */
     double extra_Nm[YA_N];
     double tau_motor_Nm[YA_N];
@@ -431,16 +429,8 @@ static int ya_parse_options(ya_arm_t *a, const char *const *opt, int n_opt, char
             else
                 a->delay_ticks = (int)x;
         } else if (YA_IS("drive_timeout_ms")) {
-            /* probe runs that hold one current for seconds: "off" */
-            double t = strtod(v, &end);
-            if (!strcmp(v, "off"))
-                a->drive_timeout_s = INFINITY;
-            else if (end == v || *end || !(t > 0)) {
-                snprintf(err, n, "option drive_timeout_ms=%s: expected a time > 0 in ms or off",
-                         v);
+            if (jio_drive_timeout_option(v, &a->drive_timeout_s, err, n))
                 return -EINVAL;
-            } else
-                a->drive_timeout_s = t * 1e-3;
         } else if (YA_IS("q0")) {
             const char *p = v;
             for (int i = 0; i < YA_N; i++) {
@@ -642,7 +632,7 @@ int ya_create(const pp_file_t *params, const char *const *options, int n_options
     a->stops = 1;
     for (int i = 0; i < YA_N; i++) {
         a->phase_gain[i] = 1.0;
-        a->node_of[i] = i + 1;
+        a->drive[i].node = i + 1;
     }
     a->rng = 0x9E3779B97F4A7C15ull + 1u;
     if (ya_read_params(a, params, err, err_len) ||
@@ -704,7 +694,7 @@ void ya_get_state(const ya_arm_t *a, double q[YA_N], double qd[YA_N])
 void ya_set_current(ya_arm_t *a, int j, double i_A)
 {
     if (j >= 0 && j < YA_N)
-        a->i_A[j] = i_A;
+        a->drive[j].i_A = i_A;
 }
 
 void ya_set_extra_torque(ya_arm_t *a, const double tau[YA_N])
@@ -775,14 +765,7 @@ int ya_step(ya_arm_t *a, double h)
     for (int i = 0; i < YA_N; i++) {
         ya_joint_t *j = &a->j[i];
         double qd = dJointGetHingeAngleRate(a->hinge[i]);
-        /* Board power stage: no JOINT_DRIVE for drive_timeout -> bridge off
-         * (a hung MCU stops refreshing the drive; docs/plant.md). */
-        double i_cmd = a->i_A[i];
-        if (a->drive_seen[i]) {
-            if (a->drive_age_s[i] + 1e-9 >= a->drive_timeout_s)
-                i_cmd = 0.0;
-            a->drive_age_s[i] += h;
-        }
+        double i_cmd = jio_drive_current(&a->drive[i], a->drive_timeout_s, h);
         double pp = j->poles / 2.0 * j->dir * j->ratio;
         double e0 = pp * a->q_unwrapped[i];
         a->i_eff_A[i] = i_cmd * ya_phase_share(a->phase_gain[i], e0, e0 + pp * qd * h);
@@ -816,16 +799,8 @@ int ya_step(ya_arm_t *a, double h)
     }
     dWorldStep(a->world, h);
     a->t_s += h;
-    for (int i = 0; i < YA_N; i++) {
-        double raw = dJointGetHingeAngle(a->hinge[i]);
-        double d = raw - a->q_last_raw[i];
-        while (d > YA_PI)
-            d -= 2 * YA_PI;
-        while (d < -YA_PI)
-            d += 2 * YA_PI;
-        a->q_unwrapped[i] += d;
-        a->q_last_raw[i] = raw;
-    }
+    for (int i = 0; i < YA_N; i++)
+        a->q_unwrapped[i] += jio_unwrap_delta(&a->q_last_raw[i], dJointGetHingeAngle(a->hinge[i]));
     memcpy(a->hist_q[a->hist_n % YA_HIST], a->q_unwrapped, sizeof(a->hist_q[0]));
     for (int i = 0; i < YA_N; i++)
         a->hist_qd[a->hist_n % YA_HIST][i] = dJointGetHingeAngleRate(a->hinge[i]);
@@ -936,37 +911,6 @@ static uint64_t ya_rand(ya_arm_t *a)
     return a->rng * 0x2545F4914F6CDD1Dull;
 }
 
-static int32_t ya_sat_i32(double v)
-{
-    if (v > 2147483647.0)
-        return INT32_MAX;
-    if (v < -2147483648.0)
-        return INT32_MIN;
-    return (int32_t)v;
-}
-
-static int16_t ya_sat_i16(double v)
-{
-    if (v > 32767.0)
-        return INT16_MAX;
-    if (v < -32768.0)
-        return INT16_MIN;
-    return (int16_t)v;
-}
-
-/** Hall code H1 | H2 << 1 | H3 << 2 of three sensors 120 deg (electrical)
- *  apart: H1 high for e in [0, 180), H2 in [120, 300), H3 in [240, 60). */
-static uint8_t ya_hall(double theta_e_rad)
-{
-    double e = fmod(theta_e_rad * 180.0 / YA_PI, 360.0);
-    if (e < 0)
-        e += 360.0;
-    int h1 = e < 180.0;
-    int h2 = e >= 120.0 && e < 300.0;
-    int h3 = e >= 240.0 || e < 60.0;
-    return (uint8_t)(h1 | (h2 << 1) | (h3 << 2));
-}
-
 static int ya_op_sense(void *self, int node_kind, int node_id, double t_s, uint64_t tick,
                        hal_can_frame_t *out, int max)
 {
@@ -989,66 +933,30 @@ static int ya_op_sense(void *self, int node_kind, int node_id, double t_s, uint6
             qd = a->start_qd[i];
         }
     }
-    double motor_rad = j->dir * j->ratio * q;
-    double ticks = floor(motor_rad / (2 * YA_PI) * j->ticks_per_rev + 0.5);
+    double noise = 0.0;
     if (a->noise_ticks > 0)
-        ticks += (double)(int64_t)(ya_rand(a) % (uint64_t)(2 * a->noise_ticks + 1)) -
-                 a->noise_ticks;
-    struct hil_dbc_joint_sense_t s = {0};
-    s.pos_ticks = ya_sat_i32(ticks);
-    s.motor_speed_rpm = ya_sat_i16(floor(j->dir * j->ratio * qd * 60.0 / (2 * YA_PI) + 0.5));
-    s.hall_state = ya_hall(motor_rad * j->poles / 2.0);
-    s.encoder_error = 0;
-    s.joint = (uint8_t)node_id;
-    int n = 0;
-    out[n].id = HIL_DBC_JOINT_SENSE_FRAME_ID | HAL_CAN_EFF_FLAG;
-    out[n].dlc = HIL_DBC_JOINT_SENSE_LENGTH;
-    hil_dbc_joint_sense_pack(out[n].data, &s, sizeof(out[n].data));
-    n++;
-    if (tick % 100 == 0 && n < max) {
-        struct hil_dbc_joint_supply_t p = {0};
-        p.supply_c_v = (uint16_t)lround((a->supply_V - HIL_DBC_JOINT_SUPPLY_SUPPLY_C_V_OFFSET) *
-                                         HIL_DBC_JOINT_SUPPLY_SUPPLY_C_V_PER_UNIT);
-        p.temperature_d_c = ya_sat_i16(floor((a->temp_C - HIL_DBC_JOINT_SUPPLY_TEMPERATURE_D_C_OFFSET) *
-                                                   HIL_DBC_JOINT_SUPPLY_TEMPERATURE_D_C_PER_UNIT +
-                                               0.5));
-        p.joint = (uint8_t)node_id;
-        out[n].id = HIL_DBC_JOINT_SUPPLY_FRAME_ID | HAL_CAN_EFF_FLAG;
-        out[n].dlc = HIL_DBC_JOINT_SUPPLY_LENGTH;
-        hil_dbc_joint_supply_pack(out[n].data, &p, sizeof(out[n].data));
-        n++;
-    }
-    return n;
+        noise = (double)(int64_t)(ya_rand(a) % (uint64_t)(2 * a->noise_ticks + 1)) - a->noise_ticks;
+    jio_sense_t js = {.joint = node_id, .motor_rad = j->dir * j->ratio * q,
+                      .motor_rad_s = j->dir * j->ratio * qd, .ticks_per_rev = j->ticks_per_rev,
+                      .poles = j->poles, .noise_ticks = noise, .supply_V = a->supply_V,
+                      .temp_C = a->temp_C};
+    return jio_sense_frames(&js, tick, out, max);
 }
 
 static void ya_op_actuate(void *self, int node_kind, int node_id, const hal_can_frame_t *f)
 {
     ya_arm_t *a = self;
-    if ((f->id & HAL_CAN_EFF_MASK) != HIL_DBC_JOINT_DRIVE_FRAME_ID)
-        return;
-    struct hil_dbc_joint_drive_t d;
-    if (node_kind != HIL_DBC_SIM_HELLO_NODE_KIND_JOINT_CHOICE ||
-        hil_dbc_joint_drive_unpack(&d, f->data, f->dlc) != 0) {
-        a->io_rejected++; /* only a joint node drives, with a whole frame */
-        return;
-    }
-    /* The joint is the port's node: a frame naming another is refused. */
-    int j = node_id;
-    if (j < 1 || j > YA_N || d.joint != j) {
+    /* a JOINT_DRIVE not from a joint node, not whole, or naming another joint
+     * than its port's: refused and counted */
+    if (jio_drive_rx(a->drive, YA_N, node_kind, node_id, f, 1) < 0)
         a->io_rejected++;
-        return;
-    }
-    a->i_A[j - 1] = d.motor_enable ? d.winding_current_m_a / 1000.0 : 0.0;
-    a->drive_age_s[j - 1] = 0.0;
-    a->drive_seen[j - 1] = 1;
-    a->node_of[j - 1] = node_id;
 }
 
 static void ya_op_safe_default(void *self, int node_kind, int node_id)
 {
     ya_arm_t *a = self;
     if (node_kind == HIL_DBC_SIM_HELLO_NODE_KIND_JOINT_CHOICE && node_id >= 1 && node_id <= YA_N)
-        a->i_A[node_id - 1] = 0.0;
+        a->drive[node_id - 1].i_A = 0.0;
 }
 
 static uint64_t ya_op_io_rejected(void *self) { return ((ya_arm_t *)self)->io_rejected; }
@@ -1058,7 +966,7 @@ static int ya_op_step(void *self, const pm_env_t *env, double dt_s)
     ya_arm_t *a = self;
     /* actuator_loss channel 0 = an open (gain 0) or degraded motor phase */
     for (int i = 0; i < YA_N; i++)
-        ya_set_phase_gain(a, i, pm_actuator_gain(env, a->node_of[i], 0));
+        ya_set_phase_gain(a, i, pm_actuator_gain(env, a->drive[i].node, 0));
     return ya_step(a, dt_s);
 }
 
