@@ -27,6 +27,12 @@ foreach(src ${PLANT_TOOLS})
   target_compile_options(${name} PRIVATE ${HIL_C_WARNINGS})
   target_link_libraries(${name} PRIVATE plant_core hil_cli)
 endforeach()
+# the validation probes' shared part (tools/lib/probe.c: command line, JSON
+# vectors, the acceleration and gravity queries)
+foreach(probe arm_probe robot_probe)
+  target_sources(${probe} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/tools/lib/probe.c)
+  target_include_directories(${probe} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/tools/lib)
+endforeach()
 # robot_loop: the service robot's joints in closed loop in one process (the
 # joint application and board model against the model; no bus).
 target_sources(robot_loop PRIVATE ${CMAKE_SOURCE_DIR}/firmware/hal/joint_board/jbm.c)

@@ -24,250 +24,81 @@
  *   Q, QD, T: five comma-separated numbers (rad, rad/s, N*m).
  * Bad input: one line "arm_probe: error: ..." on stderr, exit 2.
  */
-#include <errno.h>
-#include <float.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
 #include "hil_cli.h"
 #include "hil_dbc.h"
 #include "params.h"
+#include "probe.h"
 #include "youbot_arm.h"
 
-#define AP_MAX_OPTS 16
+/* The arm as the shared dynamics queries drive it (probe.h). */
+static void ap_set_state(void *self, const double *x, const double *v) { ya_set_state(self, x, v); }
+static void ap_get_state(void *self, double *x, double *v) { ya_get_state(self, x, v); }
+static void ap_set_extra(void *self, const double *f) { ya_set_extra_torque(self, f); }
+static void ap_step(void *self, double h) { (void)ya_step(self, h); }
 
-static void ap_vec(const char *name, const char *s, double v[YA_N])
-{
-    const char *p = s;
-    char *end;
-    for (int i = 0; i < YA_N; i++) {
-        v[i] = strtod(p, &end);
-        if (end == p || !isfinite(v[i]) || (i < YA_N - 1 && *end != ',') ||
-            (i == YA_N - 1 && *end)) {
-            cli_die("%s %s: expected 5 comma-separated numbers", name, s);
-        }
-        p = end + 1;
-    }
-}
-
-static double ap_num(const char *name, const char *s, double lo)
-{
-    double v = 0;
-    if (cli_parse_double(s, nextafter(lo, HUGE_VAL), DBL_MAX, &v) != 0)
-        cli_die("%s %s: expected a number > %g", name, s, lo);
-    return v;
-}
+/* The arm_probe options beside --params and --opt (whole numbers as doubles:
+ * probe_num's range check, then the cast). */
+typedef struct ap_opts {
+    double q[YA_N], qd[YA_N], tau[YA_N];
+    double h, seconds, dt, steps, every, tick;
+    int h_given, steps_given, have_current;
+    double cur_mA[YA_N];
+    double phase_gain[YA_N];
+} ap_opts_t;
 
 static void ap_print_vec(const char *key, const double v[YA_N], int comma)
 {
-    printf("\"%s\": [", key);
-    for (int i = 0; i < YA_N; i++)
-        printf("%s%.17g", i ? ", " : "", v[i]);
-    printf("]%s", comma ? ", " : "");
+    probe_print(key, v, YA_N, comma ? ", " : "");
 }
 
-/* Joint accelerations at (q, qd) under tau.
- *
- * One dWorldStep from a kinematically consistent state gives
- * (qd' - qd) / h = M^-1 (tau - C) EXCEPT for the velocity-product terms that
- * act through the joint constraints: ODE constrains velocities (J v' = 0), so
- * the first step lacks the J'v (centripetal) part of the constraint forces,
- * which its ERP drift correction only supplies from the next steps on. So
- * instead we step K = 400 steps of h (default 5 us) and fit qd(t) = c0 + a t + b t^2 + c t^3
- * by least squares over steps 100..K (after the ERP transient, which only
- * shifts c0): a is the acceleration at t = 0, with O(h) integration error that
- * a Richardson combination 2 a(h/2) - a(h) removes to O(h^2). */
-static void ap_fit_accel(ya_arm_t *arm, const double q[YA_N], const double qd[YA_N],
-                         const double tau[YA_N], double h, double a_out[YA_N])
-{
-    enum { K = 400, K0 = 100, P = 4 };
-    static double qds[K + 1][YA_N];
-    ya_set_state(arm, q, qd);
-    ya_set_extra_torque(arm, tau);
-    for (int k = 1; k <= K; k++) {
-        double qq[YA_N];
-        ya_step(arm, h);
-        ya_get_state(arm, qq, qds[k]);
-    }
-    for (int i = 0; i < YA_N; i++) {
-        /* normal equations in scaled time s = t / (K h) */
-        double N[P][P] = {{0}}, r[P] = {0};
-        for (int k = K0; k <= K; k++) {
-            double s = (double)k / K, pw[P] = {1, s, s * s, s * s * s};
-            for (int u = 0; u < P; u++) {
-                r[u] += pw[u] * qds[k][i];
-                for (int v = 0; v < P; v++)
-                    N[u][v] += pw[u] * pw[v];
-            }
-        }
-        for (int c = 0; c < P; c++) { /* Gaussian elimination, SPD: no pivoting */
-            for (int rr = c + 1; rr < P; rr++) {
-                double f = N[rr][c] / N[c][c];
-                for (int v = c; v < P; v++)
-                    N[rr][v] -= f * N[c][v];
-                r[rr] -= f * r[c];
-            }
-        }
-        double x[P];
-        for (int c = P - 1; c >= 0; c--) {
-            double s = r[c];
-            for (int v = c + 1; v < P; v++)
-                s -= N[c][v] * x[v];
-            x[c] = s / N[c][c];
-        }
-        a_out[i] = x[1] / (K * h);
-    }
-}
-
-static void ap_accel(ya_arm_t *arm, const double q[YA_N], const double qd[YA_N],
-                     const double tau[YA_N], double h, double a[YA_N])
-{
-    double a1[YA_N], a2[YA_N];
-    ap_fit_accel(arm, q, qd, tau, h, a1);
-    ap_fit_accel(arm, q, qd, tau, h / 2, a2);
-    for (int i = 0; i < YA_N; i++)
-        a[i] = 2 * a2[i] - a1[i];
-}
-
-/* At rest the single step is exact (no velocity products) except for the
- * joints' constraint compliance, which costs a relative error of about
- * CFM / h (the step solves (J M^-1 J^T + CFM/h) lambda = ...): hence the long
- * default step h = 10 ms (the arm moves ~a h^2 ~ 1e-3 rad in it, far from
- * the stops for the poses probed). The response
- * is affine in tau: a(tau) = a0 + Minv tau. Probe a0 and Minv's columns with
- * one step each from the same state and solve a(tau_g) = 0. */
-static void ap_gravity(ya_arm_t *arm, const double q[YA_N], double h, double tau_g[YA_N])
-{
-    const double unit = 1.0;
-    double zero[YA_N] = {0}, a0[YA_N], M[YA_N][YA_N + 1], qq[YA_N], qd1[YA_N];
-    ya_set_state(arm, q, zero);
-    ya_set_extra_torque(arm, zero);
-    ya_step(arm, h);
-    ya_get_state(arm, qq, qd1);
-    for (int i = 0; i < YA_N; i++)
-        a0[i] = qd1[i] / h;
-    for (int c = 0; c < YA_N; c++) {
-        double t[YA_N] = {0};
-        t[c] = unit;
-        ya_set_state(arm, q, zero);
-        ya_set_extra_torque(arm, t);
-        ya_step(arm, h);
-        ya_get_state(arm, qq, qd1);
-        for (int r = 0; r < YA_N; r++)
-            M[r][c] = (qd1[r] / h - a0[r]) / unit;
-    }
-    for (int r = 0; r < YA_N; r++)
-        M[r][YA_N] = -a0[r];
-    for (int c = 0; c < YA_N; c++) { /* partial pivoting */
-        int piv = c;
-        for (int r = c + 1; r < YA_N; r++)
-            if (fabs(M[r][c]) > fabs(M[piv][c]))
-                piv = r;
-        for (int v = 0; v <= YA_N; v++) {
-            double t = M[c][v];
-            M[c][v] = M[piv][v];
-            M[piv][v] = t;
-        }
-        for (int r = 0; r < YA_N; r++)
-            if (r != c) {
-                double f = M[r][c] / M[c][c];
-                for (int v = c; v <= YA_N; v++)
-                    M[r][v] -= f * M[c][v];
-            }
-    }
-    for (int r = 0; r < YA_N; r++)
-        tau_g[r] = M[r][YA_N] / M[r][r];
-    ya_set_extra_torque(arm, zero);
-}
+static const char AP_USAGE[] =
+    "usage: arm_probe [--params FILE] [--opt KEY=VALUE]... "
+    "{check|fk|accel|sim|energy|gravity|bench} [--q Q] [--qd QD] [--tau T] "
+    "[--h H] [--seconds S] [--dt DT] [--every N] [--steps N]";
+static const char AP_COMMANDS[] = "check, fk, accel, sim, energy, gravity, bench";
 
 int main(int argc, char **argv)
 {
     cli_set_prog("arm_probe");
-    const char *params = "plant/params/youbot_arm.params";
-    const char *opts[AP_MAX_OPTS];
-    int n_opts = 0;
-    const char *cmd = NULL;
-    double q[YA_N] = {0}, qd[YA_N] = {0}, tau[YA_N] = {0};
-    double h = 5e-6, seconds = 1.0, dt = 1e-3;
-    int h_given = 0, steps_given = 0;
-    long steps = 100000, every = 1, tick = 0;
-    double cur_mA[YA_N] = {0};
-    double phase_gain[YA_N] = {1, 1, 1, 1, 1};
-    int have_current = 0;
-    for (int k = 1; k < argc; k++) {
-        const char *a = argv[k];
-        const char *v = k + 1 < argc ? argv[k + 1] : NULL;
-        if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
-            puts("usage: arm_probe [--params FILE] [--opt KEY=VALUE]... "
-                 "{check|fk|accel|sim|energy|gravity|bench} [--q Q] [--qd QD] [--tau T] "
-                 "[--h H] [--seconds S] [--dt DT] [--every N] [--steps N]");
-            return 0;
-        }
-        if (a[0] == '-' && a[1] == '-') {
-            if (!v) {
-                cli_die("%s needs a value", a);
-            }
-            k++;
-            if (!strcmp(a, "--params"))
-                params = v;
-            else if (!strcmp(a, "--opt")) {
-                if (n_opts >= AP_MAX_OPTS)
-                    cli_die("too many --opt");
-                opts[n_opts++] = v;
-            } else if (!strcmp(a, "--q"))
-                ap_vec(a, v, q);
-            else if (!strcmp(a, "--qd"))
-                ap_vec(a, v, qd);
-            else if (!strcmp(a, "--tau"))
-                ap_vec(a, v, tau);
-            else if (!strcmp(a, "--h")) {
-                h = ap_num(a, v, 0);
-                h_given = 1;
-            }
-            else if (!strcmp(a, "--seconds"))
-                seconds = ap_num(a, v, 0);
-            else if (!strcmp(a, "--dt"))
-                dt = ap_num(a, v, 0);
-            else if (!strcmp(a, "--every"))
-                every = (long)ap_num(a, v, 0.5);
-            else if (!strcmp(a, "--current-mA")) {
-                ap_vec(a, v, cur_mA);
-                have_current = 1;
-            } else if (!strcmp(a, "--phase-gain"))
-                ap_vec(a, v, phase_gain);
-            else if (!strcmp(a, "--tick"))
-                tick = (long)ap_num(a, v, -0.5);
-            else if (!strcmp(a, "--steps")) {
-                steps = (long)ap_num(a, v, 0.5);
-                steps_given = 1;
-            }
-            else {
-                cli_die("unknown option %s", a);
-            }
-        } else if (!cmd) {
-            cmd = a;
-        } else {
-            cli_die("unexpected argument %s", a);
-        }
-    }
-    if (!cmd)
-        cli_die("no command (check, fk, accel, sim, energy, gravity, bench)");
+    probe_args_t pa = {.params = "plant/params/youbot_arm.params"};
+    ap_opts_t o = {.h = 5e-6, .seconds = 1.0, .dt = 1e-3, .steps = 100000, .every = 1,
+                   .phase_gain = {1, 1, 1, 1, 1}};
+    const probe_opt_t own[] = {
+        {"--q", YA_N, 0, o.q, NULL},
+        {"--qd", YA_N, 0, o.qd, NULL},
+        {"--tau", YA_N, 0, o.tau, NULL},
+        {"--h", 0, 0, &o.h, &o.h_given},
+        {"--seconds", 0, 0, &o.seconds, NULL},
+        {"--dt", 0, 0, &o.dt, NULL},
+        {"--every", 0, 0.5, &o.every, NULL},
+        {"--current-mA", YA_N, 0, o.cur_mA, &o.have_current},
+        {"--phase-gain", YA_N, 0, o.phase_gain, NULL},
+        {"--tick", 0, -0.5, &o.tick, NULL},
+        {"--steps", 0, 0.5, &o.steps, &o.steps_given},
+    };
+    probe_parse_args(argc, argv, AP_USAGE, AP_COMMANDS, &pa, own, PROBE_COUNT(own));
+    const char *cmd = pa.cmd;
+    const double *q = o.q, *qd = o.qd, *tau = o.tau, *cur_mA = o.cur_mA;
+    const double h = o.h, seconds = o.seconds, dt = o.dt;
+    const long steps = (long)o.steps, every = (long)o.every, tick = (long)o.tick;
 
     static pp_file_t pf;
     char err[512];
-    if (pp_load(&pf, params, err, sizeof(err)) != 0)
-        cli_die("%s", err);
+    probe_load(pa.params, &pf);
     ya_arm_t *arm = NULL;
-    if (ya_create(&pf, opts, n_opts, &arm, err, sizeof(err)) != 0)
+    if (ya_create(&pf, pa.opts, pa.n_opts, &arm, err, sizeof(err)) != 0)
         cli_die("%s", err);
+    const probe_model_t model = {arm, YA_N, ap_set_state, ap_get_state, ap_set_extra, ap_step};
 
     void *self = arm;
     for (int i = 0; i < YA_N; i++)
-        ya_set_phase_gain(arm, i, phase_gain[i]);
-    if (have_current)
+        ya_set_phase_gain(arm, i, o.phase_gain[i]);
+    if (o.have_current)
         for (int i = 0; i < YA_N; i++) {
             struct hil_dbc_joint_drive_t d = {0};
             if (fabs(cur_mA[i]) > 32767)
@@ -283,7 +114,7 @@ int main(int argc, char **argv)
     if (!strcmp(cmd, "sense")) {
         ya_set_state(arm, q, qd);
         ya_set_extra_torque(arm, tau);
-        for (long k = 0; steps_given && k < steps; k++)
+        for (long k = 0; o.steps_given && k < steps; k++)
             ya_step(arm, dt);
         printf("{\"joints\": [");
         for (int j = 1; j <= YA_N; j++) {
@@ -329,13 +160,13 @@ int main(int argc, char **argv)
                p[0], p[1], p[2], quat[0], quat[1], quat[2], quat[3]);
     } else if (!strcmp(cmd, "accel")) {
         double a[YA_N];
-        ap_accel(arm, q, qd, tau, h, a);
+        probe_accel(&model, q, qd, tau, h, a);
         printf("{");
         ap_print_vec("qdd", a, 0);
         printf(", \"h\": %g}\n", h);
     } else if (!strcmp(cmd, "gravity")) {
         double g[YA_N];
-        ap_gravity(arm, q, h_given ? h : 1e-2, g);
+        probe_gravity(&model, q, o.h_given ? h : 1e-2, g);
         printf("{");
         ap_print_vec("tau_g", g, 0);
         printf("}\n");

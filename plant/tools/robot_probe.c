@@ -25,7 +25,6 @@
  *   (J1..J6 N*m / rad, J7, J8 N / m), comma-separated.
  * Bad input: one line "robot_probe: error: ..." on stderr, exit 2.
  */
-#include <float.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -34,37 +33,8 @@
 #include "hil_cli.h"
 #include "hil_dbc.h"
 #include "params.h"
+#include "probe.h"
 #include "service_robot.h"
-
-#define RP_MAX_OPTS 16
-
-static void rp_vec(const char *name, const char *s, double *v, int n)
-{
-    const char *p = s;
-    char *end;
-    for (int i = 0; i < n; i++) {
-        v[i] = strtod(p, &end);
-        if (end == p || !isfinite(v[i]) || (i < n - 1 && *end != ',') || (i == n - 1 && *end))
-            cli_die("%s %s: expected %d comma-separated numbers", name, s, n);
-        p = end + 1;
-    }
-}
-
-static double rp_num(const char *name, const char *s, double lo)
-{
-    double v = 0;
-    if (cli_parse_double(s, nextafter(lo, HUGE_VAL), DBL_MAX, &v) != 0)
-        cli_die("%s %s: expected a number > %g", name, s, lo);
-    return v;
-}
-
-static void rp_print(const char *key, const double *v, int n, const char *sep)
-{
-    printf("\"%s\": [", key);
-    for (int i = 0; i < n; i++)
-        printf("%s%.17g", i ? ", " : "", v[i]);
-    printf("]%s", sep);
-}
 
 static void rp_set(sr_robot_t *r, const double x[SR_NJ], const double v[SR_NJ])
 {
@@ -76,94 +46,21 @@ static void rp_get(const sr_robot_t *r, double x[SR_NJ], double v[SR_NJ])
     sr_get_state(r, x, v, x + SR_NQ, v + SR_NQ);
 }
 
-/* Accelerations at (x, v) under f, as arm_probe.c: K steps of h from a
- * consistent state, a cubic least-squares fit of the rates after the ERP
- * transient, Richardson-combined over h and h/2 (see arm_probe.c for why a
- * single step lacks the constraints' velocity-product terms). */
-static void rp_fit(sr_robot_t *r, const double x[SR_NJ], const double v[SR_NJ],
-                   const double f[SR_NJ], double h, double a_out[SR_NJ])
-{
-    enum { K = 400, K0 = 100, P = 4 };
-    static double vs[K + 1][SR_NJ];
-    rp_set(r, x, v);
-    sr_set_extra(r, f);
-    for (int k = 1; k <= K; k++) {
-        double xx[SR_NJ];
-        sr_step(r, h);
-        rp_get(r, xx, vs[k]);
-    }
-    for (int i = 0; i < SR_NJ; i++) {
-        double N[P][P] = {{0}}, rr[P] = {0};
-        for (int k = K0; k <= K; k++) {
-            double s = (double)k / K, pw[P] = {1, s, s * s, s * s * s};
-            for (int u = 0; u < P; u++) {
-                rr[u] += pw[u] * vs[k][i];
-                for (int w = 0; w < P; w++)
-                    N[u][w] += pw[u] * pw[w];
-            }
-        }
-        for (int c = 0; c < P; c++)
-            for (int q = c + 1; q < P; q++) {
-                double g = N[q][c] / N[c][c];
-                for (int w = c; w < P; w++)
-                    N[q][w] -= g * N[c][w];
-                rr[q] -= g * rr[c];
-            }
-        double sol[P];
-        for (int c = P - 1; c >= 0; c--) {
-            double s = rr[c];
-            for (int w = c + 1; w < P; w++)
-                s -= N[c][w] * sol[w];
-            sol[c] = s / N[c][c];
-        }
-        a_out[i] = sol[1] / (K * h);
-    }
-}
+/* The robot as the shared dynamics queries drive it (probe.h): the six arm
+ * joints, then the platform's two axes. */
+static void rp_set_state(void *self, const double *x, const double *v) { rp_set(self, x, v); }
+static void rp_get_state(void *self, double *x, double *v) { rp_get(self, x, v); }
+static void rp_set_extra(void *self, const double *f) { sr_set_extra(self, f); }
+static void rp_step(void *self, double h) { (void)sr_step(self, h); }
 
-/* Generalised forces holding the robot at rest at x: the response to f is
- * affine, a(f) = a0 + Minv f; one long step per column (arm_probe.c). */
-static void rp_gravity(sr_robot_t *r, const double x[SR_NJ], double h, double g[SR_NJ])
-{
-    double zero[SR_NJ] = {0}, a0[SR_NJ], M[SR_NJ][SR_NJ + 1], xx[SR_NJ], v1[SR_NJ];
-    rp_set(r, x, zero);
-    sr_set_extra(r, zero);
-    sr_step(r, h);
-    rp_get(r, xx, v1);
-    for (int i = 0; i < SR_NJ; i++)
-        a0[i] = v1[i] / h;
-    for (int c = 0; c < SR_NJ; c++) {
-        double t[SR_NJ] = {0};
-        t[c] = 1.0;
-        rp_set(r, x, zero);
-        sr_set_extra(r, t);
-        sr_step(r, h);
-        rp_get(r, xx, v1);
-        for (int q = 0; q < SR_NJ; q++)
-            M[q][c] = v1[q] / h - a0[q];
-    }
-    for (int q = 0; q < SR_NJ; q++)
-        M[q][SR_NJ] = -a0[q];
-    for (int c = 0; c < SR_NJ; c++) {
-        int piv = c;
-        for (int q = c + 1; q < SR_NJ; q++)
-            if (fabs(M[q][c]) > fabs(M[piv][c]))
-                piv = q;
-        for (int w = 0; w <= SR_NJ; w++) {
-            double t = M[c][w];
-            M[c][w] = M[piv][w];
-            M[piv][w] = t;
-        }
-        for (int q = 0; q < SR_NJ; q++)
-            if (q != c) {
-                double k = M[q][c] / M[c][c];
-                for (int w = c; w <= SR_NJ; w++)
-                    M[q][w] -= k * M[c][w];
-            }
-    }
-    for (int q = 0; q < SR_NJ; q++)
-        g[q] = M[q][SR_NJ] / M[q][q];
-    sr_set_extra(r, zero);
-}
+/* The robot_probe options beside --params and --opt (whole numbers and the
+ * --free flag as doubles: probe_num's range check, then the cast). */
+typedef struct rp_opts {
+    double q[SR_NQ], qd[SR_NQ], p[2], pd[2], tau[SR_NJ];
+    double to[SR_NJ], magnet[2], power_off_s, free_run;
+    double h, seconds, dt, move_s, every, tick;
+    int h_given, have_q, have_to;
+} rp_opts_t;
 
 /* The run's actuator faults as the hub lends them (model.h pm_env_t):
  * --power-off-s T: the magnet's supply (robot node, channel 0) lost from T. */
@@ -196,11 +93,11 @@ static void rp_sim_row(sr_robot_t *r, double t, int first)
     sr_load_pose(r, lp, lq);
     sr_grip_pose(r, gp, gq);
     printf("%s{\"t\": %.6f, ", first ? "" : ", ", t);
-    rp_print("x", x, SR_NJ, ", ");
-    rp_print("load_p", lp, 3, ", ");
-    rp_print("load_q", lq, 4, ", ");
-    rp_print("grip_p", gp, 3, ", ");
-    rp_print("grip_q", gq, 4, ", ");
+    probe_print("x", x, SR_NJ, ", ");
+    probe_print("load_p", lp, 3, ", ");
+    probe_print("load_q", lq, 4, ", ");
+    probe_print("grip_p", gp, 3, ", ");
+    probe_print("grip_q", gq, 4, ", ");
     hal_can_frame_t g;
     struct hil_dbc_robot_grip_sense_t gs = {0};
     if (pm_service_robot_ops.sense(r, HIL_DBC_SIM_HELLO_NODE_KIND_ROBOT_CHOICE, SR_ROBOT_NODE, t,
@@ -211,93 +108,53 @@ static void rp_sim_row(sr_robot_t *r, double t, int first)
            sr_gap(r), sr_grabbed(r), gs.gap_um, gs.magnet_power, gs.grabbed);
 }
 
+static const char RP_USAGE[] =
+    "usage: robot_probe [--params FILE] [--opt KEY=VALUE]... "
+    "{check|fk|gravity|accel|sense|sim} [--q Q] [--qd QD] [--p P] [--pd PD] "
+    "[--tau T] [--h H] [--dt DT] [--tick K] [--seconds S] [--every N] "
+    "[--magnet-s A,B] [--to Q8] [--move-s T]";
+static const char RP_COMMANDS[] = "check, fk, gravity, accel, sense, sim";
+
 int main(int argc, char **argv)
 {
     cli_set_prog("robot_probe");
-    const char *params = "plant/params/service_robot.params";
-    const char *opts[RP_MAX_OPTS];
-    int n_opts = 0;
-    const char *cmd = NULL;
-    double q[SR_NQ] = {0}, qd[SR_NQ] = {0}, p[2] = {0, 0}, pd[2] = {0, 0}, tau[SR_NJ] = {0};
-    double to[SR_NJ] = {0}, magnet[2] = {-1, -1}, power_off_s = -1;
-    double h = 5e-6, seconds = 1.0, dt = 1e-3, move_s = 1.0;
-    int h_given = 0, have_q = 0, have_to = 0, free_run = 0;
-    long every = 10, tick = 0;
-    for (int k = 1; k < argc; k++) {
-        const char *a = argv[k];
-        const char *v = k + 1 < argc ? argv[k + 1] : NULL;
-        if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
-            puts("usage: robot_probe [--params FILE] [--opt KEY=VALUE]... "
-                 "{check|fk|gravity|accel|sense|sim} [--q Q] [--qd QD] [--p P] [--pd PD] "
-                 "[--tau T] [--h H] [--dt DT] [--tick K] [--seconds S] [--every N] "
-                 "[--magnet-s A,B] [--to Q8] [--move-s T]");
-            return 0;
-        }
-        if (a[0] == '-' && a[1] == '-') {
-            if (!v)
-                cli_die("%s needs a value", a);
-            k++;
-            if (!strcmp(a, "--params"))
-                params = v;
-            else if (!strcmp(a, "--opt")) {
-                if (n_opts >= RP_MAX_OPTS)
-                    cli_die("too many --opt");
-                opts[n_opts++] = v;
-            } else if (!strcmp(a, "--q")) {
-                rp_vec(a, v, q, SR_NQ);
-                have_q = 1;
-            } else if (!strcmp(a, "--qd"))
-                rp_vec(a, v, qd, SR_NQ);
-            else if (!strcmp(a, "--p"))
-                rp_vec(a, v, p, 2);
-            else if (!strcmp(a, "--pd"))
-                rp_vec(a, v, pd, 2);
-            else if (!strcmp(a, "--tau"))
-                rp_vec(a, v, tau, SR_NJ);
-            else if (!strcmp(a, "--to")) {
-                rp_vec(a, v, to, SR_NJ);
-                have_to = 1;
-            } else if (!strcmp(a, "--power-off-s"))
-                power_off_s = rp_num(a, v, -1e-300);
-            else if (!strcmp(a, "--free"))
-                free_run = (int)rp_num(a, v, -0.5) != 0;
-            else if (!strcmp(a, "--magnet-s"))
-                rp_vec(a, v, magnet, 2);
-            else if (!strcmp(a, "--h")) {
-                h = rp_num(a, v, 0);
-                h_given = 1;
-            } else if (!strcmp(a, "--dt"))
-                dt = rp_num(a, v, 0);
-            else if (!strcmp(a, "--seconds"))
-                seconds = rp_num(a, v, 0);
-            else if (!strcmp(a, "--move-s"))
-                move_s = rp_num(a, v, 0);
-            else if (!strcmp(a, "--every"))
-                every = (long)rp_num(a, v, 0.5);
-            else if (!strcmp(a, "--tick"))
-                tick = (long)rp_num(a, v, -0.5);
-            else
-                cli_die("unknown option %s", a);
-        } else if (!cmd) {
-            cmd = a;
-        } else {
-            cli_die("unexpected argument %s", a);
-        }
-    }
-    if (!cmd)
-        cli_die("no command (check, fk, gravity, accel, sense, sim)");
+    probe_args_t pa = {.params = "plant/params/service_robot.params"};
+    rp_opts_t o = {.magnet = {-1, -1}, .power_off_s = -1, .h = 5e-6, .seconds = 1.0, .dt = 1e-3,
+                   .move_s = 1.0, .every = 10};
+    const probe_opt_t own[] = {
+        {"--q", SR_NQ, 0, o.q, &o.have_q},
+        {"--qd", SR_NQ, 0, o.qd, NULL},
+        {"--p", 2, 0, o.p, NULL},
+        {"--pd", 2, 0, o.pd, NULL},
+        {"--tau", SR_NJ, 0, o.tau, NULL},
+        {"--to", SR_NJ, 0, o.to, &o.have_to},
+        {"--power-off-s", 0, -1e-300, &o.power_off_s, NULL},
+        {"--free", 0, -0.5, &o.free_run, NULL},
+        {"--magnet-s", 2, 0, o.magnet, NULL},
+        {"--h", 0, 0, &o.h, &o.h_given},
+        {"--dt", 0, 0, &o.dt, NULL},
+        {"--seconds", 0, 0, &o.seconds, NULL},
+        {"--move-s", 0, 0, &o.move_s, NULL},
+        {"--every", 0, 0.5, &o.every, NULL},
+        {"--tick", 0, -0.5, &o.tick, NULL},
+    };
+    probe_parse_args(argc, argv, RP_USAGE, RP_COMMANDS, &pa, own, PROBE_COUNT(own));
+    const char *cmd = pa.cmd;
+    const double h = o.h, seconds = o.seconds, dt = o.dt, move_s = o.move_s;
+    const long every = (long)o.every, tick = (long)o.tick;
+    const int free_run = (int)o.free_run != 0;
     static pp_file_t pf;
     char err[512];
-    if (pp_load(&pf, params, err, sizeof(err)) != 0)
-        cli_die("%s", err);
+    probe_load(pa.params, &pf);
     sr_robot_t *r = NULL;
-    if (sr_create(&pf, opts, n_opts, &r, err, sizeof(err)) != 0)
+    if (sr_create(&pf, pa.opts, pa.n_opts, &r, err, sizeof(err)) != 0)
         cli_die("%s", err);
+    const probe_model_t model = {r, SR_NJ, rp_set_state, rp_get_state, rp_set_extra, rp_step};
     double x[SR_NJ], v[SR_NJ];
-    memcpy(x, q, sizeof(q));
-    memcpy(x + SR_NQ, p, sizeof(p));
-    memcpy(v, qd, sizeof(qd));
-    memcpy(v + SR_NQ, pd, sizeof(pd));
+    memcpy(x, o.q, sizeof(o.q));
+    memcpy(x + SR_NQ, o.p, sizeof(o.p));
+    memcpy(v, o.qd, sizeof(o.qd));
+    memcpy(v + SR_NQ, o.pd, sizeof(o.pd));
 
     if (!strcmp(cmd, "check")) {
         double A[SR_NJ], lp[3], lq[4], x0[SR_NJ], v0[SR_NJ];
@@ -305,10 +162,10 @@ int main(int argc, char **argv)
         rp_get(r, x0, v0);
         sr_load_pose(r, lp, lq);
         printf("{");
-        rp_print("armature", A, SR_NJ, ", ");
-        rp_print("x0", x0, SR_NJ, ", ");
-        rp_print("load_p", lp, 3, ", ");
-        rp_print("load_q", lq, 4, ", ");
+        probe_print("armature", A, SR_NJ, ", ");
+        probe_print("x0", x0, SR_NJ, ", ");
+        probe_print("load_p", lp, 3, ", ");
+        probe_print("load_q", lq, 4, ", ");
         printf("\"slots\": [");
         for (int c = 1; c <= SR_NC; c++)
             for (int s = 1; sr_slot(r, c, s, lp, &lq[0]) == 0; s++)
@@ -321,23 +178,20 @@ int main(int argc, char **argv)
         rp_set(r, x, v);
         sr_grip_pose(r, gp, gq);
         printf("{");
-        rp_print("p_m", gp, 3, ", ");
-        rp_print("quat_wxyz", gq, 4, "}\n");
+        probe_print("p_m", gp, 3, ", ");
+        probe_print("quat_wxyz", gq, 4, "}\n");
     } else if (!strcmp(cmd, "gravity")) {
         double g[SR_NJ];
-        rp_gravity(r, x, h_given ? h : 1e-2, g);
+        probe_gravity(&model, x, o.h_given ? h : 1e-2, g);
         printf("{");
-        rp_print("tau", g, SR_NJ, "}\n");
+        probe_print("tau", g, SR_NJ, "}\n");
     } else if (!strcmp(cmd, "accel")) {
-        double a1[SR_NJ], a2[SR_NJ], a[SR_NJ];
-        rp_fit(r, x, v, tau, h, a1);
-        rp_fit(r, x, v, tau, h / 2, a2);
-        for (int i = 0; i < SR_NJ; i++)
-            a[i] = 2 * a2[i] - a1[i];
+        double a[SR_NJ];
+        probe_accel(&model, x, v, o.tau, h, a);
         printf("{");
-        rp_print("qdd", a, SR_NJ, "}\n");
+        probe_print("qdd", a, SR_NJ, "}\n");
     } else if (!strcmp(cmd, "sense")) {
-        if (have_q)
+        if (o.have_q)
             rp_set(r, x, v);
         printf("{\"joints\": [");
         for (int j = 1; j <= SR_NJ; j++) {
@@ -363,8 +217,8 @@ int main(int argc, char **argv)
     } else if (!strcmp(cmd, "sim")) {
         double start[SR_NJ], v0[SR_NJ], tgt[SR_NJ];
         rp_get(r, start, v0);
-        if (!have_to)
-            memcpy(to, start, sizeof(to));
+        if (!o.have_to)
+            memcpy(o.to, start, sizeof(o.to));
         long steps = lround(seconds / dt);
         printf("{\"rows\": [");
         rp_sim_row(r, 0.0, 1);
@@ -374,10 +228,10 @@ int main(int argc, char **argv)
             double sp = move_s > 0 ? fmin(t / move_s, 1.0) : 1.0;
             double u = sp * sp * (3 - 2 * sp);
             for (int i = 0; i < SR_NJ; i++)
-                tgt[i] = start[i] + u * (to[i] - start[i]);
+                tgt[i] = start[i] + u * (o.to[i] - start[i]);
             sr_set_servo(r, tgt, free_run ? 0.0 : 0.02);
-            rp_grip_cmd(r, t >= magnet[0] && t < magnet[1]);
-            rp_env_t ectx = {t, power_off_s};
+            rp_grip_cmd(r, t >= o.magnet[0] && t < o.magnet[1]);
+            rp_env_t ectx = {t, o.power_off_s};
             pm_env_t env = {rp_gain, &ectx};
             pm_service_robot_ops.step(r, &env, dt);
             if ((k + 1) % every == 0)
