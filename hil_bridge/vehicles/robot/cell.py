@@ -24,8 +24,6 @@ from hil_bridge.paths import REPO
 PARAMS = REPO / "plant" / "params" / "service_robot.params"
 #: the containers' sections, in order: ``c1`` is ``[container1]``
 CONTAINER_SECTIONS = ("container1", "container2")
-#: the arm joints' sections, J1..J6
-ARM_SECTIONS = tuple(f"joint{i}" for i in range(1, 7))
 
 
 @dataclass(frozen=True)
@@ -62,13 +60,13 @@ class Cell:
     load_size: float
     start_container: int  # 1-based
     start_slot: int  # 1-based
+    #: the arm joints' travel ``[joint1..6] q_min, q_max`` (rad)
+    q_min: tuple[float, ...]
+    q_max: tuple[float, ...]
     x_min: float
     x_max: float
     y_min: float
     y_max: float
-    #: the arm joints' travel ``[joint1..6] q_min, q_max`` (rad)
-    q_min: tuple[float, ...]
-    q_max: tuple[float, ...]
 
     def container(self, name: str) -> Container | None:
         """The container called ``name`` (``c1``), or None."""
@@ -115,29 +113,21 @@ def load(path: Path | str = PARAMS) -> Cell:
             g("floor_z"), int(n), g("slot_s"), g("slot_d"), g("park_x"), g("park_y")))
     start_c = pf.get_text("load", "start_container")
     start_k = pf.get("load", "start_slot", "-")
+    travel = _arm_travel(pf)
     idx = _container_index(start_c)
     if idx is None or not 1 <= idx <= len(conts):
         raise pf.error("load", "start_container", f"want c1..c{len(conts)} or 1..{len(conts)}, "
                        f"got {start_c!r}")
     if not 1 <= start_k <= conts[idx - 1].slot_count or start_k != int(start_k):
         raise pf.error("load", "start_slot", f"want 1..{conts[idx - 1].slot_count}")
-    return Cell(Path(path), tuple(conts), pf.get("load", "size", "m"), idx, int(start_k),
+    return Cell(Path(path), tuple(conts), pf.get("load", "size", "m"), idx, int(start_k), *travel,
                 pf.get("platform", "x_min", "m"), pf.get("platform", "x_max", "m"),
-                pf.get("platform", "y_min", "m"), pf.get("platform", "y_max", "m"),
-                tuple(_angle(pf, s, "q_min") for s in ARM_SECTIONS),
-                tuple(_angle(pf, s, "q_max") for s in ARM_SECTIONS))
+                pf.get("platform", "y_min", "m"), pf.get("platform", "y_max", "m"))
 
 
 def _unit(pf: params.ParamFile, sec: str, key: str) -> str | None:
     e = pf.find(sec, key)
     return e.unit if e else None
-
-
-def _angle(pf: params.ParamFile, sec: str, key: str) -> float:
-    """An angle in rad or deg (the firmware's reader takes both), in rad."""
-    if _unit(pf, sec, key) == "deg":
-        return math.radians(pf.get(sec, key, "deg"))
-    return pf.get(sec, key, "rad")
 
 
 def _container_index(text: str) -> int | None:
@@ -147,3 +137,19 @@ def _container_index(text: str) -> int | None:
     if t.startswith("ontainer"):
         t = t[len("ontainer"):]
     return int(t) if t.isdigit() else None
+
+
+#: the arm joints' sections, J1..J6
+ARM_SECTIONS = tuple(f"joint{i}" for i in range(1, 7))
+
+
+def _arm_travel(pf: params.ParamFile) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The arm joints' ``q_min`` and ``q_max`` (rad; rad or deg in the file, as the
+    firmware's reader takes them)."""
+    def angle(sec: str, key: str) -> float:
+        if _unit(pf, sec, key) == "deg":
+            return math.radians(pf.get(sec, key, "deg"))
+        return pf.get(sec, key, "rad")
+
+    return (tuple(angle(s, "q_min") for s in ARM_SECTIONS),
+            tuple(angle(s, "q_max") for s in ARM_SECTIONS))
