@@ -10,50 +10,31 @@
 #include "hil_cli.h"
 #include "hil_dbc.h"
 #include "sim_node.h"
+#include "sn_app_node.h"
 
 #define PROG "flight_ctrl"
 
 enum {
-    OPT_NODE_ID = SN_OPT_APP,
-    OPT_PERIOD_TICKS,
-    OPT_LINK_TIMEOUT_S,
+    OPT_LINK_TIMEOUT_S = SN_OPT_APP_OWN,
     OPT_LINK_HOVER_S,
     OPT_SENSOR_TIMEOUT_MS,
 };
 
 typedef struct sim {
-    sn_node_t *node;
+    sn_app_node_t node; /* first: the runtime's frames and ticks (sn_app_node.h) */
     fc_app_t app;
-    long node_id, period_ticks;
     double link_s, hover_s, sens_ms;
 } sim_t;
 
-static int op_can_send(void *ctx, const hal_can_frame_t *f)
-{
-    return sn_send(((sim_t *)ctx)->node, f);
-}
-
-static const hal_ops_t sim_ops = {.can_send = op_can_send};
-
-static void app_on_frame(void *ctx, const hal_can_frame_t *f, uint64_t now_us)
-{
-    fc_app_rx(&((sim_t *)ctx)->app, f, now_us);
-}
-
-static uint16_t app_on_tick(void *ctx, const sn_tick_t *t)
-{
-    sim_t *s = ctx;
-    if (t->first) s->app.prm.step_us = t->period_us; /* control dt = the node's period */
-    fc_app_step(&s->app, t->now_us);
-    return 0;
-}
+static void app_rx(void *app, const hal_can_frame_t *f, uint64_t now_us) { fc_app_rx(app, f, now_us); }
+static void app_step(void *app, uint64_t now_us) { fc_app_step(app, now_us); }
 
 static int app_parse_option(void *ctx, int val, const char *arg)
 {
     sim_t *s = ctx;
+    int rc = sn_app_node_option(&s->node, val, arg);
+    if (rc != SN_APP_NODE_NOT_MINE) return rc;
     switch (val) {
-    case OPT_NODE_ID: return cli_opt_long("--node-id", arg, 1, 255, &s->node_id);
-    case OPT_PERIOD_TICKS: return cli_opt_long("--period-ticks", arg, 1, 1000, &s->period_ticks);
     case OPT_LINK_TIMEOUT_S: return cli_opt_double("--link-timeout-s", arg, 0.05, 3600, &s->link_s);
     case OPT_LINK_HOVER_S: return cli_opt_double("--link-hover-s", arg, 0, 3600, &s->hover_s);
     case OPT_SENSOR_TIMEOUT_MS:
@@ -66,22 +47,18 @@ static int app_init(void *ctx, sn_node_t *node, const sn_config_t *cfg, sn_ident
 {
     sim_t *s = ctx;
     (void)cfg;
-    s->node = node;
-    if (fc_app_init(&s->app, &sim_ops, s) != 0) return cli_error("init failed");
+    if (fc_app_init(&s->app, &sn_app_node_hal, node) != 0) return cli_error("init failed");
     s->app.prm.link_timeout_us = (uint32_t)(s->link_s * 1e6);
     s->app.prm.link_hover_us = (uint32_t)(s->hover_s * 1e6);
     s->app.prm.sensor_timeout_us = (uint32_t)(s->sens_ms * 1e3);
     /* realtime step; lockstep sets it from the first TICK */
-    s->app.prm.step_us = (uint32_t)s->period_ticks * SN_REALTIME_TICK_US;
-    *id = (sn_identity_t){.node_id = (uint8_t)s->node_id,
-                          .node_kind = HIL_DBC_SIM_HELLO_NODE_KIND_FLIGHT_CHOICE,
-                          .period_ticks = (uint16_t)s->period_ticks};
+    s->app.prm.step_us = sn_app_node_realtime_period_us(&s->node);
+    *id = sn_app_node_identity(&s->node, HIL_DBC_SIM_HELLO_NODE_KIND_FLIGHT_CHOICE);
     return 0;
 }
 
 static const struct option flight_options[] = {
-    {"node-id", required_argument, 0, OPT_NODE_ID},
-    {"period-ticks", required_argument, 0, OPT_PERIOD_TICKS},
+    SN_APP_NODE_OPTIONS,
     {"link-timeout-s", required_argument, 0, OPT_LINK_TIMEOUT_S},
     {"link-hover-s", required_argument, 0, OPT_LINK_HOVER_S},
     {"sensor-timeout-ms", required_argument, 0, OPT_SENSOR_TIMEOUT_MS},
@@ -104,17 +81,15 @@ static const sn_app_t flight_app = {
             "  --sensor-timeout-ms MS sensor frame older than MS: sensor lost (default 100)\n",
     .options = flight_options,
     .parse_option = app_parse_option,
-    .default_channel = NULL,
-    .default_idle_timeout_s = 0,
     .init = app_init,
-    .on_frame = app_on_frame,
-    .on_tick = app_on_tick,
-    .fini = NULL,
+    .on_frame = sn_app_node_on_frame,
+    .on_tick = sn_app_node_on_tick,
 };
 
 int main(int argc, char **argv)
 {
-    static sim_t s = {.node_id = FC_NODE_ID, .period_ticks = 10, .link_s = 1, .hover_s = 5,
-                      .sens_ms = 100};
+    static sim_t s = {.node = {.node_id = FC_NODE_ID, .period_ticks = 10, .app = &s.app, .rx = app_rx,
+                               .step = app_step, .period_us = &s.app.prm.step_us},
+                      .link_s = 1, .hover_s = 5, .sens_ms = 100};
     return sn_main(&flight_app, &s, argc, argv);
 }

@@ -16,53 +16,36 @@
 #include "rc_app.h"
 #include "rc_params.h"
 #include "sim_node.h"
+#include "sn_app_node.h"
 
 #define PROG "robot_ctrl"
 
 enum {
-    OPT_PARAMS = SN_OPT_APP,
+    OPT_PARAMS = SN_OPT_APP_OWN,
     OPT_STEP,
     OPT_PRINT_SLOTS,
-    OPT_NODE_ID,
-    OPT_PERIOD_TICKS,
     OPT_STEP_TIMEOUT_S,
 };
 
 typedef struct sim {
-    sn_node_t *node;
+    sn_app_node_t node; /* first: the runtime's frames and ticks (sn_app_node.h) */
     rc_app_t app;
     rc_config_t cfg;
     const char *params;
-    long node_id, period_ticks;
     double step_timeout_s;
     bool manual;
 } sim_t;
 
 /* ---- the node ----------------------------------------------------------- */
 
-static int op_can_send(void *ctx, const hal_can_frame_t *f)
-{
-    return sn_send(((sim_t *)ctx)->node, f);
-}
-
-static const hal_ops_t sim_ops = {.can_send = op_can_send};
-
-static void app_on_frame(void *ctx, const hal_can_frame_t *f, uint64_t now_us)
-{
-    rc_app_rx(&((sim_t *)ctx)->app, f, now_us);
-}
-
-static uint16_t app_on_tick(void *ctx, const sn_tick_t *t)
-{
-    sim_t *s = ctx;
-    if (t->first) s->app.cfg.period_us = t->period_us; /* control dt = the node's period */
-    rc_app_step(&s->app, t->now_us);
-    return 0;
-}
+static void app_rx(void *app, const hal_can_frame_t *f, uint64_t now_us) { rc_app_rx(app, f, now_us); }
+static void app_step(void *app, uint64_t now_us) { rc_app_step(app, now_us); }
 
 static int app_parse_option(void *ctx, int val, const char *arg)
 {
     sim_t *s = ctx;
+    int rc = sn_app_node_option(&s->node, val, arg);
+    if (rc != SN_APP_NODE_NOT_MINE) return rc;
     switch (val) {
     case OPT_PARAMS: s->params = arg; return 0;
     case OPT_STEP:
@@ -71,8 +54,6 @@ static int app_parse_option(void *ctx, int val, const char *arg)
         else return cli_error("--step: want auto or manual, got '%s'", arg);
         return 0;
     case OPT_PRINT_SLOTS: return 0; /* handled before the runtime starts (main) */
-    case OPT_NODE_ID: return cli_opt_long("--node-id", arg, 1, 255, &s->node_id);
-    case OPT_PERIOD_TICKS: return cli_opt_long("--period-ticks", arg, 1, 1000, &s->period_ticks);
     case OPT_STEP_TIMEOUT_S: return cli_opt_double("--step-timeout-s", arg, 0.1, 36000, &s->step_timeout_s);
     default: return cli_error("unknown option (internal %d)", val);
     }
@@ -82,18 +63,15 @@ static int app_init(void *ctx, sn_node_t *node, const sn_config_t *cfg, sn_ident
 {
     sim_t *s = ctx;
     (void)cfg;
-    s->node = node;
     if (!s->params) return cli_error("--params FILE is required (plant/params/service_robot.params)");
     int rc = rc_params_load(s->params, &s->cfg);
     if (rc) return rc;
     s->cfg.manual = s->manual;
     if (s->step_timeout_s > 0) s->cfg.step_timeout_ms = (uint32_t)(s->step_timeout_s * 1000.0);
     /* realtime step; lockstep sets it from the first TICK */
-    s->cfg.period_us = (uint32_t)s->period_ticks * SN_REALTIME_TICK_US;
-    if (rc_app_init(&s->app, &sim_ops, s, &s->cfg) != 0) return cli_error("init failed");
-    *id = (sn_identity_t){.node_id = (uint8_t)s->node_id,
-                          .node_kind = HIL_DBC_SIM_HELLO_NODE_KIND_ROBOT_CHOICE,
-                          .period_ticks = (uint16_t)s->period_ticks};
+    s->cfg.period_us = sn_app_node_realtime_period_us(&s->node);
+    if (rc_app_init(&s->app, &sn_app_node_hal, node, &s->cfg) != 0) return cli_error("init failed");
+    *id = sn_app_node_identity(&s->node, HIL_DBC_SIM_HELLO_NODE_KIND_ROBOT_CHOICE);
     return 0;
 }
 
@@ -102,8 +80,7 @@ static const struct option robot_options[] = {
     {"step", required_argument, 0, OPT_STEP},
     {"print-slots", no_argument, 0, OPT_PRINT_SLOTS},
     {"print-config-c", no_argument, 0, OPT_PRINT_SLOTS},
-    {"node-id", required_argument, 0, OPT_NODE_ID},
-    {"period-ticks", required_argument, 0, OPT_PERIOD_TICKS},
+    SN_APP_NODE_OPTIONS,
     {"step-timeout-s", required_argument, 0, OPT_STEP_TIMEOUT_S},
     {0, 0, 0, 0},
 };
@@ -131,17 +108,15 @@ static const sn_app_t robot_app = {
             "                         (default [controller] step_timeout or 30 s)\n",
     .options = robot_options,
     .parse_option = app_parse_option,
-    .default_channel = NULL,
-    .default_idle_timeout_s = 0,
     .init = app_init,
-    .on_frame = app_on_frame,
-    .on_tick = app_on_tick,
-    .fini = NULL,
+    .on_frame = sn_app_node_on_frame,
+    .on_tick = sn_app_node_on_tick,
 };
 
 int main(int argc, char **argv)
 {
-    static sim_t s = {.node_id = RC_NODE_ID, .period_ticks = 10};
+    static sim_t s = {.node = {.node_id = RC_NODE_ID, .period_ticks = 10, .app = &s.app, .rx = app_rx,
+                               .step = app_step, .period_us = &s.app.cfg.period_us}};
     /* --print-slots: a table from the parameter file, no bus (the host's slot test) */
     const char *params = NULL;
     bool slots = false, config_c = false;
