@@ -34,13 +34,15 @@ KIB = 1024
 #: image; SRAM = .data + .bss + the 4 KiB main stack; CCM = .ccmbss.
 BUDGETS = {
     "joint_ctrl": {"flash": 64 * KIB, "sram": 16 * KIB, "ccm": 8 * KIB},
+    # the processor-in-the-loop joint image (board model inside, soft double)
+    "joint_ctrl_pil": {"flash": 64 * KIB, "sram": 16 * KIB, "ccm": 8 * KIB},
     "flight_ctrl": {"flash": 64 * KIB, "sram": 16 * KIB, "ccm": 8 * KIB},
     # the cell controller holds a whole mission: 4 KiB of RCL text, 32 solved commands
     "robot_ctrl": {"flash": 64 * KIB, "sram": 32 * KIB, "ccm": 8 * KIB},
 }
 #: Sim executable (host build, bin/) for each board image.
-SIM_EXE = {"joint_ctrl": "bin/joint_ctrl", "flight_ctrl": "bin/flight_ctrl",
-           "robot_ctrl": "bin/robot_ctrl"}
+SIM_EXE = {"joint_ctrl": "bin/joint_ctrl", "joint_ctrl_pil": "bin/joint_ctrl",
+           "flight_ctrl": "bin/flight_ctrl", "robot_ctrl": "bin/robot_ctrl"}
 FLASH_SECTIONS = {".isr_vector", ".text", ".ARM.exidx", ".preinit_array", ".init_array",
                   ".fini_array", ".data"}
 SRAM_SECTIONS = {".data", ".bss", ".stack"}
@@ -184,7 +186,8 @@ def test_images_and_reports(arm_build: Path, name: str) -> None:
     size_report = (arm_build / "size_report.txt").read_text()
     assert f"{name}.elf" in size_report and ".text" in size_report
     stack = (arm_build / "stack_usage.txt").read_text()
-    targets = {"joint_ctrl": "jc_app", "flight_ctrl": "flight_ctrl", "robot_ctrl": "robot_ctrl"}
+    targets = {"joint_ctrl": "jc_app", "joint_ctrl_pil": "jc_app", "flight_ctrl": "flight_ctrl",
+               "robot_ctrl": "robot_ctrl"}
     assert re.search(rf"^\s*\d+\s+\w+\s+{targets[name]}\s", stack, re.M), \
         "app missing in stack report"
 
@@ -277,7 +280,7 @@ def test_stack_report_analysis(tmp_path: Path) -> None:
 def test_werror_on_app_sources(arm_build: Path) -> None:
     """The board build compiles every application/core source with -Werror
     (proto: generated, -Werror without -Wconversion)."""
-    for exe in ("joint_ctrl.elf", "flight_ctrl.elf", "robot_ctrl.elf"):
+    for exe in ("joint_ctrl.elf", "joint_ctrl_pil.elf", "flight_ctrl.elf", "robot_ctrl.elf"):
         flags = compile_flags(arm_build, exe)
         assert flags, f"no application sources in {exe}"
         for src, cmd in flags.items():
@@ -425,6 +428,7 @@ def symbol(elf: Path, name: str) -> int:
 
 @needs_arm
 @pytest.mark.parametrize(("name", "step_fn"), [("joint_ctrl", "jc_step_control"),
+                                               ("joint_ctrl_pil", "jc_step_control"),
                                                ("flight_ctrl", "fc_app_step"),
                                                ("robot_ctrl", "rc_app_step")])
 def test_image_boots_under_qemu(arm_build: Path, tmp_path: Path, name: str, step_fn: str) -> None:

@@ -1,8 +1,14 @@
-"""The flashed joint image in the loop: ``build/arm/joint_ctrl.elf`` on ``arm_node``.
+"""The flashed joint images in the loop: ``build/arm/joint_ctrl.elf`` (the real
+board) and ``joint_ctrl_pil.elf`` (processor in the loop) on ``arm_node``.
 
-* ``hil run youbot-ptp --firmware arm`` (PID mode) against the native run of the
-  same scenario: the same job is done, and the bus log and the trajectory are
-  the native run's byte for byte (docs/board.md "Native and ARM runs compared");
+* ``hil run youbot-ptp --firmware arm-pil`` (PID mode) against the native run
+  of the same scenario: the same job is done, and the bus log and the
+  trajectory are the native run's byte for byte (docs/board.md "Native and ARM
+  runs compared");
+* ``--firmware arm``, the real board (encoder timer, halls, ADC and PWM fed by
+  the plant through the emulated peripherals, the board model outside the
+  image): the same job, the trajectory within a bound of the native run's,
+  the bus log's differences the ones docs/board.md explains;
 * the CPU load of the image on the real chip (``cpu_load_max`` per node in
   ``summary.json``) and the budget of its control and current steps;
 * PyTrinamic (unmodified) sets and stores a parameter on an emulated image,
@@ -22,6 +28,7 @@ import json
 import os
 import subprocess
 import time
+from collections import Counter
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -41,12 +48,23 @@ DEADLINE = "time.deadline_ms=60000"
 STEP_BUDGET = 0.5
 #: the whole image (with the PIL board model): no tick may overrun
 TICK_BUDGET = 1.0
+#: the real board's run against the native one (docs/board.md "The real board
+#: against native"): joint angles at every tick (rad; measured up to 0.0085)
+BOARD_Q_BOUND_RAD = 0.02
+#: a joint's move starts within this many ticks of the native run's (a frame
+#: that arrives after the tick's control step waits for the next one)
+BOARD_START_TICKS = 1
+#: "position reached" ticks within this of the native run's (the host polls
+#: every 10 ticks; measured up to 20)
+BOARD_REACHED_TICKS = 50
+#: the image's clock starts in its boot, before the run: its heartbeats lead
+#: the native node's by up to the boot (arm_node --boot-ms, 10)
+BOOT_MS = 10
 
 
-@pytest.fixture(scope="session")
-def arm_elf(build_dir: Path) -> Path:
-    """``BUILD/arm/joint_ctrl.elf``, (re)built as ``make firmware`` does, under the
-    lock tests/board/test_board.py takes for the same tree."""
+def build_arm_images(build_dir: Path) -> Path:
+    """``BUILD/arm``, (re)built as ``make firmware`` does, under the lock
+    tests/board/test_board.py takes for the same tree."""
     arm = build_dir / "arm"
     lock = os.open(build_dir / f".{arm.name}.lock", os.O_CREAT | os.O_RDWR, 0o644)
     try:
@@ -58,10 +76,17 @@ def arm_elf(build_dir: Path) -> Path:
             assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     finally:
         os.close(lock)
-    return arm / "joint_ctrl.elf"
+    return arm
 
 
-def _run(build_dir: Path, out: Path, *extra: str) -> dict:
+@pytest.fixture(scope="session")
+def arm_elf(build_dir: Path) -> Path:
+    """``BUILD/arm/joint_ctrl.elf``, the real board's image."""
+    return build_arm_images(build_dir) / "joint_ctrl.elf"
+
+
+def run_ptp_pid(build_dir: Path, out: Path, *extra: str) -> dict:
+    """youbot-ptp in PID mode, no reference replay; its summary."""
     r = hil_run(build_dir, SCENARIO, "--modes", "pid", "--no-reference", "--quiet",
                 "--out", str(out), "--set", DEADLINE, *extra, timeout=540)
     assert r.returncode == 0, r.stderr
@@ -70,12 +95,14 @@ def _run(build_dir: Path, out: Path, *extra: str) -> dict:
 
 @pytest.fixture(scope="module")
 def runs(build_dir, bin_path, arm_elf, tmp_path_factory) -> dict[str, tuple[dict, Path]]:
+    """The native run and the two images' (arm-pil, arm) of youbot-ptp PID."""
     bin_path("arm_node")
+    bin_path("arm_joint_pil")
     root = tmp_path_factory.mktemp("arm_runs")
-    return {
-        "native": (_run(build_dir, root / "native"), root / "native" / "pid"),
-        "arm": (_run(build_dir, root / "arm", "--firmware", "arm"), root / "arm" / "pid"),
-    }
+    out = {"native": (run_ptp_pid(build_dir, root / "native"), root / "native" / "pid")}
+    for fw in ("arm-pil", "arm"):
+        out[fw] = (run_ptp_pid(build_dir, root / fw, "--firmware", fw), root / fw / "pid")
+    return out
 
 
 def _trajectory(path: Path) -> tuple[list[str], np.ndarray]:
@@ -95,10 +122,11 @@ def _frames(path: Path, until_s: float) -> list[tuple[str, str]]:
     return out
 
 
-def test_arm_run_does_the_job(runs):
+@pytest.mark.parametrize("fw", ["arm-pil", "arm"])
+def test_arm_run_does_the_job(runs, fw):
     """Every joint of the ARM run reaches its goal; the host saw the image's
     firmware version (so the bus, TMCL and the control loop work end to end)."""
-    s, d = runs["arm"]
+    s, d = runs[fw]
     assert s["end"]["pid"] == "host_done"
     host = json.loads((d / "host_result.json").read_text())
     assert host["job_done"] and host["firmware"] == ["1610V200"] * 5
@@ -108,17 +136,25 @@ def test_arm_run_does_the_job(runs):
         st = json.loads((d / f"joint{j}.arm.json").read_text())
         assert st["lockup"] is None and st["resets_iwdg"] == 0
         assert st["can_rx_overruns"] == 0
-        # one control step per tick after boot, 20 current steps each
-        assert st["control_steps"] - st["load_ticks"] in (0, 1)
-        assert st["current_steps"] == 20 * st["control_steps"]
+        if fw == "arm-pil":
+            # one control step per tick after boot, 20 current steps each
+            assert st["control_steps"] - st["load_ticks"] in (0, 1)
+            assert st["current_steps"] == 20 * st["control_steps"]
+        else:
+            # the real board steps from its PWM clock from boot on (10 ms before
+            # the run): one control step per 20 current steps (the first ones
+            # before the first control step, up to 19 after the last)
+            assert st["load_ticks"] == st["ticks"]
+            assert 0 <= st["control_steps"] - st["ticks"] <= 10
+            assert 0 <= st["current_steps"] - 20 * st["control_steps"] < 20 + 2
 
 
-def test_arm_run_is_the_native_run_byte_for_byte(runs):
-    """The bus log and the trajectory of the ARM run are those of the native
-    run, byte for byte (docs/board.md "Native and ARM runs compared" says why
-    they can be: same frames, same ticks, same arithmetic); and the move
-    starts at the same tick, the check that would still hold if not."""
-    nat, arm = runs["native"][1], runs["arm"][1]
+def test_arm_pil_run_is_the_native_run_byte_for_byte(runs):
+    """The bus log and the trajectory of the PIL image's run are those of the
+    native run, byte for byte (docs/board.md "Native and ARM runs compared"
+    says why they can be: same frames, same ticks, same arithmetic); and the
+    move starts at the same tick, the check that would still hold if not."""
+    nat, arm = runs["native"][1], runs["arm-pil"][1]
     head, qa = _trajectory(nat / "trajectory.csv")
     _, qb = _trajectory(arm / "trajectory.csv")
     for j in range(1, 6):
@@ -134,11 +170,56 @@ def test_arm_run_is_the_native_run_byte_for_byte(runs):
     assert (nat / "trajectory.csv").read_bytes() == (arm / "trajectory.csv").read_bytes()
 
 
-def test_cpu_load_in_summary_and_within_budget(runs):
+def test_real_board_run_against_native(runs):
+    """The real board's run (its encoder timer, halls, ADC and PWM fed by the
+    plant, the board model behind TIM1 and the ADC) against the native run:
+    every joint angle within BOARD_Q_BOUND_RAD at every tick, each move
+    starting within BOARD_START_TICKS, "position reached" within
+    BOARD_REACHED_TICKS; on the bus the same frames (each id as often, but for
+    the one heartbeat the image's earlier clock may add), the joints'
+    heartbeats leading by less than the boot. Why not identical: docs/board.md
+    "The real board against native"."""
+    (sn, nat), (sa, arm) = runs["native"], runs["arm"]
+    head, qa = _trajectory(nat / "trajectory.csv")
+    _, qb = _trajectory(arm / "trajectory.csv")
+    n = min(len(qa), len(qb))
+    assert n > 1900
+    for j in range(1, 6):
+        i = head.index(f"q{j}_rad")
+        err = float(np.max(np.abs(qa[:n, i] - qb[:n, i])))
+        assert err < BOARD_Q_BOUND_RAD, (j, err)
+        start_a = int(np.argmax(np.abs(qa[:, i] - qa[0, i]) > 0.01))
+        start_b = int(np.argmax(np.abs(qb[:, i] - qb[0, i]) > 0.01))
+        assert abs(start_a - start_b) <= BOARD_START_TICKS, (j, start_a, start_b)
+    ha, hb = sn["runs"]["pid"]["host"], sa["runs"]["pid"]["host"]
+    assert ha["move_tick"] == hb["move_tick"]
+    for j, t in ha["reached_tick"].items():
+        assert abs(t - hb["reached_tick"][j]) <= BOARD_REACHED_TICKS, (j, t, hb["reached_tick"])
+    until = min(qa[n - 1, 0], qb[n - 1, 0])
+    fa, fb = _frames(nat / "bus.log", until), _frames(arm / "bus.log", until)
+    ca = Counter(f.split("#")[0] for _, f in fa)
+    cb = Counter(f.split("#")[0] for _, f in fb)
+    assert set(ca) == set(cb)
+    for k in ca:
+        assert cb[k] - ca[k] in ((0, 1) if k.startswith("70") else (0,)), (k, ca[k], cb[k])
+    for j in range(1, 6):
+        ta = [t for t, f in _timed(nat / "bus.log") if f.startswith(f"70{j}#05")]
+        tb = [t for t, f in _timed(arm / "bus.log") if f.startswith(f"70{j}#05")]
+        assert 0 <= ta[0] - tb[0] < BOOT_MS / 1000, (j, ta[0], tb[0])
+
+
+def _timed(path: Path) -> list[tuple[float, str]]:
+    return [(float(t.strip("()")), f) for t, _, f in (ln.split() for ln in
+                                                     path.read_text().splitlines())]
+
+
+@pytest.mark.parametrize("fw", ["arm-pil", "arm"])
+def test_cpu_load_in_summary_and_within_budget(runs, fw):
     """``cpu_load_max`` per node in summary.json (fraction of 168 MHz over a 1 ms
     tick) and plotted per tick; the image's 1 ms control step and 50 us current
-    step use at most STEP_BUDGET of their period, and no tick overruns."""
-    s, d = runs["arm"]
+    step (on the real board: the ADC interrupt's step) use at most STEP_BUDGET
+    of their period, and no tick overruns."""
+    s, d = runs[fw]
     assert sorted(s["cpu_load_max"]) == [f"joint{j}" for j in range(1, 6)]
     for name, load in s["cpu_load_max"].items():
         st = json.loads((d / f"{name}.arm.json").read_text())

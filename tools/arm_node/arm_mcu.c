@@ -11,6 +11,7 @@
  * EXCP_EXCEPTION_EXIT (intno 8) and is unstacked in the interrupt hook.
  */
 #include "arm_mcu.h"
+#include "arm_jointio.h"
 
 #include <elf.h>
 #include <errno.h>
@@ -317,6 +318,7 @@ struct am_mcu {
     uint32_t mark_ctrl, mark_cur, mark_model;
     uint64_t mark_ctrl_at, mark_cur_at;
     int mark_state; /* 0 none, 1 in control step, 2 in current step */
+    aj_t jio; /* TIM1, TIM2, ADC1 and the joint board (arm_jointio.c) */
 };
 
 static void sched(am_mcu_t *m, uint64_t at)
@@ -340,6 +342,7 @@ static void pend(am_mcu_t *m, uint32_t exc)
 }
 
 static void pend_irq(am_mcu_t *m, uint32_t irq) { pend(m, 16u + irq); }
+static void jio_pend(void *ctx, uint32_t irq) { pend_irq(ctx, irq); }
 
 /* Group priority (PRIGROUP, 4 implemented bits); NMI/HardFault negative. */
 static int group_prio(const am_mcu_t *m, uint32_t exc)
@@ -1259,9 +1262,10 @@ static void can_write(am_mcu_t *m, uint32_t o, uint32_t v)
 static uint32_t periph_read32(am_mcu_t *m, uint32_t off)
 {
     if (off >= P_CAN1 && off < P_CAN1 + P_BLOCK) return can_read(m, off - P_CAN1);
+    if (aj_owns(off)) return aj_read(&m->jio, off, m->cyc);
     if (off >= P_GPIO && off < P_GPIO + P_GPIO_PORTS * P_GPIO_STRIDE) {
         uint32_t port = (off - P_GPIO) / P_GPIO_STRIDE, r = (off - P_GPIO) % P_GPIO_STRIDE;
-        if (r == GPIO_IDR) return port == GPIO_PORT_E ? m->cfg.strap : 0u;
+        if (r == GPIO_IDR) return port == GPIO_PORT_E ? m->cfg.strap : aj_gpio_idr(&m->jio, port);
         return m->gpio[port][r / 4u];
     }
     switch (off) {
@@ -1284,6 +1288,11 @@ static void periph_write32(am_mcu_t *m, uint32_t off, uint32_t v)
 {
     if (off >= P_CAN1 && off < P_CAN1 + P_BLOCK) {
         can_write(m, off - P_CAN1, v);
+        return;
+    }
+    if (aj_owns(off)) {
+        aj_write(&m->jio, off, v, m->cyc);
+        sched(m, aj_next_event(&m->jio)); /* a timer started, a conversion */
         return;
     }
     if (off >= P_GPIO && off < P_GPIO + P_GPIO_PORTS * P_GPIO_STRIDE) {
@@ -1421,6 +1430,7 @@ static void core_reset(am_mcu_t *m)
     memset(m->gpio, 0, sizeof m->gpio);
     memset(m->periph, 0, sizeof m->periph);
     can_reset(m);
+    aj_reset(&m->jio, m->cyc);
     m->sleeping = false;
     m->frozen = false;
     m->it_left = 0;
@@ -1566,7 +1576,8 @@ static uint64_t next_event(const am_mcu_t *m)
     if (c->tx_busy >= 0 && c->tx_done < t) t = c->tx_done;
     if (c->init_leave && c->init_leave < t) t = c->init_leave;
     if (c->q_n > 0 && c->q[c->q_head].at < t) t = c->q[c->q_head].at;
-    return t;
+    uint64_t j = aj_next_event(&m->jio);
+    return j < t ? j : t;
 }
 
 static void do_events(am_mcu_t *m)
@@ -1579,6 +1590,7 @@ static void do_events(am_mcu_t *m)
     }
     if (m->st_next <= m->cyc) st_event(m);
     if (m->fl_done <= m->cyc) flash_op_done(m);
+    aj_do_events(&m->jio, m->cyc);
     can_t *c = &m->can;
     if (c->init_leave && c->init_leave <= m->cyc) {
         c->init_leave = 0;
@@ -1692,6 +1704,7 @@ void am_freeze(am_mcu_t *m)
 }
 
 uint64_t am_cycles(const am_mcu_t *m) { return m->cyc; }
+aj_t *am_jointio(am_mcu_t *m) { return &m->jio; }
 const am_stats_t *am_stats(const am_mcu_t *m) { return &m->st; }
 bool am_has_step_marks(const am_mcu_t *m) { return m->mark_ctrl != 0u; }
 
@@ -1748,7 +1761,7 @@ static int load_elf(am_mcu_t *m, const char *path)
             uint32_t a = s->st_value & ~1u;
             if (strcmp(nm, "jc_step_control") == 0) m->mark_ctrl = a;
             else if (strcmp(nm, "jc_step_current") == 0) m->mark_cur = a;
-            else if (strcmp(nm, "jbm_step") == 0) m->mark_model = a;
+            else if (strcmp(nm, "jbm_step") == 0 || strcmp(nm, "board_step_end") == 0) m->mark_model = a;
         }
     }
     rc = 0;
@@ -1824,6 +1837,7 @@ int am_open(am_mcu_t **out, const am_config_t *cfg)
         fprintf(stderr, "arm_node: error: unicorn: %s\n", uc_strerror(e));
         goto fail;
     }
+    aj_init(&m->jio, jio_pend, m);
     do_power_on(m);
     *out = m;
     return 0;

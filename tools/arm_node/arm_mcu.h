@@ -15,6 +15,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "arm_jointio.h"
 #include "hal.h"
 
 #define AM_SYSCLK_HZ 168000000u
@@ -69,6 +70,8 @@ void am_can_deliver(am_mcu_t *m, const hal_can_frame_t *f);
 /** Freeze the core (a hung image): it executes nothing until a reset. */
 void am_freeze(am_mcu_t *m);
 
+/** TIM1/TIM2/ADC1 and the joint board behind them (arm_jointio.h). */
+aj_t *am_jointio(am_mcu_t *m);
 /** Emulated time, cycles since power-on. */
 uint64_t am_cycles(const am_mcu_t *m);
 const am_stats_t *am_stats(const am_mcu_t *m);

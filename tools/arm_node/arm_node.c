@@ -14,6 +14,7 @@
 #include "arm_mcu.h"
 #include "hil_cli.h"
 #include "hil_dbc.h"
+#include "jc_profile.h"
 #include "sim_node.h"
 
 #define PROG "arm_node"
@@ -33,6 +34,7 @@ enum {
     OPT_POWER_CUT,
     OPT_BOOT_MS,
     OPT_PERIOD,
+    OPT_JOINT_IO,
 };
 
 typedef struct arm {
@@ -46,8 +48,12 @@ typedef struct arm {
     uint64_t boot_cycles;  /* power-on this long before the first tick */
     bool started;          /* first tick seen */
     bool realtime;         /* --realtime */
+    bool joint_io;         /* --joint-io: the plant's JOINT_* frames go to the board's pins */
     hal_can_frame_t boot_tx[BOOT_TX_MAX];
     int n_boot_tx;
+    bool boot_deferred;    /* --joint-io: power-on once the plant's start state is known */
+    hal_can_frame_t early[BOOT_TX_MAX]; /* bus frames that came before it */
+    int n_early;
     bool frozen;
     uint64_t t0_us;
     uint64_t last_busy, ticks;
@@ -73,16 +79,77 @@ static void on_tx(void *ctx, const hal_can_frame_t *f)
     (void)sn_send(a->node, f);
 }
 
+/* --joint-io: the plant's sensor frames are the board's analog and encoder
+ * inputs (arm_jointio.c), not bus traffic for the image; true if taken. */
+static bool jointio_frame(arm_t *a, const hal_can_frame_t *f)
+{
+    if (!a->joint_io || !(f->id & HAL_CAN_EFF_FLAG)) return false;
+    uint32_t id = f->id & HAL_CAN_EFF_MASK;
+    aj_t *j = am_jointio(a->mcu);
+    if (id == HIL_DBC_JOINT_SENSE_FRAME_ID) {
+        struct hil_dbc_joint_sense_t m;
+        if (hil_dbc_joint_sense_unpack(&m, f->data, f->dlc) == 0 && m.joint == a->joint)
+            aj_sense(j, am_cycles(a->mcu), m.pos_ticks, m.hall_state, m.motor_speed_rpm);
+        return true;
+    }
+    if (id == HIL_DBC_JOINT_SUPPLY_FRAME_ID) {
+        struct hil_dbc_joint_supply_t m;
+        if (hil_dbc_joint_supply_unpack(&m, f->data, f->dlc) == 0 && m.joint == a->joint)
+            aj_supply(j, am_cycles(a->mcu), m.supply_c_v / 100.0, m.temperature_d_c / 10.0);
+        return true;
+    }
+    return false;
+}
+
+static int16_t sat16(int32_t v) { return (int16_t)(v > INT16_MAX ? INT16_MAX : (v < INT16_MIN ? INT16_MIN : v)); }
+
+/* The tick's JOINT_DRIVE from the board model, as the native node sends it. */
+static void jointio_drive(arm_t *a)
+{
+    aj_drive_t d = aj_drive(am_jointio(a->mcu), am_cycles(a->mcu));
+    struct hil_dbc_joint_drive_t m = {.winding_current_m_a = sat16(d.i_mA), .pwm = sat16(d.pwm),
+                                      .phase_voltage_m_v = sat16(d.v_mV), .motor_enable = d.enable ? 1 : 0,
+                                      .joint = (uint8_t)a->joint};
+    hal_can_frame_t f = {.id = HIL_DBC_JOINT_DRIVE_FRAME_ID | HAL_CAN_EFF_FLAG};
+    int n = hil_dbc_joint_drive_pack(f.data, &m, sizeof f.data);
+    if (n > 0) {
+        f.dlc = (uint8_t)n;
+        (void)sn_send(a->node, &f);
+    }
+}
+
 static void app_on_frame(void *ctx, const hal_can_frame_t *f, uint64_t now_us)
 {
     (void)now_us;
-    am_can_deliver(((arm_t *)ctx)->mcu, f);
+    arm_t *a = ctx;
+    if (jointio_frame(a, f)) return;
+    if (a->boot_deferred) {
+        if (a->n_early < BOOT_TX_MAX) a->early[a->n_early++] = *f;
+        return;
+    }
+    am_can_deliver(a->mcu, f);
+}
+
+/* The boot: boot_ms of emulated time before the run's first tick. With
+ * --joint-io it runs at the first tick, after that tick's JOINT_SENSE set
+ * the encoder and halls, so the board powers on with the motor where the
+ * plant starts it (as the native node's first sample); the tick's bus
+ * frames then arrive after the boot, at the tick's start. */
+static int boot(arm_t *a)
+{
+    a->boot_deferred = false;
+    if (am_run_until(a->mcu, a->boot_cycles) != 0) return -1;
+    a->last_busy = am_stats(a->mcu)->busy_cycles; /* the first tick's load is its own, not the boot's */
+    for (int i = 0; i < a->n_early; i++) am_can_deliver(a->mcu, &a->early[i]);
+    a->n_early = 0;
+    return 0;
 }
 
 static uint16_t app_on_tick(void *ctx, const sn_tick_t *t)
 {
     arm_t *a = ctx;
     if (t->first) {
+        if (a->boot_deferred && boot(a) != 0) fprintf(stderr, PROG ": error: emulation failed\n");
         a->t0_us = t->now_us; /* the run starts boot_ms after power-on */
         a->started = true;
         for (int i = 0; i < a->n_boot_tx; i++) (void)sn_send(a->node, &a->boot_tx[i]);
@@ -103,6 +170,7 @@ static uint16_t app_on_tick(void *ctx, const sn_tick_t *t)
     if (am_run_until(a->mcu, end) != 0) {
         fprintf(stderr, PROG ": error: emulation failed\n");
     }
+    if (a->joint_io) jointio_drive(a);
     const am_stats_t *s = am_stats(a->mcu);
     double load = (double)(s->busy_cycles - a->last_busy) / ((double)t->period_us * AM_CYCLES_PER_US);
     a->last_busy = s->busy_cycles;
@@ -193,6 +261,7 @@ static int app_parse_option(void *ctx, int val, const char *arg)
     case OPT_FREEZE_MS: return cli_opt_double("--freeze-at-ms", arg, 0, 1e9, &a->freeze_ms);
     case OPT_BOOT_MS: return cli_opt_double("--boot-ms", arg, 0, 10000, &a->boot_ms);
     case OPT_PERIOD: return cli_opt_long("--period-ticks", arg, 1, 1000, &a->period_ticks);
+    case OPT_JOINT_IO: a->joint_io = true; return 0;
     case OPT_POWER_CUT:
         e = cli_opt_long("--power-cut-at-op", arg, 0, 1000000000L, &v);
         a->cfg.power_cut_at_op = (uint32_t)v;
@@ -211,10 +280,19 @@ static int app_init(void *ctx, sn_node_t *node, const sn_config_t *cfg, sn_ident
     a->cfg.tx_ctx = a;
     a->cfg.verbose = cfg->verbose;
     a->realtime = cfg->realtime;
+    if (a->joint_io && !a->joint) return cli_error("--joint-io needs --joint N (the motor of joint N)");
     if (am_open(&a->mcu, &a->cfg) != 0) return SN_EXIT_USAGE;
+    if (a->joint_io) {
+        /* the motor on the board: the youBot joint's (the sim node's defaults) */
+        const jc_profile_t *p = jc_profile_youbot((uint8_t)a->joint);
+        jbm_params_t bp = {.r_ohm = p->r_mohm / 1000.0, .l_H = p->l_uH * 1e-6, .kt_Nm_A = p->kt_uNm_A / 1e6,
+                           .supply_V = 24.0};
+        aj_connect(am_jointio(a->mcu), &bp);
+    }
     a->mcu_has_marks = am_has_step_marks(a->mcu);
     a->boot_cycles = (uint64_t)(a->boot_ms * 1000.0) * AM_CYCLES_PER_US;
-    if (am_run_until(a->mcu, a->boot_cycles) != 0) return SN_EXIT_GONE;
+    a->boot_deferred = a->joint_io;
+    if (!a->joint_io && boot(a) != 0) return SN_EXIT_GONE;
     long nid = a->node_id ? a->node_id : (a->joint ? a->joint : 1);
     *id = (sn_identity_t){.node_id = (uint8_t)nid, .node_kind = (uint8_t)a->kind,
                           .period_ticks = (uint16_t)a->period_ticks};
@@ -242,13 +320,14 @@ static const struct option arm_options[] = {
     {"power-cut-at-op", required_argument, 0, OPT_POWER_CUT},
     {"boot-ms", required_argument, 0, OPT_BOOT_MS},
     {"period-ticks", required_argument, 0, OPT_PERIOD},
+    {"joint-io", no_argument, 0, OPT_JOINT_IO},
     {0, 0, 0, 0},
 };
 
 static const sn_app_t arm_app = {
     .prog = PROG,
     .synopsis = "--elf IMAGE [--flash FILE] [--joint N] [--node-id N] [--node-kind joint|flight]\n"
-                "                [--period-ticks N]\n"
+                "                [--period-ticks N] [--joint-io]\n"
                 "                [--boot-ms MS] [--stats FILE] [--freeze-at-ms MS] [--power-cut-at-op N]",
     .help = "A board image on an emulated STM32F407 (Cortex-M4F, 168 MHz; Unicorn) as a\n"
             "participant of the plant (docs/board.md \"The image in the loop\").\n"
@@ -262,6 +341,10 @@ static const sn_app_t arm_app = {
             "  --node-kind K        SIM_HELLO kind, joint or flight (default joint)\n"
             "  --period-ticks N     SIM_HELLO period: the chip runs N ticks per SIM_TICK\n"
             "                       (default 1; the flight controller: 10)\n"
+            "  --joint-io           the real joint board (build/arm/joint_ctrl.elf): the plant's\n"
+            "                       JOINT_SENSE/JOINT_SUPPLY drive the encoder timer, halls and\n"
+            "                       ADC inputs, the board model runs on TIM1's duty, its current\n"
+            "                       in the ADC, JOINT_DRIVE from it each tick (needs --joint)\n"
             "  --boot-ms MS         power-on MS emulated ms before the run's first tick, so the\n"
             "                       image has booted when the plant starts, as a native node\n"
             "                       (default 10; frames sent meanwhile leave with tick 0)\n"

@@ -56,12 +56,20 @@ endfunction()
 # Link exactly what the sim executables link (their libraries bring their
 # own dependencies): the same-sources check compares the compiled sets.
 set(JOINT_LIBS board_hal jc_app hil_proto)
-# The PIL joint image runs the joint board model the sim node runs (same source).
-set(HIL_BOARD_JOINT 1 CACHE STRING "Joint number (1..5) of the joint_ctrl board image")
+# joint_ctrl.elf: the real joint board (main_joint.c: TIM1 PWM, ADC current
+# sense, TIM2 encoder, halls). joint_ctrl_pil.elf: processor-in-the-loop, the
+# sensors over CAN and the joint board model the sim node runs in the image
+# (same source).
+set(HIL_BOARD_JOINT 1 CACHE STRING "Joint number (1..5) of the joint_ctrl board images")
 set(JBM_DIR ${CMAKE_SOURCE_DIR}/firmware/hal/joint_board)
-board_image(joint_ctrl SOURCES main_joint.c ${JBM_DIR}/jbm.c LIBS ${JOINT_LIBS} m)
-target_include_directories(board_joint_ctrl PRIVATE ${JBM_DIR})
+add_library(board_jointio STATIC tim_pwm3.c tim_enc.c adc_inj.c)
+target_include_directories(board_jointio PUBLIC ${BOARD_DIR})
+target_compile_options(board_jointio PRIVATE ${HIL_C_WARNINGS})
+board_image(joint_ctrl SOURCES main_joint.c LIBS ${JOINT_LIBS} board_jointio)
 target_compile_definitions(board_joint_ctrl PRIVATE JOINT_NODE_ID=${HIL_BOARD_JOINT})
+board_image(joint_ctrl_pil SOURCES main_joint_pil.c ${JBM_DIR}/jbm.c LIBS ${JOINT_LIBS} m)
+target_include_directories(board_joint_ctrl_pil PRIVATE ${JBM_DIR})
+target_compile_definitions(board_joint_ctrl_pil PRIVATE JOINT_NODE_ID=${HIL_BOARD_JOINT})
 
 # ---- flight_ctrl ----
 set(FLIGHT_LIBS board_hal flight_ctrl)

@@ -1,73 +1,161 @@
 /*
- * main_joint.c - joint_ctrl on the STM32F407 board, processor-in-the-loop:
- * the unchanged jc_ application, its I/O over CAN from the plant exactly as
- * the sim HAL's real-time mode does it (JOINT_SENSE / JOINT_SUPPLY in,
- * JOINT_DRIVE out, docs/architecture.md "Joint node I/O"), the sim's board
- * model (firmware/hal/joint_board/jbm.c, the same source) standing in for the
- * power stage and winding, the 50 us current loop run 20 times per 1 ms
- * tick like the sim. Parameters in flash sectors 1-2, watchdog kicked by the
- * application's control step.
+ * main_joint.c - joint_ctrl.elf: the youBot joint controller on the real
+ * joint board (joint_board_io.h): the unchanged jc_ application driving a
+ * three-phase bridge on TIM1 (tim_pwm3.c), its phase current, supply and
+ * temperature sampled by ADC1's injected group at every PWM update
+ * (adc_inj.c), the position from the quadrature encoder on TIM2 (tim_enc.c),
+ * six-step commutation from the hall sensors on PC6..PC8. CAN (TMCL,
+ * process data, heartbeats), parameters in flash sectors 1-2 and the
+ * watchdog as in the PIL image (main_joint_pil.c), which instead gets its
+ * sensors over CAN and runs the board model itself.
  *
- * Joint number: the board id straps PE2..PE0 (1..5) when fitted, else the
- * build-time -DJOINT_NODE_ID=n (CMake HIL_BOARD_JOINT), so one image serves
- * every joint of the arm.
+ * Timing: the end of each injected conversion (20 kHz, triggered by TIM1's
+ * update) runs the 50 us current step in the ADC interrupt; every 20th one
+ * requests the 1 ms control step, run in thread mode right after it (so a
+ * current step may preempt it, never the reverse). The application's time
+ * advances in whole milliseconds of the SysTick clock, as in the PIL image.
+ * Should the current interrupts stop (no PWM clock, a dead ADC), the control
+ * step goes on from SysTick with the bridge off, so TMCL and the watchdog
+ * keep working.
+ *
+ * Joint number: the board id straps PE2..PE0 (1..5), else -DJOINT_NODE_ID.
  */
 #include <stdint.h>
 
+#include "adc_inj.h"
 #include "board.h"
-#include "hil_dbc.h"
-#include "jbm.h"
 #include "jc.h"
+#include "joint_board_io.h"
+#include "tim_enc.h"
+#include "tim_pwm3.h"
 
 #ifndef JOINT_NODE_ID
 #define JOINT_NODE_ID 1
 #endif
-#define CUR_STEP_US 50u
 #define TICK_US 1000u
-#define FIRST_SAMPLE_WAIT_US 100000u /* then step on the own clock without samples */
+#define CUR_STEPS_PER_TICK (JBIO_PWM_HZ / (1000000u / TICK_US))
+#define CUR_LOST_US (2u * TICK_US)      /* no current step this long: step on SysTick */
+#define DEAD_TICKS (JBIO_DEAD_TIME_NS * (BOARD_SYSCLK_HZ / 1000000u) / 1000u)
+#define ENC_FILTER 3u                   /* fCK_INT/1, N = 8 (RM0090 ICxF): 95 ns at 84 MHz */
+#define IRQ_ADC 18u
+#define RANK_CURRENT 0u
+#define RANK_SUPPLY 1u
+#define RANK_TEMP 2u
+#define MV_PER_V 1000
+#define UV_PER_MV 1000
+#define CV_PER_V 100
+#define DC_PER_C 10
+#define TEMP_REF_DC 250                 /* the sensor's reference, 25 C */
 
 _Static_assert(JOINT_NODE_ID >= 1 && JOINT_NODE_ID <= 5, "joint 1..5");
 _Static_assert(FLASH_NVM_BANK_BYTES == JC_STORE_SLOT_SIZE, "one store slot per flash bank");
+_Static_assert(CUR_STEPS_PER_TICK == 20u, "20 current steps per 1 ms control step");
+_Static_assert(DEAD_TICKS < 128u, "dead time in DTG's linear range");
+
+#define TIM1 ((tim_regs_t *)STM32_TIM1_BASE)
+#define TIM2 ((tim_regs_t *)STM32_TIM2_BASE)
+#define ADC1 ((adc_regs_t *)STM32_ADC1_BASE)
+#define ADC_COMMON ((adc_common_regs_t *)STM32_ADC_COMMON_BASE)
+#define RCC ((rcc_regs_t *)STM32_RCC_BASE)
+#define GPIOA ((gpio_regs_t *)STM32_GPIOA_BASE)
+#define GPIOB ((gpio_regs_t *)STM32_GPIOB_BASE)
+#define GPIOC ((gpio_regs_t *)STM32_GPIOC_BASE)
+#define NVIC_ISER0 (*(volatile uint32_t *)STM32_NVIC_ISER_BASE)
 
 int main(void);
+void ADC_IRQHandler(void);
+void board_step_end(void);
 
-/* Kt per joint, Nm/A, as the sim HAL (reference section 4: D5, M1);
- * winding 0.978 ohm, 0.573 mH (sim defaults). */
-static const double kt_Nm_A[5] = {0.0335, 0.0335, 0.0335, 0.051, 0.049};
-
-typedef struct pil {
+typedef struct jb {
     board_t board;
-    jbm_t model;
-    int32_t enc_ticks;
-    uint8_t hall;
-    bool enc_fresh, enc_error;
-    int32_t supply_cV, temp_dC;
-    int32_t pwm;
+    pwm3_t pwm;
+    tim_enc_t enc;
+    adc_inj_t adc;
+    int32_t pwm_duty;   /* the application's last duty (Q15) and enable */
     bool enable;
-} pil_t;
+    volatile uint32_t cur_steps;  /* current steps run (ADC interrupt) */
+    volatile uint32_t ctrl_req;   /* control steps requested by it */
+} jb_t;
 
-static pil_t g_pil;
+static jb_t g_jb;
 static jc_t g_jc;
 static uint8_t g_joint = JOINT_NODE_ID;
 
+/* ---- pins ---- */
+
+static void pin_mode(gpio_regs_t *g, uint32_t pin, uint32_t mode)
+{
+    g->MODER = (g->MODER & ~(3u << (2u * pin))) | (mode << (2u * pin));
+}
+
+static void pin_af(gpio_regs_t *g, uint32_t pin, uint32_t af)
+{
+    pin_mode(g, pin, 2u);
+    uint32_t r = pin / 8u, s = 4u * (pin % 8u);
+    g->AFR[r] = (g->AFR[r] & ~(0xFu << s)) | (af << s);
+    g->OSPEEDR |= 3u << (2u * pin);
+}
+
+static void io_init(void)
+{
+    RCC->AHB1ENR |= RCC_AHB1ENR_GPIOA | RCC_AHB1ENR_GPIOB | RCC_AHB1ENR_GPIOC;
+    RCC->APB2ENR |= RCC_APB2ENR_TIM1 | RCC_APB2ENR_ADC1;
+    RCC->APB1ENR |= RCC_APB1ENR_TIM2;
+    (void)RCC->APB1ENR; /* 2 cycles before the blocks may be touched */
+    static const uint8_t pwm_a[] = {8u, 9u, 10u}, pwm_b[] = {13u, 14u, 15u};
+    for (uint32_t k = 0; k < PWM3_PHASES; k++) {
+        pin_af(GPIOA, pwm_a[k], 1u); /* TIM1_CH1..3 */
+        pin_af(GPIOB, pwm_b[k], 1u); /* TIM1_CH1N..3N */
+    }
+    pin_af(GPIOA, 0u, 1u); /* TIM2_CH1: encoder A */
+    pin_af(GPIOA, 1u, 1u); /* TIM2_CH2: encoder B */
+    for (uint32_t k = 0; k < 3u; k++) {
+        uint32_t pin = JBIO_HALL_PORT_PIN0 + k;
+        pin_mode(GPIOC, pin, 0u);
+        GPIOC->PUPDR = (GPIOC->PUPDR & ~(3u << (2u * pin))) | (1u << (2u * pin)); /* open-collector halls */
+    }
+    pin_mode(GPIOC, 0u, 3u); /* IN10 current, IN11 supply: analog */
+    pin_mode(GPIOC, 1u, 3u);
+    pin_mode(GPIOB, JBIO_TP_PIN, 1u);
+}
+
+static uint8_t hall_code(void)
+{
+    return (uint8_t)((GPIOC->IDR >> JBIO_HALL_PORT_PIN0) & JBIO_HALL_MASK);
+}
+
+/* The test point: high from a step's start to its end (a scope measures the
+ * steps on the board; the emulator measures them from board_step_end). */
+static void tp_high(void)
+{
+    GPIOB->BSRR = 1u << JBIO_TP_PIN;
+}
+
+__attribute__((noinline)) void board_step_end(void)
+{
+    GPIOB->BSRR = 1u << (16u + JBIO_TP_PIN);
+}
+
+/* ---- HAL ops ---- */
+
 static int op_can_send(void *ctx, const hal_can_frame_t *f)
 {
-    return bxcan_send(&((pil_t *)ctx)->board.can, f);
+    return bxcan_send(&((jb_t *)ctx)->board.can, f);
 }
 
 static int op_nvm_read(void *ctx, uint32_t off, void *buf, uint32_t len)
 {
-    return flash_nvm_read(&((pil_t *)ctx)->board.nvm, off, buf, len);
+    return flash_nvm_read(&((jb_t *)ctx)->board.nvm, off, buf, len);
 }
 
 static int op_nvm_write(void *ctx, uint32_t off, const void *buf, uint32_t len)
 {
-    return flash_nvm_write(&((pil_t *)ctx)->board.nvm, off, buf, len);
+    return flash_nvm_write(&((jb_t *)ctx)->board.nvm, off, buf, len);
 }
 
 static uint32_t op_nvm_size(void *ctx)
 {
-    return flash_nvm_size(&((pil_t *)ctx)->board.nvm);
+    return flash_nvm_size(&((jb_t *)ctx)->board.nvm);
 }
 
 static void op_watchdog_kick(void *ctx)
@@ -78,38 +166,65 @@ static void op_watchdog_kick(void *ctx)
 
 static int op_enc_read(void *ctx, int32_t *pos, uint8_t *hall)
 {
-    pil_t *p = ctx;
-    if (!p->enc_fresh) {
-        return -HAL_EAGAIN;
-    }
-    p->enc_fresh = false;
-    if (p->enc_error) {
-        return -HAL_EIO;
-    }
-    *pos = p->enc_ticks;
-    *hall = p->hall;
+    jb_t *b = ctx;
+    *pos = tim_enc_pos_ticks(&b->enc);
+    *hall = hall_code();
     return 0;
+}
+
+static int32_t div_round(int64_t num, int64_t den)
+{
+    return (int32_t)(num >= 0 ? (num + den / 2) / den : -((-num + den / 2) / den));
 }
 
 static int op_cur_read(void *ctx, int32_t *i_mA)
 {
-    *i_mA = jbm_current_mA(&((pil_t *)ctx)->model);
-    return 0;
-}
-
-static int op_pwm_write(void *ctx, int32_t pwm, bool enable)
-{
-    pil_t *p = ctx;
-    p->pwm = pwm;
-    p->enable = enable;
+    /* JDR1 = counts - JOFR1 (the zero-current level): signed counts */
+    int32_t c = adc_inj_result(&((jb_t *)ctx)->adc, RANK_CURRENT);
+    *i_mA = div_round((int64_t)c * JBIO_VREF_MV * MV_PER_V, (int64_t)JBIO_ADC_FULL * JBIO_ISENSE_MV_PER_A);
     return 0;
 }
 
 static int op_supply_read(void *ctx, int32_t *cV, int32_t *dC)
 {
-    pil_t *p = ctx;
-    *cV = p->supply_cV;
-    *dC = p->temp_dC;
+    jb_t *b = ctx;
+    int32_t vbus = adc_inj_result(&b->adc, RANK_SUPPLY), t = adc_inj_result(&b->adc, RANK_TEMP);
+    *cV = div_round((int64_t)vbus * JBIO_VREF_MV * JBIO_VBUS_DIVIDER * CV_PER_V, (int64_t)JBIO_ADC_FULL * MV_PER_V);
+    int64_t t_uV = (int64_t)t * JBIO_VREF_MV * UV_PER_MV / JBIO_ADC_FULL;
+    *dC = TEMP_REF_DC + div_round((t_uV - (int64_t)JBIO_TEMP_V25_MV * UV_PER_MV) * DC_PER_C, JBIO_TEMP_UV_PER_C);
+    return 0;
+}
+
+/* Six-step: the hall code picks the phase pair; the duty's sign the
+ * direction. The pair's midpoints move apart symmetrically about 50 %, so
+ * the winding sees duty x supply: CCR = ARR/2 +- duty x ARR/2. */
+static void bridge_apply(jb_t *b)
+{
+    const int8_t *w = jbio_commutation[hall_code()];
+    bool valid = w[0] != 0 || w[1] != 0 || w[2] != 0;
+    if (!b->enable || !valid) {
+        pwm3_enable(&b->pwm, false);
+        return;
+    }
+    const int32_t half = (int32_t)(b->pwm.arr / 2u);
+    int32_t d = div_round((int64_t)b->pwm_duty * half, HAL_JOINT_PWM_FULL);
+    uint32_t ccr[PWM3_PHASES], mask = 0;
+    for (uint32_t k = 0; k < PWM3_PHASES; k++) {
+        ccr[k] = (uint32_t)(half + w[k] * d);
+        if (w[k] != 0) {
+            mask |= 1u << k;
+        }
+    }
+    pwm3_set(&b->pwm, ccr, mask);
+    pwm3_enable(&b->pwm, true);
+}
+
+static int op_pwm_write(void *ctx, int32_t pwm, bool enable)
+{
+    jb_t *b = ctx;
+    b->pwm_duty = pwm > HAL_JOINT_PWM_FULL ? HAL_JOINT_PWM_FULL : (pwm < -HAL_JOINT_PWM_FULL ? -HAL_JOINT_PWM_FULL : pwm);
+    b->enable = enable;
+    bridge_apply(b);
     return 0;
 }
 
@@ -125,128 +240,103 @@ static const hal_ops_t g_ops = {
     .joint_supply_read = op_supply_read,
 };
 
-static int16_t sat16(int32_t v)
-{
-    return (int16_t)(v > 32767 ? 32767 : (v < -32768 ? -32768 : v));
-}
+/* ---- the current step: end of the injected conversions, 20 kHz ---- */
 
-static void send_drive(pil_t *p)
+void ADC_IRQHandler(void)
 {
-    struct hil_dbc_joint_drive_t m = {
-        .winding_current_m_a = sat16(jbm_current_mA(&p->model)),
-        .pwm = sat16(p->pwm),
-        .phase_voltage_m_v = sat16((int32_t)(p->model.v_phase_V * 1000.0)),
-        .motor_enable = p->enable ? 1 : 0,
-        .joint = g_joint,
-    };
-    hal_can_frame_t f = {.id = HIL_DBC_JOINT_DRIVE_FRAME_ID | HAL_CAN_EFF_FLAG};
-    int n = hil_dbc_joint_drive_pack(f.data, &m, sizeof f.data);
-    if (n > 0) {
-        f.dlc = (uint8_t)n;
-        (void)bxcan_send(&p->board.can, &f);
-    }
-}
-
-static void handle(pil_t *p, const hal_can_frame_t *f)
-{
-    if ((f->id & HAL_CAN_EFF_FLAG) == 0u) {
-        jc_on_frame(&g_jc, f); /* TMCL, PD_IN, host heartbeat */
+    jb_t *b = &g_jb;
+    if (!adc_inj_take(&b->adc)) {
         return;
     }
-    uint32_t id = f->id & HAL_CAN_EFF_MASK;
-    if (id == HIL_DBC_JOINT_SENSE_FRAME_ID) {
-        struct hil_dbc_joint_sense_t m;
-        if (hil_dbc_joint_sense_unpack(&m, f->data, f->dlc) == 0 && m.joint == g_joint) {
-            p->enc_ticks = m.pos_ticks;
-            p->hall = m.hall_state;
-            p->enc_error = m.encoder_error != 0;
-            p->enc_fresh = true;
-            p->model.speed_rpm = m.motor_speed_rpm;
-        }
-    } else if (id == HIL_DBC_JOINT_SUPPLY_FRAME_ID) {
-        struct hil_dbc_joint_supply_t m;
-        if (hil_dbc_joint_supply_unpack(&m, f->data, f->dlc) == 0 && m.joint == g_joint) {
-            p->supply_cV = m.supply_c_v;
-            p->temp_dC = m.temperature_d_c;
-            p->model.supply_V = m.supply_c_v / 100.0;
-        }
+    tp_high();
+    jc_step_current(&g_jc);
+    uint32_t n = b->cur_steps + 1u;
+    b->cur_steps = n;
+    if (n % CUR_STEPS_PER_TICK == 0u) {
+        b->ctrl_req = b->ctrl_req + 1u;
     }
+    board_step_end();
+}
+
+static void power_stage_init(jb_t *b)
+{
+    io_init();
+    (void)tim_enc_init(&b->enc, TIM2, ENC_FILTER);
+    const adc_inj_cfg_t acfg = {
+        .channels = {JBIO_CH_CURRENT, JBIO_CH_SUPPLY, JBIO_CH_TEMP},
+        .offset = {JBIO_ISENSE_ZERO_COUNTS, 0u, 0u},
+        .n = 3u,
+        .jextsel = ADC_JEXTSEL_TIM1_TRGO,
+        .sample_time = ADC_SMP_15_CYCLES,
+        .irq = true,
+    };
+    (void)adc_inj_init(&b->adc, ADC1, ADC_COMMON, &acfg);
+    NVIC_ISER0 = 1u << IRQ_ADC;
+    (void)pwm3_init(&b->pwm, TIM1, JBIO_PWM_ARR, DEAD_TICKS); /* starts the updates: bridge off */
 }
 
 int main(void)
 {
-    /* Standard ids (TMCL, PD, heartbeats; the module id may change at run
-     * time via GP 71) and the JOINT_* simulation I/O frames. */
-    static const bxcan_filter_t filters[] = {
-        {0u, 0u},
-        {HIL_DBC_JOINT_SENSE_FRAME_ID | HAL_CAN_EFF_FLAG, 0x1FFF0000u | HAL_CAN_EFF_FLAG},
-    };
-    pil_t *p = &g_pil;
+    static const bxcan_filter_t filters[] = {{0u, 0u}}; /* standard ids: TMCL, PD, heartbeats */
+    jb_t *b = &g_jb;
     uint32_t strap = board_id_strap();
     if (strap >= 1u && strap <= 5u) {
         g_joint = (uint8_t)strap;
     }
-    (void)board_init(&p->board, filters, 2u); /* CAN down: bus-off logic retries */
-    jbm_params_t bp = {.r_ohm = 0.978, .l_H = 0.573e-3, .kt_Nm_A = kt_Nm_A[g_joint - 1u], .supply_V = 24.0};
-    jbm_init(&p->model, &bp);
-    p->supply_cV = 2400;
-    p->temp_dC = 250;
+    (void)board_init(&b->board, filters, 1u); /* CAN down: bus-off logic retries */
     jc_cfg_t cfg = {.joint = g_joint};
-    if (jc_init(&g_jc, &g_ops, p, &cfg) != 0) {
+    if (jc_init(&g_jc, &g_ops, b, &cfg) != 0) {
         for (;;) {
             board_wait_for_interrupt(); /* the watchdog resets us */
         }
     }
-    /* The stored TMCL bit rate (GP 69) applies from boot, as on the module;
-     * a changed GP 69 takes effect after STGP and a reset. */
     int32_t gp69 = 8;
     static const uint32_t gp69_bps[9] = {0, 10000, 20000, 50000, 100000, 125000, 250000, 500000, 1000000};
     if (jc_get_gp(&g_jc, JC_BANK_GLOBAL, JC_GP_BITRATE, &gp69) == JC_ST_OK && gp69 >= 1 && gp69 <= 8 &&
-        gp69_bps[gp69] != p->board.can_bitrate_bps) {
-        (void)board_can_set_bitrate(&p->board, gp69_bps[gp69]);
+        gp69_bps[gp69] != b->board.can_bitrate_bps) {
+        (void)board_can_set_bitrate(&b->board, gp69_bps[gp69]);
     }
-    uint64_t boot_us = board_time_us(), next = boot_us;
-    uint64_t app_us = 0, last_step_us = boot_us; /* the time handed to the application */
-    bool stepped = false; /* the first step waits for the first sample (or the timeout) */
+    power_stage_init(b);
+    uint64_t app_us = 0, last_step_us = board_time_us(), last_cur_us = last_step_us;
+    uint32_t ctrl_done = 0, cur_seen = 0;
+    bool stepped = false;
     for (;;) {
         hal_can_frame_t f;
-        while (bxcan_recv(&p->board.can, &f) == 1) {
-            handle(p, &f);
+        while (bxcan_recv(&b->board.can, &f) == 1) {
+            jc_on_frame(&g_jc, &f);
         }
         uint64_t now = board_time_us();
-        (void)bxcan_poll(&p->board.can, (uint32_t)now);
-        /* The control step runs on each fresh JOINT_SENSE sample (the plant's
-         * tick, as the sim HAL steps on SIM_TICK), at most one per half tick;
-         * without samples (plant silent, sensor fault) on its own 1 ms clock,
-         * after 100 ms at boot. */
-        bool sample = p->enc_fresh && now + TICK_US / 2u >= next;
-        /* next: when the next sample is due; half a tick late, the clock steps */
-        bool clock = stepped ? now >= next + TICK_US / 2u : now - boot_us >= FIRST_SAMPLE_WAIT_US;
-        if (sample || clock) {
-            /* The application's time advances by whole periods (the samples'
-             * nominal spacing, as SIM_TICK's tick * tick_us natively): the few
-             * us of interrupt latency before a step must not make it see
-             * 999 us and skip its control loop (jc_step_control runs the
-             * loops only when a full period has passed). A stall (flash
-             * erase) counts as the periods it lasted. */
+        (void)bxcan_poll(&b->board.can, (uint32_t)now);
+        uint32_t req = b->ctrl_req, cur = b->cur_steps;
+        if (cur != cur_seen) {
+            cur_seen = cur;
+            last_cur_us = now;
+        }
+        /* no current steps: the control step on SysTick, the bridge off */
+        bool lost = now - last_cur_us >= CUR_LOST_US;
+        if (lost) {
+            pwm3_enable(&b->pwm, false);
+        }
+        if (req != ctrl_done || (lost && now - last_step_us >= TICK_US)) {
+            ctrl_done = req;
             if (stepped) {
+                /* whole periods (a flash stall counts as the periods it lasted) */
                 uint64_t periods = (now - last_step_us + TICK_US / 2u) / TICK_US;
                 app_us += TICK_US * (periods > 0u ? periods : 1u);
             }
             last_step_us = now;
             stepped = true;
+            tp_high();
             jc_step_control(&g_jc, app_us);
-            for (uint32_t k = 0; k < TICK_US / CUR_STEP_US; k++) {
-                jc_step_current(&g_jc);
-                jbm_step(&p->model, p->pwm, HAL_JOINT_PWM_FULL, p->enable, CUR_STEP_US * 1e-6);
-            }
-            send_drive(p);
-            next = sample ? now + TICK_US : now + TICK_US / 2u;
-            if (now > next + 100000u) {
-                next = now + TICK_US; /* stalled (flash erase): don't burst */
-            }
+            board_step_end();
             continue;
         }
-        board_wait_for_interrupt(); /* SysTick or CAN RX */
+        /* Sleep unless a request came in since the check: WFI wakes on a
+         * pending interrupt even with PRIMASK set, which closes the window. */
+        __asm volatile("cpsid i" ::: "memory");
+        if (b->ctrl_req == ctrl_done) {
+            board_wait_for_interrupt();
+        }
+        __asm volatile("cpsie i" ::: "memory");
     }
 }

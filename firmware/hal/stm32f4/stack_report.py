@@ -5,7 +5,7 @@ direct call edges).
 
 Objects per image come from the linker map (LOAD lines and archive members),
 so static functions of other images never mix in. The result is the depth of
-Reset_Handler -> main plus the deepest interrupt handler (all CAN/SysTick
+Reset_Handler -> main plus the deepest interrupt handler (all CAN/SysTick/ADC
 interrupts share one priority: no nesting) plus the exception frame with FPU
 context (26 words).
 
@@ -25,7 +25,7 @@ import re
 import sys
 from pathlib import Path
 
-ISRS = ("SysTick_Handler", "CAN1_TX_IRQHandler", "CAN1_RX0_IRQHandler")
+ISRS = ("SysTick_Handler", "CAN1_TX_IRQHandler", "CAN1_RX0_IRQHandler", "ADC_IRQHandler")
 EXC_FRAME_FPU = 26 * 4
 OPS_RE = re.compile(r"^(op_|vh_|hal_(?!ops)|emit$)")
 HOOKS_RE = re.compile(r"^(irq_save|irq_restore|erase_kick)$")

@@ -26,6 +26,7 @@ void SVC_Handler(void) WEAK_ALIAS;
 void DebugMon_Handler(void) WEAK_ALIAS;
 void PendSV_Handler(void) WEAK_ALIAS;
 void SysTick_Handler(void) WEAK_ALIAS;
+void ADC_IRQHandler(void) WEAK_ALIAS;
 void CAN1_TX_IRQHandler(void) WEAK_ALIAS;
 void CAN1_RX0_IRQHandler(void) WEAK_ALIAS;
 void CAN1_RX1_IRQHandler(void) WEAK_ALIAS;
@@ -52,6 +53,7 @@ __attribute__((section(".isr_vector"), used)) const vector_t g_vectors[16u + N_I
     [12] = DebugMon_Handler,
     [14] = PendSV_Handler,
     [15] = SysTick_Handler,
+    [16 + 18] = ADC_IRQHandler,
     [16 + 19] = CAN1_TX_IRQHandler,
     [16 + 20] = CAN1_RX0_IRQHandler,
     [16 + 21] = CAN1_RX1_IRQHandler,

@@ -208,9 +208,13 @@ typedef struct rcc_regs {
 #define RCC_CFGR_PPRE2_DIV2 (4u << 13)
 #define RCC_AHB1ENR_GPIOA (1u << 0)
 #define RCC_AHB1ENR_GPIOB (1u << 1)
+#define RCC_AHB1ENR_GPIOC (1u << 2)
 #define RCC_AHB1ENR_GPIOD (1u << 3)
 #define RCC_AHB1ENR_GPIOE (1u << 4)
 #define RCC_APB1ENR_CAN1 (1u << 25)
+#define RCC_APB1ENR_TIM2 (1u << 0)
+#define RCC_APB2ENR_TIM1 (1u << 0)
+#define RCC_APB2ENR_ADC1 (1u << 8)
 #define RCC_CSR_IWDGRSTF (1u << 29)
 #define RCC_CSR_RMVF (1u << 24)
 #define RCC_CSR_LSION (1u << 0)
@@ -241,12 +245,126 @@ typedef struct systick_regs {
 #define SYSTICK_CTRL_CLKSOURCE (1u << 2)
 #define SYSTICK_CTRL_COUNTFLAG (1u << 16)
 
+/* ---- advanced-control and general-purpose timers (RM0090 17.4, 18.4):
+ *      one layout, TIM1/TIM8 use every register, TIM2-5 no RCR/BDTR ---- */
+typedef struct tim_regs {
+    STM32_REG CR1;   /* 0x00 */
+    STM32_REG CR2;   /* 0x04 */
+    STM32_REG SMCR;  /* 0x08 */
+    STM32_REG DIER;  /* 0x0C */
+    STM32_REG SR;    /* 0x10 */
+    STM32_REG EGR;   /* 0x14 */
+    STM32_REG CCMR1; /* 0x18 */
+    STM32_REG CCMR2; /* 0x1C */
+    STM32_REG CCER;  /* 0x20 */
+    STM32_REG CNT;   /* 0x24 */
+    STM32_REG PSC;   /* 0x28 */
+    STM32_REG ARR;   /* 0x2C */
+    STM32_REG RCR;   /* 0x30 */
+    STM32_REG CCR[4]; /* 0x34 */
+    STM32_REG BDTR;  /* 0x44 */
+    STM32_REG DCR;   /* 0x48 */
+    STM32_REG DMAR;  /* 0x4C */
+} tim_regs_t;
+
+_Static_assert(offsetof(tim_regs_t, CCR) == 0x34u, "TIM CCR1 at 0x34");
+_Static_assert(offsetof(tim_regs_t, BDTR) == 0x44u, "TIM BDTR at 0x44");
+
+#define TIM_CR1_CEN (1u << 0)
+#define TIM_CR1_URS (1u << 2)
+#define TIM_CR1_DIR (1u << 4)
+#define TIM_CR1_CMS_SHIFT 5u
+#define TIM_CR1_CMS_MASK (3u << 5)
+#define TIM_CR1_CMS_CENTER1 (1u << 5) /* up/down; compare flags counting down */
+#define TIM_CR1_ARPE (1u << 7)
+#define TIM_CR2_MMS_SHIFT 4u
+#define TIM_CR2_MMS_MASK (7u << 4)
+#define TIM_CR2_MMS_UPDATE (2u << 4) /* TRGO = update event */
+#define TIM_SMCR_SMS_MASK 7u
+#define TIM_SMCR_SMS_ENCODER3 3u     /* encoder mode 3: count on TI1 and TI2 edges (x4) */
+#define TIM_DIER_UIE (1u << 0)
+#define TIM_DIER_BIE (1u << 7)
+#define TIM_SR_UIF (1u << 0)
+#define TIM_SR_BIF (1u << 7)
+#define TIM_EGR_UG (1u << 0)
+#define TIM_CCMR_CC1S_TI1 1u         /* CC1 input on TI1 (CC2S: TI2, same value at bit 8) */
+#define TIM_CCMR_IC1F_SHIFT 4u
+#define TIM_CCMR_IC2F_SHIFT 12u
+#define TIM_CCMR_OC1PE (1u << 3)
+#define TIM_CCMR_OC1M_SHIFT 4u
+#define TIM_CCMR_OC1M_MASK (7u << 4)
+#define TIM_CCMR_OCM_PWM1 6u         /* active while CNT < CCR */
+#define TIM_CCMR_CH2_SHIFT 8u        /* channel 2 (4) fields are channel 1 (3) << 8 */
+#define TIM_CCER_CCE(ch) (1u << (4u * (ch)))       /* ch 0..3 */
+#define TIM_CCER_CCP(ch) (2u << (4u * (ch)))
+#define TIM_CCER_CCNE(ch) (4u << (4u * (ch)))
+#define TIM_BDTR_DTG_MASK 0xFFu
+#define TIM_BDTR_OSSI (1u << 10)
+#define TIM_BDTR_OSSR (1u << 11)
+#define TIM_BDTR_BKE (1u << 12)
+#define TIM_BDTR_BKP (1u << 13)
+#define TIM_BDTR_AOE (1u << 14)
+#define TIM_BDTR_MOE (1u << 15)
+
+/* ---- analog-to-digital converters (RM0090 13.13) ---- */
+typedef struct adc_regs {
+    STM32_REG SR;      /* 0x00 */
+    STM32_REG CR1;     /* 0x04 */
+    STM32_REG CR2;     /* 0x08 */
+    STM32_REG SMPR1;   /* 0x0C channels 10..18 */
+    STM32_REG SMPR2;   /* 0x10 channels 0..9 */
+    STM32_REG JOFR[4]; /* 0x14 */
+    STM32_REG HTR;     /* 0x24 */
+    STM32_REG LTR;     /* 0x28 */
+    STM32_REG SQR1;    /* 0x2C */
+    STM32_REG SQR2;    /* 0x30 */
+    STM32_REG SQR3;    /* 0x34 */
+    STM32_REG JSQR;    /* 0x38 */
+    STM32_REG JDR[4];  /* 0x3C */
+    STM32_REG DR;      /* 0x4C */
+} adc_regs_t;
+
+typedef struct adc_common_regs {
+    STM32_REG CSR; /* 0x300 from ADC1 */
+    STM32_REG CCR; /* 0x304 */
+    STM32_REG CDR; /* 0x308 */
+} adc_common_regs_t;
+
+_Static_assert(offsetof(adc_regs_t, JSQR) == 0x38u, "ADC JSQR at 0x38");
+_Static_assert(offsetof(adc_regs_t, DR) == 0x4Cu, "ADC DR at 0x4C");
+
+#define ADC_SR_JEOC (1u << 2)
+#define ADC_SR_JSTRT (1u << 3)
+#define ADC_CR1_JEOCIE (1u << 7)
+#define ADC_CR1_SCAN (1u << 8)
+#define ADC_CR2_ADON (1u << 0)
+#define ADC_CR2_JEXTSEL_SHIFT 16u
+#define ADC_CR2_JEXTSEL_MASK (0xFu << 16)
+#define ADC_JEXTSEL_TIM1_TRGO 1u
+#define ADC_CR2_JEXTEN_SHIFT 20u
+#define ADC_CR2_JEXTEN_MASK (3u << 20)
+#define ADC_JEXTEN_RISING 1u
+#define ADC_CR2_JSWSTART (1u << 22)
+#define ADC_JSQR_JL_SHIFT 20u        /* JL = conversions - 1 */
+#define ADC_JSQR_JSQ_SHIFT(k) (5u * (k)) /* JSQ1..JSQ4: k = 0..3; n = JL + 1 conversions run JSQ(5-n)..JSQ4 into JDR1..JDRn */
+#define ADC_SMP_3_CYCLES 0u
+#define ADC_SMP_15_CYCLES 1u
+#define ADC_CCR_ADCPRE_SHIFT 16u
+#define ADC_CCR_ADCPRE_DIV4 (1u << 16)
+#define ADC_CCR_TSVREFE (1u << 23)
+#define ADC_CH_TEMP 16u              /* ADC1 IN16: temperature sensor */
+
 /* Peripheral addresses (RM0090 2.3 memory map). */
 #define STM32_CAN1_BASE 0x40006400u
 #define STM32_CAN2_BASE 0x40006800u
 #define STM32_FLASH_R_BASE 0x40023C00u
 #define STM32_IWDG_BASE 0x40003000u
 #define STM32_RCC_BASE 0x40023800u
+#define STM32_TIM1_BASE 0x40010000u
+#define STM32_TIM2_BASE 0x40000000u
+#define STM32_ADC1_BASE 0x40012000u
+#define STM32_ADC_COMMON_BASE 0x40012300u
+#define STM32_GPIOC_BASE 0x40020800u
 #define STM32_GPIOA_BASE 0x40020000u
 #define STM32_GPIOB_BASE 0x40020400u
 #define STM32_GPIOD_BASE 0x40020C00u

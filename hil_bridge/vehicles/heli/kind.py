@@ -28,9 +28,9 @@ from hil_bridge.errors import ConfigError, HilError
 from hil_bridge.run import plan, run_processes, write_summary
 from hil_bridge.scenario import REPO, Node, Scenario
 from hil_bridge.vehicles import Check, Evidence, Kind, Program, RunOptions
+from hil_bridge.vehicles.firmware import FIRMWARES, arm_image, arm_loads
 from hil_bridge.vehicles.heli import faults, fcl, terrain
 from hil_bridge.vehicles.heli import mission as heli
-from hil_bridge.vehicles.youbot.nodes import FIRMWARES, arm_image, arm_loads
 
 #: the host script of a mission run
 SCRIPT = "hil_bridge.vehicles.heli.mission:script_mission"

@@ -4,7 +4,10 @@ five-joint youBot on ``arm_node`` beside the native run, in the same call.
 Both runs are ``youbot-ptp`` in v-ramp mode for ``--duration-s`` of simulated
 time on the same base channel, unpinned (the placement the OS gives; this is
 the machine's whole CPU set): the native one with five ``joint_ctrl``, the
-ARM one with five ``arm_node`` running ``build/arm/joint_ctrl.elf``. The
+ARM one with five ``arm_node`` running ``build/arm/joint_ctrl.elf`` (the real
+board: ``--firmware arm``, the default) or the processor-in-the-loop
+``joint_ctrl_pil.elf`` (``--firmware arm-pil``, which also runs the board
+model in the image). The
 emulator's speed is each node's executed instructions over its own process
 CPU time (median of the five, ``arm_node --stats``); what one real-time
 second of the arm needs is the nodes' busy cycles per simulated second (one
@@ -25,7 +28,8 @@ from typing import Any
 from hil_bridge import scenario as scenario_mod
 from hil_bridge.bus import release_base, run_base
 from hil_bridge.run import plan, run_processes
-from hil_bridge.vehicles.youbot.nodes import arm_image, arm_loads, with_firmware
+from hil_bridge.vehicles.firmware import ARM, arm_image, arm_loads
+from hil_bridge.vehicles.youbot.nodes import ARM_PIL, with_firmware
 
 #: the issue's target: the five-joint youBot at the chip's own speed
 TARGET_RTF = 1.0
@@ -34,6 +38,8 @@ TARGET_RTF = 1.0
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Options of ``hil bench arm``."""
     p.add_argument("--duration-s", type=float, default=1.0, help="simulated time per run")
+    p.add_argument("--firmware", default=ARM, choices=(ARM, ARM_PIL),
+                   help="the joint image: arm, the real board (default), or arm-pil")
 
 
 def _run(base: str, duration: float, firmware: str, out: Path) -> dict[str, Any]:
@@ -51,12 +57,13 @@ def _run(base: str, duration: float, firmware: str, out: Path) -> dict[str, Any]
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Native then ARM, same base and placement."""
-    arm_image("joint_ctrl")  # a clear error before anything runs
+    # a clear error before anything runs
+    arm_image("joint_ctrl" if args.firmware == ARM else "joint_ctrl_pil", args.firmware)
     base = run_base("udp_multicast")
     try:
         with tempfile.TemporaryDirectory(prefix="hil-bench-arm-") as tmp:
             native = _run(base, args.duration_s, "native", Path(tmp) / "native")
-            arm = _run(base, args.duration_s, "arm", Path(tmp) / "arm")
+            arm = _run(base, args.duration_s, args.firmware, Path(tmp) / "arm")
             loads = arm_loads(Path(tmp) / "arm")
     finally:
         release_base(base)
@@ -65,6 +72,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     per_sim_s = instr / arm["sim_time_s"]
     cpus = len(os.sched_getaffinity(0))
     return {
+        "firmware": args.firmware,
         "arm_real_time_factor": round(arm["real_time_factor"], 3),
         "native_real_time_factor": round(native["real_time_factor"], 2),
         "arm_over_native": round(arm["real_time_factor"] / native["real_time_factor"], 4),
@@ -84,7 +92,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
 def describe(r: dict[str, Any]) -> str:
     """Human-readable summary."""
-    return (f"youbot-ptp vramp {r['sim_time_s']} s, {r['placement']}, {r['transport']}: "
+    return (f"youbot-ptp vramp {r['sim_time_s']} s --firmware {r['firmware']}, {r['placement']}, "
+            f"{r['transport']}: "
             f"ARM RTF {r['arm_real_time_factor']} beside native RTF "
             f"{r['native_real_time_factor']} (ratio {r['arm_over_native']})\n"
             f"emulator: {r['emulated_instructions_per_cpu_s'] / 1e6:.1f} M instructions per CPU s "

@@ -33,13 +33,14 @@ from hil_bridge.errors import ConfigError, RunError
 from hil_bridge.run import plan, run_processes, write_summary
 from hil_bridge.scenario import Scenario
 from hil_bridge.vehicles import Check, Kind, RunOptions
+from hil_bridge.vehicles.firmware import arm_loads
 from hil_bridge.vehicles.youbot import faults, scripts
 from hil_bridge.vehicles.youbot.driver import YOUBOT_JOINTS
 from hil_bridge.vehicles.youbot.nodes import (
     ARM_JOINT,
+    ARM_JOINT_PIL,
     FIRMWARES,
     JOINT_CTRL,
-    arm_loads,
     with_firmware,
 )
 from hil_bridge.vehicles.youbot.scripts import SAFE_STATE_NAMES, step_profile, trapezoid
@@ -79,7 +80,7 @@ class PtpKind(Kind):
     benches = {"youbot": "hil_bridge.vehicles.youbot.bench",
                "firmware": "hil_bridge.vehicles.youbot.bench_firmware",
                "arm": "hil_bridge.vehicles.youbot.bench_arm"}
-    programs = (JOINT_CTRL, ARM_JOINT)
+    programs = (JOINT_CTRL, ARM_JOINT, ARM_JOINT_PIL)
     plant_models = ("youbot_arm",)
     scene_builder = "hil_bridge.vehicles.youbot.scene:scene"
 
@@ -90,8 +91,10 @@ class PtpKind(Kind):
         p.add_argument("--no-reference", action="store_true",
                        help="skip the ideal replay runs (no errors, no figures)")
         p.add_argument("--firmware", default="native", choices=FIRMWARES,
-                       help="native: the firmware built for Linux (default); arm: the flashed "
-                            "image build/arm/joint_ctrl.elf on an emulated STM32F407 "
+                       help="native: the firmware built for Linux (default); arm: the real "
+                            "joint board's image build/arm/joint_ctrl.elf on an emulated "
+                            "STM32F407, its encoder timer, halls, ADC and PWM fed by the plant; "
+                            "arm-pil: the processor-in-the-loop image joint_ctrl_pil.elf "
                             "(docs/board.md)")
 
     def run(self, scn: Scenario, run: RunOptions, opts: PtpOptions) -> dict[str, Any]:

@@ -1,17 +1,20 @@
-"""The youBot's firmware programs as scenario nodes: ``joint_ctrl`` (native) and
-``arm_node`` running ``build/arm/joint_ctrl.elf`` (``--firmware arm``)."""
+"""The youBot's firmware programs as scenario nodes: ``joint_ctrl`` (native),
+``arm_node`` running the real joint board's ``build/arm/joint_ctrl.elf``
+(``--firmware arm``: the board's encoder timer, halls, ADC and PWM fed by the
+plant through the emulated peripherals) and ``arm_joint_pil`` (``arm_node``
+under that name) running the processor-in-the-loop ``joint_ctrl_pil.elf``
+(``--firmware arm-pil``: the plant's sensor frames over CAN to the image)."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
 
 from hil_bridge.errors import ConfigError
-from hil_bridge.paths import build_dir
 from hil_bridge.scenario import Node, Scenario
 from hil_bridge.vehicles import Program, opt_str
+from hil_bridge.vehicles.firmware import ARM, NATIVE, arm_image
+from hil_bridge.vehicles.firmware import FIRMWARES as BASE_FIRMWARES
 from hil_bridge.vehicles.youbot.driver import HOST_HEARTBEAT_ID, PD_IN_BASE
 
 
@@ -46,27 +49,18 @@ def joint_port_filter(n: Node) -> str | None:
 JOINT_CTRL = Program("joint_ctrl", "joint", argv=joint_argv, port_filter=joint_port_filter)
 
 
-#: ``--firmware`` choices of the youBot kinds: the native build or the ARM image
-FIRMWARES = ("native", "arm")
+#: the processor-in-the-loop joint image (sensors over CAN, board model inside)
+ARM_PIL = "arm-pil"
+#: ``--firmware`` choices of the youBot kinds: native, the real-board image, the PIL image
+FIRMWARES = (*BASE_FIRMWARES, ARM_PIL)
 
 
-def arm_image(name: str) -> Path:
-    """``build/arm/NAME.elf``, the image ``make firmware`` writes.
-
-    :raises ConfigError: when it was not built.
-    """
-    elf = build_dir() / "arm" / f"{name}.elf"
-    if not elf.is_file():
-        raise ConfigError(f"--firmware arm: {elf} is missing (run make firmware)")
-    return elf
-
-
-def arm_joint_argv(n: Node, run_dir: Path) -> list[str]:
-    """The joint image on ``arm_node``: the board straps say the joint, flash sectors
+def _arm_argv(n: Node, run_dir: Path, image: str, choice: str) -> list[str]:
+    """A joint image on ``arm_node``: the board straps say the joint, flash sectors
     1-2 in ``RUN/NAME.flash`` (or the node's ``flash`` option), the CPU load and
     counters to ``RUN/NAME.arm.json``, the fault options as given."""
     opts = dict(n.options)
-    argv = ["--elf", str(opts.pop("elf", None) or arm_image("joint_ctrl")),
+    argv = ["--elf", str(opts.pop("elf", None) or arm_image(image, choice)),
             "--joint", str(opts.pop("joint", n.node_id)), "--node-id", str(n.node_id)]
     flash = opts.pop("flash", None)
     argv += ["--flash", str(run_dir / f"{n.name}.flash") if flash is None else str(flash)]
@@ -77,12 +71,25 @@ def arm_joint_argv(n: Node, run_dir: Path) -> list[str]:
     return argv
 
 
+def arm_joint_argv(n: Node, run_dir: Path) -> list[str]:
+    """The real-board image: the plant's joint I/O through the emulated peripherals."""
+    return [*_arm_argv(n, run_dir, "joint_ctrl", ARM), "--joint-io"]
+
+
+def arm_pil_argv(n: Node, run_dir: Path) -> list[str]:
+    """The processor-in-the-loop image: the plant's sensor frames to its bxCAN."""
+    return _arm_argv(n, run_dir, "joint_ctrl_pil", ARM_PIL)
+
+
 def arm_joint_filter(n: Node) -> str | None:
     """The native joint's hub filter, for the same frames (None with its own flash file)."""
     return None if "flash" in n.options else joint_port_filter(n)
 
 
 ARM_JOINT = Program("arm_node", "joint", argv=arm_joint_argv, port_filter=arm_joint_filter)
+ARM_JOINT_PIL = Program("arm_joint_pil", "joint", argv=arm_pil_argv, port_filter=arm_joint_filter)
+#: the joint program of each ``--firmware`` choice
+JOINT_PROGRAMS = {NATIVE: JOINT_CTRL, ARM: ARM_JOINT, ARM_PIL: ARM_JOINT_PIL}
 
 
 def with_firmware(scn: Scenario, firmware: str) -> Scenario:
@@ -92,16 +99,8 @@ def with_firmware(scn: Scenario, firmware: str) -> Scenario:
     """
     if firmware not in FIRMWARES:
         raise ConfigError(f"--firmware: want one of {', '.join(FIRMWARES)}, got {firmware!r}")
-    if firmware == "native":
+    if firmware == NATIVE:
         return scn
-    nodes = [replace(n, program=ARM_JOINT.name) if n.program == JOINT_CTRL.name else n
-             for n in scn.nodes]
+    prog = JOINT_PROGRAMS[firmware].name
+    nodes = [replace(n, program=prog) if n.program == JOINT_CTRL.name else n for n in scn.nodes]
     return replace(scn, nodes=nodes)
-
-
-def arm_loads(run_dir: Path) -> dict[str, dict[str, Any]]:
-    """Each ARM node's ``RUN/NAME.arm.json`` (``arm_node --stats``), by node name."""
-    out: dict[str, dict[str, Any]] = {}
-    for p in sorted(run_dir.glob("*.arm.json")):
-        out[p.name[: -len(".arm.json")]] = json.loads(p.read_text())
-    return out
