@@ -31,3 +31,16 @@ add_executable(board_vectors ${VEC_DIR}/vectors.c ${VEC_DIR}/main_host.c)
 target_include_directories(board_vectors PRIVATE ${VEC_DIR})
 target_compile_options(board_vectors PRIVATE ${HIL_C_WARNINGS})
 target_link_libraries(board_vectors PRIVATE fx_core jc_app flight_ctrl)
+
+# The joint board's drivers (TIM1 PWM, TIM2 encoder, ADC1 injected) on RAM
+# register blocks, and the emulator's model of those blocks with the board
+# model behind them (tools/arm_node/arm_jointio.c, jbm.c).
+add_executable(test_board_jointio test_jointio.c ${BOARD_SRC}/tim_pwm3.c ${BOARD_SRC}/tim_enc.c
+               ${BOARD_SRC}/adc_inj.c ${CMAKE_SOURCE_DIR}/tools/arm_node/arm_jointio.c
+               ${CMAKE_SOURCE_DIR}/firmware/hal/joint_board/jbm.c)
+target_include_directories(test_board_jointio PRIVATE ${BOARD_INC} ${CMAKE_SOURCE_DIR}/tools/arm_node
+                           ${CMAKE_SOURCE_DIR}/firmware/hal/joint_board)
+target_compile_options(test_board_jointio PRIVATE ${HIL_C_WARNINGS})
+target_link_libraries(test_board_jointio PRIVATE m)
+add_test(NAME board_jointio COMMAND test_board_jointio)
+set_tests_properties(board_jointio PROPERTIES TIMEOUT 30)
