@@ -11,7 +11,6 @@
  * EXCP_EXCEPTION_EXIT (intno 8) and is unstacked in the interrupt hook.
  */
 #include "arm_mcu.h"
-#include "arm_jointio.h"
 
 #include <elf.h>
 #include <errno.h>

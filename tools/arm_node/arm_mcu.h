@@ -3,7 +3,8 @@
  * emulator: the ELF loader, the core's exception model (NVIC, SysTick, SCB:
  * Unicorn has none of it) and the peripherals the board images use, at
  * register level (RM0090): RCC, FLASH (wait states, sector erase, program,
- * the parameter sectors backed by a file), IWDG, GPIO, bxCAN1, DBGMCU.
+ * the parameter sectors backed by a file), IWDG, GPIO, bxCAN1, DBGMCU, and
+ * TIM1, TIM2, ADC1 with the joint board behind them (arm_jointio.c).
  * Everything runs on emulated time: a cycle counter at 168 MHz (one cycle per
  * instruction, interrupt entry/exit 12 cycles); WFI jumps to the next event,
  * so only the instructions the image executes cost host time.
