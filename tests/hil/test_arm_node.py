@@ -236,6 +236,15 @@ def test_cpu_load_in_summary_and_within_budget(runs, fw):
     assert max(st["cpu_load_per_tick"]) == pytest.approx(st["cpu_load_max"], abs=1e-4)
 
 
+def test_joint_io_needs_the_joint(bin_path, arm_elf):
+    """--joint-io without --joint (which motor?): one error line, exit 2."""
+    r = subprocess.run([str(bin_path("arm_node")), "--elf", str(arm_elf), "--joint-io"],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == [
+        "arm_node: error: --joint-io needs --joint N (the motor of joint N)"]
+
+
 # ---- the image alone on its port: TMCL, restart, faults ---------------------------
 
 def _start(bin_path, elf: Path, ch: str, *args: str) -> subprocess.Popen:
