@@ -85,9 +85,9 @@ def arm_elf(build_dir: Path) -> Path:
     return build_arm_images(build_dir) / "joint_ctrl.elf"
 
 
-def run_ptp_pid(build_dir: Path, out: Path, *extra: str) -> dict:
-    """youbot-ptp in PID mode, no reference replay; its summary."""
-    r = hil_run(build_dir, SCENARIO, "--modes", "pid", "--no-reference", "--quiet",
+def run_ptp(build_dir: Path, out: Path, *extra: str, mode: str = "pid") -> dict:
+    """youbot-ptp in one mode, no reference replay; its summary."""
+    r = hil_run(build_dir, SCENARIO, "--modes", mode, "--no-reference", "--quiet",
                 "--out", str(out), "--set", DEADLINE, *extra, timeout=540)
     assert r.returncode == 0, r.stderr
     return json.loads((out / "summary.json").read_text())
@@ -95,13 +95,17 @@ def run_ptp_pid(build_dir: Path, out: Path, *extra: str) -> dict:
 
 @pytest.fixture(scope="module")
 def runs(build_dir, bin_path, arm_elf, tmp_path_factory) -> dict[str, tuple[dict, Path]]:
-    """The native run and the two images' (arm-pil, arm) of youbot-ptp PID."""
+    """youbot-ptp PID natively and on the two images (arm-pil, arm); v-ramp
+    natively and on the real board (``native-vramp``, ``arm-vramp``)."""
     bin_path("arm_node")
     bin_path("arm_joint_pil")
     root = tmp_path_factory.mktemp("arm_runs")
-    out = {"native": (run_ptp_pid(build_dir, root / "native"), root / "native" / "pid")}
-    for fw in ("arm-pil", "arm"):
-        out[fw] = (run_ptp_pid(build_dir, root / fw, "--firmware", fw), root / fw / "pid")
+    out = {}
+    for fw, mode in (("native", "pid"), ("arm-pil", "pid"), ("arm", "pid"), ("native", "vramp"),
+                     ("arm", "vramp")):
+        key = fw if mode == "pid" else f"{fw}-{mode}"
+        extra = () if fw == "native" else ("--firmware", fw)
+        out[key] = (run_ptp(build_dir, root / key, *extra, mode=mode), root / key / mode)
     return out
 
 
@@ -170,16 +174,19 @@ def test_arm_pil_run_is_the_native_run_byte_for_byte(runs):
     assert (nat / "trajectory.csv").read_bytes() == (arm / "trajectory.csv").read_bytes()
 
 
-def test_real_board_run_against_native(runs):
+@pytest.mark.parametrize("mode", ["pid", "vramp"])
+def test_real_board_run_against_native(runs, mode):
     """The real board's run (its encoder timer, halls, ADC and PWM fed by the
-    plant, the board model behind TIM1 and the ADC) against the native run:
+    plant, the board model behind TIM1 and the ADC) against the native run,
+    in PID and in v-ramp mode: the job done, the end angles within 0.1 deg;
     every joint angle within BOARD_Q_BOUND_RAD at every tick, each move
     starting within BOARD_START_TICKS, "position reached" within
     BOARD_REACHED_TICKS; on the bus the same frames (each id as often, but for
     the one heartbeat the image's earlier clock may add), the joints'
     heartbeats leading by less than the boot. Why not identical: docs/board.md
     "The real board against native"."""
-    (sn, nat), (sa, arm) = runs["native"], runs["arm"]
+    sfx = "" if mode == "pid" else f"-{mode}"
+    (sn, nat), (sa, arm) = runs[f"native{sfx}"], runs[f"arm{sfx}"]
     head, qa = _trajectory(nat / "trajectory.csv")
     _, qb = _trajectory(arm / "trajectory.csv")
     n = min(len(qa), len(qb))
@@ -191,7 +198,9 @@ def test_real_board_run_against_native(runs):
         start_a = int(np.argmax(np.abs(qa[:, i] - qa[0, i]) > 0.01))
         start_b = int(np.argmax(np.abs(qb[:, i] - qb[0, i]) > 0.01))
         assert abs(start_a - start_b) <= BOARD_START_TICKS, (j, start_a, start_b)
-    ha, hb = sn["runs"]["pid"]["host"], sa["runs"]["pid"]["host"]
+    assert sa["end"][mode] == "host_done"
+    ha, hb = sn["runs"][mode]["host"], sa["runs"][mode]["host"]
+    assert hb["job_done"] and np.allclose(hb["end_measured_deg"], ha["end_measured_deg"], atol=0.1)
     assert ha["move_tick"] == hb["move_tick"]
     for j, t in ha["reached_tick"].items():
         assert abs(t - hb["reached_tick"][j]) <= BOARD_REACHED_TICKS, (j, t, hb["reached_tick"])
