@@ -25,6 +25,7 @@
 #include "adc_inj.h"
 #include "board.h"
 #include "jc.h"
+#include "joint_common.h"
 #include "joint_board_io.h"
 #include "tim_enc.h"
 #include "tim_pwm3.h"
@@ -290,12 +291,7 @@ int main(void)
             board_wait_for_interrupt(); /* the watchdog resets us */
         }
     }
-    int32_t gp69 = 8;
-    static const uint32_t gp69_bps[9] = {0, 10000, 20000, 50000, 100000, 125000, 250000, 500000, 1000000};
-    if (jc_get_gp(&g_jc, JC_BANK_GLOBAL, JC_GP_BITRATE, &gp69) == JC_ST_OK && gp69 >= 1 && gp69 <= 8 &&
-        gp69_bps[gp69] != b->board.can_bitrate_bps) {
-        (void)board_can_set_bitrate(&b->board, gp69_bps[gp69]);
-    }
+    joint_apply_stored_bitrate(&b->board, &g_jc);
     power_stage_init(b);
     uint64_t app_us = 0, last_step_us = board_time_us(), last_cur_us = last_step_us;
     uint32_t ctrl_done = 0, cur_seen = 0;

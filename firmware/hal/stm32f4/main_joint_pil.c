@@ -19,6 +19,7 @@
 #include "hil_dbc.h"
 #include "jbm.h"
 #include "jc.h"
+#include "joint_common.h"
 
 #ifndef JOINT_NODE_ID
 #define JOINT_NODE_ID 1
@@ -200,12 +201,7 @@ int main(void)
     }
     /* The stored TMCL bit rate (GP 69) applies from boot, as on the module;
      * a changed GP 69 takes effect after STGP and a reset. */
-    int32_t gp69 = 8;
-    static const uint32_t gp69_bps[9] = {0, 10000, 20000, 50000, 100000, 125000, 250000, 500000, 1000000};
-    if (jc_get_gp(&g_jc, JC_BANK_GLOBAL, JC_GP_BITRATE, &gp69) == JC_ST_OK && gp69 >= 1 && gp69 <= 8 &&
-        gp69_bps[gp69] != p->board.can_bitrate_bps) {
-        (void)board_can_set_bitrate(&p->board, gp69_bps[gp69]);
-    }
+    joint_apply_stored_bitrate(&p->board, &g_jc);
     uint64_t boot_us = board_time_us(), next = boot_us;
     uint64_t app_us = 0, last_step_us = boot_us; /* the time handed to the application */
     bool stepped = false; /* the first step waits for the first sample (or the timeout) */
