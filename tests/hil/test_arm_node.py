@@ -142,6 +142,8 @@ def test_arm_run_does_the_job(runs, fw):
             assert st["control_steps"] - st["load_ticks"] in (0, 1)
             assert st["current_steps"] == 20 * st["control_steps"]
         else:
+            assert st["overcurrent_trips"] == 0  # 5.6 A peak, the trip at 15 A
+            assert st["adc_conversions"] == st["tim1_updates"] >= 20 * st["ticks"]
             # the real board steps from its PWM clock from boot on (10 ms before
             # the run): one control step per 20 current steps (the first ones
             # before the first control step, up to 19 after the last)

@@ -40,6 +40,7 @@ enum { T_CR1, T_CR2, T_SMCR, T_DIER, T_SR, T_EGR, T_CCMR1, T_CCMR2, T_CCER, T_CN
 #define SMCR_SMS(v) ((v) & 7u)
 #define SMS_ENCODER3 3u
 #define DIER_UIE (1u << 0)
+#define DIER_BIE (1u << 7)
 #define SR_UIF (1u << 0)
 #define SR_BIF (1u << 7)
 #define EGR_UG (1u << 0)
@@ -49,9 +50,12 @@ enum { T_CR1, T_CR2, T_SMCR, T_DIER, T_SR, T_EGR, T_CCMR1, T_CCMR2, T_CCER, T_CN
 #define OCM_PWM1 6u
 #define OCM_PWM2 7u
 #define CCER_PAIR(ch) (5u << (4u * (ch))) /* CCxE | CCxNE */
+#define BDTR_BKE (1u << 12)
+#define BDTR_BKP (1u << 13)
 #define BDTR_MOE (1u << 15)
 #define TIM_ARR_RESET 0xFFFFu
 #define TIM2_ARR_RESET 0xFFFFFFFFu
+#define IRQ_TIM1_BRK 24u
 #define IRQ_TIM1_UP 25u
 #define IRQ_TIM2 28u
 #define IRQ_ADC 18u
@@ -81,6 +85,29 @@ static const uint32_t smp_cycles[8] = {3, 15, 28, 56, 84, 112, 144, 480};
 
 /* ---- the motor model (the board behind the pins) --------------------------- */
 
+static void drive_eval(aj_t *j);
+
+/* The board's overcurrent comparator on TIM1_BKIN (active low; BKP = 0
+ * expected, as wired): is the break input active now? */
+static bool break_active(const aj_t *j)
+{
+    bool over = fabs(j->motor.i_A) * 1000.0 > (double)JBIO_OVERCURRENT_MA;
+    return (j->t1[T_BDTR] & BDTR_BKE) && (over != ((j->t1[T_BDTR] & BDTR_BKP) != 0u));
+}
+
+/* A break: MOE cleared at once (AOE not modelled: it stays clear), BIF. */
+static void break_check(aj_t *j)
+{
+    if (!(j->t1[T_BDTR] & BDTR_MOE) || !break_active(j)) return;
+    j->t1[T_BDTR] &= ~BDTR_MOE;
+    j->t1[T_SR] |= SR_BIF;
+    j->breaks++;
+    if (j->t1[T_DIER] & DIER_BIE) j->pend(j->pend_ctx, IRQ_TIM1_BRK);
+    drive_eval(j);
+}
+
+/* Integrate the winding up to now with the drive of the last segment; the
+ * comparator is looked at after each segment (at least once per PWM period). */
 static void advance(aj_t *j, uint64_t now)
 {
     if (!j->connected || now <= j->adv_at) {
@@ -90,6 +117,7 @@ static void advance(aj_t *j, uint64_t now)
     double dt_s = (double)(now - j->adv_at) / (double)AM_SYSCLK_HZ;
     jbm_step(&j->motor, j->eff_num, (int32_t)j->eff_full, j->eff_en, dt_s);
     j->adv_at = now;
+    break_check(j);
 }
 
 /* What the bridge applies to the winding: for the hall code at the pins the
@@ -307,7 +335,13 @@ static void t1_write(aj_t *j, uint32_t r, uint32_t v, uint64_t now)
         }
         break;
     }
-    case T_CCER: case T_CCMR1: case T_CCMR2: case T_BDTR:
+    case T_BDTR:
+        advance(j, now);
+        j->t1[r] = v & 0xFFFFu;
+        if (break_active(j)) j->t1[r] &= ~BDTR_MOE; /* MOE cannot be set while the break is active */
+        drive_eval(j);
+        break;
+    case T_CCER: case T_CCMR1: case T_CCMR2:
         j->t1[r] = v & (r == T_CCER ? 0x3FFFu : 0xFFFFu);
         drive_changed(j, now);
         break;

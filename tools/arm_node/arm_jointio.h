@@ -4,7 +4,8 @@
  * compare preload, complementary outputs, dead time stored, MOE, TRGO),
  * TIM2 (encoder mode), ADC1 (injected group, timer or software trigger,
  * offsets, JEOC interrupt; conversion times) at register level (RM0090 13,
- * 17, 18), and behind them the board's power stage and winding: the joint
+ * 17, 18; the break input is the board's overcurrent comparator), and
+ * behind them the board's power stage and winding: the joint
  * board model jbm.c (the same source as the sim node's), run natively at
  * each PWM period with the duty the image wrote in TIM1's compare
  * registers, its current in the ADC's data register. The plant's
@@ -45,6 +46,7 @@ typedef struct aj {
     uint64_t t1_next;                  /* cycle of the next overflow/underflow */
     uint64_t t1_start;                 /* cycle the counter was last at 0 counting up */
     uint64_t updates;                  /* update events */
+    uint64_t breaks;                   /* overcurrent trips (break input) */
     /* TIM2 (encoder) */
     uint32_t t2[AJ_TIM_REGS];
     int32_t enc_last;                  /* the plant's count at the last sample */

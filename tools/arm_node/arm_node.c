@@ -223,6 +223,10 @@ static void write_stats(arm_t *a)
             (unsigned long long)s->can_rx_filtered);
     fprintf(f, " \"flash_erases\": %llu,\n \"flash_programs\": %llu,\n", (unsigned long long)s->flash_erases,
             (unsigned long long)s->flash_programs);
+    const aj_t *jio = am_jointio(a->mcu);
+    fprintf(f, " \"tim1_updates\": %llu,\n \"adc_conversions\": %llu,\n \"overcurrent_trips\": %llu,\n",
+            (unsigned long long)jio->updates, (unsigned long long)jio->conversions,
+            (unsigned long long)jio->breaks);
     fprintf(f, " \"pc_at_exit\": \"0x%08x\",\n", am_pc(a->mcu));
     struct timespec cpu;
     (void)clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &cpu);

@@ -13,6 +13,7 @@
  *   PC6..PC8: hall sensors H1..H3 (inputs, pull-ups)
  *   ADC1  IN10 PC0: phase current shunt amplifier (bidirectional, 1.65 V = 0 A)
  *         IN11 PC1: supply divider; IN16: the chip's temperature sensor
+ *   PB12: TIM1_BKIN, the overcurrent comparator (low above 15 A): break
  *   PB0:  test point, high during the current and the control step (scope)
  */
 #ifndef JOINT_BOARD_IO_H
@@ -29,6 +30,10 @@
 #define JBIO_HALL_PORT_PIN0 6u        /* PC6 = H1, PC7 = H2, PC8 = H3 */
 #define JBIO_HALL_MASK 7u
 #define JBIO_TP_PIN 0u                /* PB0 test point */
+/* the shunt amplifier's window comparator pulls TIM1_BKIN (PB12, AF1, pull-up)
+ * low above this current either way: the bridge's hardware trip */
+#define JBIO_BKIN_PIN 12u
+#define JBIO_OVERCURRENT_MA 15000u
 
 #define JBIO_ADC_BITS 12u
 #define JBIO_ADC_FULL (1u << JBIO_ADC_BITS)

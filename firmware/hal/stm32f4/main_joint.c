@@ -39,6 +39,8 @@
 #define DEAD_TICKS (JBIO_DEAD_TIME_NS * (BOARD_SYSCLK_HZ / 1000000u) / 1000u)
 #define ENC_FILTER 3u                   /* fCK_INT/1, N = 8 (RM0090 ICxF): 95 ns at 84 MHz */
 #define IRQ_ADC 18u
+#define IRQ_TIM1_BRK 24u
+#define BREAK_HOLD_STEPS CUR_STEPS_PER_TICK /* after a trip: the bridge off 1 ms */
 #define RANK_CURRENT 0u
 #define RANK_SUPPLY 1u
 #define RANK_TEMP 2u
@@ -65,6 +67,7 @@ _Static_assert(DEAD_TICKS < 128u, "dead time in DTG's linear range");
 
 int main(void);
 void ADC_IRQHandler(void);
+void TIM1_BRK_TIM9_IRQHandler(void);
 void board_step_end(void);
 
 typedef struct jb {
@@ -76,6 +79,7 @@ typedef struct jb {
     bool enable;
     volatile uint32_t cur_steps;  /* current steps run (ADC interrupt) */
     volatile uint32_t ctrl_req;   /* control steps requested by it */
+    uint32_t break_hold;          /* current steps the bridge stays off after a trip */
 } jb_t;
 
 static jb_t g_jb;
@@ -108,6 +112,8 @@ static void io_init(void)
         pin_af(GPIOA, pwm_a[k], 1u); /* TIM1_CH1..3 */
         pin_af(GPIOB, pwm_b[k], 1u); /* TIM1_CH1N..3N */
     }
+    pin_af(GPIOB, JBIO_BKIN_PIN, 1u); /* TIM1_BKIN: the overcurrent comparator */
+    GPIOB->PUPDR = (GPIOB->PUPDR & ~(3u << (2u * JBIO_BKIN_PIN))) | (1u << (2u * JBIO_BKIN_PIN));
     pin_af(GPIOA, 0u, 1u); /* TIM2_CH1: encoder A */
     pin_af(GPIOA, 1u, 1u); /* TIM2_CH2: encoder B */
     for (uint32_t k = 0; k < 3u; k++) {
@@ -203,6 +209,10 @@ static void bridge_apply(jb_t *b)
 {
     const int8_t *w = jbio_commutation[hall_code()];
     bool valid = w[0] != 0 || w[1] != 0 || w[2] != 0;
+    if (b->break_hold > 0u) { /* tripped: off for a while, then try again */
+        b->break_hold--;
+        valid = false;
+    }
     if (!b->enable || !valid) {
         pwm3_enable(&b->pwm, false);
         return;
@@ -241,6 +251,15 @@ static const hal_ops_t g_ops = {
     .joint_supply_read = op_supply_read,
 };
 
+/* The overcurrent trip (TIM1 break): the hardware already turned the bridge
+ * off; keep it off for a millisecond before the current loop drives again. */
+void TIM1_BRK_TIM9_IRQHandler(void)
+{
+    if (pwm3_take_break(&g_jb.pwm)) {
+        g_jb.break_hold = BREAK_HOLD_STEPS;
+    }
+}
+
 /* ---- the current step: end of the injected conversions, 20 kHz ---- */
 
 void ADC_IRQHandler(void)
@@ -272,7 +291,7 @@ static void power_stage_init(jb_t *b)
         .irq = true,
     };
     (void)adc_inj_init(&b->adc, ADC1, ADC_COMMON, &acfg);
-    NVIC_ISER0 = 1u << IRQ_ADC;
+    NVIC_ISER0 = (1u << IRQ_ADC) | (1u << IRQ_TIM1_BRK);
     (void)pwm3_init(&b->pwm, TIM1, JBIO_PWM_ARR, DEAD_TICKS); /* starts the updates: bridge off */
 }
 

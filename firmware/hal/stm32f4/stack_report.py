@@ -25,7 +25,8 @@ import re
 import sys
 from pathlib import Path
 
-ISRS = ("SysTick_Handler", "CAN1_TX_IRQHandler", "CAN1_RX0_IRQHandler", "ADC_IRQHandler")
+ISRS = ("SysTick_Handler", "CAN1_TX_IRQHandler", "CAN1_RX0_IRQHandler", "ADC_IRQHandler",
+        "TIM1_BRK_TIM9_IRQHandler")
 EXC_FRAME_FPU = 26 * 4
 OPS_RE = re.compile(r"^(op_|vh_|hal_(?!ops)|emit$)")
 HOOKS_RE = re.compile(r"^(irq_save|irq_restore|erase_kick)$")

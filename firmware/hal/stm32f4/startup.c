@@ -27,6 +27,7 @@ void DebugMon_Handler(void) WEAK_ALIAS;
 void PendSV_Handler(void) WEAK_ALIAS;
 void SysTick_Handler(void) WEAK_ALIAS;
 void ADC_IRQHandler(void) WEAK_ALIAS;
+void TIM1_BRK_TIM9_IRQHandler(void) WEAK_ALIAS;
 void CAN1_TX_IRQHandler(void) WEAK_ALIAS;
 void CAN1_RX0_IRQHandler(void) WEAK_ALIAS;
 void CAN1_RX1_IRQHandler(void) WEAK_ALIAS;
@@ -58,6 +59,7 @@ __attribute__((section(".isr_vector"), used)) const vector_t g_vectors[16u + N_I
     [16 + 20] = CAN1_RX0_IRQHandler,
     [16 + 21] = CAN1_RX1_IRQHandler,
     [16 + 22] = CAN1_SCE_IRQHandler,
+    [16 + 24] = TIM1_BRK_TIM9_IRQHandler,
 };
 #pragma GCC diagnostic pop
 

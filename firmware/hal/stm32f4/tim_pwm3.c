@@ -25,8 +25,10 @@ int pwm3_init(pwm3_t *p, tim_regs_t *tim, uint32_t arr, uint32_t dead_ticks)
     p->arr = arr;
     p->driven = 0;
     p->on = false;
+    p->breaks = 0;
     tim->CR1 = 0;
-    tim->BDTR = dead_ticks; /* MOE clear; OSSR/OSSI 0: off outputs are not driven */
+    /* MOE clear; OSSR/OSSI 0: off outputs are not driven; BKIN active low */
+    tim->BDTR = dead_ticks | TIM_BDTR_BKE;
     tim->CCER = 0;
     tim->PSC = 0;
     tim->ARR = arr;
@@ -40,6 +42,7 @@ int pwm3_init(pwm3_t *p, tim_regs_t *tim, uint32_t arr, uint32_t dead_ticks)
     tim->CR2 = TIM_CR2_MMS_UPDATE;
     tim->EGR = TIM_EGR_UG; /* load PSC/ARR/RCR, counter to 0 */
     tim->SR = 0;
+    tim->DIER = TIM_DIER_BIE;
     tim->CR1 = TIM_CR1_CMS_CENTER1 | TIM_CR1_ARPE | TIM_CR1_URS | TIM_CR1_CEN;
     return 0;
 }
@@ -66,4 +69,15 @@ void pwm3_enable(pwm3_t *p, bool on)
         p->tim->BDTR &= ~TIM_BDTR_MOE;
     }
     p->on = on;
+}
+
+bool pwm3_take_break(pwm3_t *p)
+{
+    if ((p->tim->SR & TIM_SR_BIF) == 0u) {
+        return false;
+    }
+    p->tim->SR = ~TIM_SR_BIF; /* rc_w0 */
+    p->on = false;
+    p->breaks++;
+    return true;
 }

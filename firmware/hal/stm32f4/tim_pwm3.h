@@ -5,7 +5,9 @@
  * switch symmetrically about the period's middle and the bridge's ripple is
  * at twice the counter frequency), a dead time between a high and a low
  * switch of one phase, the outputs gated by BDTR.MOE (the main output
- * enable, cleared by a break). TRGO is the update event, once per period
+ * enable, cleared by the break input BKIN, active low: the board's
+ * overcurrent trip; MOE then stays clear until software sets it again,
+ * AOE = 0). TRGO is the update event, once per period
  * (RCR = 1: every other under/overflow), which starts the injected current
  * conversion (adc_inj.h). Compare registers are written without preload:
  * a duty written in the current step applies at once, in the same period.
@@ -25,17 +27,22 @@ typedef struct pwm3 {
     tim_regs_t *tim;
     uint32_t arr;        /* compare full scale: duty = CCR / ARR */
     uint32_t driven;     /* phases with both switches PWM-driven (bit k) */
-    bool on;             /* MOE */
+    bool on;             /* MOE as last set (a break clears it: pwm3_take_break) */
+    uint32_t breaks;     /* hardware trips seen */
 } pwm3_t;
 
 /** Configure and start the counter: period 2 x arr timer clocks, dead time
- *  dead_ticks (< 128), every output disabled and MOE clear (bridge off).
- *  0 or -EINVAL. */
+ *  dead_ticks (< 128), every output disabled and MOE clear (bridge off),
+ *  the break input enabled (active low) with its interrupt. 0 or -EINVAL. */
 int pwm3_init(pwm3_t *p, tim_regs_t *tim, uint32_t arr, uint32_t dead_ticks);
 /** Compare values (0..arr each) and which phases switch (bit k: phase k
  *  PWM on both switches; clear: both switches off, the phase floats). */
 void pwm3_set(pwm3_t *p, const uint32_t ccr[PWM3_PHASES], uint32_t driven_mask);
-/** The main output enable (BDTR.MOE): false turns every switch off. */
+/** The main output enable (BDTR.MOE): false turns every switch off. While
+ *  the break input is active the hardware keeps MOE clear. */
 void pwm3_enable(pwm3_t *p, bool on);
+/** From the break interrupt: a trip (BIF) seen? Clears it, counts it; the
+ *  bridge is off (MOE cleared by the hardware) until pwm3_enable(true). */
+bool pwm3_take_break(pwm3_t *p);
 
 #endif /* TIM_PWM3_H */

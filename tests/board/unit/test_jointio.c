@@ -32,6 +32,7 @@
 #define ADC1_OFF 0x12000u
 #define ADC_CCR_OFF 0x12304u
 #define IRQ_ADC 18u
+#define IRQ_TIM1_BRK 24u
 
 static int s_pends[100];
 
@@ -57,7 +58,8 @@ static void test_drivers(void)
     CHECK_EQ((t.CR2 >> 4) & 7u, 2); /* MMS: update */
     CHECK_EQ(t.CCMR1, 0x6060);       /* OC1M = OC2M = 110, no preload */
     CHECK_EQ(t.CCMR2, 0x0060);
-    CHECK_EQ(t.BDTR, 84);            /* dead time, MOE clear */
+    CHECK_EQ(t.BDTR, 84 | TIM_BDTR_BKE); /* dead time, MOE clear, break input (active low) */
+    CHECK_EQ(t.DIER, TIM_DIER_BIE);
     CHECK_EQ(t.CCER, 0);
     uint32_t ccr[3] = {3000, 1200, 5000};
     pwm3_set(&p, ccr, 5u);
@@ -65,9 +67,19 @@ static void test_drivers(void)
     CHECK_EQ(t.CCR[2], 4200);        /* clipped to ARR */
     CHECK_EQ(t.CCER, 0x505);         /* CC1E CC1NE CC3E CC3NE */
     pwm3_enable(&p, true);
-    CHECK_EQ(t.BDTR, 84 | TIM_BDTR_MOE);
+    CHECK_EQ(t.BDTR, 84 | TIM_BDTR_BKE | TIM_BDTR_MOE);
+    /* a trip: the hardware cleared MOE and set BIF */
+    t.BDTR &= ~TIM_BDTR_MOE;
+    t.SR = TIM_SR_BIF;
+    CHECK(pwm3_take_break(&p));
+    CHECK_EQ(t.SR & TIM_SR_BIF, 0);
+    CHECK_EQ(p.breaks, 1);
+    t.SR = 0;
+    CHECK(!pwm3_take_break(&p));
+    pwm3_enable(&p, true); /* set again after the trip (the driver knows it is off) */
+    CHECK_EQ(t.BDTR, 84 | TIM_BDTR_BKE | TIM_BDTR_MOE);
     pwm3_enable(&p, false);
-    CHECK_EQ(t.BDTR, 84);
+    CHECK_EQ(t.BDTR, 84 | TIM_BDTR_BKE);
 
     memset(&t, 0, sizeof t);
     t.CNT = 1234u; /* a preset position stays */
@@ -210,7 +222,7 @@ static void test_model(void)
     w(TIM1_OFF + 0x20u, 0x055u, now);
     CHECK(aj_drive(j, now).enable);
     /* MOE off: free-wheeling, the current decays */
-    w(TIM1_OFF + 0x44u, 84u, now);
+    w(TIM1_OFF + 0x44u, 84u | (1u << 12), now); /* BKE on from here */
     double i0 = j->motor.i_A;
     run_to(now + 10u * per);
     CHECK(!aj_drive(j, now + 10u * per).enable);
@@ -220,6 +232,38 @@ static void test_model(void)
     CHECK_EQ(aj_gpio_idr(j, 2), 5u << 6);
     run_to(now + 12u * per);
     CHECK_EQ(aj_gpio_idr(j, 2), 1u << 6);
+
+    /* overcurrent: the break input trips above 15 A (full duty on a stalled
+     * motor: 24.5 A steady state), MOE cleared, BIF, the break interrupt;
+     * MOE cannot be set while the current is above the trip */
+    uint64_t t_trip = now + 12u * per;
+    w(TIM1_OFF + 0x0Cu, 1u << 7, t_trip); /* BIE */
+    w(TIM1_OFF + 0x34u, JBIO_PWM_ARR, t_trip);
+    w(TIM1_OFF + 0x38u, 0u, t_trip);
+    w(TIM1_OFF + 0x44u, 84u | (1u << 12) | (1u << 15), t_trip);
+    aj_sense(j, t_trip, 78000, 5, 0.0);
+    run_to(t_trip + 2u * per); /* the halls: A+ B- again */
+    CHECK(aj_drive(j, t_trip + 2u * per).enable);
+    uint64_t t_br = t_trip + 2u * per;
+    while (j->breaks == 0u && t_br < t_trip + 100u * per) {
+        t_br += per;
+        run_to(t_br);
+    }
+    CHECK_EQ(j->breaks, 1);
+    CHECK_EQ(s_pends[IRQ_TIM1_BRK], 1);
+    CHECK_EQ(r(TIM1_OFF + 0x10u, 0) & (1u << 7), 1u << 7); /* BIF */
+    CHECK_EQ(r(TIM1_OFF + 0x44u, 0) & (1u << 15), 0);       /* MOE */
+    CHECK(!aj_drive(j, t_br).enable);
+    double i_trip = j->motor.i_A; /* checked once per period: a period's rise past 15 A */
+    CHECK(i_trip > 15.0 && i_trip < 17.0, "%.3f A at the trip", i_trip);
+    w(TIM1_OFF + 0x44u, 84u | (1u << 12) | (1u << 15), t_br);
+    CHECK_EQ(r(TIM1_OFF + 0x44u, 0) & (1u << 15), 0); /* still above: MOE stays clear */
+    CHECK_EQ(j->breaks, 1);
+    run_to(t_br + 40u * per); /* free-wheeling below the trip */
+    w(TIM1_OFF + 0x44u, 84u | (1u << 12) | (1u << 15), t_br + 40u * per);
+    CHECK_EQ(r(TIM1_OFF + 0x44u, 0) & (1u << 15), 1u << 15);
+    w(TIM1_OFF + 0x44u, 84u, t_br + 40u * per);
+    now = t_br + 40u * per;
 
     /* encoder: counting in mode 3 from the preset, DIR down, a write offsets */
     aj_sense(j, now, 78010, 1, 0.0);
