@@ -1,8 +1,14 @@
-"""The flashed joint image in the loop: ``build/arm/joint_ctrl.elf`` on ``arm_node``.
+"""The flashed joint images in the loop: ``build/arm/joint_ctrl.elf`` (the real
+board) and ``joint_ctrl_pil.elf`` (processor in the loop) on ``arm_node``.
 
-* ``hil run youbot-ptp --firmware arm`` (PID mode) against the native run of the
-  same scenario: the same job is done, and the bus log and the trajectory are
-  the native run's byte for byte (docs/board.md "Native and ARM runs compared");
+* ``hil run youbot-ptp --firmware arm-pil`` (PID mode) against the native run
+  of the same scenario: the same job is done, and the bus log and the
+  trajectory are the native run's byte for byte (docs/board.md "Native and ARM
+  runs compared");
+* ``--firmware arm``, the real board (encoder timer, halls, ADC and PWM fed by
+  the plant through the emulated peripherals, the board model outside the
+  image): the same job, the trajectory within a bound of the native run's,
+  the bus log's differences the ones docs/board.md explains;
 * the CPU load of the image on the real chip (``cpu_load_max`` per node in
   ``summary.json``) and the budget of its control and current steps;
 * PyTrinamic (unmodified) sets and stores a parameter on an emulated image,
@@ -22,6 +28,7 @@ import json
 import os
 import subprocess
 import time
+from collections import Counter
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -41,12 +48,20 @@ DEADLINE = "time.deadline_ms=60000"
 STEP_BUDGET = 0.5
 #: the whole image (with the PIL board model): no tick may overrun
 TICK_BUDGET = 1.0
+#: the real board's run against the native one (docs/board.md "The real board
+#: against native"): joint angles at every tick (rad; measured up to 0.0085)
+BOARD_Q_BOUND_RAD = 0.02
+#: a joint's move starts within this many ticks of the native run's (a frame
+#: that arrives after the tick's control step waits for the next one)
+BOARD_START_TICKS = 1
+#: the image's clock starts in its boot, before the run: its heartbeats lead
+#: the native node's by up to the boot (arm_node --boot-ms, 10)
+BOOT_MS = 10
 
 
-@pytest.fixture(scope="session")
-def arm_elf(build_dir: Path) -> Path:
-    """``BUILD/arm/joint_ctrl.elf``, (re)built as ``make firmware`` does, under the
-    lock tests/board/test_board.py takes for the same tree."""
+def build_arm_images(build_dir: Path) -> Path:
+    """``BUILD/arm``, (re)built as ``make firmware`` does, under the lock
+    tests/board/test_board.py takes for the same tree."""
     arm = build_dir / "arm"
     lock = os.open(build_dir / f".{arm.name}.lock", os.O_CREAT | os.O_RDWR, 0o644)
     try:
@@ -58,11 +73,18 @@ def arm_elf(build_dir: Path) -> Path:
             assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     finally:
         os.close(lock)
-    return arm / "joint_ctrl.elf"
+    return arm
 
 
-def _run(build_dir: Path, out: Path, *extra: str) -> dict:
-    r = hil_run(build_dir, SCENARIO, "--modes", "pid", "--no-reference", "--quiet",
+@pytest.fixture(scope="session")
+def arm_elf(build_dir: Path) -> Path:
+    """``BUILD/arm/joint_ctrl.elf``, the real board's image."""
+    return build_arm_images(build_dir) / "joint_ctrl.elf"
+
+
+def run_ptp(build_dir: Path, out: Path, *extra: str, mode: str = "pid") -> dict:
+    """youbot-ptp in one mode, no reference replay; its summary."""
+    r = hil_run(build_dir, SCENARIO, "--modes", mode, "--no-reference", "--quiet",
                 "--out", str(out), "--set", DEADLINE, *extra, timeout=540)
     assert r.returncode == 0, r.stderr
     return json.loads((out / "summary.json").read_text())
@@ -70,12 +92,18 @@ def _run(build_dir: Path, out: Path, *extra: str) -> dict:
 
 @pytest.fixture(scope="module")
 def runs(build_dir, bin_path, arm_elf, tmp_path_factory) -> dict[str, tuple[dict, Path]]:
+    """youbot-ptp PID natively and on the two images (arm-pil, arm); v-ramp
+    natively and on the real board (``native-vramp``, ``arm-vramp``)."""
     bin_path("arm_node")
+    bin_path("arm_joint_pil")
     root = tmp_path_factory.mktemp("arm_runs")
-    return {
-        "native": (_run(build_dir, root / "native"), root / "native" / "pid"),
-        "arm": (_run(build_dir, root / "arm", "--firmware", "arm"), root / "arm" / "pid"),
-    }
+    out = {}
+    for fw, mode in (("native", "pid"), ("arm-pil", "pid"), ("arm", "pid"), ("native", "vramp"),
+                     ("arm", "vramp")):
+        key = fw if mode == "pid" else f"{fw}-{mode}"
+        extra = () if fw == "native" else ("--firmware", fw)
+        out[key] = (run_ptp(build_dir, root / key, *extra, mode=mode), root / key / mode)
+    return out
 
 
 def _trajectory(path: Path) -> tuple[list[str], np.ndarray]:
@@ -95,10 +123,11 @@ def _frames(path: Path, until_s: float) -> list[tuple[str, str]]:
     return out
 
 
-def test_arm_run_does_the_job(runs):
+@pytest.mark.parametrize("fw", ["arm-pil", "arm"])
+def test_arm_run_does_the_job(runs, fw):
     """Every joint of the ARM run reaches its goal; the host saw the image's
     firmware version (so the bus, TMCL and the control loop work end to end)."""
-    s, d = runs["arm"]
+    s, d = runs[fw]
     assert s["end"]["pid"] == "host_done"
     host = json.loads((d / "host_result.json").read_text())
     assert host["job_done"] and host["firmware"] == ["1610V200"] * 5
@@ -108,17 +137,27 @@ def test_arm_run_does_the_job(runs):
         st = json.loads((d / f"joint{j}.arm.json").read_text())
         assert st["lockup"] is None and st["resets_iwdg"] == 0
         assert st["can_rx_overruns"] == 0
-        # one control step per tick after boot, 20 current steps each
-        assert st["control_steps"] - st["load_ticks"] in (0, 1)
-        assert st["current_steps"] == 20 * st["control_steps"]
+        if fw == "arm-pil":
+            # one control step per tick after boot, 20 current steps each
+            assert st["control_steps"] - st["load_ticks"] in (0, 1)
+            assert st["current_steps"] == 20 * st["control_steps"]
+        else:
+            assert st["overcurrent_trips"] == 0  # 5.6 A peak, the trip at 15 A
+            assert st["adc_conversions"] == st["tim1_updates"] >= 20 * st["ticks"]
+            # the real board steps from its PWM clock from boot on (10 ms before
+            # the run): one control step per 20 current steps (the first ones
+            # before the first control step, up to 19 after the last)
+            assert st["load_ticks"] == st["ticks"]
+            assert 0 <= st["control_steps"] - st["ticks"] <= 10
+            assert 0 <= st["current_steps"] - 20 * st["control_steps"] < 20 + 2
 
 
-def test_arm_run_is_the_native_run_byte_for_byte(runs):
-    """The bus log and the trajectory of the ARM run are those of the native
-    run, byte for byte (docs/board.md "Native and ARM runs compared" says why
-    they can be: same frames, same ticks, same arithmetic); and the move
-    starts at the same tick, the check that would still hold if not."""
-    nat, arm = runs["native"][1], runs["arm"][1]
+def test_arm_pil_run_is_the_native_run_byte_for_byte(runs):
+    """The bus log and the trajectory of the PIL image's run are those of the
+    native run, byte for byte (docs/board.md "Native and ARM runs compared"
+    says why they can be: same frames, same ticks, same arithmetic); and the
+    move starts at the same tick, the check that would still hold if not."""
+    nat, arm = runs["native"][1], runs["arm-pil"][1]
     head, qa = _trajectory(nat / "trajectory.csv")
     _, qb = _trajectory(arm / "trajectory.csv")
     for j in range(1, 6):
@@ -134,11 +173,60 @@ def test_arm_run_is_the_native_run_byte_for_byte(runs):
     assert (nat / "trajectory.csv").read_bytes() == (arm / "trajectory.csv").read_bytes()
 
 
-def test_cpu_load_in_summary_and_within_budget(runs):
+@pytest.mark.parametrize("mode", ["pid", "vramp"])
+def test_real_board_run_against_native(runs, mode):
+    """The real board's run (its encoder timer, halls, ADC and PWM fed by the
+    plant, the board model behind TIM1 and the ADC) against the native run,
+    in PID and in v-ramp mode: the job done, the end angles within 0.1 deg;
+    every joint angle within BOARD_Q_BOUND_RAD at every tick, each move
+    starting within BOARD_START_TICKS (not the "position reached" ticks: a
+    threshold on a slow approach, they move by hundreds of ticks with the
+    control step's phase); on the bus the same frames (each id as often, but for
+    the one heartbeat the image's earlier clock may add), the joints'
+    heartbeats leading by less than the boot. Why not identical: docs/board.md
+    "The real board against native"."""
+    sfx = "" if mode == "pid" else f"-{mode}"
+    (sn, nat), (sa, arm) = runs[f"native{sfx}"], runs[f"arm{sfx}"]
+    head, qa = _trajectory(nat / "trajectory.csv")
+    _, qb = _trajectory(arm / "trajectory.csv")
+    n = min(len(qa), len(qb))
+    assert n > 1900
+    for j in range(1, 6):
+        i = head.index(f"q{j}_rad")
+        err = float(np.max(np.abs(qa[:n, i] - qb[:n, i])))
+        assert err < BOARD_Q_BOUND_RAD, (j, err)
+        start_a = int(np.argmax(np.abs(qa[:, i] - qa[0, i]) > 0.01))
+        start_b = int(np.argmax(np.abs(qb[:, i] - qb[0, i]) > 0.01))
+        assert abs(start_a - start_b) <= BOARD_START_TICKS, (j, start_a, start_b)
+    assert sa["end"][mode] == "host_done"
+    ha, hb = sn["runs"][mode]["host"], sa["runs"][mode]["host"]
+    assert hb["job_done"] and np.allclose(hb["end_measured_deg"], ha["end_measured_deg"], atol=0.1)
+    assert ha["move_tick"] == hb["move_tick"]
+    until = min(qa[n - 1, 0], qb[n - 1, 0])
+    fa, fb = _frames(nat / "bus.log", until), _frames(arm / "bus.log", until)
+    ca = Counter(f.split("#")[0] for _, f in fa)
+    cb = Counter(f.split("#")[0] for _, f in fb)
+    assert set(ca) == set(cb)
+    for k in ca:
+        assert cb[k] - ca[k] in ((0, 1) if k.startswith("70") else (0,)), (k, ca[k], cb[k])
+    for j in range(1, 6):
+        ta = [t for t, f in _timed(nat / "bus.log") if f.startswith(f"70{j}#05")]
+        tb = [t for t, f in _timed(arm / "bus.log") if f.startswith(f"70{j}#05")]
+        assert 0 <= ta[0] - tb[0] < BOOT_MS / 1000, (j, ta[0], tb[0])
+
+
+def _timed(path: Path) -> list[tuple[float, str]]:
+    return [(float(t.strip("()")), f) for t, _, f in (ln.split() for ln in
+                                                     path.read_text().splitlines())]
+
+
+@pytest.mark.parametrize("fw", ["arm-pil", "arm"])
+def test_cpu_load_in_summary_and_within_budget(runs, fw):
     """``cpu_load_max`` per node in summary.json (fraction of 168 MHz over a 1 ms
     tick) and plotted per tick; the image's 1 ms control step and 50 us current
-    step use at most STEP_BUDGET of their period, and no tick overruns."""
-    s, d = runs["arm"]
+    step (on the real board: the ADC interrupt's step) use at most STEP_BUDGET
+    of their period, and no tick overruns."""
+    s, d = runs[fw]
     assert sorted(s["cpu_load_max"]) == [f"joint{j}" for j in range(1, 6)]
     for name, load in s["cpu_load_max"].items():
         st = json.loads((d / f"{name}.arm.json").read_text())
@@ -153,6 +241,15 @@ def test_cpu_load_in_summary_and_within_budget(runs):
     st = json.loads((d / "joint1.arm.json").read_text())
     assert len(st["cpu_load_per_tick"]) == st["load_ticks"]
     assert max(st["cpu_load_per_tick"]) == pytest.approx(st["cpu_load_max"], abs=1e-4)
+
+
+def test_joint_io_needs_the_joint(bin_path, arm_elf):
+    """--joint-io without --joint (which motor?): one error line, exit 2."""
+    r = subprocess.run([str(bin_path("arm_node")), "--elf", str(arm_elf), "--joint-io"],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == [
+        "arm_node: error: --joint-io needs --joint N (the motor of joint N)"]
 
 
 # ---- the image alone on its port: TMCL, restart, faults ---------------------------

@@ -3,7 +3,8 @@
  * emulator: the ELF loader, the core's exception model (NVIC, SysTick, SCB:
  * Unicorn has none of it) and the peripherals the board images use, at
  * register level (RM0090): RCC, FLASH (wait states, sector erase, program,
- * the parameter sectors backed by a file), IWDG, GPIO, bxCAN1, DBGMCU.
+ * the parameter sectors backed by a file), IWDG, GPIO, bxCAN1, DBGMCU, and
+ * TIM1, TIM2, ADC1 with the joint board behind them (arm_jointio.c).
  * Everything runs on emulated time: a cycle counter at 168 MHz (one cycle per
  * instruction, interrupt entry/exit 12 cycles); WFI jumps to the next event,
  * so only the instructions the image executes cost host time.
@@ -15,6 +16,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "arm_jointio.h"
 #include "hal.h"
 
 #define AM_SYSCLK_HZ 168000000u
@@ -69,6 +71,8 @@ void am_can_deliver(am_mcu_t *m, const hal_can_frame_t *f);
 /** Freeze the core (a hung image): it executes nothing until a reset. */
 void am_freeze(am_mcu_t *m);
 
+/** TIM1/TIM2/ADC1 and the joint board behind them (arm_jointio.h). */
+aj_t *am_jointio(am_mcu_t *m);
 /** Emulated time, cycles since power-on. */
 uint64_t am_cycles(const am_mcu_t *m);
 const am_stats_t *am_stats(const am_mcu_t *m);
