@@ -33,6 +33,7 @@
 #include "hil_dbc.h"
 #include "hil_dbc_scale.h"
 #include "helicopter.h"
+#include "m3.h"
 #include "model.h"
 
 #define HK_FLIGHT HIL_DBC_SIM_HELLO_NODE_KIND_FLIGHT_CHOICE
@@ -48,6 +49,7 @@ typedef struct heli {
     /* parameters */
     double g, erp, cfm;
     int merge_rigid; /* 1: the mast is merged into tilt stage Y (no ODE fixed joint) */
+    int merge_parts; /* 1: the door and the tail rotor are masses of the body (no ODE hinges) */
     double body_mass, bx, by, bz;
     double tilt_hz, tilt_k, tilt_d, tilt_max;
     double hub_z, spin, rk, rd, kq, thrust_max;
@@ -70,6 +72,9 @@ typedef struct heli {
     dBodyID body, stx, sty, mast, rotor, tail, door, gear[2], load;
     dJointID jtx, jty, jmast, jrot, jtail, jdoor, jgear[2];
     double rot_q, rot_qref, tail_q, tail_qref;
+    /* merge_parts: the fuselage box's centre in the body's frame (origin the merged
+     * centre of mass), the tail rotor's spin angular momentum (N m s, along body y) */
+    double com_off[3], tail_h;
     /* inputs */
     double f_main, f_tail, tilt_x, tilt_y;
     /* environment */
@@ -126,6 +131,7 @@ static double terrain_h(const heli_t *h, double x, double y, double n[3])
 static int contact(heli_t *h, dBodyID b, double lx, double ly, double lz)
 {
     dVector3 p, v;
+    if (b == h->body && h->merge_parts) { lx += h->com_off[0]; ly += h->com_off[1]; lz += h->com_off[2]; }
     dBodyGetRelPointPos(b, lx, ly, lz, p);
     dBodyGetRelPointVel(b, lx, ly, lz, v);
     double n[3];
@@ -175,6 +181,7 @@ static int load_params(heli_t *h, const pp_file_t *pf, char *err, size_t err_len
     h->erp = P(&g, "solver", "erp", "-");
     h->cfm = P(&g, "solver", "cfm", "-");
     h->merge_rigid = P(&g, "solver", "merge_rigid", "-") != 0;
+    h->merge_parts = P(&g, "solver", "merge_parts", "-") != 0;
     h->body_mass = P(&g, "body", "mass", "kg") + P(&g, "ref_cylinder", "mass", "kg") +
                    P(&g, "load_platform", "mass", "kg");
     h->bx = P(&g, "body", "size_x", "m");
@@ -316,6 +323,8 @@ static int apply_options(heli_t *h, const char *const *opts, int n, char *err, s
                 h->slope = v * M_PI / 180.0;
             } else if (!strcmp(key, "merge_rigid")) {
                 h->merge_rigid = v != 0;
+            } else if (!strcmp(key, "merge_parts")) {
+                h->merge_parts = v != 0;
             } else if (!strcmp(key, "slope_x0")) {
                 h->slope_x0 = v;
             } else if (!strcmp(key, "wind_vx")) {
@@ -329,7 +338,8 @@ static int apply_options(heli_t *h, const char *const *opts, int n, char *err, s
             } else {
                 snprintf(err, err_len,
                          "--model-opt %s: unknown (terrain, wind, wind_vx, wind_vy, load, noise, seed, "
-                         "delay_ms, slope_deg, slope_x0, sensor_loss_at_s, sensor_loss_all, merge_rigid)", key);
+                         "delay_ms, slope_deg, slope_x0, sensor_loss_at_s, sensor_loss_all, merge_rigid, "
+                         "merge_parts)", key);
                 return -EINVAL;
             }
         }
@@ -347,6 +357,19 @@ static dBodyID box_body(heli_t *h, double m, double sx, double sy, double sz, do
     dBodySetMass(b, &ms);
     dBodySetPosition(b, x, y, z);
     return b;
+}
+
+/* A box of mass m spinning fast about its axis ax (0 x, 1 y, 2 z) on a body: that
+ * body sees the box's inertia averaged over a turn (the two other moments alike);
+ * the spin's angular momentum is I[ax] times the spin speed (heli_step's gyroscopic
+ * torque). */
+static void spun_box(dMass *ms, double m, double sx, double sy, double sz, int ax)
+{
+    double s2[3] = { sx * sx, sy * sy, sz * sz }, in[3];
+    for (int i = 0; i < 3; i++) in[i] = m * (s2[(i + 1) % 3] + s2[(i + 2) % 3]) / 12.0;
+    int a = (ax + 1) % 3, b = (ax + 2) % 3;
+    in[a] = in[b] = 0.5 * (in[a] + in[b]);
+    dMassSetParameters(ms, m, 0, 0, 0, in[0], in[1], in[2], 0, 0, 0);
 }
 
 static dJointID hinge(heli_t *h, dBodyID a, dBodyID b, double x, double y, double z, double ax, double ay, double az)
@@ -382,9 +405,35 @@ static int build(heli_t *h, const pp_file_t *pf, char *err, size_t err_len)
     double z0 = terrain_h(h, sx, sy, n) + h->gear_drop + 0.01;
     double x0 = sx, y0 = sy;
 
-    h->body = box_body(h, h->body_mass, h->bx, h->by, h->bz, x0, y0, z0);
-    h->stx = box_body(h, stage_m, 0.1, 0.1, 0.05, x0, y0, z0 + h->tilt_hz);
     double mast_len = h->hub_z - h->tilt_hz, mast_zc = z0 + 0.5 * (h->tilt_hz + h->hub_z);
+    if (h->merge_parts) {
+        /* The door (held at its angle by its PD motor) and the tail rotor (spinning at
+         * its reference speed; its angular momentum acts as a gyroscopic torque in
+         * heli_step) are masses of the body. ODE's step costs about the cube of its
+         * constraint rows: 2 hinges fewer is 10 rows fewer (35 -> 25). The body's
+         * frame is the fuselage box's moved to the merged centre of mass (com_off:
+         * the box centre in that frame). */
+        dMass mb, md, mt;
+        dMassSetBoxTotal(&mb, h->body_mass, h->bx, h->by, h->bz);
+        dMassSetBoxTotal(&md, door_m, door_x, 0.02, door_z);
+        dMatrix3 rd;
+        dRFromAxisAndAngle(rd, 0, 0, 1, h->door_angle);
+        dMassRotate(&md, rd);
+        dMassTranslate(&md, 0.5 * door_x * (1 - cos(h->door_angle)), 0.5 * h->by + 0.02 - 0.5 * door_x * sin(h->door_angle), 0);
+        spun_box(&mt, tail_m, 2 * tail_r, 0.02, 0.05, 1);
+        h->tail_h = mt.I[1 * 4 + 1] * h->tail_spin;
+        dMassTranslate(&mt, -h->tail_arm, 0, h->tail_z);
+        dMassAdd(&mb, &md);
+        dMassAdd(&mb, &mt);
+        for (int i = 0; i < 3; i++) h->com_off[i] = -mb.c[i];
+        dMassTranslate(&mb, -mb.c[0], -mb.c[1], -mb.c[2]);
+        h->body = dBodyCreate(h->w);
+        dBodySetMass(h->body, &mb);
+        dBodySetPosition(h->body, x0 - h->com_off[0], y0 - h->com_off[1], z0 - h->com_off[2]);
+    } else {
+        h->body = box_body(h, h->body_mass, h->bx, h->by, h->bz, x0, y0, z0);
+    }
+    h->stx = box_body(h, stage_m, 0.1, 0.1, 0.05, x0, y0, z0 + h->tilt_hz);
     if (h->merge_rigid) {
         /* stage Y and the mast rigidly joined: one ODE body (ODE's advice for fixed
          * joints; it saves 6 constraint rows per step), centre of mass between them */
@@ -405,8 +454,10 @@ static int build(heli_t *h, const pp_file_t *pf, char *err, size_t err_len)
         h->mast = box_body(h, mast_m, 0.04, 0.04, mast_len, x0, y0, mast_zc);
     }
     h->rotor = box_body(h, rotor_m, 2 * rotor_r, 0.1, 0.02, x0, y0, z0 + h->hub_z);
-    h->tail = box_body(h, tail_m, 2 * tail_r, 0.02, 0.05, x0 - h->tail_arm, y0, z0 + h->tail_z);
-    h->door = box_body(h, door_m, door_x, 0.02, door_z, x0, y0 + 0.5 * h->by + 0.02, z0);
+    if (!h->merge_parts) {
+        h->tail = box_body(h, tail_m, 2 * tail_r, 0.02, 0.05, x0 - h->tail_arm, y0, z0 + h->tail_z);
+        h->door = box_body(h, door_m, door_x, 0.02, door_z, x0, y0 + 0.5 * h->by + 0.02, z0);
+    }
     for (int s = 0; s < 2; s++) {
         double yy = s == 0 ? h->gear_y : -h->gear_y;
         h->gear[s] = box_body(h, gear_m, h->gear_xf - h->gear_xr + 0.2, 0.05, 0.05, x0, y0 + yy, z0 - h->gear_drop);
@@ -421,8 +472,10 @@ static int build(heli_t *h, const pp_file_t *pf, char *err, size_t err_len)
         dJointSetFixed(h->jmast);
     }
     h->jrot = hinge(h, h->rotor, h->mast, x0, y0, z0 + h->hub_z, 0, 0, 1);
-    h->jtail = hinge(h, h->tail, h->body, x0 - h->tail_arm, y0, z0 + h->tail_z, 0, 1, 0);
-    h->jdoor = hinge(h, h->door, h->body, x0 + 0.5 * door_x, y0 + 0.5 * h->by + 0.02, z0, 0, 0, 1);
+    if (!h->merge_parts) {
+        h->jtail = hinge(h, h->tail, h->body, x0 - h->tail_arm, y0, z0 + h->tail_z, 0, 1, 0);
+        h->jdoor = hinge(h, h->door, h->body, x0 + 0.5 * door_x, y0 + 0.5 * h->by + 0.02, z0, 0, 0, 1);
+    }
     for (int s = 0; s < 2; s++) {
         h->jgear[s] = dJointCreateSlider(h->w, 0);
         dJointAttach(h->jgear[s], h->gear[s], h->body);
@@ -454,10 +507,23 @@ static void euler_zyx(const dReal *R, double att[3])
     att[2] = atan2(r10, r00);
 }
 
+/* A point of the fuselage box (its frame: origin the box centre) in the world. */
+static void fuselage_point(const heli_t *h, double lx, double ly, double lz, dVector3 p)
+{
+    dBodyGetRelPointPos(h->body, lx + h->com_off[0], ly + h->com_off[1], lz + h->com_off[2], p);
+}
+
 static void snapshot(heli_t *h, snap_t *s)
 {
     const dReal *p = dBodyGetPosition(h->body), *v = dBodyGetLinearVel(h->body);
     const dReal *R = dBodyGetRotation(h->body), *wv = dBodyGetAngularVel(h->body);
+    dVector3 pc, vc;
+    if (h->merge_parts) { /* the box centre, as without the merge, not the merged centre of mass */
+        fuselage_point(h, 0, 0, 0, pc);
+        dBodyGetRelPointVel(h->body, h->com_off[0], h->com_off[1], h->com_off[2], vc);
+        p = pc;
+        v = vc;
+    }
     for (int i = 0; i < 3; i++) { s->pos[i] = p[i]; s->vel[i] = v[i]; }
     euler_zyx(R, s->att);
     /* body rates: R^T w */
@@ -659,28 +725,43 @@ static int heli_step(void *self, const pm_env_t *env, double dt)
     heli_t *h = self;
     h->dt_last = dt;
     update_wind(h, dt);
-    /* PD motors: tilt stages, rotors (reference moves at the spin speed), door */
+    /* PD motors: tilt stages, rotors (reference moves at the spin speed), door (the last
+     * two only when they are bodies: merge_parts = 0) */
     pd_hinge(h->jtx, h->tilt_k, h->tilt_d, h->tilt_x, dJointGetHingeAngle(h->jtx), 0, dJointGetHingeAngleRate(h->jtx));
     pd_hinge(h->jty, h->tilt_k, h->tilt_d, h->tilt_y, dJointGetHingeAngle(h->jty), 0, dJointGetHingeAngleRate(h->jty));
-    double rr = dJointGetHingeAngleRate(h->jrot), tr = dJointGetHingeAngleRate(h->jtail);
-    h->rot_qref += h->spin * dt;
-    h->tail_qref += h->tail_spin * dt;
-    pd_hinge(h->jrot, h->rk, h->rd, h->rot_qref, h->rot_q, h->spin, rr);
-    pd_hinge(h->jtail, h->tk, h->td, h->tail_qref, h->tail_q, h->tail_spin, tr);
-    pd_hinge(h->jdoor, h->door_k, h->door_d, h->door_angle, dJointGetHingeAngle(h->jdoor), 0,
-             dJointGetHingeAngleRate(h->jdoor));
-    /* main rotor: thrust along the mast axis at the hub, drag torque on the rotor */
     const dReal *Rm = dBodyGetRotation(h->mast);
     double ax[3] = { Rm[2], Rm[6], Rm[10] }; /* mast z axis in the world */
-    const dReal *hub = dBodyGetPosition(h->rotor);
     /* actuator_loss: channel 0 main rotor, 1 tail rotor (docs/faults.md) */
     double F = fmax(0, h->f_main) * pm_actuator_gain(env, h->fc_node, 0);
+    double f_tail = h->f_tail * pm_actuator_gain(env, h->fc_node, 1);
+    double rr = dJointGetHingeAngleRate(h->jrot);
+    h->rot_qref += h->spin * dt;
+    pd_hinge(h->jrot, h->rk, h->rd, h->rot_qref, h->rot_q, h->spin, rr);
+    /* main rotor: thrust along the mast axis at the hub, drag torque on the rotor */
+    const dReal *hub = dBodyGetPosition(h->rotor);
     dBodyAddForceAtPos(h->rotor, F * ax[0], F * ax[1], F * ax[2], hub[0], hub[1], hub[2]);
     double q = -h->kq * F * (rr > 0 ? 1 : (rr < 0 ? -1 : 0));
     dBodyAddTorque(h->rotor, q * ax[0], q * ax[1], q * ax[2]);
-    /* tail rotor force along body +y at the tail */
-    dBodyAddRelForceAtRelPos(h->body, 0, h->f_tail * pm_actuator_gain(env, h->fc_node, 1), 0,
-                             -h->tail_arm, 0, h->tail_z);
+    if (h->merge_parts) {
+        /* the tail rotor turns at its reference speed: its spin's angular momentum H
+         * (along body y) turned by the body's rate w is the gyroscopic torque -w x H
+         * (what its hinge passed on to the body) */
+        const dReal *wb = dBodyGetAngularVel(h->body), *Rb = dBodyGetRotation(h->body);
+        double hb[3] = { h->tail_h * Rb[1], h->tail_h * Rb[5], h->tail_h * Rb[9] }, gb[3]; /* along body y */
+        m3_cross(wb, hb, gb);
+        dBodyAddTorque(h->body, -gb[0], -gb[1], -gb[2]);
+        /* tail rotor force along body +y at the tail */
+        dBodyAddRelForceAtRelPos(h->body, 0, f_tail, 0, -h->tail_arm + h->com_off[0], h->com_off[1],
+                                 h->tail_z + h->com_off[2]);
+    } else {
+        double tr = dJointGetHingeAngleRate(h->jtail);
+        h->tail_qref += h->tail_spin * dt;
+        pd_hinge(h->jtail, h->tk, h->td, h->tail_qref, h->tail_q, h->tail_spin, tr);
+        pd_hinge(h->jdoor, h->door_k, h->door_d, h->door_angle, dJointGetHingeAngle(h->jdoor), 0,
+                 dJointGetHingeAngleRate(h->jdoor));
+        /* tail rotor force along body +y at the tail */
+        dBodyAddRelForceAtRelPos(h->body, 0, f_tail, 0, -h->tail_arm, 0, h->tail_z);
+    }
     /* landing gear springs */
     for (int s = 0; s < 2; s++) {
         double x = dJointGetSliderPosition(h->jgear[s]), v = dJointGetSliderPositionRate(h->jgear[s]);
@@ -721,8 +802,9 @@ static int heli_step(void *self, const pm_env_t *env, double dt)
         for (int i = 0; i < 4; i++) {
             double lx = (i & 1) ? hs : -hs, ly = (i & 2) ? hs : -hs;
             dVector3 pb, vb, pl, vl;
-            dBodyGetRelPointPos(h->body, lx, ly, h->platform_z, pb);
-            dBodyGetRelPointVel(h->body, lx, ly, h->platform_z, vb);
+            const double *o = h->com_off; /* zero without merge_parts */
+            dBodyGetRelPointPos(h->body, lx + o[0], ly + o[1], h->platform_z + o[2], pb);
+            dBodyGetRelPointVel(h->body, lx + o[0], ly + o[1], h->platform_z + o[2], vb);
             dBodyGetRelPointPos(h->load, lx, ly, hz, pl);
             dBodyGetRelPointVel(h->load, lx, ly, hz, vl);
             double f[3];
@@ -735,7 +817,7 @@ static int heli_step(void *self, const pm_env_t *env, double dt)
 integrate:
     dWorldStep(h->w, dt);
     h->rot_q += dJointGetHingeAngleRate(h->jrot) * dt;
-    h->tail_q += dJointGetHingeAngleRate(h->jtail) * dt;
+    if (!h->merge_parts) h->tail_q += dJointGetHingeAngleRate(h->jtail) * dt;
     h->t += dt;
     h->head = (h->head + 1) % HIST;
     snapshot(h, &h->hist[h->head]);
@@ -758,7 +840,7 @@ static void heli_log_row(void *self, FILE *f, double t_s)
     heli_t *h = self;
     const snap_t *s = &h->hist[h->head];
     dVector3 tp;
-    dBodyGetRelPointPos(h->body, -h->tail_arm, 0, h->tail_z, tp);
+    fuselage_point(h, -h->tail_arm, 0, h->tail_z, tp);
     double n[3];
     double ground = terrain_h(h, s->pos[0], s->pos[1], n);
     double lz = h->load ? dBodyGetPosition(h->load)[2] : 0.0;
@@ -791,7 +873,7 @@ void pm_helicopter_probe(void *self, pm_heli_probe_t *out)
     out->t_s = h->t;
     for (int i = 0; i < 3; i++) { out->pos_m[i] = s->pos[i]; out->vel_mps[i] = s->vel[i]; out->att_rad[i] = s->att[i]; }
     dVector3 tp;
-    dBodyGetRelPointPos(h->body, -h->tail_arm, 0, h->tail_z, tp);
+    fuselage_point(h, -h->tail_arm, 0, h->tail_z, tp);
     for (int i = 0; i < 3; i++) out->tail_m[i] = tp[i];
     double n[3];
     out->ground_m = terrain_h(h, s->pos[0], s->pos[1], n);

@@ -13,6 +13,12 @@
 * ``in_process_real_time_factor``: ``heli_loop`` (flight_ctrl + helicopter linked in
   one process, no bus): what the control and physics work alone allow.
 
+``--callgrind`` instead counts instructions: the same mission with the plant,
+``flight_ctrl`` and the host (``HIL_HOST_EXEC=1``: its own interpreter) each under
+``valgrind --tool=callgrind``, run twice (``--duration-s`` and 1 s); the difference
+of the two runs' counts over the difference of their plant ticks is each process's
+``ir_per_tick`` with start-up and teardown cancelled out.
+
 Runs inside a loopback-only network namespace (re-executes itself there).
 """
 
@@ -20,6 +26,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import re
+import shutil
 import statistics
 import subprocess
 import sys
@@ -30,7 +39,7 @@ from typing import Any
 
 from hil_bridge import netns, scenario
 from hil_bridge.bus import release_base, run_base
-from hil_bridge.errors import RunError
+from hil_bridge.errors import MissingDependencyError, RunError
 from hil_bridge.run import executable
 from hil_bridge.scenario import REPO
 
@@ -45,6 +54,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="runs of each measurement, interleaved; the median is reported")
     p.add_argument("--cpu", type=int, default=0,
                    help="the CPU of the one-CPU measurement (default 0)")
+    p.add_argument("--callgrind", action="store_true",
+                   help="count instructions per tick of the plant, flight_ctrl and the host "
+                        "(valgrind) instead of timing")
 
 
 def _mission_rtf(duration_s: float, cpu: int | None) -> dict[str, Any]:
@@ -59,6 +71,77 @@ def _mission_rtf(duration_s: float, cpu: int | None) -> dict[str, Any]:
     return {"real_time_factor": s["real_time_factor"], "outcome": s["outcome"],
             "points_reached": s["points_reached"], "sim_time_s": s["sim_time_s"],
             "wall_time_s": s["wall_time_s"]}
+
+
+#: the processes counted by ``--callgrind``: Child.name -> report key
+CG_ROLES = {"plant": "plant", "fc": "flight_ctrl", "host": "host"}
+#: wall time the lockstep waits for a participant under valgrind (it runs ~50x slower)
+CG_WAIT_S = 600
+#: exec valgrind on the child's argv without its ``--watch-pid`` options: valgrind 3.19
+#: does not know pidfd_open (syscall 434), and the watch only guards a dead parent
+CG_EXEC = ('vg=$1; shift; n=$#; i=0; skip=0; for a; do i=$((i+1)); '
+           'if [ $skip = 1 ]; then skip=0; elif [ "$a" = --watch-pid ]; then skip=1; '
+           'else set -- "$@" "$a"; fi; done; shift $n; exec "$vg" "$@"')
+
+
+def _callgrind_run(duration_s: float, cg_dir: Path) -> dict[str, Any]:
+    """One mission with every process under callgrind: Ir per process, plant ticks."""
+    from hil_bridge import run as run_mod
+
+    vg = shutil.which("valgrind")
+    if vg is None:
+        raise MissingDependencyError("valgrind not found (apt-get install valgrind)")
+    orig = run_mod.build_children
+
+    def wrapped(p: Any, run_dir: Path) -> tuple[list[Any], Any]:
+        parts, plant = orig(p, run_dir)
+        for c in [*parts, plant]:
+            c.argv = ["/bin/sh", "-c", CG_EXEC, "sh", vg, "--tool=callgrind",
+                      f"--callgrind-out-file={cg_dir / c.name}.cg", *c.argv]
+        plant.argv += ["--hello-timeout-s", str(CG_WAIT_S), "--deadline-ms",
+                       str(CG_WAIT_S * 1000)]
+        return parts, plant
+
+    old_exec = os.environ.get("HIL_HOST_EXEC")
+    os.environ["HIL_HOST_EXEC"] = "1"  # the host in its own (counted) interpreter, not forked
+    run_mod.build_children = wrapped
+    try:
+        s = _mission_rtf(duration_s, None)
+    finally:
+        run_mod.build_children = orig
+        if old_exec is None:
+            os.environ.pop("HIL_HOST_EXEC", None)
+        else:
+            os.environ["HIL_HOST_EXEC"] = old_exec
+    ir: dict[str, int] = {}
+    for name, key in CG_ROLES.items():
+        f = cg_dir / f"{name}.cg"
+        m = re.search(r"^(?:summary|totals):\s*(\d+)", f.read_text(), re.M) if f.exists() else None
+        if m is None:
+            raise RunError(f"callgrind wrote no count for {name} ({f})")
+        ir[key] = int(m.group(1))
+    return {"ir": ir, "ticks": int(round(float(s["sim_time_s"]) / 0.001)),
+            "outcome": s["outcome"]}
+
+
+def _callgrind(args: argparse.Namespace) -> dict[str, Any]:
+    """Instructions per plant tick of each process: a long and a 1 s run, differenced."""
+    with tempfile.TemporaryDirectory(prefix="hil-bench-heli-cg-") as tmp:
+        runs = []
+        for i, d in enumerate((args.duration_s, 1.0)):
+            cg = Path(tmp) / str(i)
+            cg.mkdir()
+            runs.append(_callgrind_run(d, cg))
+    long, short = runs
+    dt = long["ticks"] - short["ticks"]
+    if dt <= 0:
+        raise RunError(f"--callgrind: the {args.duration_s} s run is not longer than 1 s")
+    per = {k: round((long["ir"][k] - short["ir"][k]) / dt) for k in CG_ROLES.values()}
+    return {"mission": str(MISSION.relative_to(REPO)), "duration_s": args.duration_s,
+            "ticks": long["ticks"], "ticks_short_run": short["ticks"],
+            "outcome": long["outcome"], "ir_per_tick": per,
+            "ir_per_tick_total": sum(per.values()),
+            "ir_long_run": long["ir"], "ir_short_run": short["ir"]}
 
 
 def _probe(ticks: int, cpu: int | None) -> dict[str, Any]:
@@ -94,6 +177,8 @@ def _in_process(duration_s: float) -> float | None:
 
 
 def _measure(args: argparse.Namespace) -> dict[str, Any]:
+    if args.callgrind:
+        return _callgrind(args)
     ticks = int(round(args.duration_s / 0.01))
     out: dict[str, Any] = {
         "mission": str(MISSION.relative_to(REPO)),
@@ -137,7 +222,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         return _measure(args)
     argv = [sys.executable, "-m", "hil_bridge.vehicles.heli.bench", "--duration-s",
             repr(args.duration_s), "--repeat", str(args.repeat), "--cpu", str(args.cpu)]
-    r = netns.run_in_netns(argv, capture_output=True, text=True, timeout=900)
+    if args.callgrind:
+        argv.append("--callgrind")
+    r = netns.run_in_netns(argv, capture_output=True, text=True,
+                           timeout=7200 if args.callgrind else 900)
     if r.returncode != 0:
         raise RunError(f"hil bench heli failed in the netns: {r.stderr.strip()}")
     return json.loads(r.stdout.strip().splitlines()[-1])
@@ -145,6 +233,13 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
 def describe(r: dict[str, Any]) -> str:
     """The mission's real-time factor beside the bare limit of the same shape."""
+    if "ir_per_tick" in r:
+        per = r["ir_per_tick"]
+        lines = [f"helicopter mission {r['mission']}: instructions per 1 ms plant tick "
+                 f"(callgrind, {r['ticks']} - {r['ticks_short_run']} ticks)"]
+        lines += [f"{k:12s} {v:12,d}" for k, v in per.items()]
+        lines.append(f"{'total':12s} {r['ir_per_tick_total']:12,d}")
+        return "\n".join(lines)
     rows = [("real_time_factor (lockstep: plant + flight_ctrl + host)", "real_time_factor"),
             ("limit_real_time_factor (lockstep_probe 1 node, 6 down 2 up)",
              "limit_real_time_factor"),
