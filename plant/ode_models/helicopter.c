@@ -50,6 +50,7 @@ typedef struct heli {
     double g, erp, cfm;
     int merge_rigid; /* 1: the mast is merged into tilt stage Y (no ODE fixed joint) */
     int merge_parts; /* 1: the door and the tail rotor are masses of the body (no ODE hinges) */
+    int merge_gimbal; /* 1: the tilt stages are one ODE universal joint, stage X a mass of stage Y */
     double body_mass, bx, by, bz;
     double tilt_hz, tilt_k, tilt_d, tilt_max;
     double hub_z, spin, rk, rd, kq, thrust_max;
@@ -71,6 +72,7 @@ typedef struct heli {
     dWorldID w;
     dBodyID body, stx, sty, mast, rotor, tail, door, gear[2], load;
     dJointID jtx, jty, jmast, jrot, jtail, jdoor, jgear[2];
+    dJointID jtilt; /* merge_gimbal: the universal joint (axis 1 body X on stage Y, axis 2 body Y on the body) */
     double rot_q, rot_qref, tail_q, tail_qref;
     /* merge_parts: the fuselage box's centre in the body's frame (origin the merged
      * centre of mass), the tail rotor's spin angular momentum (N m s, along body y) */
@@ -182,6 +184,7 @@ static int load_params(heli_t *h, const pp_file_t *pf, char *err, size_t err_len
     h->cfm = P(&g, "solver", "cfm", "-");
     h->merge_rigid = P(&g, "solver", "merge_rigid", "-") != 0;
     h->merge_parts = P(&g, "solver", "merge_parts", "-") != 0;
+    h->merge_gimbal = P(&g, "solver", "merge_gimbal", "-") != 0;
     h->body_mass = P(&g, "body", "mass", "kg") + P(&g, "ref_cylinder", "mass", "kg") +
                    P(&g, "load_platform", "mass", "kg");
     h->bx = P(&g, "body", "size_x", "m");
@@ -325,6 +328,8 @@ static int apply_options(heli_t *h, const char *const *opts, int n, char *err, s
                 h->merge_rigid = v != 0;
             } else if (!strcmp(key, "merge_parts")) {
                 h->merge_parts = v != 0;
+            } else if (!strcmp(key, "merge_gimbal")) {
+                h->merge_gimbal = v != 0;
             } else if (!strcmp(key, "slope_x0")) {
                 h->slope_x0 = v;
             } else if (!strcmp(key, "wind_vx")) {
@@ -339,7 +344,7 @@ static int apply_options(heli_t *h, const char *const *opts, int n, char *err, s
                 snprintf(err, err_len,
                          "--model-opt %s: unknown (terrain, wind, wind_vx, wind_vy, load, noise, seed, "
                          "delay_ms, slope_deg, slope_x0, sensor_loss_at_s, sensor_loss_all, merge_rigid, "
-                         "merge_parts)", key);
+                         "merge_parts, merge_gimbal)", key);
                 return -EINVAL;
             }
         }
@@ -433,14 +438,18 @@ static int build(heli_t *h, const pp_file_t *pf, char *err, size_t err_len)
     } else {
         h->body = box_body(h, h->body_mass, h->bx, h->by, h->bz, x0, y0, z0);
     }
-    h->stx = box_body(h, stage_m, 0.1, 0.1, 0.05, x0, y0, z0 + h->tilt_hz);
+    /* merge_gimbal: the two tilt stages (alike, centred on the tilt hinge) are one
+     * mass on stage Y, the hinges between them and the body an ODE universal joint
+     * (4 constraint rows instead of 10, one body fewer) */
+    double sty_m = h->merge_gimbal ? 2 * stage_m : stage_m;
+    if (!h->merge_gimbal) h->stx = box_body(h, stage_m, 0.1, 0.1, 0.05, x0, y0, z0 + h->tilt_hz);
     if (h->merge_rigid) {
         /* stage Y and the mast rigidly joined: one ODE body (ODE's advice for fixed
          * joints; it saves 6 constraint rows per step), centre of mass between them */
         dMass ms, mm;
-        dMassSetBoxTotal(&ms, stage_m, 0.1, 0.1, 0.05);
+        dMassSetBoxTotal(&ms, sty_m, 0.1, 0.1, 0.05);
         dMassSetBoxTotal(&mm, mast_m, 0.04, 0.04, mast_len);
-        double zc = (stage_m * (z0 + h->tilt_hz) + mast_m * mast_zc) / (stage_m + mast_m);
+        double zc = (sty_m * (z0 + h->tilt_hz) + mast_m * mast_zc) / (sty_m + mast_m);
         dMassTranslate(&ms, 0, 0, z0 + h->tilt_hz - zc);
         dMassTranslate(&mm, 0, 0, mast_zc - zc);
         dMassAdd(&ms, &mm);
@@ -450,7 +459,7 @@ static int build(heli_t *h, const pp_file_t *pf, char *err, size_t err_len)
         dBodySetPosition(h->sty, x0, y0, zc);
         h->mast = h->sty;
     } else {
-        h->sty = box_body(h, stage_m, 0.1, 0.1, 0.05, x0, y0, z0 + h->tilt_hz);
+        h->sty = box_body(h, sty_m, 0.1, 0.1, 0.05, x0, y0, z0 + h->tilt_hz);
         h->mast = box_body(h, mast_m, 0.04, 0.04, mast_len, x0, y0, mast_zc);
     }
     h->rotor = box_body(h, rotor_m, 2 * rotor_r, 0.1, 0.02, x0, y0, z0 + h->hub_z);
@@ -464,8 +473,24 @@ static int build(heli_t *h, const pp_file_t *pf, char *err, size_t err_len)
     }
     /* tilt stage X about body Y, stage Y about X, on the mast axis: thrust along the
      * mast passes through both hinges, so only inertia loads the tilt servos */
-    h->jtx = hinge(h, h->stx, h->body, x0, y0, z0 + h->tilt_hz, 0, 1, 0);
-    h->jty = hinge(h, h->sty, h->stx, x0, y0, z0 + h->tilt_hz, 1, 0, 0);
+    if (h->merge_gimbal) {
+        h->jtilt = dJointCreateUniversal(h->w, 0);
+        dJointAttach(h->jtilt, h->sty, h->body);
+        dJointSetUniversalAnchor(h->jtilt, x0, y0, z0 + h->tilt_hz);
+        dJointSetUniversalAxis1(h->jtilt, 1, 0, 0);
+        dJointSetUniversalAxis2(h->jtilt, 0, 1, 0);
+        dJointSetUniversalParam(h->jtilt, dParamLoStop, -h->tilt_max - 0.05);
+        dJointSetUniversalParam(h->jtilt, dParamHiStop, h->tilt_max + 0.05);
+        dJointSetUniversalParam(h->jtilt, dParamLoStop2, -h->tilt_max - 0.05);
+        dJointSetUniversalParam(h->jtilt, dParamHiStop2, h->tilt_max + 0.05);
+    } else {
+        h->jtx = hinge(h, h->stx, h->body, x0, y0, z0 + h->tilt_hz, 0, 1, 0);
+        h->jty = hinge(h, h->sty, h->stx, x0, y0, z0 + h->tilt_hz, 1, 0, 0);
+        dJointSetHingeParam(h->jtx, dParamLoStop, -h->tilt_max - 0.05);
+        dJointSetHingeParam(h->jtx, dParamHiStop, h->tilt_max + 0.05);
+        dJointSetHingeParam(h->jty, dParamLoStop, -h->tilt_max - 0.05);
+        dJointSetHingeParam(h->jty, dParamHiStop, h->tilt_max + 0.05);
+    }
     if (!h->merge_rigid) {
         h->jmast = dJointCreateFixed(h->w, 0);
         dJointAttach(h->jmast, h->mast, h->sty);
@@ -483,10 +508,6 @@ static int build(heli_t *h, const pp_file_t *pf, char *err, size_t err_len)
         dJointSetSliderParam(h->jgear[s], dParamLoStop, -h->gear_travel);
         dJointSetSliderParam(h->jgear[s], dParamHiStop, h->gear_travel);
     }
-    dJointSetHingeParam(h->jtx, dParamLoStop, -h->tilt_max - 0.05);
-    dJointSetHingeParam(h->jtx, dParamHiStop, h->tilt_max + 0.05);
-    dJointSetHingeParam(h->jty, dParamLoStop, -h->tilt_max - 0.05);
-    dJointSetHingeParam(h->jty, dParamHiStop, h->tilt_max + 0.05);
     if (h->load_on) {
         double lz = z0 + h->platform_z - 0.5 * h->load_h;
         h->load = box_body(h, h->load_m, h->load_size, h->load_size, h->load_h, x0, y0, lz);
@@ -727,8 +748,15 @@ static int heli_step(void *self, const pm_env_t *env, double dt)
     update_wind(h, dt);
     /* PD motors: tilt stages, rotors (reference moves at the spin speed), door (the last
      * two only when they are bodies: merge_parts = 0) */
-    pd_hinge(h->jtx, h->tilt_k, h->tilt_d, h->tilt_x, dJointGetHingeAngle(h->jtx), 0, dJointGetHingeAngleRate(h->jtx));
-    pd_hinge(h->jty, h->tilt_k, h->tilt_d, h->tilt_y, dJointGetHingeAngle(h->jty), 0, dJointGetHingeAngleRate(h->jty));
+    if (h->merge_gimbal) {
+        dReal a1, a2; /* tilt_y about body X, tilt_x about body Y */
+        dJointGetUniversalAngles(h->jtilt, &a1, &a2);
+        dJointAddUniversalTorques(h->jtilt, h->tilt_k * (h->tilt_y - a1) - h->tilt_d * dJointGetUniversalAngle1Rate(h->jtilt),
+                                  h->tilt_k * (h->tilt_x - a2) - h->tilt_d * dJointGetUniversalAngle2Rate(h->jtilt));
+    } else {
+        pd_hinge(h->jtx, h->tilt_k, h->tilt_d, h->tilt_x, dJointGetHingeAngle(h->jtx), 0, dJointGetHingeAngleRate(h->jtx));
+        pd_hinge(h->jty, h->tilt_k, h->tilt_d, h->tilt_y, dJointGetHingeAngle(h->jty), 0, dJointGetHingeAngleRate(h->jty));
+    }
     const dReal *Rm = dBodyGetRotation(h->mast);
     double ax[3] = { Rm[2], Rm[6], Rm[10] }; /* mast z axis in the world */
     /* actuator_loss: channel 0 main rotor, 1 tail rotor (docs/faults.md) */
@@ -843,12 +871,15 @@ static void heli_log_row(void *self, FILE *f, double t_s)
     fuselage_point(h, -h->tail_arm, 0, h->tail_z, tp);
     double n[3];
     double ground = terrain_h(h, s->pos[0], s->pos[1], n);
+    dReal ty = 0, tx = 0;
+    if (h->merge_gimbal) dJointGetUniversalAngles(h->jtilt, &ty, &tx);
     double lz = h->load ? dBodyGetPosition(h->load)[2] : 0.0;
     fprintf(f, "%.3f,%.4f,%.4f,%.4f,%.5f,%.5f,%.5f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.2f,%.2f,%.5f,%.5f,%.5f,%.5f,"
                "%d,%d,%.4f,%.4f,%.3f,%.3f,%.2f,%.4f\n",
             t_s, s->pos[0], s->pos[1], s->pos[2], s->att[0], s->att[1], s->att[2], s->vel[0], s->vel[1], s->vel[2],
-            tp[0], tp[1], tp[2], h->f_main, h->f_tail, h->tilt_x, h->tilt_y, dJointGetHingeAngle(h->jtx),
-            dJointGetHingeAngle(h->jty), h->contacts, h->hull_contact, s->agl, ground, h->wind[0], h->wind[1],
+            tp[0], tp[1], tp[2], h->f_main, h->f_tail, h->tilt_x, h->tilt_y,
+            h->merge_gimbal ? tx : dJointGetHingeAngle(h->jtx), h->merge_gimbal ? ty : dJointGetHingeAngle(h->jty),
+            h->contacts, h->hull_contact, s->agl, ground, h->wind[0], h->wind[1],
             dJointGetHingeAngleRate(h->jrot), lz);
 }
 
