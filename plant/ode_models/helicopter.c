@@ -32,6 +32,7 @@
 
 #include "hil_dbc.h"
 #include "hil_dbc_scale.h"
+#include "fmt_fixed.h"
 #include "helicopter.h"
 #include "m3.h"
 #include "model.h"
@@ -854,13 +855,24 @@ integrate:
     return 0;
 }
 
+/* The trajectory log's columns (docs/helicopter.md) and their decimals (-1: an int);
+ * heli_log_row fills them in this order. */
+enum { LOG_COLS = 27 };
+static const struct { const char *name; signed char prec; } k_log_cols[LOG_COLS] = {
+    { "t_s", 3 },          { "x_m", 4 },           { "y_m", 4 },            { "z_m", 4 },
+    { "roll_rad", 5 },     { "pitch_rad", 5 },     { "yaw_rad", 5 },        { "vx_mps", 4 },
+    { "vy_mps", 4 },       { "vz_mps", 4 },        { "tail_x_m", 4 },       { "tail_y_m", 4 },
+    { "tail_z_m", 4 },     { "f_main_n", 2 },      { "f_tail_n", 2 },       { "tilt_x_cmd_rad", 5 },
+    { "tilt_y_cmd_rad", 5 }, { "tilt_x_rad", 5 },  { "tilt_y_rad", 5 },     { "gear_contacts", -1 },
+    { "hull_contact", -1 }, { "agl_m", 4 },        { "ground_m", 4 },       { "wind_x_mps", 3 },
+    { "wind_y_mps", 3 },   { "rotor_radps", 2 },   { "load_z_m", 4 },
+};
+
 static void heli_log_header(void *self, FILE *f)
 {
     (void)self;
-    fprintf(f, "t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad,vx_mps,vy_mps,vz_mps,"
-               "tail_x_m,tail_y_m,tail_z_m,f_main_n,f_tail_n,tilt_x_cmd_rad,tilt_y_cmd_rad,"
-               "tilt_x_rad,tilt_y_rad,gear_contacts,hull_contact,agl_m,ground_m,"
-               "wind_x_mps,wind_y_mps,rotor_radps,load_z_m\n");
+    for (int i = 0; i < LOG_COLS; i++) fprintf(f, "%s%s", i ? "," : "", k_log_cols[i].name);
+    fputc('\n', f);
 }
 
 static void heli_log_row(void *self, FILE *f, double t_s)
@@ -874,13 +886,18 @@ static void heli_log_row(void *self, FILE *f, double t_s)
     dReal ty = 0, tx = 0;
     if (h->merge_gimbal) dJointGetUniversalAngles(h->jtilt, &ty, &tx);
     double lz = h->load ? dBodyGetPosition(h->load)[2] : 0.0;
-    fprintf(f, "%.3f,%.4f,%.4f,%.4f,%.5f,%.5f,%.5f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.2f,%.2f,%.5f,%.5f,%.5f,%.5f,"
-               "%d,%d,%.4f,%.4f,%.3f,%.3f,%.2f,%.4f\n",
-            t_s, s->pos[0], s->pos[1], s->pos[2], s->att[0], s->att[1], s->att[2], s->vel[0], s->vel[1], s->vel[2],
-            tp[0], tp[1], tp[2], h->f_main, h->f_tail, h->tilt_x, h->tilt_y,
-            h->merge_gimbal ? tx : dJointGetHingeAngle(h->jtx), h->merge_gimbal ? ty : dJointGetHingeAngle(h->jty),
-            h->contacts, h->hull_contact, s->agl, ground, h->wind[0], h->wind[1],
-            dJointGetHingeAngleRate(h->jrot), lz);
+    const double v[LOG_COLS] = {
+        t_s, s->pos[0], s->pos[1], s->pos[2], s->att[0], s->att[1], s->att[2], s->vel[0], s->vel[1], s->vel[2],
+        tp[0], tp[1], tp[2], h->f_main, h->f_tail, h->tilt_x, h->tilt_y,
+        h->merge_gimbal ? tx : dJointGetHingeAngle(h->jtx), h->merge_gimbal ? ty : dJointGetHingeAngle(h->jty),
+        h->contacts, h->hull_contact, s->agl, ground, h->wind[0], h->wind[1], dJointGetHingeAngleRate(h->jrot), lz,
+    };
+    static signed char prec[LOG_COLS];
+    if (!prec[0])
+        for (int i = 0; i < LOG_COLS; i++) prec[i] = k_log_cols[i].prec;
+    /* printf's %.Nf costs ~1.4k instructions a number (multi-precision); fmt_fixed.h
+     * writes the same bytes at a fraction of that */
+    fmt_fixed_row(f, v, prec, LOG_COLS);
 }
 
 const pm_model_ops_t pm_helicopter_ops = {

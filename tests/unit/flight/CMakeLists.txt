@@ -22,3 +22,9 @@ add_test(NAME flight_loop_sensor_loss COMMAND heli_loop --params ${_p} --mission
 # host silent from 20 s: finish the command, hover, land
 add_test(NAME flight_loop_link_loss COMMAND heli_loop --params ${_p} --mission ${_e}/square.fcl
          --link-loss-at-s 20 --duration-s 90 --expect landed)
+# the trajectory log's number formatting (plant/ode_models/fmt_fixed.h) against snprintf
+add_executable(test_fmt_fixed test_fmt_fixed.c)
+target_compile_options(test_fmt_fixed PRIVATE ${HIL_C_WARNINGS})
+target_include_directories(test_fmt_fixed PRIVATE ${CMAKE_SOURCE_DIR}/plant/ode_models)
+target_link_libraries(test_fmt_fixed PRIVATE m)
+add_test(NAME fmt_fixed COMMAND test_fmt_fixed)
