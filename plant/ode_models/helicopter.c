@@ -44,6 +44,10 @@
 typedef struct snap {
     double pos[3], vel[3], att[3], rate[3], agl;
     int contact;
+    /* the body's rotation (row-major 3x3) and world angular velocity: att and rate
+     * are made from them when the snapshot is read (snap_read), not every tick */
+    double R[9], w[3];
+    int ready;
 } snap_t;
 
 typedef struct heli {
@@ -518,21 +522,30 @@ static int build(heli_t *h, const pp_file_t *pf, char *err, size_t err_len)
 
 /* ---- state ---------------------------------------------------------------- */
 
-static void euler_zyx(const dReal *R, double att[3])
-{
-    /* ODE: row-major 3x4. R = Rz(yaw) Ry(pitch) Rx(roll). */
-    double r20 = R[8], r21 = R[9], r22 = R[10], r10 = R[4], r00 = R[0];
-    if (r20 > 1) r20 = 1;
-    if (r20 < -1) r20 = -1;
-    att[0] = atan2(r21, r22);
-    att[1] = -asin(r20);
-    att[2] = atan2(r10, r00);
-}
-
 /* A point of the fuselage box (its frame: origin the box centre) in the world. */
 static void fuselage_point(const heli_t *h, double lx, double ly, double lz, dVector3 p)
 {
     dBodyGetRelPointPos(h->body, lx + h->com_off[0], ly + h->com_off[1], lz + h->com_off[2], p);
+}
+
+/* The snapshot at hist[idx] with its attitude and body rates (made once). */
+static const snap_t *snap_read(heli_t *h, unsigned idx)
+{
+    snap_t *s = &h->hist[idx];
+    if (!s->ready) {
+        const double *R = s->R, *wv = s->w;
+        /* ZYX Euler angles of R = Rz(yaw) Ry(pitch) Rx(roll) */
+        double r20 = R[6], r21 = R[7], r22 = R[8], r10 = R[3], r00 = R[0];
+        if (r20 > 1) r20 = 1;
+        if (r20 < -1) r20 = -1;
+        s->att[0] = atan2(r21, r22);
+        s->att[1] = -asin(r20);
+        s->att[2] = atan2(r10, r00);
+        /* body rates: R^T w */
+        for (int i = 0; i < 3; i++) s->rate[i] = R[0 * 3 + i] * wv[0] + R[1 * 3 + i] * wv[1] + R[2 * 3 + i] * wv[2];
+        s->ready = 1;
+    }
+    return s;
 }
 
 static void snapshot(heli_t *h, snap_t *s)
@@ -546,10 +559,13 @@ static void snapshot(heli_t *h, snap_t *s)
         p = pc;
         v = vc;
     }
-    for (int i = 0; i < 3; i++) { s->pos[i] = p[i]; s->vel[i] = v[i]; }
-    euler_zyx(R, s->att);
-    /* body rates: R^T w */
-    for (int i = 0; i < 3; i++) s->rate[i] = R[0 * 4 + i] * wv[0] + R[1 * 4 + i] * wv[1] + R[2 * 4 + i] * wv[2];
+    for (int i = 0; i < 3; i++) {
+        s->pos[i] = p[i];
+        s->vel[i] = v[i];
+        s->w[i] = wv[i];
+        for (int k = 0; k < 3; k++) s->R[3 * i + k] = R[4 * i + k];
+    }
+    s->ready = 0;
     double n[3], lowest = 1e9;
     for (int g = 0; g < 2; g++)
         for (int k = 0; k < 2; k++) {
@@ -645,7 +661,7 @@ static int heli_sense(void *self, int node_kind, int node_id, double t_s, uint64
     if (node_kind != HK_FLIGHT || max < 5) return 0;
     unsigned d = (unsigned)llround(h->delay_s / h->dt_last);
     if (d >= HIST) d = HIST - 1;
-    const snap_t *s = &h->hist[(h->head + HIST - d) % HIST];
+    const snap_t *s = snap_read(h, (h->head + HIST - d) % HIST);
     int lost = h->loss_at_s >= 0 && t_s >= h->loss_at_s;
     int valid = !lost;                    /* navigation frames */
     int valid_imu = !(lost && h->loss_all); /* attitude and rates */
@@ -878,7 +894,7 @@ static void heli_log_header(void *self, FILE *f)
 static void heli_log_row(void *self, FILE *f, double t_s)
 {
     heli_t *h = self;
-    const snap_t *s = &h->hist[h->head];
+    const snap_t *s = snap_read(h, h->head);
     dVector3 tp;
     fuselage_point(h, -h->tail_arm, 0, h->tail_z, tp);
     double n[3];
@@ -916,7 +932,7 @@ const pm_model_ops_t pm_helicopter_ops = {
 void pm_helicopter_probe(void *self, pm_heli_probe_t *out)
 {
     heli_t *h = self;
-    const snap_t *s = &h->hist[h->head];
+    const snap_t *s = snap_read(h, h->head);
     memset(out, 0, sizeof *out);
     out->t_s = h->t;
     for (int i = 0; i < 3; i++) { out->pos_m[i] = s->pos[i]; out->vel_mps[i] = s->vel[i]; out->att_rad[i] = s->att[i]; }
