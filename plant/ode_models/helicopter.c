@@ -72,6 +72,10 @@ typedef struct heli {
     double load_m, load_size, load_h, load_k, load_d, platform_z;
     double n_pos, n_vel, n_att, n_rate, n_agl, delay_s;
     double loss_at_s;
+    /* made once from the parameters (heli_create): tan(slope) and the slope normal's
+     * z (terrain_h), the wind heading's cos and sin (gusts), the Ornstein-Uhlenbeck
+     * factors for a step of ou_dt (random wind) */
+    double slope_tan, slope_nz, wind_c, wind_s, ou_dt, ou_a, ou_b;
     int loss_all; /* 0: navigation (position, velocity, altimeter) 1: every sensor */
     /* ODE */
     dWorldID w;
@@ -126,8 +130,7 @@ static double terrain_h(const heli_t *h, double x, double y, double n[3])
         return 0.0;
     }
     if (h->terrain == 2 && x > h->slope_x0) {
-        double s = tan(h->slope);
-        double k = 1.0 / sqrt(1.0 + s * s);
+        double s = h->slope_tan, k = h->slope_nz;
         n[0] = -s * k; n[2] = k;
         return (x - h->slope_x0) * s;
     }
@@ -586,7 +589,12 @@ static void update_wind(heli_t *h, double dt)
     h->wind[1] = h->wvy;
     if (h->wind_mode == 2) {
         /* Ornstein-Uhlenbeck: stationary sigma, correlation time tau */
-        double a = exp(-dt / h->wtau), b = h->wsigma * sqrt(1 - a * a);
+        if (dt != h->ou_dt) {
+            h->ou_dt = dt;
+            h->ou_a = exp(-dt / h->wtau);
+            h->ou_b = h->wsigma * sqrt(1 - h->ou_a * h->ou_a);
+        }
+        double a = h->ou_a, b = h->ou_b;
         for (int i = 0; i < 2; i++) h->ou[i] = a * h->ou[i] + b * rnd_n(&h->rng_wind);
         h->wind[0] += h->ou[0];
         h->wind[1] += h->ou[1];
@@ -594,9 +602,8 @@ static void update_wind(heli_t *h, double dt)
         double ph = fmod(h->t, h->gust_period);
         if (ph < h->gust_len) {
             double gs = 0.5 * h->gust * (1 - cos(2 * M_PI * ph / h->gust_len));
-            double hd = atan2(h->wvy, h->wvx);
-            h->wind[0] += gs * cos(hd);
-            h->wind[1] += gs * sin(hd);
+            h->wind[0] += gs * h->wind_c;
+            h->wind[1] += gs * h->wind_s;
         }
     }
 }
@@ -618,6 +625,11 @@ static int heli_create(const pp_file_t *params, const char *const *options, int 
     int rc = load_params(h, params, err, err_len);
     if (!rc) rc = apply_options(h, options, n_options, err, err_len);
     if (rc) { free(h); return rc; }
+    h->slope_tan = tan(h->slope);
+    h->slope_nz = 1.0 / sqrt(1.0 + h->slope_tan * h->slope_tan);
+    double hd = atan2(h->wvy, h->wvx);
+    h->wind_c = cos(hd);
+    h->wind_s = sin(hd);
     if (ode_refs++ == 0) dInitODE2(0);
     rc = build(h, params, err, err_len);
     if (rc) { free(h); return rc; }
@@ -826,7 +838,7 @@ static int heli_step(void *self, const pm_env_t *env, double dt)
     double nn[3];
     const dReal *pc = dBodyGetPosition(h->body);
     double clear = pc[2] - terrain_h(h, pc[0], pc[1], nn);
-    double reach = 3.0 + (h->terrain == 2 ? 3.0 * tan(h->slope) : (h->terrain == 1 ? fabs(h->tab_h) : 0.0));
+    double reach = 3.0 + (h->terrain == 2 ? 3.0 * h->slope_tan : (h->terrain == 1 ? fabs(h->tab_h) : 0.0));
     if (clear > reach && !h->load) goto integrate;
     for (int g = 0; g < 2; g++) {
         h->contacts += contact(h, h->gear[g], h->gear_xf, 0, 0);
