@@ -43,6 +43,9 @@ HOST_NODE_ID = 127
 #: in place): the progress bar and the tick a run reached when a child died
 PROGRESS_FILE = "progress"
 PROGRESS_EVERY_TICKS = 10
+#: wall time the participants get to end by themselves once the plant has ended, s
+#: (then the group is signalled; ``hil bench heli --callgrind`` raises it for valgrind)
+PARTICIPANT_EXIT_S = 2.0
 
 
 @dataclass
@@ -637,7 +640,8 @@ def run_processes(p: RunPlan, run_dir: Path | None = None) -> dict[str, Any]:
         if failure is None:
             # the participants end on SIM_STOP by themselves; let them (the host writes
             # host_result.json then) before the group is signalled
-            while time.monotonic() - t_end < 2.0 and any(c.returncode is None for c in parts):
+            while (time.monotonic() - t_end < PARTICIPANT_EXIT_S
+                   and any(c.returncode is None for c in parts)):
                 group.poll()
                 time.sleep(0.005)
     finally:

@@ -17,7 +17,8 @@
 ``flight_ctrl`` and the host (``HIL_HOST_EXEC=1``: its own interpreter) each under
 ``valgrind --tool=callgrind``, run twice (``--duration-s`` and 1 s); the difference
 of the two runs' counts over the difference of their plant ticks is each process's
-``ir_per_tick`` with start-up and teardown cancelled out.
+``ir_per_tick`` with start-up and teardown cancelled out; ``--callgrind-keep DIR``
+keeps the long run's files (``DIR/plant.cg`` ...) for ``callgrind_annotate``.
 
 Runs inside a loopback-only network namespace (re-executes itself there).
 """
@@ -57,6 +58,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--callgrind", action="store_true",
                    help="count instructions per tick of the plant, flight_ctrl and the host "
                         "(valgrind) instead of timing")
+    p.add_argument("--callgrind-keep", type=Path, default=None, metavar="DIR",
+                   help="with --callgrind: keep the long run's callgrind files (plant.cg, fc.cg, "
+                        "host.cg) in DIR for callgrind_annotate")
 
 
 def _mission_rtf(duration_s: float, cpu: int | None) -> dict[str, Any]:
@@ -105,10 +109,13 @@ def _callgrind_run(duration_s: float, cg_dir: Path) -> dict[str, Any]:
     old_exec = os.environ.get("HIL_HOST_EXEC")
     os.environ["HIL_HOST_EXEC"] = "1"  # the host in its own (counted) interpreter, not forked
     run_mod.build_children = wrapped
+    exit_s = run_mod.PARTICIPANT_EXIT_S
+    run_mod.PARTICIPANT_EXIT_S = CG_WAIT_S  # valgrind writes its counts as a process ends
     try:
         s = _mission_rtf(duration_s, None)
     finally:
         run_mod.build_children = orig
+        run_mod.PARTICIPANT_EXIT_S = exit_s
         if old_exec is None:
             os.environ.pop("HIL_HOST_EXEC", None)
         else:
@@ -129,8 +136,8 @@ def _callgrind(args: argparse.Namespace) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="hil-bench-heli-cg-") as tmp:
         runs = []
         for i, d in enumerate((args.duration_s, 1.0)):
-            cg = Path(tmp) / str(i)
-            cg.mkdir()
+            cg = args.callgrind_keep if i == 0 and args.callgrind_keep else Path(tmp) / str(i)
+            cg.mkdir(parents=True, exist_ok=True)
             runs.append(_callgrind_run(d, cg))
     long, short = runs
     dt = long["ticks"] - short["ticks"]
@@ -224,6 +231,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             repr(args.duration_s), "--repeat", str(args.repeat), "--cpu", str(args.cpu)]
     if args.callgrind:
         argv.append("--callgrind")
+    if args.callgrind_keep:
+        argv += ["--callgrind-keep", str(args.callgrind_keep.resolve())]
     r = netns.run_in_netns(argv, capture_output=True, text=True,
                            timeout=7200 if args.callgrind else 900)
     if r.returncode != 0:
