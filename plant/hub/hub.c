@@ -34,6 +34,7 @@
 #define HUB_SENSE_MAX 32         /* sense frames of one participant per tick */
 #define HUB_HIST_BINS 100000     /* 1 us bins */
 #define HUB_SLICE_MS 50          /* longest blocking wait: signals are seen this fast */
+#define HUB_IDLE_POLL_TICKS 10   /* ticks with nobody due between polls for tool frames, exits */
 #define HUB_MISS_LIST_MAX 32
 
 /* Simulation frames (SIM_* and the models' I/O frames) are the extended ids
@@ -125,6 +126,7 @@ static struct hub {
     int n_ports;
     int ep;
     uint64_t tick;
+    uint64_t idle_poll_k; /* the last tick whose ports were polled (collect_acks) */
     uint64_t seq;
     hub_entry_t q[HUB_QUEUE_MAX];
     int nq;
@@ -1195,9 +1197,18 @@ static int collect_acks(uint64_t k, int n_due)
             H.end_reason = "signal";
             return HUB_EXIT_SIGNAL;
         }
+        if (n_due > 0) {
+            H.idle_poll_k = k; /* the waits for the ACKs drain every port */
+        }
         if (waiting == 0) {
-            /* Nobody due (or all done): still pick up tool frames and exits. */
-            int dead = n_due > 0 ? 0 : wait_events(0, &bad);
+            /* Nobody due (or all done): still pick up tool frames and exits, at most
+             * HUB_IDLE_POLL_TICKS ticks apart (an epoll_wait every idle tick was most of
+             * the plant's system time in a run with one 10-tick participant). */
+            int idle_poll = n_due == 0 && k - H.idle_poll_k >= HUB_IDLE_POLL_TICKS;
+            if (idle_poll) {
+                H.idle_poll_k = k;
+            }
+            int dead = idle_poll ? wait_events(0, &bad) : 0;
             if (dead && port_leave(dead, k, true)) {
                 continue;
             }
