@@ -40,7 +40,7 @@ from typing import Any
 
 from hil_bridge import netns, scenario
 from hil_bridge.bus import release_base, run_base
-from hil_bridge.errors import MissingDependencyError, RunError
+from hil_bridge.errors import ConfigError, MissingDependencyError, RunError
 from hil_bridge.run import executable
 from hil_bridge.scenario import REPO
 
@@ -183,7 +183,13 @@ def _in_process(duration_s: float) -> float | None:
     return sim / wall
 
 
+def _check(args: argparse.Namespace) -> None:
+    if args.callgrind_keep and not args.callgrind:
+        raise ConfigError("--callgrind-keep needs --callgrind")
+
+
 def _measure(args: argparse.Namespace) -> dict[str, Any]:
+    _check(args)
     if args.callgrind:
         return _callgrind(args)
     ticks = int(round(args.duration_s / 0.01))
@@ -225,6 +231,7 @@ def _round(v: float | None) -> float | None:
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Measure (inside a private netns: re-executes itself there when not in one)."""
+    _check(args)
     if netns.in_private_netns():
         return _measure(args)
     argv = [sys.executable, "-m", "hil_bridge.vehicles.heli.bench", "--duration-s",

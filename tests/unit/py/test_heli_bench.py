@@ -4,6 +4,7 @@ that drops ``--watch-pid`` (valgrind 3.19 lacks pidfd_open) and the report."""
 from __future__ import annotations
 
 import subprocess
+import sys
 
 from hil_bridge.vehicles.heli import bench
 
@@ -23,3 +24,10 @@ def test_callgrind_report_lists_each_process_and_the_total():
     assert "51101 - 1000 ticks" in lines[0]
     assert [ln.split()[0] for ln in lines[1:]] == ["plant", "flight_ctrl", "host", "total"]
     assert lines[-1].split()[-1] == "45,540"
+
+
+def test_callgrind_keep_without_callgrind_is_one_error_line():
+    r = subprocess.run([sys.executable, "-m", "hil_bridge.cli", "bench", "heli", "--callgrind-keep",
+                        "/tmp/unused"], capture_output=True, text=True)
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == ["hil bench: error: --callgrind-keep needs --callgrind"]
