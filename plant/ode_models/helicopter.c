@@ -32,7 +32,9 @@
 
 #include "hil_dbc.h"
 #include "hil_dbc_scale.h"
+#include "fmt_fixed.h"
 #include "helicopter.h"
+#include "m3.h"
 #include "model.h"
 
 #define HK_FLIGHT HIL_DBC_SIM_HELLO_NODE_KIND_FLIGHT_CHOICE
@@ -42,12 +44,18 @@
 typedef struct snap {
     double pos[3], vel[3], att[3], rate[3], agl;
     int contact;
+    /* the body's rotation (row-major 3x3) and world angular velocity: att and rate
+     * are made from them when the snapshot is read (snap_read), not every tick */
+    double R[9], w[3];
+    int ready;
 } snap_t;
 
 typedef struct heli {
     /* parameters */
     double g, erp, cfm;
     int merge_rigid; /* 1: the mast is merged into tilt stage Y (no ODE fixed joint) */
+    int merge_parts; /* 1: the door and the tail rotor are masses of the body (no ODE hinges) */
+    int merge_gimbal; /* 1: the tilt stages are one ODE universal joint, stage X a mass of stage Y */
     double body_mass, bx, by, bz;
     double tilt_hz, tilt_k, tilt_d, tilt_max;
     double hub_z, spin, rk, rd, kq, thrust_max;
@@ -64,12 +72,20 @@ typedef struct heli {
     double load_m, load_size, load_h, load_k, load_d, platform_z;
     double n_pos, n_vel, n_att, n_rate, n_agl, delay_s;
     double loss_at_s;
+    /* made once from the parameters (heli_create): tan(slope) and the slope normal's
+     * z (terrain_h), the wind heading's cos and sin (gusts), the Ornstein-Uhlenbeck
+     * factors for a step of ou_dt (random wind) */
+    double slope_tan, slope_nz, wind_c, wind_s, ou_dt, ou_a, ou_b;
     int loss_all; /* 0: navigation (position, velocity, altimeter) 1: every sensor */
     /* ODE */
     dWorldID w;
     dBodyID body, stx, sty, mast, rotor, tail, door, gear[2], load;
     dJointID jtx, jty, jmast, jrot, jtail, jdoor, jgear[2];
+    dJointID jtilt; /* merge_gimbal: the universal joint (axis 1 body X on stage Y, axis 2 body Y on the body) */
     double rot_q, rot_qref, tail_q, tail_qref;
+    /* merge_parts: the fuselage box's centre in the body's frame (origin the merged
+     * centre of mass), the tail rotor's spin angular momentum (N m s, along body y) */
+    double com_off[3], tail_h;
     /* inputs */
     double f_main, f_tail, tilt_x, tilt_y;
     /* environment */
@@ -114,8 +130,7 @@ static double terrain_h(const heli_t *h, double x, double y, double n[3])
         return 0.0;
     }
     if (h->terrain == 2 && x > h->slope_x0) {
-        double s = tan(h->slope);
-        double k = 1.0 / sqrt(1.0 + s * s);
+        double s = h->slope_tan, k = h->slope_nz;
         n[0] = -s * k; n[2] = k;
         return (x - h->slope_x0) * s;
     }
@@ -126,6 +141,7 @@ static double terrain_h(const heli_t *h, double x, double y, double n[3])
 static int contact(heli_t *h, dBodyID b, double lx, double ly, double lz)
 {
     dVector3 p, v;
+    if (b == h->body && h->merge_parts) { lx += h->com_off[0]; ly += h->com_off[1]; lz += h->com_off[2]; }
     dBodyGetRelPointPos(b, lx, ly, lz, p);
     dBodyGetRelPointVel(b, lx, ly, lz, v);
     double n[3];
@@ -175,6 +191,8 @@ static int load_params(heli_t *h, const pp_file_t *pf, char *err, size_t err_len
     h->erp = P(&g, "solver", "erp", "-");
     h->cfm = P(&g, "solver", "cfm", "-");
     h->merge_rigid = P(&g, "solver", "merge_rigid", "-") != 0;
+    h->merge_parts = P(&g, "solver", "merge_parts", "-") != 0;
+    h->merge_gimbal = P(&g, "solver", "merge_gimbal", "-") != 0;
     h->body_mass = P(&g, "body", "mass", "kg") + P(&g, "ref_cylinder", "mass", "kg") +
                    P(&g, "load_platform", "mass", "kg");
     h->bx = P(&g, "body", "size_x", "m");
@@ -316,6 +334,10 @@ static int apply_options(heli_t *h, const char *const *opts, int n, char *err, s
                 h->slope = v * M_PI / 180.0;
             } else if (!strcmp(key, "merge_rigid")) {
                 h->merge_rigid = v != 0;
+            } else if (!strcmp(key, "merge_parts")) {
+                h->merge_parts = v != 0;
+            } else if (!strcmp(key, "merge_gimbal")) {
+                h->merge_gimbal = v != 0;
             } else if (!strcmp(key, "slope_x0")) {
                 h->slope_x0 = v;
             } else if (!strcmp(key, "wind_vx")) {
@@ -329,7 +351,8 @@ static int apply_options(heli_t *h, const char *const *opts, int n, char *err, s
             } else {
                 snprintf(err, err_len,
                          "--model-opt %s: unknown (terrain, wind, wind_vx, wind_vy, load, noise, seed, "
-                         "delay_ms, slope_deg, slope_x0, sensor_loss_at_s, sensor_loss_all, merge_rigid)", key);
+                         "delay_ms, slope_deg, slope_x0, sensor_loss_at_s, sensor_loss_all, merge_rigid, "
+                         "merge_parts, merge_gimbal)", key);
                 return -EINVAL;
             }
         }
@@ -347,6 +370,19 @@ static dBodyID box_body(heli_t *h, double m, double sx, double sy, double sz, do
     dBodySetMass(b, &ms);
     dBodySetPosition(b, x, y, z);
     return b;
+}
+
+/* A box of mass m spinning fast about its axis ax (0 x, 1 y, 2 z) on a body: that
+ * body sees the box's inertia averaged over a turn (the two other moments alike);
+ * the spin's angular momentum is I[ax] times the spin speed (heli_step's gyroscopic
+ * torque). */
+static void spun_box(dMass *ms, double m, double sx, double sy, double sz, int ax)
+{
+    double s2[3] = { sx * sx, sy * sy, sz * sz }, in[3];
+    for (int i = 0; i < 3; i++) in[i] = m * (s2[(i + 1) % 3] + s2[(i + 2) % 3]) / 12.0;
+    int a = (ax + 1) % 3, b = (ax + 2) % 3;
+    in[a] = in[b] = 0.5 * (in[a] + in[b]);
+    dMassSetParameters(ms, m, 0, 0, 0, in[0], in[1], in[2], 0, 0, 0);
 }
 
 static dJointID hinge(heli_t *h, dBodyID a, dBodyID b, double x, double y, double z, double ax, double ay, double az)
@@ -382,16 +418,46 @@ static int build(heli_t *h, const pp_file_t *pf, char *err, size_t err_len)
     double z0 = terrain_h(h, sx, sy, n) + h->gear_drop + 0.01;
     double x0 = sx, y0 = sy;
 
-    h->body = box_body(h, h->body_mass, h->bx, h->by, h->bz, x0, y0, z0);
-    h->stx = box_body(h, stage_m, 0.1, 0.1, 0.05, x0, y0, z0 + h->tilt_hz);
     double mast_len = h->hub_z - h->tilt_hz, mast_zc = z0 + 0.5 * (h->tilt_hz + h->hub_z);
+    if (h->merge_parts) {
+        /* The door (held at its angle by its PD motor) and the tail rotor (spinning at
+         * its reference speed; its angular momentum acts as a gyroscopic torque in
+         * heli_step) are masses of the body. ODE's step costs about the cube of its
+         * constraint rows: 2 hinges fewer is 10 rows fewer (35 -> 25). The body's
+         * frame is the fuselage box's moved to the merged centre of mass (com_off:
+         * the box centre in that frame). */
+        dMass mb, md, mt;
+        dMassSetBoxTotal(&mb, h->body_mass, h->bx, h->by, h->bz);
+        dMassSetBoxTotal(&md, door_m, door_x, 0.02, door_z);
+        dMatrix3 rd;
+        dRFromAxisAndAngle(rd, 0, 0, 1, h->door_angle);
+        dMassRotate(&md, rd);
+        dMassTranslate(&md, 0.5 * door_x * (1 - cos(h->door_angle)), 0.5 * h->by + 0.02 - 0.5 * door_x * sin(h->door_angle), 0);
+        spun_box(&mt, tail_m, 2 * tail_r, 0.02, 0.05, 1);
+        h->tail_h = mt.I[1 * 4 + 1] * h->tail_spin;
+        dMassTranslate(&mt, -h->tail_arm, 0, h->tail_z);
+        dMassAdd(&mb, &md);
+        dMassAdd(&mb, &mt);
+        for (int i = 0; i < 3; i++) h->com_off[i] = -mb.c[i];
+        dMassTranslate(&mb, -mb.c[0], -mb.c[1], -mb.c[2]);
+        h->body = dBodyCreate(h->w);
+        dBodySetMass(h->body, &mb);
+        dBodySetPosition(h->body, x0 - h->com_off[0], y0 - h->com_off[1], z0 - h->com_off[2]);
+    } else {
+        h->body = box_body(h, h->body_mass, h->bx, h->by, h->bz, x0, y0, z0);
+    }
+    /* merge_gimbal: the two tilt stages (alike, centred on the tilt hinge) are one
+     * mass on stage Y, the hinges between them and the body an ODE universal joint
+     * (4 constraint rows instead of 10, one body fewer) */
+    double sty_m = h->merge_gimbal ? 2 * stage_m : stage_m;
+    if (!h->merge_gimbal) h->stx = box_body(h, stage_m, 0.1, 0.1, 0.05, x0, y0, z0 + h->tilt_hz);
     if (h->merge_rigid) {
         /* stage Y and the mast rigidly joined: one ODE body (ODE's advice for fixed
          * joints; it saves 6 constraint rows per step), centre of mass between them */
         dMass ms, mm;
-        dMassSetBoxTotal(&ms, stage_m, 0.1, 0.1, 0.05);
+        dMassSetBoxTotal(&ms, sty_m, 0.1, 0.1, 0.05);
         dMassSetBoxTotal(&mm, mast_m, 0.04, 0.04, mast_len);
-        double zc = (stage_m * (z0 + h->tilt_hz) + mast_m * mast_zc) / (stage_m + mast_m);
+        double zc = (sty_m * (z0 + h->tilt_hz) + mast_m * mast_zc) / (sty_m + mast_m);
         dMassTranslate(&ms, 0, 0, z0 + h->tilt_hz - zc);
         dMassTranslate(&mm, 0, 0, mast_zc - zc);
         dMassAdd(&ms, &mm);
@@ -401,28 +467,48 @@ static int build(heli_t *h, const pp_file_t *pf, char *err, size_t err_len)
         dBodySetPosition(h->sty, x0, y0, zc);
         h->mast = h->sty;
     } else {
-        h->sty = box_body(h, stage_m, 0.1, 0.1, 0.05, x0, y0, z0 + h->tilt_hz);
+        h->sty = box_body(h, sty_m, 0.1, 0.1, 0.05, x0, y0, z0 + h->tilt_hz);
         h->mast = box_body(h, mast_m, 0.04, 0.04, mast_len, x0, y0, mast_zc);
     }
     h->rotor = box_body(h, rotor_m, 2 * rotor_r, 0.1, 0.02, x0, y0, z0 + h->hub_z);
-    h->tail = box_body(h, tail_m, 2 * tail_r, 0.02, 0.05, x0 - h->tail_arm, y0, z0 + h->tail_z);
-    h->door = box_body(h, door_m, door_x, 0.02, door_z, x0, y0 + 0.5 * h->by + 0.02, z0);
+    if (!h->merge_parts) {
+        h->tail = box_body(h, tail_m, 2 * tail_r, 0.02, 0.05, x0 - h->tail_arm, y0, z0 + h->tail_z);
+        h->door = box_body(h, door_m, door_x, 0.02, door_z, x0, y0 + 0.5 * h->by + 0.02, z0);
+    }
     for (int s = 0; s < 2; s++) {
         double yy = s == 0 ? h->gear_y : -h->gear_y;
         h->gear[s] = box_body(h, gear_m, h->gear_xf - h->gear_xr + 0.2, 0.05, 0.05, x0, y0 + yy, z0 - h->gear_drop);
     }
     /* tilt stage X about body Y, stage Y about X, on the mast axis: thrust along the
      * mast passes through both hinges, so only inertia loads the tilt servos */
-    h->jtx = hinge(h, h->stx, h->body, x0, y0, z0 + h->tilt_hz, 0, 1, 0);
-    h->jty = hinge(h, h->sty, h->stx, x0, y0, z0 + h->tilt_hz, 1, 0, 0);
+    if (h->merge_gimbal) {
+        h->jtilt = dJointCreateUniversal(h->w, 0);
+        dJointAttach(h->jtilt, h->sty, h->body);
+        dJointSetUniversalAnchor(h->jtilt, x0, y0, z0 + h->tilt_hz);
+        dJointSetUniversalAxis1(h->jtilt, 1, 0, 0);
+        dJointSetUniversalAxis2(h->jtilt, 0, 1, 0);
+        dJointSetUniversalParam(h->jtilt, dParamLoStop, -h->tilt_max - 0.05);
+        dJointSetUniversalParam(h->jtilt, dParamHiStop, h->tilt_max + 0.05);
+        dJointSetUniversalParam(h->jtilt, dParamLoStop2, -h->tilt_max - 0.05);
+        dJointSetUniversalParam(h->jtilt, dParamHiStop2, h->tilt_max + 0.05);
+    } else {
+        h->jtx = hinge(h, h->stx, h->body, x0, y0, z0 + h->tilt_hz, 0, 1, 0);
+        h->jty = hinge(h, h->sty, h->stx, x0, y0, z0 + h->tilt_hz, 1, 0, 0);
+        dJointSetHingeParam(h->jtx, dParamLoStop, -h->tilt_max - 0.05);
+        dJointSetHingeParam(h->jtx, dParamHiStop, h->tilt_max + 0.05);
+        dJointSetHingeParam(h->jty, dParamLoStop, -h->tilt_max - 0.05);
+        dJointSetHingeParam(h->jty, dParamHiStop, h->tilt_max + 0.05);
+    }
     if (!h->merge_rigid) {
         h->jmast = dJointCreateFixed(h->w, 0);
         dJointAttach(h->jmast, h->mast, h->sty);
         dJointSetFixed(h->jmast);
     }
     h->jrot = hinge(h, h->rotor, h->mast, x0, y0, z0 + h->hub_z, 0, 0, 1);
-    h->jtail = hinge(h, h->tail, h->body, x0 - h->tail_arm, y0, z0 + h->tail_z, 0, 1, 0);
-    h->jdoor = hinge(h, h->door, h->body, x0 + 0.5 * door_x, y0 + 0.5 * h->by + 0.02, z0, 0, 0, 1);
+    if (!h->merge_parts) {
+        h->jtail = hinge(h, h->tail, h->body, x0 - h->tail_arm, y0, z0 + h->tail_z, 0, 1, 0);
+        h->jdoor = hinge(h, h->door, h->body, x0 + 0.5 * door_x, y0 + 0.5 * h->by + 0.02, z0, 0, 0, 1);
+    }
     for (int s = 0; s < 2; s++) {
         h->jgear[s] = dJointCreateSlider(h->w, 0);
         dJointAttach(h->jgear[s], h->gear[s], h->body);
@@ -430,10 +516,6 @@ static int build(heli_t *h, const pp_file_t *pf, char *err, size_t err_len)
         dJointSetSliderParam(h->jgear[s], dParamLoStop, -h->gear_travel);
         dJointSetSliderParam(h->jgear[s], dParamHiStop, h->gear_travel);
     }
-    dJointSetHingeParam(h->jtx, dParamLoStop, -h->tilt_max - 0.05);
-    dJointSetHingeParam(h->jtx, dParamHiStop, h->tilt_max + 0.05);
-    dJointSetHingeParam(h->jty, dParamLoStop, -h->tilt_max - 0.05);
-    dJointSetHingeParam(h->jty, dParamHiStop, h->tilt_max + 0.05);
     if (h->load_on) {
         double lz = z0 + h->platform_z - 0.5 * h->load_h;
         h->load = box_body(h, h->load_m, h->load_size, h->load_size, h->load_h, x0, y0, lz);
@@ -443,25 +525,50 @@ static int build(heli_t *h, const pp_file_t *pf, char *err, size_t err_len)
 
 /* ---- state ---------------------------------------------------------------- */
 
-static void euler_zyx(const dReal *R, double att[3])
+/* A point of the fuselage box (its frame: origin the box centre) in the world. */
+static void fuselage_point(const heli_t *h, double lx, double ly, double lz, dVector3 p)
 {
-    /* ODE: row-major 3x4. R = Rz(yaw) Ry(pitch) Rx(roll). */
-    double r20 = R[8], r21 = R[9], r22 = R[10], r10 = R[4], r00 = R[0];
-    if (r20 > 1) r20 = 1;
-    if (r20 < -1) r20 = -1;
-    att[0] = atan2(r21, r22);
-    att[1] = -asin(r20);
-    att[2] = atan2(r10, r00);
+    dBodyGetRelPointPos(h->body, lx + h->com_off[0], ly + h->com_off[1], lz + h->com_off[2], p);
+}
+
+/* The snapshot at hist[idx] with its attitude and body rates (made once). */
+static const snap_t *snap_read(heli_t *h, unsigned idx)
+{
+    snap_t *s = &h->hist[idx];
+    if (!s->ready) {
+        const double *R = s->R, *wv = s->w;
+        /* ZYX Euler angles of R = Rz(yaw) Ry(pitch) Rx(roll) */
+        double r20 = R[6], r21 = R[7], r22 = R[8], r10 = R[3], r00 = R[0];
+        if (r20 > 1) r20 = 1;
+        if (r20 < -1) r20 = -1;
+        s->att[0] = atan2(r21, r22);
+        s->att[1] = -asin(r20);
+        s->att[2] = atan2(r10, r00);
+        /* body rates: R^T w */
+        for (int i = 0; i < 3; i++) s->rate[i] = R[0 * 3 + i] * wv[0] + R[1 * 3 + i] * wv[1] + R[2 * 3 + i] * wv[2];
+        s->ready = 1;
+    }
+    return s;
 }
 
 static void snapshot(heli_t *h, snap_t *s)
 {
     const dReal *p = dBodyGetPosition(h->body), *v = dBodyGetLinearVel(h->body);
     const dReal *R = dBodyGetRotation(h->body), *wv = dBodyGetAngularVel(h->body);
-    for (int i = 0; i < 3; i++) { s->pos[i] = p[i]; s->vel[i] = v[i]; }
-    euler_zyx(R, s->att);
-    /* body rates: R^T w */
-    for (int i = 0; i < 3; i++) s->rate[i] = R[0 * 4 + i] * wv[0] + R[1 * 4 + i] * wv[1] + R[2 * 4 + i] * wv[2];
+    dVector3 pc, vc;
+    if (h->merge_parts) { /* the box centre, as without the merge, not the merged centre of mass */
+        fuselage_point(h, 0, 0, 0, pc);
+        dBodyGetRelPointVel(h->body, h->com_off[0], h->com_off[1], h->com_off[2], vc);
+        p = pc;
+        v = vc;
+    }
+    for (int i = 0; i < 3; i++) {
+        s->pos[i] = p[i];
+        s->vel[i] = v[i];
+        s->w[i] = wv[i];
+        for (int k = 0; k < 3; k++) s->R[3 * i + k] = R[4 * i + k];
+    }
+    s->ready = 0;
     double n[3], lowest = 1e9;
     for (int g = 0; g < 2; g++)
         for (int k = 0; k < 2; k++) {
@@ -482,7 +589,12 @@ static void update_wind(heli_t *h, double dt)
     h->wind[1] = h->wvy;
     if (h->wind_mode == 2) {
         /* Ornstein-Uhlenbeck: stationary sigma, correlation time tau */
-        double a = exp(-dt / h->wtau), b = h->wsigma * sqrt(1 - a * a);
+        if (dt != h->ou_dt) {
+            h->ou_dt = dt;
+            h->ou_a = exp(-dt / h->wtau);
+            h->ou_b = h->wsigma * sqrt(1 - h->ou_a * h->ou_a);
+        }
+        double a = h->ou_a, b = h->ou_b;
         for (int i = 0; i < 2; i++) h->ou[i] = a * h->ou[i] + b * rnd_n(&h->rng_wind);
         h->wind[0] += h->ou[0];
         h->wind[1] += h->ou[1];
@@ -490,9 +602,8 @@ static void update_wind(heli_t *h, double dt)
         double ph = fmod(h->t, h->gust_period);
         if (ph < h->gust_len) {
             double gs = 0.5 * h->gust * (1 - cos(2 * M_PI * ph / h->gust_len));
-            double hd = atan2(h->wvy, h->wvx);
-            h->wind[0] += gs * cos(hd);
-            h->wind[1] += gs * sin(hd);
+            h->wind[0] += gs * h->wind_c;
+            h->wind[1] += gs * h->wind_s;
         }
     }
 }
@@ -514,6 +625,11 @@ static int heli_create(const pp_file_t *params, const char *const *options, int 
     int rc = load_params(h, params, err, err_len);
     if (!rc) rc = apply_options(h, options, n_options, err, err_len);
     if (rc) { free(h); return rc; }
+    h->slope_tan = tan(h->slope);
+    h->slope_nz = 1.0 / sqrt(1.0 + h->slope_tan * h->slope_tan);
+    double hd = atan2(h->wvy, h->wvx);
+    h->wind_c = cos(hd);
+    h->wind_s = sin(hd);
     if (ode_refs++ == 0) dInitODE2(0);
     rc = build(h, params, err, err_len);
     if (rc) { free(h); return rc; }
@@ -557,7 +673,7 @@ static int heli_sense(void *self, int node_kind, int node_id, double t_s, uint64
     if (node_kind != HK_FLIGHT || max < 5) return 0;
     unsigned d = (unsigned)llround(h->delay_s / h->dt_last);
     if (d >= HIST) d = HIST - 1;
-    const snap_t *s = &h->hist[(h->head + HIST - d) % HIST];
+    const snap_t *s = snap_read(h, (h->head + HIST - d) % HIST);
     int lost = h->loss_at_s >= 0 && t_s >= h->loss_at_s;
     int valid = !lost;                    /* navigation frames */
     int valid_imu = !(lost && h->loss_all); /* attitude and rates */
@@ -678,28 +794,50 @@ static int heli_step(void *self, const pm_env_t *env, double dt)
     heli_t *h = self;
     h->dt_last = dt;
     update_wind(h, dt);
-    /* PD motors: tilt stages, rotors (reference moves at the spin speed), door */
-    pd_hinge(h->jtx, h->tilt_k, h->tilt_d, h->tilt_x, dJointGetHingeAngle(h->jtx), 0, dJointGetHingeAngleRate(h->jtx));
-    pd_hinge(h->jty, h->tilt_k, h->tilt_d, h->tilt_y, dJointGetHingeAngle(h->jty), 0, dJointGetHingeAngleRate(h->jty));
-    double rr = dJointGetHingeAngleRate(h->jrot), tr = dJointGetHingeAngleRate(h->jtail);
-    h->rot_qref += h->spin * dt;
-    h->tail_qref += h->tail_spin * dt;
-    pd_hinge(h->jrot, h->rk, h->rd, h->rot_qref, h->rot_q, h->spin, rr);
-    pd_hinge(h->jtail, h->tk, h->td, h->tail_qref, h->tail_q, h->tail_spin, tr);
-    pd_hinge(h->jdoor, h->door_k, h->door_d, h->door_angle, dJointGetHingeAngle(h->jdoor), 0,
-             dJointGetHingeAngleRate(h->jdoor));
-    /* main rotor: thrust along the mast axis at the hub, drag torque on the rotor */
+    /* PD motors: tilt stages, rotors (reference moves at the spin speed), door (the last
+     * two only when they are bodies: merge_parts = 0) */
+    if (h->merge_gimbal) {
+        dReal a1, a2; /* tilt_y about body X, tilt_x about body Y */
+        dJointGetUniversalAngles(h->jtilt, &a1, &a2);
+        dJointAddUniversalTorques(h->jtilt, h->tilt_k * (h->tilt_y - a1) - h->tilt_d * dJointGetUniversalAngle1Rate(h->jtilt),
+                                  h->tilt_k * (h->tilt_x - a2) - h->tilt_d * dJointGetUniversalAngle2Rate(h->jtilt));
+    } else {
+        pd_hinge(h->jtx, h->tilt_k, h->tilt_d, h->tilt_x, dJointGetHingeAngle(h->jtx), 0, dJointGetHingeAngleRate(h->jtx));
+        pd_hinge(h->jty, h->tilt_k, h->tilt_d, h->tilt_y, dJointGetHingeAngle(h->jty), 0, dJointGetHingeAngleRate(h->jty));
+    }
     const dReal *Rm = dBodyGetRotation(h->mast);
     double ax[3] = { Rm[2], Rm[6], Rm[10] }; /* mast z axis in the world */
-    const dReal *hub = dBodyGetPosition(h->rotor);
     /* actuator_loss: channel 0 main rotor, 1 tail rotor (docs/faults.md) */
     double F = fmax(0, h->f_main) * pm_actuator_gain(env, h->fc_node, 0);
+    double f_tail = h->f_tail * pm_actuator_gain(env, h->fc_node, 1);
+    double rr = dJointGetHingeAngleRate(h->jrot);
+    h->rot_qref += h->spin * dt;
+    pd_hinge(h->jrot, h->rk, h->rd, h->rot_qref, h->rot_q, h->spin, rr);
+    /* main rotor: thrust along the mast axis at the hub, drag torque on the rotor */
+    const dReal *hub = dBodyGetPosition(h->rotor);
     dBodyAddForceAtPos(h->rotor, F * ax[0], F * ax[1], F * ax[2], hub[0], hub[1], hub[2]);
     double q = -h->kq * F * (rr > 0 ? 1 : (rr < 0 ? -1 : 0));
     dBodyAddTorque(h->rotor, q * ax[0], q * ax[1], q * ax[2]);
-    /* tail rotor force along body +y at the tail */
-    dBodyAddRelForceAtRelPos(h->body, 0, h->f_tail * pm_actuator_gain(env, h->fc_node, 1), 0,
-                             -h->tail_arm, 0, h->tail_z);
+    if (h->merge_parts) {
+        /* the tail rotor turns at its reference speed: its spin's angular momentum H
+         * (along body y) turned by the body's rate w is the gyroscopic torque -w x H
+         * (what its hinge passed on to the body) */
+        const dReal *wb = dBodyGetAngularVel(h->body), *Rb = dBodyGetRotation(h->body);
+        double hb[3] = { h->tail_h * Rb[1], h->tail_h * Rb[5], h->tail_h * Rb[9] }, gb[3]; /* along body y */
+        m3_cross(wb, hb, gb);
+        dBodyAddTorque(h->body, -gb[0], -gb[1], -gb[2]);
+        /* tail rotor force along body +y at the tail */
+        dBodyAddRelForceAtRelPos(h->body, 0, f_tail, 0, -h->tail_arm + h->com_off[0], h->com_off[1],
+                                 h->tail_z + h->com_off[2]);
+    } else {
+        double tr = dJointGetHingeAngleRate(h->jtail);
+        h->tail_qref += h->tail_spin * dt;
+        pd_hinge(h->jtail, h->tk, h->td, h->tail_qref, h->tail_q, h->tail_spin, tr);
+        pd_hinge(h->jdoor, h->door_k, h->door_d, h->door_angle, dJointGetHingeAngle(h->jdoor), 0,
+                 dJointGetHingeAngleRate(h->jdoor));
+        /* tail rotor force along body +y at the tail */
+        dBodyAddRelForceAtRelPos(h->body, 0, f_tail, 0, -h->tail_arm, 0, h->tail_z);
+    }
     /* landing gear springs */
     for (int s = 0; s < 2; s++) {
         double x = dJointGetSliderPosition(h->jgear[s]), v = dJointGetSliderPositionRate(h->jgear[s]);
@@ -719,7 +857,7 @@ static int heli_step(void *self, const pm_env_t *env, double dt)
     double nn[3];
     const dReal *pc = dBodyGetPosition(h->body);
     double clear = pc[2] - terrain_h(h, pc[0], pc[1], nn);
-    double reach = 3.0 + (h->terrain == 2 ? 3.0 * tan(h->slope) : (h->terrain == 1 ? fabs(h->tab_h) : 0.0));
+    double reach = 3.0 + (h->terrain == 2 ? 3.0 * h->slope_tan : (h->terrain == 1 ? fabs(h->tab_h) : 0.0));
     if (clear > reach && !h->load) goto integrate;
     for (int g = 0; g < 2; g++) {
         h->contacts += contact(h, h->gear[g], h->gear_xf, 0, 0);
@@ -739,14 +877,16 @@ static int heli_step(void *self, const pm_env_t *env, double dt)
         double hs = 0.5 * h->load_size, hz = 0.5 * h->load_h;
         for (int i = 0; i < 4; i++) {
             double lx = (i & 1) ? hs : -hs, ly = (i & 2) ? hs : -hs;
-            load_spring(h, h->load, h->load_k, h->load_d, lx, ly, h->platform_z, lx, ly, hz);
+            const double *o = h->com_off; /* zero without merge_parts */
+            load_spring(h, h->load, h->load_k, h->load_d, lx + o[0], ly + o[1], h->platform_z + o[2], lx, ly,
+                        hz);
             contact(h, h->load, lx, ly, -hz);
         }
     }
 integrate:
     dWorldStep(h->w, dt);
     h->rot_q += dJointGetHingeAngleRate(h->jrot) * dt;
-    h->tail_q += dJointGetHingeAngleRate(h->jtail) * dt;
+    if (!h->merge_parts) h->tail_q += dJointGetHingeAngleRate(h->jtail) * dt;
     h->t += dt;
     h->head = (h->head + 1) % HIST;
     snapshot(h, &h->hist[h->head]);
@@ -755,30 +895,49 @@ integrate:
     return 0;
 }
 
+/* The trajectory log's columns (docs/helicopter.md) and their decimals (-1: an int);
+ * heli_log_row fills them in this order. */
+enum { LOG_COLS = 27 };
+static const struct { const char *name; signed char prec; } k_log_cols[LOG_COLS] = {
+    { "t_s", 3 },          { "x_m", 4 },           { "y_m", 4 },            { "z_m", 4 },
+    { "roll_rad", 5 },     { "pitch_rad", 5 },     { "yaw_rad", 5 },        { "vx_mps", 4 },
+    { "vy_mps", 4 },       { "vz_mps", 4 },        { "tail_x_m", 4 },       { "tail_y_m", 4 },
+    { "tail_z_m", 4 },     { "f_main_n", 2 },      { "f_tail_n", 2 },       { "tilt_x_cmd_rad", 5 },
+    { "tilt_y_cmd_rad", 5 }, { "tilt_x_rad", 5 },  { "tilt_y_rad", 5 },     { "gear_contacts", -1 },
+    { "hull_contact", -1 }, { "agl_m", 4 },        { "ground_m", 4 },       { "wind_x_mps", 3 },
+    { "wind_y_mps", 3 },   { "rotor_radps", 2 },   { "load_z_m", 4 },
+};
+
 static void heli_log_header(void *self, FILE *f)
 {
     (void)self;
-    fprintf(f, "t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad,vx_mps,vy_mps,vz_mps,"
-               "tail_x_m,tail_y_m,tail_z_m,f_main_n,f_tail_n,tilt_x_cmd_rad,tilt_y_cmd_rad,"
-               "tilt_x_rad,tilt_y_rad,gear_contacts,hull_contact,agl_m,ground_m,"
-               "wind_x_mps,wind_y_mps,rotor_radps,load_z_m\n");
+    for (int i = 0; i < LOG_COLS; i++) fprintf(f, "%s%s", i ? "," : "", k_log_cols[i].name);
+    fputc('\n', f);
 }
 
 static void heli_log_row(void *self, FILE *f, double t_s)
 {
     heli_t *h = self;
-    const snap_t *s = &h->hist[h->head];
+    const snap_t *s = snap_read(h, h->head);
     dVector3 tp;
-    dBodyGetRelPointPos(h->body, -h->tail_arm, 0, h->tail_z, tp);
+    fuselage_point(h, -h->tail_arm, 0, h->tail_z, tp);
     double n[3];
     double ground = terrain_h(h, s->pos[0], s->pos[1], n);
+    dReal ty = 0, tx = 0;
+    if (h->merge_gimbal) dJointGetUniversalAngles(h->jtilt, &ty, &tx);
     double lz = h->load ? dBodyGetPosition(h->load)[2] : 0.0;
-    fprintf(f, "%.3f,%.4f,%.4f,%.4f,%.5f,%.5f,%.5f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.2f,%.2f,%.5f,%.5f,%.5f,%.5f,"
-               "%d,%d,%.4f,%.4f,%.3f,%.3f,%.2f,%.4f\n",
-            t_s, s->pos[0], s->pos[1], s->pos[2], s->att[0], s->att[1], s->att[2], s->vel[0], s->vel[1], s->vel[2],
-            tp[0], tp[1], tp[2], h->f_main, h->f_tail, h->tilt_x, h->tilt_y, dJointGetHingeAngle(h->jtx),
-            dJointGetHingeAngle(h->jty), h->contacts, h->hull_contact, s->agl, ground, h->wind[0], h->wind[1],
-            dJointGetHingeAngleRate(h->jrot), lz);
+    const double v[LOG_COLS] = {
+        t_s, s->pos[0], s->pos[1], s->pos[2], s->att[0], s->att[1], s->att[2], s->vel[0], s->vel[1], s->vel[2],
+        tp[0], tp[1], tp[2], h->f_main, h->f_tail, h->tilt_x, h->tilt_y,
+        h->merge_gimbal ? tx : dJointGetHingeAngle(h->jtx), h->merge_gimbal ? ty : dJointGetHingeAngle(h->jty),
+        h->contacts, h->hull_contact, s->agl, ground, h->wind[0], h->wind[1], dJointGetHingeAngleRate(h->jrot), lz,
+    };
+    static signed char prec[LOG_COLS];
+    if (!prec[0])
+        for (int i = 0; i < LOG_COLS; i++) prec[i] = k_log_cols[i].prec;
+    /* printf's %.Nf costs ~1.4k instructions a number (multi-precision); fmt_fixed.h
+     * writes the same bytes at a fraction of that */
+    fmt_fixed_row(f, v, prec, LOG_COLS);
 }
 
 const pm_model_ops_t pm_helicopter_ops = {
@@ -797,12 +956,12 @@ const pm_model_ops_t pm_helicopter_ops = {
 void pm_helicopter_probe(void *self, pm_heli_probe_t *out)
 {
     heli_t *h = self;
-    const snap_t *s = &h->hist[h->head];
+    const snap_t *s = snap_read(h, h->head);
     memset(out, 0, sizeof *out);
     out->t_s = h->t;
     for (int i = 0; i < 3; i++) { out->pos_m[i] = s->pos[i]; out->vel_mps[i] = s->vel[i]; out->att_rad[i] = s->att[i]; }
     dVector3 tp;
-    dBodyGetRelPointPos(h->body, -h->tail_arm, 0, h->tail_z, tp);
+    fuselage_point(h, -h->tail_arm, 0, h->tail_z, tp);
     for (int i = 0; i < 3; i++) out->tail_m[i] = tp[i];
     double n[3];
     out->ground_m = terrain_h(h, s->pos[0], s->pos[1], n);
@@ -819,6 +978,13 @@ void pm_helicopter_probe(void *self, pm_heli_probe_t *out)
 dBodyID pm_heli_body(void *self) { return ((heli_t *)self)->body; }
 
 double pm_heli_platform_z(void *self) { return ((heli_t *)self)->platform_z; }
+
+void pm_heli_fuselage_point(void *self, double lx, double ly, double lz, double p[3])
+{
+    dVector3 w;
+    fuselage_point(self, lx, ly, lz, w);
+    for (int k = 0; k < 3; k++) p[k] = w[k];
+}
 
 double pm_heli_load_spring(void *self, dBodyID load, double k_n_m, double d_ns_m, const double body_pt[3],
                            const double load_pt[3])

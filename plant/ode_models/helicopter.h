@@ -25,8 +25,12 @@ void pm_helicopter_probe(void *self, pm_heli_probe_t *out);
 struct dxBody;
 /** The main body (the load platform is merged into it). */
 struct dxBody *pm_heli_body(void *self);
-/** [load_platform] z: the floor's height in the body frame (m). */
+/** [load_platform] z: the floor's height in the fuselage box's frame (m). */
 double pm_heli_platform_z(void *self);
+/** A point of the fuselage box's frame (origin the box centre; with
+ *  merge_parts the body's ODE origin is the merged centre of mass, a
+ *  centimetre away) in the world. */
+void pm_heli_fuselage_point(void *self, double lx, double ly, double lz, double p[3]);
 /** One of the helicopter's load springs (its law; stiffness k_n_m, damping
  *  d_ns_m: [load] k, d are sized for its own 10 kg load) between body_pt (body
  *  frame, m) and load_pt (frame of load, a body of another world), force on

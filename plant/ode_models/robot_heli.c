@@ -45,8 +45,8 @@ typedef struct rh {
     pp_file_t *pf_robot, *pf_heli; /* the parts' files (large: heap, at create) */
     sr_robot_t *robot;
     void *heli;
-    /* h1: the tray in the helicopter's body frame */
-    double tray_o[3], tray_R[9];   /* origin and rotation (body frame) */
+    /* h1: the tray in the helicopter's fuselage box frame */
+    double tray_o[3], tray_R[9];   /* origin and rotation (fuselage box frame: pm_heli_fuselage_point) */
     double lo[SR_NBOX][3], hi[SR_NBOX][3];
     double slot_s, slot_d;
     int n_slots;
@@ -230,10 +230,7 @@ static void rh_tray_world(const rh_t *m, double R[9], double o[3])
         for (int c = 0; c < 3; c++)
             Rw[r * 3 + c] = Rb[r * 4 + c];
     m3_mul(Rw, m->tray_R, R);
-    dVector3 ow;
-    dBodyGetRelPointPos(b, m->tray_o[0], m->tray_o[1], m->tray_o[2], ow);
-    for (int k = 0; k < 3; k++)
-        o[k] = ow[k];
+    pm_heli_fuselage_point(m->heli, m->tray_o[0], m->tray_o[1], m->tray_o[2], o);
 }
 
 /** World point p in the tray's frame. */
