@@ -1,7 +1,7 @@
 /*
  * hcan.c - host CAN library core (hcan.h): channel strings and their
  * derivation, open/close, and the calls that pick the transport
- * (hcan_udp.c, hcan_socketcan.c; wire format in hcan_wire.c).
+ * (hcan_udp.c, hcan_socketcan.c, hcan_shm.c; wire format in hcan_wire.c).
  *
  * Fast path: no allocation after hcan_open; a frame costs one syscall each
  * way when data is ready.
@@ -54,7 +54,7 @@ static int hcan_parse_port(const char *s, int *port)
 }
 
 /* Parse "interface:channel[?port=N]". Messages name the problem. */
-static int hcan_parse(const char *s, hcan_channel_t *ch, const char **err_msg)
+int hcan_parse_channel(const char *s, hcan_channel_t *ch, const char **err_msg)
 {
     memset(ch, 0, sizeof *ch);
     if (s == NULL || *s == '\0') {
@@ -72,9 +72,11 @@ static int hcan_parse(const char *s, hcan_channel_t *ch, const char **err_msg)
         ch->kind = HCAN_UDP;
     } else if (ilen == strlen("socketcan") && memcmp(s, "socketcan", ilen) == 0) {
         ch->kind = HCAN_SOCKETCAN;
+    } else if (ilen == strlen("shm") && memcmp(s, "shm", ilen) == 0) {
+        ch->kind = HCAN_SHM;
     } else {
         return hcan_fail(err_msg, -EINVAL,
-                         "unknown interface in '%.100s' (use udp_multicast or socketcan)", s);
+                         "unknown interface in '%.100s' (use udp_multicast, socketcan or shm)", s);
     }
     const char *name = colon + 1;
     const char *q = strchr(name, '?');
@@ -83,6 +85,8 @@ static int hcan_parse(const char *s, hcan_channel_t *ch, const char **err_msg)
         return hcan_fail(err_msg, -EINVAL,
                          ch->kind == HCAN_UDP
                              ? "missing multicast group in '%.100s' (e.g. udp_multicast:239.74.163.2)"
+                         : ch->kind == HCAN_SHM
+                             ? "missing segment name in '%.100s' (e.g. shm:hil-run1)"
                              : "missing interface name in '%.100s' (e.g. socketcan:vcan0)",
                          s);
     }
@@ -95,7 +99,11 @@ static int hcan_parse(const char *s, hcan_channel_t *ch, const char **err_msg)
     if (q) {
         if (ch->kind != HCAN_UDP) {
             return hcan_fail(err_msg, -EINVAL,
-                             "'%.100s': socketcan takes no options (only udp_multicast has ?port=N)",
+                             ch->kind == HCAN_SHM
+                                 ? "'%.100s': shm takes no options (every call's frames are one "
+                                   "batch already)"
+                                 : "'%.100s': socketcan takes no options (only udp_multicast has "
+                                   "?port=N)",
                              s);
         }
         /* "?port=N", "?batch=0|1", or both joined by '&' */
@@ -138,7 +146,7 @@ int hcan_derive_channel(const char *base, int k, char *out, int out_len)
 {
     hcan_channel_t ch;
     int n;
-    if (k < 0 || out == NULL || out_len <= 0 || hcan_parse(base, &ch, NULL) < 0) {
+    if (k < 0 || out == NULL || out_len <= 0 || hcan_parse_channel(base, &ch, NULL) < 0) {
         return -EINVAL;
     }
     if (ch.kind == HCAN_UDP) {
@@ -146,6 +154,12 @@ int hcan_derive_channel(const char *base, int k, char *out, int out_len)
             return -EINVAL;
         }
         n = snprintf(out, (size_t)out_len, "udp_multicast:%s?port=%d", ch.name, ch.port + k);
+    } else if (ch.kind == HCAN_SHM) {
+        /* shm:NAME -> shm:NAME-k: one segment per port */
+        n = snprintf(out, (size_t)out_len, "shm:%s-%d", ch.name, k);
+        if (n >= 0 && (size_t)n - strlen("shm:") > HCAN_SHM_NAME_MAX) {
+            return -ENAMETOOLONG;
+        }
     } else {
         /* vcanN -> vcan(N+k): split off the trailing decimal number. */
         size_t len = strlen(ch.name);
@@ -175,12 +189,17 @@ int hcan_derive_channel(const char *base, int k, char *out, int out_len)
 
 int hcan_open(hcan_t **out, const char *channel_string, const char **err_msg)
 {
+    return hcan_open_ex(out, channel_string, 0, err_msg);
+}
+
+int hcan_open_ex(hcan_t **out, const char *channel_string, unsigned flags, const char **err_msg)
+{
     hcan_channel_t ch;
     if (out == NULL) {
         return -EINVAL;
     }
     *out = NULL;
-    int rc = hcan_parse(channel_string, &ch, err_msg);
+    int rc = hcan_parse_channel(channel_string, &ch, err_msg);
     if (rc < 0) {
         return rc;
     }
@@ -190,8 +209,15 @@ int hcan_open(hcan_t **out, const char *channel_string, const char **err_msg)
     }
     b->fd = -1;
     b->tx_fd = -1;
-    rc = ch.kind == HCAN_UDP ? hcan_udp_open(b, &ch, err_msg)
-                             : hcan_socketcan_open(b, &ch, err_msg);
+    b->inotify_fd = -1;
+    rc = ch.kind == HCAN_UDP    ? hcan_udp_open(b, &ch, err_msg)
+         : ch.kind == HCAN_SHM ? hcan_shm_open(b, &ch, (flags & HCAN_OPEN_CREATE) != 0, err_msg)
+                               : hcan_socketcan_open(b, &ch, err_msg);
+    if (rc < 0 && ch.kind == HCAN_SHM) {
+        hcan_shm_close(b);
+        free(b);
+        return rc;
+    }
     if (rc < 0) {
         if (b->fd >= 0) {
             close(b->fd);
@@ -213,6 +239,11 @@ void hcan_close(hcan_t *bus)
     }
     if (bus->kind == HCAN_UDP) {
         msgpack_zone_destroy(&bus->zone);
+    }
+    if (bus->kind == HCAN_SHM) {
+        hcan_shm_close(bus);
+        free(bus);
+        return;
     }
     if (bus->fd >= 0) {
         close(bus->fd);
@@ -242,6 +273,7 @@ int hcan_send_many(hcan_t *bus, const hal_can_frame_t *frames, int n)
         return -EINVAL;
     }
     return bus->kind == HCAN_SOCKETCAN ? hcan_socketcan_send_many(bus, frames, n)
+           : bus->kind == HCAN_SHM     ? hcan_shm_send_many(bus, frames, n)
                                        : hcan_udp_send_many(bus, frames, n);
 }
 
@@ -250,8 +282,9 @@ int hcan_send(hcan_t *bus, const hal_can_frame_t *frame)
     if (bus == NULL || frame == NULL || !hcan_frame_ok(frame)) {
         return -EINVAL;
     }
-    if (bus->kind == HCAN_SOCKETCAN) {
-        int r = hcan_socketcan_send_many(bus, frame, 1);
+    if (bus->kind == HCAN_SOCKETCAN || bus->kind == HCAN_SHM) {
+        int r = bus->kind == HCAN_SHM ? hcan_shm_send_many(bus, frame, 1)
+                                      : hcan_socketcan_send_many(bus, frame, 1);
         return r == 1 ? 0 : (r < 0 ? r : -EIO);
     }
     return hcan_udp_send(bus, frame);
@@ -289,6 +322,7 @@ int hcan_recv(hcan_t *bus, hal_can_frame_t *frame, int64_t timeout_us)
     for (;;) {
         bool again;
         int r = bus->kind == HCAN_SOCKETCAN ? hcan_socketcan_try_recv(bus, frame, &again)
+                : bus->kind == HCAN_SHM     ? hcan_shm_try_recv(bus, frame, &again)
                                             : hcan_udp_try_recv(bus, frame, &again);
         if (r != 0) {
             return r;
@@ -298,6 +332,25 @@ int hcan_recv(hcan_t *bus, hal_can_frame_t *frame, int64_t timeout_us)
         }
         if (timeout_us == 0) {
             return 0;
+        }
+        if (bus->kind == HCAN_SHM) {
+            int64_t left = timeout_us;
+            if (timeout_us > 0) {
+                int64_t now = hcan_now_us();
+                if (!have_deadline) {
+                    deadline = now + timeout_us;
+                    have_deadline = true;
+                }
+                left = deadline - now;
+                if (left <= 0) {
+                    return 0;
+                }
+            }
+            int w = hcan_shm_wait(bus, left);
+            if (w <= 0) {
+                return w;
+            }
+            continue;
         }
         struct timespec ts, *tsp = NULL;
         if (timeout_us > 0) {
@@ -340,17 +393,33 @@ int hcan_set_filters(hcan_t *bus, const hcan_filter_t *filters, int n)
 
 int hcan_pending(const hcan_t *bus)
 {
+    if (bus != NULL && bus->kind == HCAN_SHM) {
+        return hcan_shm_pending(bus);
+    }
     return bus != NULL && bus->rx_off < bus->rx_len;
 }
 
 int hcan_fd(const hcan_t *bus)
 {
+    if (bus != NULL && bus->kind == HCAN_SHM) {
+        return -EOPNOTSUPP; /* a futex, not a descriptor: hcan_recv / hcan_wait_many */
+    }
     return bus ? bus->fd : -EINVAL;
+}
+
+int hcan_is_shm(const hcan_t *bus)
+{
+    return bus != NULL && bus->kind == HCAN_SHM;
 }
 
 uint64_t hcan_last_source(const hcan_t *bus)
 {
-    return bus->kind == HCAN_UDP ? bus->last_src : 0;
+    return bus->kind == HCAN_SOCKETCAN ? 0 : bus->last_src;
+}
+
+double hcan_last_timestamp(const hcan_t *bus)
+{
+    return bus->kind == HCAN_SHM ? bus->last_ts_s : 0.0;
 }
 
 void hcan_get_stats(const hcan_t *bus, hcan_stats_t *stats)

@@ -1,15 +1,16 @@
 /*
- * hcan.h - host CAN library: one API over SocketCAN and python-can's
- * udp_multicast wire format. Used by the sim node runtime, the plant's bus
+ * hcan.h - host CAN library: one API over SocketCAN, python-can's
+ * udp_multicast wire format and shared-memory lockstep ports (shm). Used by the sim node runtime, the plant's bus
  * hub and the tools. Linux only: a host library (tools/lib/hcan), never in
  * a firmware image. Parts: hcan.c (channels, open, dispatch), hcan_udp.c,
- * hcan_socketcan.c, hcan_wire.c (python-can's msgpack wire format).
+ * hcan_socketcan.c, hcan_shm.c, hcan_wire.c (python-can's msgpack wire format).
  *
  * Channel strings use python-can's words, "interface:channel[?port=N]":
  *   udp_multicast:239.74.163.2            (port 43113, python-can's default)
  *   udp_multicast:239.74.163.2?port=43120
  *   udp_multicast:239.74.163.2?port=43120&batch=1   (see below)
  *   socketcan:vcan0
+ *   shm:hil-1000-4242-1                              (see "shm ports" below)
  */
 #ifndef HCAN_H
 #define HCAN_H
@@ -35,6 +36,11 @@ typedef struct hcan_filter {
  *  error *err_msg (if non-NULL) points to a static one-line reason naming
  *  the problem (unknown interface, malformed channel, no such interface...). */
 int hcan_open(hcan_t **out, const char *channel_string, const char **err_msg);
+/** hcan_open_ex flag: shm: create the port's segment (the plant's side) and
+ *  unlink it on hcan_close; a stale one of a crashed run is replaced, one
+ *  that a live plant holds is -EBUSY. Other transports ignore it. */
+#define HCAN_OPEN_CREATE 1u
+int hcan_open_ex(hcan_t **out, const char *channel_string, unsigned flags, const char **err_msg);
 void hcan_close(hcan_t *bus);
 
 /** Send one frame. 0 or negative errno. */
@@ -62,6 +68,19 @@ void hcan_get_stats(const hcan_t *bus, hcan_stats_t *stats);
  *  0 (the medium has no sender address). The plant binds each port to the
  *  sender of its participant's authenticated SIM_HELLO. */
 uint64_t hcan_last_source(const hcan_t *bus);
+
+/** 1 for an shm port (no descriptor: wait with hcan_recv or hcan_wait_many). */
+int hcan_is_shm(const hcan_t *bus);
+/** Wait until one of n shm ports has a frame to read (or its doorbell rang),
+ *  up to timeout_us (<0: forever). 1, 0 on timeout or a signal, negative
+ *  errno (-EINVAL when a bus is not shm). One futex_waitv for all. */
+int hcan_wait_many(hcan_t *const *buses, int n, int64_t timeout_us);
+/** shm: the sender's timestamp (s since the epoch) of the frame hcan_recv
+ *  returned last; 0.0 on the other transports (the receiver stamps it). */
+double hcan_last_timestamp(const hcan_t *bus);
+/** Remove an shm channel's segment (a run's teardown after its plant was
+ *  killed). 0, -ENOENT, -EINVAL (not an shm channel). */
+int hcan_shm_unlink(const char *channel);
 
 /** Derive channel k of a run from a base channel string (see
  *  docs/architecture.md, "Channels"). Writes into out (size out_len).
@@ -94,6 +113,15 @@ int hcan_decode_batch(const char *buf, size_t len, hal_can_frame_t *frames, int 
  * valid frame plus one. Both ends of a port must agree; python-can's own udp_multicast
  * bus cannot read a batched port (it decodes one map per datagram). hcan_send
  * and single-frame datagrams stay python-can's format.
+ *
+ * shm ports (shm:NAME, docs/transport.md "shm"): the plant opens each
+ * participant's port with HCAN_OPEN_CREATE (/dev/shm/NAME, two rings of
+ * frame records, a futex doorbell each way); the participant's hcan_open
+ * succeeds before the plant exists and attaches on the first send/recv that
+ * finds the segment (frames sent before are lost, like datagrams nobody
+ * hears). hcan_fd is -EOPNOTSUPP; hcan_recv sleeps on the doorbell and
+ * returns -EPIPE when the plant that made the segment is gone.
+ * hcan_derive_channel(shm:NAME, k) = shm:NAME-k.
  *
  * Notes (see docs/transport.md):
  * - hcan_open's *err_msg is a thread-local buffer, valid until the next

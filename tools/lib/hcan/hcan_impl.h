@@ -3,6 +3,7 @@
  *   hcan.c           channel strings, open/close, the calls that pick a transport
  *   hcan_udp.c       udp_multicast sockets, plain and batched ports
  *   hcan_socketcan.c SocketCAN CAN_RAW sockets
+ *   hcan_shm.c       shm:NAME lockstep ports: rings in shared memory, futex doorbells
  *   hcan_wire.c      python-can 4.x's udp_multicast wire format (msgpack) and
  *                    the fast decoder of its canonical layout
  */
@@ -25,7 +26,11 @@
 #define HCAN_RX_MAX 65536     /* batched ports: any UDP datagram */
 #define HCAN_TX_BATCH_BYTES 16384 /* batched ports: bytes per datagram (~100 frames) */
 
-enum hcan_kind { HCAN_UDP = 1, HCAN_SOCKETCAN = 2 };
+#define HCAN_SHM_NAME_MAX 60  /* shm:NAME, NAME without the leading '/' */
+
+enum hcan_kind { HCAN_UDP = 1, HCAN_SOCKETCAN = 2, HCAN_SHM = 3 };
+
+struct hcan_shm_seg;
 
 struct hcan {
     enum hcan_kind kind;
@@ -44,6 +49,14 @@ struct hcan {
     char tx_buf[HCAN_BATCH_MAX][HCAN_DGRAM_MAX];
     struct mmsghdr tx_msgs[HCAN_BATCH_MAX];
     struct iovec tx_iov[HCAN_BATCH_MAX];
+    /* shm (fd is the segment's descriptor, holding our lock) */
+    struct hcan_shm_seg *shm; /* mapped segment, NULL until attached */
+    bool owner;          /* the plant's side: created it, unlinks it */
+    bool attached;
+    int inotify_fd;      /* a participant waiting for the plant's segment, else -1 */
+    uint32_t src_token;  /* stamped in our records: the receiver's hcan_last_source */
+    double last_ts_s;    /* timestamp of the last record read */
+    char shm_name[HCAN_SHM_NAME_MAX + 2]; /* "/NAME" */
 };
 
 typedef struct hcan_channel {
@@ -55,6 +68,8 @@ typedef struct hcan_channel {
 } hcan_channel_t;
 
 /* ---- hcan.c -------------------------------------------------------------- */
+/** Parse a channel string (messages name the problem). 0 or negative errno. */
+int hcan_parse_channel(const char *s, hcan_channel_t *ch, const char **err_msg);
 /** Set *err_msg (if non-NULL) to the formatted one-line reason; returns err. */
 int hcan_fail(const char **err_msg, int err, const char *fmt, const char *arg);
 /** CLOCK_MONOTONIC in us. */
@@ -86,5 +101,15 @@ int hcan_socketcan_open(hcan_t *b, const hcan_channel_t *ch, const char **err_ms
 int hcan_socketcan_send_many(hcan_t *bus, const hal_can_frame_t *frames, int n);
 int hcan_socketcan_try_recv(hcan_t *b, hal_can_frame_t *f, bool *again);
 int hcan_socketcan_set_filters(hcan_t *bus, const hcan_filter_t *filters, int n);
+
+/* ---- hcan_shm.c ---------------------------------------------------------- */
+int hcan_shm_open(hcan_t *b, const hcan_channel_t *ch, bool create, const char **err_msg);
+void hcan_shm_close(hcan_t *b);
+int hcan_shm_send_many(hcan_t *b, const hal_can_frame_t *frames, int n);
+int hcan_shm_try_recv(hcan_t *b, hal_can_frame_t *f, bool *again);
+int hcan_shm_pending(const hcan_t *b);
+/** Wait for a frame on one shm bus: 1 ready, 0 timeout, negative errno
+ *  (-EPIPE: the plant is gone). */
+int hcan_shm_wait(hcan_t *b, int64_t timeout_us);
 
 #endif /* HCAN_IMPL_H */

@@ -1,0 +1,566 @@
+/*
+ * hcan_shm.c - the shm transport of lockstep ports (channel "shm:NAME";
+ * docs/transport.md "shm"). One POSIX shared-memory segment per port,
+ * /dev/shm/NAME, created by the plant (hcan_open_ex with HCAN_OPEN_CREATE),
+ * attached by the one participant of the port. Two single-producer
+ * single-consumer rings of fixed frame records: down (plant -> node) and up
+ * (node -> plant). A futex word per ring is the doorbell: a consumer with
+ * nothing to read sleeps on it; a producer wakes it only when it said it
+ * sleeps (no syscall on a busy port). The plant waits on all its ports at
+ * once (futex_waitv).
+ *
+ * Liveness without pids (a pid means nothing in another pid namespace): the
+ * plant holds an open-file-description lock on byte 0 of the segment for its
+ * lifetime, the node one on byte 1. The kernel drops them when a process
+ * dies, so a segment whose byte 0 is unlocked is stale (a crashed earlier
+ * run): the plant replaces it, a node waits for the new one. A second live
+ * node on a port is refused. No allocation after hcan_open.
+ */
+#include "hcan_impl.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <linux/futex.h>
+#include <poll.h>
+#include <stdatomic.h>
+#include <stdio.h>
+#include <string.h>
+#include <sys/inotify.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <sys/syscall.h>
+#include <time.h>
+#include <unistd.h>
+
+#define HCAN_SHM_MAGIC 0x314d5348u  /* "HSM1" */
+#define HCAN_SHM_VERSION 1u
+#define HCAN_SHM_SLOTS 2048u        /* records per ring; > HUB_IN_MAX frames in one tick */
+#define HCAN_SHM_DIR "/dev/shm"     /* where glibc's shm_open puts names */
+#define HCAN_SHM_LOCK_OWNER 0       /* byte held by the plant */
+#define HCAN_SHM_LOCK_NODE 1        /* byte held by the participant */
+#define HCAN_SHM_SLICE_US 200000    /* a node re-checks that the plant lives this often */
+#define HCAN_CACHELINE 64
+
+/* A frame as python-can's Message has it: id with HAL_CAN_*_FLAG, dlc,
+ * data, and the sender's wall-clock timestamp (s). src: the sender's
+ * token (hcan_last_source). */
+typedef struct hcan_shm_rec {
+    uint32_t id;
+    uint8_t dlc;
+    uint8_t pad[3];
+    uint8_t data[8];
+    uint32_t src;
+    uint32_t pad2;
+    double ts_s;
+} hcan_shm_rec_t;
+
+typedef struct hcan_shm_ring {
+    _Alignas(HCAN_CACHELINE) _Atomic uint32_t head; /* written by the producer */
+    _Alignas(HCAN_CACHELINE) _Atomic uint32_t tail; /* written by the consumer */
+    _Alignas(HCAN_CACHELINE) _Atomic uint32_t bell; /* futex: bumped on a wake */
+    _Atomic uint32_t waiting;                      /* consumer sleeps or is about to */
+    _Alignas(HCAN_CACHELINE) hcan_shm_rec_t rec[HCAN_SHM_SLOTS];
+} hcan_shm_ring_t;
+
+struct hcan_shm_seg {
+    uint32_t magic;
+    uint32_t version;
+    uint32_t slots;
+    uint32_t rec_size;
+    hcan_shm_ring_t down; /* plant -> node */
+    hcan_shm_ring_t up;   /* node -> plant */
+};
+
+/* ---- small helpers -------------------------------------------------------- */
+
+static bool hcan_shm_name_ok(const char *name)
+{
+    size_t n = strlen(name);
+    if (n == 0 || n > HCAN_SHM_NAME_MAX) {
+        return false;
+    }
+    for (const char *c = name; *c; c++) {
+        bool ok = (*c >= 'a' && *c <= 'z') || (*c >= 'A' && *c <= 'Z') ||
+                  (*c >= '0' && *c <= '9') || *c == '-' || *c == '_' || *c == '.';
+        if (!ok) {
+            return false;
+        }
+    }
+    return name[0] != '.';
+}
+
+static int hcan_shm_lock(int fd, off_t byte, bool wait)
+{
+    struct flock fl = {.l_type = F_WRLCK, .l_whence = SEEK_SET, .l_start = byte, .l_len = 1};
+    return fcntl(fd, wait ? F_OFD_SETLKW : F_OFD_SETLK, &fl) < 0 ? -errno : 0;
+}
+
+/* 1 when some process holds the byte, 0 when not, negative errno. */
+static int hcan_shm_locked(int fd, off_t byte)
+{
+    struct flock fl = {.l_type = F_WRLCK, .l_whence = SEEK_SET, .l_start = byte, .l_len = 1};
+    if (fcntl(fd, F_OFD_GETLK, &fl) < 0) {
+        return -errno;
+    }
+    return fl.l_type != F_UNLCK;
+}
+
+static long hcan_futex(_Atomic uint32_t *addr, int op, uint32_t val, const struct timespec *ts)
+{
+    return syscall(SYS_futex, (uint32_t *)addr, op, val, ts, NULL, 0);
+}
+
+static double hcan_wall_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_REALTIME, &ts);
+    return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
+}
+
+static void hcan_shm_unmap(hcan_t *b)
+{
+    if (b->shm != NULL) {
+        munmap(b->shm, sizeof *b->shm);
+        b->shm = NULL;
+    }
+    if (b->fd >= 0) {
+        close(b->fd); /* drops our OFD lock */
+        b->fd = -1;
+    }
+}
+
+/* ---- the plant side: create --------------------------------------------- */
+
+static int hcan_shm_create(hcan_t *b, const char **err_msg)
+{
+    for (int attempt = 0; attempt < 2; attempt++) {
+        int fd = shm_open(b->shm_name, O_RDWR | O_CREAT | O_EXCL | O_CLOEXEC, 0600);
+        if (fd < 0 && errno == EEXIST) {
+            /* A live plant holds byte 0; a crashed run's segment is replaced. */
+            int old = shm_open(b->shm_name, O_RDWR | O_CLOEXEC, 0);
+            if (old < 0) {
+                continue; /* vanished meanwhile: try again */
+            }
+            int held = hcan_shm_locked(old, HCAN_SHM_LOCK_OWNER);
+            close(old);
+            if (held != 0) {
+                return hcan_fail(err_msg, -EBUSY,
+                                 "shm:%.64s: in use by another live plant (names are per run: "
+                                 "take one from hil_bridge.bus.run_base('shm'))",
+                                 b->shm_name + 1);
+            }
+            shm_unlink(b->shm_name); /* stale: a crashed earlier run */
+            continue;
+        }
+        if (fd < 0) {
+            return hcan_fail(err_msg, -errno, "shm:%.64s: cannot create the segment in " HCAN_SHM_DIR,
+                             b->shm_name + 1);
+        }
+        b->fd = fd;
+        b->owner = true; /* from here hcan_close unlinks */
+        if (ftruncate(fd, (off_t)sizeof *b->shm) < 0 ||
+            hcan_shm_lock(fd, HCAN_SHM_LOCK_OWNER, false) < 0) {
+            return hcan_fail(err_msg, -errno, "shm:%.64s: cannot size or lock the segment",
+                             b->shm_name + 1);
+        }
+        void *m = mmap(NULL, sizeof *b->shm, PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
+        if (m == MAP_FAILED) {
+            return hcan_fail(err_msg, -errno, "shm:%.64s: cannot map the segment", b->shm_name + 1);
+        }
+        b->shm = m;
+        b->shm->slots = HCAN_SHM_SLOTS;
+        b->shm->rec_size = (uint32_t)sizeof(hcan_shm_rec_t);
+        b->shm->version = HCAN_SHM_VERSION;
+        atomic_thread_fence(memory_order_seq_cst);
+        b->shm->magic = HCAN_SHM_MAGIC; /* last: an attacher sees a complete header */
+        b->attached = true;
+        return 0;
+    }
+    return hcan_fail(err_msg, -EBUSY, "shm:%.64s: the name keeps changing under us",
+                     b->shm_name + 1);
+}
+
+/* ---- the node side: attach ------------------------------------------------ */
+
+/* 1 attached, 0 not there yet (no segment, or a stale one), negative errno. */
+static int hcan_shm_try_attach(hcan_t *b)
+{
+    if (b->attached) {
+        return 1;
+    }
+    int fd = shm_open(b->shm_name, O_RDWR | O_CLOEXEC, 0);
+    if (fd < 0) {
+        return errno == ENOENT ? 0 : -errno;
+    }
+    struct stat st;
+    if (fstat(fd, &st) < 0 || (size_t)st.st_size != sizeof *b->shm ||
+        hcan_shm_locked(fd, HCAN_SHM_LOCK_OWNER) != 1) {
+        close(fd); /* being made, or stale (its plant is gone): wait for the new one */
+        return 0;
+    }
+    void *m = mmap(NULL, sizeof *b->shm, PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
+    if (m == MAP_FAILED) {
+        int e = -errno;
+        close(fd);
+        return e;
+    }
+    struct hcan_shm_seg *s = m;
+    if (s->magic != HCAN_SHM_MAGIC || s->version != HCAN_SHM_VERSION ||
+        s->slots != HCAN_SHM_SLOTS || s->rec_size != sizeof(hcan_shm_rec_t)) {
+        munmap(m, sizeof *s);
+        close(fd);
+        return s->magic == 0 ? 0 : -EPROTO;
+    }
+    if (hcan_shm_lock(fd, HCAN_SHM_LOCK_NODE, false) < 0) {
+        munmap(m, sizeof *s);
+        close(fd);
+        return -EBUSY; /* another live participant has this port */
+    }
+    b->fd = fd;
+    b->shm = s;
+    b->attached = true;
+    /* Frames left for a participant that died are not ours (a restarted node
+     * does not get its predecessor's datagrams on udp either). */
+    atomic_store(&s->down.tail, atomic_load(&s->down.head));
+    if (b->inotify_fd >= 0) {
+        close(b->inotify_fd);
+        b->inotify_fd = -1;
+    }
+    return 1;
+}
+
+static int hcan_shm_attach_error(const hcan_t *b, int r)
+{
+    if (r == -EBUSY) {
+        fprintf(stderr, "hcan: shm:%s: another live participant holds this port\n",
+                b->shm_name + 1);
+    } else if (r == -EPROTO) {
+        fprintf(stderr, "hcan: shm:%s: not an hcan shm segment of this version\n",
+                b->shm_name + 1);
+    }
+    return r;
+}
+
+/* Wait (at most until deadline_us, <0 forever) for the plant's segment.
+ * 1 attached, 0 timed out, negative errno. */
+static int hcan_shm_wait_attach(hcan_t *b, int64_t deadline_us)
+{
+    for (;;) {
+        if (b->inotify_fd < 0) {
+            b->inotify_fd = inotify_init1(IN_CLOEXEC | IN_NONBLOCK);
+            if (b->inotify_fd >= 0 &&
+                inotify_add_watch(b->inotify_fd, HCAN_SHM_DIR, IN_CREATE | IN_MOVED_TO | IN_ATTRIB |
+                                                                   IN_MODIFY | IN_CLOSE_WRITE) < 0) {
+                close(b->inotify_fd);
+                b->inotify_fd = -1;
+            }
+        }
+        int r = hcan_shm_try_attach(b); /* after the watch: no creation is missed */
+        if (r != 0) {
+            return r < 0 ? hcan_shm_attach_error(b, r) : 1;
+        }
+        int64_t now = hcan_now_us();
+        if (deadline_us >= 0 && now >= deadline_us) {
+            return 0;
+        }
+        /* The segment is created, sized, locked and filled in steps: the
+         * slice bounds a step inotify does not report (the lock). */
+        int64_t left = deadline_us < 0 ? 10000 : deadline_us - now;
+        if (left > 10000) {
+            left = 10000;
+        }
+        if (b->inotify_fd >= 0) {
+            struct pollfd p = {.fd = b->inotify_fd, .events = POLLIN};
+            struct timespec ts = {.tv_sec = 0, .tv_nsec = (long)left * 1000};
+            if (ppoll(&p, 1, &ts, NULL) > 0) {
+                char ev[4096];
+                while (read(b->inotify_fd, ev, sizeof ev) > 0) {
+                }
+            }
+        } else {
+            struct timespec ts = {.tv_sec = 0, .tv_nsec = (long)left * 1000};
+            nanosleep(&ts, NULL);
+        }
+    }
+}
+
+/* ---- open / close ------------------------------------------------------- */
+
+int hcan_shm_open(hcan_t *b, const hcan_channel_t *ch, bool create, const char **err_msg)
+{
+    b->kind = HCAN_SHM;
+    b->inotify_fd = -1;
+    if (!hcan_shm_name_ok(ch->name)) {
+        return hcan_fail(err_msg, -EINVAL,
+                         "shm:%.64s: bad name (want 1..64 of A-Z a-z 0-9 . _ -, not starting "
+                         "with '.')",
+                         ch->name);
+    }
+    snprintf(b->shm_name, sizeof b->shm_name, "/%s", ch->name);
+    b->src_token = (uint32_t)getpid() | 1u; /* never 0 */
+    if (create) {
+        return hcan_shm_create(b, err_msg);
+    }
+    /* A participant starts before the plant: attach now if the segment is
+     * there, else on the first send/recv that finds it. */
+    int r = hcan_shm_try_attach(b);
+    if (r == -EBUSY) {
+        return hcan_fail(err_msg, r, "shm:%.64s: another live participant holds this port",
+                         ch->name);
+    }
+    if (r == -EPROTO) {
+        return hcan_fail(err_msg, r, "shm:%.64s: not an hcan shm segment of this version",
+                         ch->name);
+    }
+    if (r < 0) {
+        return hcan_fail(err_msg, r, "shm:%.64s: cannot open the segment", ch->name);
+    }
+    return 0;
+}
+
+void hcan_shm_close(hcan_t *b)
+{
+    if (b->owner) {
+        shm_unlink(b->shm_name);
+    }
+    hcan_shm_unmap(b);
+    if (b->inotify_fd >= 0) {
+        close(b->inotify_fd);
+        b->inotify_fd = -1;
+    }
+}
+
+int hcan_shm_unlink(const char *channel)
+{
+    hcan_channel_t ch;
+    const char *err = NULL;
+    if (hcan_parse_channel(channel, &ch, &err) < 0 || ch.kind != HCAN_SHM ||
+        !hcan_shm_name_ok(ch.name)) {
+        return -EINVAL;
+    }
+    char path[HCAN_SHM_NAME_MAX + 2];
+    snprintf(path, sizeof path, "/%s", ch.name);
+    return shm_unlink(path) < 0 ? -errno : 0;
+}
+
+/* ---- rings ---------------------------------------------------------------- */
+
+static hcan_shm_ring_t *hcan_shm_tx_ring(hcan_t *b)
+{
+    return b->owner ? &b->shm->down : &b->shm->up;
+}
+
+static hcan_shm_ring_t *hcan_shm_rx_ring(hcan_t *b)
+{
+    return b->owner ? &b->shm->up : &b->shm->down;
+}
+
+int hcan_shm_send_many(hcan_t *b, const hal_can_frame_t *frames, int n)
+{
+    for (int i = 0; i < n; i++) {
+        if (!hcan_frame_ok(&frames[i])) {
+            return i > 0 ? i : -EINVAL;
+        }
+    }
+    if (n == 0) {
+        return 0;
+    }
+    if (!b->attached) {
+        int r = hcan_shm_try_attach(b);
+        if (r < 0) {
+            return hcan_shm_attach_error(b, r);
+        }
+        if (r == 0) {
+            /* No plant yet: the frames are lost, as datagrams to a group
+             * nobody has joined (a node repeats its SIM_HELLO). */
+            b->stats.tx_frames += (uint64_t)n;
+            return n;
+        }
+    }
+    hcan_shm_ring_t *r = hcan_shm_tx_ring(b);
+    uint32_t head = atomic_load_explicit(&r->head, memory_order_relaxed);
+    uint32_t tail = atomic_load_explicit(&r->tail, memory_order_acquire);
+    uint32_t room = HCAN_SHM_SLOTS - (head - tail);
+    int m = (uint32_t)n < room ? n : (int)room;
+    if (m == 0) {
+        return -ENOBUFS; /* the reader is HCAN_SHM_SLOTS frames behind */
+    }
+    double ts = hcan_wall_s();
+    for (int i = 0; i < m; i++) {
+        hcan_shm_rec_t *rec = &r->rec[(head + (uint32_t)i) & (HCAN_SHM_SLOTS - 1)];
+        rec->id = frames[i].id;
+        rec->dlc = frames[i].dlc;
+        memcpy(rec->data, frames[i].data, sizeof rec->data);
+        rec->src = b->src_token;
+        rec->ts_s = ts;
+    }
+    /* Publish, then look whether the reader sleeps (seq_cst on both sides:
+     * it sets waiting before it looks at head). */
+    atomic_store_explicit(&r->head, head + (uint32_t)m, memory_order_seq_cst);
+    if (atomic_load_explicit(&r->waiting, memory_order_seq_cst)) {
+        atomic_fetch_add_explicit(&r->bell, 1, memory_order_seq_cst);
+        (void)hcan_futex(&r->bell, FUTEX_WAKE, 1, NULL);
+    }
+    b->stats.tx_frames += (uint64_t)m;
+    return m;
+}
+
+int hcan_shm_try_recv(hcan_t *b, hal_can_frame_t *f, bool *again)
+{
+    *again = false;
+    if (!b->attached) {
+        int r = hcan_shm_try_attach(b);
+        if (r <= 0) {
+            *again = r == 0;
+            return r < 0 ? hcan_shm_attach_error(b, r) : 0;
+        }
+    }
+    hcan_shm_ring_t *r = hcan_shm_rx_ring(b);
+    uint32_t tail = atomic_load_explicit(&r->tail, memory_order_relaxed);
+    uint32_t head = atomic_load_explicit(&r->head, memory_order_acquire);
+    if (tail == head) {
+        *again = true;
+        return 0;
+    }
+    const hcan_shm_rec_t *rec = &r->rec[tail & (HCAN_SHM_SLOTS - 1)];
+    hal_can_frame_t g = {.id = rec->id, .dlc = rec->dlc};
+    memcpy(g.data, rec->data, sizeof g.data);
+    b->last_src = rec->src;
+    b->last_ts_s = rec->ts_s;
+    atomic_store_explicit(&r->tail, tail + 1, memory_order_release);
+    if (!hcan_frame_ok(&g)) {
+        b->stats.rx_invalid++; /* a writer that is not hcan: skipped, never a frame */
+        return 0;
+    }
+    if (!hcan_pass_filters(b, g.id)) {
+        b->stats.rx_filtered++;
+        return 0;
+    }
+    b->stats.rx_frames++;
+    *f = g;
+    return 1;
+}
+
+int hcan_shm_pending(const hcan_t *b)
+{
+    if (!b->attached) {
+        return 0;
+    }
+    const hcan_shm_ring_t *r = b->owner ? &b->shm->up : &b->shm->down;
+    return atomic_load_explicit(&r->tail, memory_order_relaxed) !=
+           atomic_load_explicit(&r->head, memory_order_acquire);
+}
+
+/* ---- waiting ------------------------------------------------------------ */
+
+static struct timespec hcan_abs_ts(int64_t deadline_us)
+{
+    struct timespec ts = {.tv_sec = (time_t)(deadline_us / 1000000),
+                          .tv_nsec = (long)(deadline_us % 1000000) * 1000};
+    return ts;
+}
+
+int hcan_wait_many(hcan_t *const *buses, int n, int64_t timeout_us)
+{
+    if (buses == NULL || n < 0 || n > FUTEX_WAITV_MAX) {
+        return -EINVAL;
+    }
+    int64_t deadline = timeout_us < 0 ? -1 : hcan_now_us() + timeout_us;
+    for (;;) {
+        struct futex_waitv w[FUTEX_WAITV_MAX];
+        hcan_shm_ring_t *rings[FUTEX_WAITV_MAX];
+        int nw = 0, ready = 0;
+        int64_t limit = deadline;
+        for (int i = 0; i < n; i++) {
+            hcan_t *b = buses[i];
+            if (b == NULL || b->kind != HCAN_SHM) {
+                return -EINVAL;
+            }
+            if (!b->attached) {
+                int r = hcan_shm_try_attach(b);
+                if (r < 0) {
+                    return hcan_shm_attach_error(b, r);
+                }
+                if (r == 0) {
+                    /* a participant waiting for its plant: look again soon */
+                    int64_t soon = hcan_now_us() + 10000;
+                    limit = limit < 0 || soon < limit ? soon : limit;
+                    continue;
+                }
+            }
+            hcan_shm_ring_t *r = hcan_shm_rx_ring(b);
+            atomic_store_explicit(&r->waiting, 1, memory_order_seq_cst);
+            uint32_t bell = atomic_load_explicit(&r->bell, memory_order_seq_cst);
+            if (atomic_load_explicit(&r->head, memory_order_seq_cst) !=
+                atomic_load_explicit(&r->tail, memory_order_relaxed)) {
+                ready = 1;
+            }
+            rings[nw] = r;
+            w[nw] = (struct futex_waitv){.val = bell, .uaddr = (uint64_t)(uintptr_t)&r->bell,
+                                         .flags = FUTEX_32};
+            nw++;
+        }
+        long rc = 0;
+        if (!ready) {
+            if (limit >= 0 && hcan_now_us() >= limit) {
+                rc = -1;
+                errno = ETIMEDOUT;
+            } else if (nw == 0) {
+                struct timespec rel = {.tv_sec = 0, .tv_nsec = (long)(limit - hcan_now_us()) * 1000};
+                nanosleep(&rel, NULL);
+                rc = -1;
+                errno = ETIMEDOUT;
+            } else {
+                struct timespec ts = hcan_abs_ts(limit);
+                rc = syscall(SYS_futex_waitv, w, (unsigned)nw, 0u, limit < 0 ? NULL : &ts,
+                             CLOCK_MONOTONIC);
+            }
+        }
+        int e = errno;
+        for (int i = 0; i < nw; i++) {
+            atomic_store_explicit(&rings[i]->waiting, 0, memory_order_relaxed);
+        }
+        if (ready || rc >= 0 || e == EAGAIN) {
+            return 1; /* data, or a bell rang (maybe a frame we then skip) */
+        }
+        if (e == EINTR) {
+            return 0; /* a signal: the caller looks at its flags */
+        }
+        if (e != ETIMEDOUT) {
+            return -e;
+        }
+        if (deadline >= 0 && hcan_now_us() >= deadline) {
+            return 0;
+        }
+    }
+}
+
+/* One bus: the node's wait in hcan_recv. Slices of HCAN_SHM_SLICE_US check
+ * that the plant still holds its lock: a plant that died is -EPIPE, not a
+ * hang. 1 ready, 0 timeout, negative errno. */
+int hcan_shm_wait(hcan_t *b, int64_t timeout_us)
+{
+    int64_t deadline = timeout_us < 0 ? -1 : hcan_now_us() + timeout_us;
+    if (!b->attached) {
+        int r = hcan_shm_wait_attach(b, deadline);
+        if (r <= 0) {
+            return r;
+        }
+        return 1;
+    }
+    for (;;) {
+        int64_t now = hcan_now_us();
+        if (deadline >= 0 && now >= deadline) {
+            return 0;
+        }
+        int64_t slice = deadline < 0 || deadline - now > HCAN_SHM_SLICE_US ? HCAN_SHM_SLICE_US
+                                                                           : deadline - now;
+        int r = hcan_wait_many(&b, 1, slice);
+        if (r != 0) {
+            return r;
+        }
+        if (!b->owner && hcan_shm_locked(b->fd, HCAN_SHM_LOCK_OWNER) == 0) {
+            return -EPIPE; /* the plant is gone */
+        }
+    }
+}
