@@ -2,8 +2,8 @@
 
 A channel string is ``interface:channel[?port=N]`` in python-can's words
 (``udp_multicast:239.74.163.2``, ``udp_multicast:239.74.163.2?port=43120``,
-``socketcan:vcan3``). The rules are the C library's (``tools/lib/hcan/hcan.c``);
-see ``docs/transport.md``.
+``socketcan:vcan3``, ``shm:hil43113-1a2b3c4d``: lockstep ports in shared memory).
+The rules are the C library's (``tools/lib/hcan/hcan.c``); see ``docs/transport.md``.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ import fcntl
 import ipaddress
 import os
 import re
+import secrets
 import socket
 import stat
 import struct
@@ -32,7 +33,11 @@ CAN_BLOCK = 8
 #: The VM creates vcan0..vcan63.
 CAN_INTERFACES = 64
 
-_INTERFACES = ("udp_multicast", "socketcan")
+_INTERFACES = ("udp_multicast", "socketcan", "shm")
+#: shm:NAME: the name hcan_shm.c takes (HCAN_SHM_NAME_MAX, no leading dot)
+_SHM_NAME_RE = re.compile(r"^[A-Za-z0-9_\-][A-Za-z0-9_.\-]{0,59}$")
+#: an shm base of :func:`run_base`: hil<PORT>-<hex>, PORT its monitor's udp slot
+_SHM_BASE_RE = re.compile(r"^hil(\d{1,5})-[0-9a-f]{8}$")
 _SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)
 _IFNAME_RE = re.compile(r"^[A-Za-z0-9_.\-]{1,15}$")
 
@@ -51,8 +56,18 @@ def parse_channel(s: str) -> tuple[str, str, int | None]:
         raise ConfigError(f"malformed channel string {s!r}: expected interface:channel[?port=N]")
     iface, rest = s.split(":", 1)
     if iface not in _INTERFACES:
-        raise ConfigError(f"unknown interface in {s!r} (use udp_multicast or socketcan)")
+        raise ConfigError(f"unknown interface in {s!r} (use udp_multicast, socketcan or shm)")
     name, sep, query = rest.partition("?")
+    if iface == "shm":
+        if not name:
+            raise ConfigError(f"missing segment name in {s!r} (e.g. shm:hil-run1)")
+        if sep:
+            raise ConfigError(f"{s!r}: shm takes no options (every call's frames are one batch "
+                              "already)")
+        if not _SHM_NAME_RE.match(name):
+            raise ConfigError(f"shm:{name}: bad name (want 1..60 of A-Z a-z 0-9 . _ -, not "
+                              "starting with '.')")
+        return iface, name, None
     if not name:
         example = "udp_multicast:239.74.163.2" if iface == "udp_multicast" else "socketcan:vcan0"
         what = "multicast group" if iface == "udp_multicast" else "interface name"
@@ -118,7 +133,8 @@ def derive_channel(base: str, k: int) -> str:
     """Channel *k* of a run (0 = monitor), same rule as ``hcan_derive_channel``.
 
     ``udp_multicast:G?port=P`` -> ``udp_multicast:G?port=P+k`` (P defaults to 43113);
-    ``socketcan:vcanN`` -> ``socketcan:vcan(N+k)``.
+    ``socketcan:vcanN`` -> ``socketcan:vcan(N+k)``; ``shm:NAME`` -> ``shm:NAME-k``
+    (one segment per port).
 
     :raises ConfigError: bad base, negative k, or a result out of range.
     """
@@ -130,6 +146,11 @@ def derive_channel(base: str, k: int) -> str:
         if p > 65535:
             raise ConfigError(f"cannot derive channel {k} from {base!r}: port {p} > 65535")
         return f"udp_multicast:{name}?port={p}"
+    if iface == "shm":
+        new = f"{name}-{k}"
+        if not _SHM_NAME_RE.match(new):
+            raise ConfigError(f"cannot derive channel {k} from {base!r}: shm:{new} is too long")
+        return f"shm:{new}"
     m = re.match(r"^(.*?)(\d{1,6})$", name)
     if not m:
         raise ConfigError(
@@ -197,6 +218,10 @@ def open_bus(s: str, **kw: Any) -> can.BusABC:
     :raises BusError: the bus could not be opened (no such interface, no route...).
     """
     iface, name, port = parse_channel(s)
+    if iface == "shm":
+        from hil_bridge.shm import ShmBus  # the C library: only when asked for
+
+        return ShmBus(s, **kw)
     try:
         if iface == "udp_multicast":
             return LoopbackUdpMulticastBus(name, port=port or UDP_DEFAULT_PORT, **kw)
@@ -272,16 +297,26 @@ def run_base(transport: str = "udp_multicast") -> str:
     whose ports are free to bind as hcan binds them. The lock is held until
     :func:`release_base` or the process exits, so a crashed run frees its slot.
 
-    :param transport: ``udp_multicast`` or ``socketcan``.
+    An ``shm`` base takes a udp_multicast slot for its monitor (third-party tools
+    attach there) and is named after it, unique per run: ``shm:hil<PORT>-<8 hex>``
+    (:func:`monitor_of`); its participants' segments are ``/dev/shm/hil<PORT>-<hex>-k``.
+
+    :param transport: ``udp_multicast``, ``socketcan`` or ``shm``.
     :raises ConfigError: unknown transport.
     :raises BusError: every slot is taken.
     """
+    if transport == "shm":
+        udp = run_base("udp_multicast")
+        port = parse_channel(udp)[2]
+        base = f"shm:hil{port}-{secrets.token_hex(4)}"
+        _held[base] = _held.pop(udp)
+        return base
     if transport == "udp_multicast":
         n_slots = (65535 - UDP_DEFAULT_PORT + 1) // UDP_BLOCK
     elif transport == "socketcan":
         n_slots = CAN_INTERFACES // CAN_BLOCK
     else:
-        raise ConfigError(f"unknown transport {transport!r} (use udp_multicast or socketcan)")
+        raise ConfigError(f"unknown transport {transport!r} (use udp_multicast, socketcan or shm)")
     d = _lock_dir()
     start = _worker_index()
     for i in range(n_slots):
@@ -316,3 +351,20 @@ def release_base(base: str) -> None:
     fd = _held.pop(base, None)
     if fd is not None:
         os.close(fd)
+
+
+def monitor_of(base: str) -> str:
+    """The monitor channel of a run on ``base``: its channel 0, or for an ``shm`` base
+    of :func:`run_base` the udp_multicast slot named in it (the monitor stays where
+    candump, cantools and PyTrinamic can attach).
+
+    :raises ConfigError: an shm base that names no slot (give the monitor yourself).
+    """
+    iface, name, _ = parse_channel(base)
+    if iface != "shm":
+        return derive_channel(base, 0)
+    m = _SHM_BASE_RE.match(name)
+    if not m or not 1 <= int(m.group(1)) <= 65535:
+        raise ConfigError(f"shm base {base!r} names no monitor slot (want shm:hil<PORT>-<8 hex> "
+                          "from run_base('shm'), or give the monitor channel)")
+    return f"udp_multicast:{UDP_DEFAULT_GROUP}?port={int(m.group(1))}"

@@ -40,6 +40,7 @@ from can.interfaces.udp_multicast import UdpMulticastBus
 from hil_bridge import proto
 from hil_bridge.bus import UDP_DEFAULT_PORT, is_batched, open_bus, parse_channel
 from hil_bridge.errors import ConfigError, HilError, RunError
+from hil_bridge.shm import ShmBus
 
 # the lockstep frames' ids and layouts from the DBC (hil_bridge.proto)
 _TICK_L = proto.layout("SIM_TICK")
@@ -338,6 +339,9 @@ class LockstepClient:
         self.bus = open_bus(channel)
         # python-can's udp_multicast (or hil_bridge.bus's loopback-pinned subclass)
         self._udp = isinstance(self.bus, UdpMulticastBus)
+        # an shm port (hcan's C code through ctypes): raw frames, a tick's output in
+        # one call, the sender of each frame known (docs/transport.md "shm")
+        self._shm = isinstance(self.bus, ShmBus)
         self._sent: collections.deque[tuple[int, bytes]] = collections.deque()
         #: datagrams sent and not yet seen back: (bytes, frames in it); an own echo
         #: equal to the oldest is dropped whole, without decoding it
@@ -410,7 +414,9 @@ class LockstepClient:
             self._txb.clear()
 
     def _sim(self, arb_id: int, data: bytes) -> None:
-        if self._udp:
+        if self._shm:
+            self.bus.send_raw_many([(arb_id, True, data)])
+        elif self._udp:
             self._send_raw(arb_id, True, data)
         else:
             self.bus.send(can.Message(arbitration_id=arb_id, data=data, is_extended_id=True))
@@ -442,6 +448,15 @@ class LockstepClient:
         # SIM_ACK.tick carries tick XOR the run id
         ack = _ACK.pack((self.tick & 0xFFFFFFFF) ^ self.run_id, min(n, 0xFFFF), delta)
         end = self._take_end_req()
+        if self._shm:
+            out = [(m.arbitration_id, m.is_extended_id, bytes(m.data)) for m in self._out]
+            if end is not None:
+                out.append((SIM_END_REQ_ID, True, end))
+            out.append((SIM_ACK_ID, True, ack))
+            self.bus.send_raw_many(out)
+            self.frames_out += n
+            self._out.clear()
+            return
         if self._batch:
             for m in self._out:
                 self._send_raw(m.arbitration_id, m.is_extended_id, bytes(m.data), hold=True)
@@ -531,7 +546,7 @@ class LockstepClient:
         elif not self.welcomed:
             self.welcomed = True
             self.run_id = run_id
-            if self._udp:
+            if self._udp or self._shm:
                 self._plant_src = self._src
         elif run_id != self.run_id:
             self._foreign("SIM_WELCOME of another run")
@@ -565,6 +580,14 @@ class LockstepClient:
     def _recv_any(self, timeout: float) -> tuple[int, bool, bytes] | None:
         if self._udp:
             return self._recv_udp(timeout)
+        if self._shm:
+            got = self.bus.recv_raw(timeout)
+            if got is not None:
+                self._src = src = self.bus.last_source()
+                if self._plant_src is not None and src != self._plant_src:
+                    self._foreign("a frame from another sender than the plant")
+                    return (-1, False, b"")
+            return got
         m = self.bus.recv(timeout)
         if m is None:
             return None

@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from hil_bridge import vehicles
-from hil_bridge.bus import batched, derive_channel, run_base
+from hil_bridge.bus import batched, derive_channel, monitor_of, parse_channel, run_base
 from hil_bridge.errors import ConfigError, DeadlineMissError, HilError, IntegrityError, RunError
 from hil_bridge.paths import build_dir, executable  # noqa: F401  (re-exported)
 from hil_bridge.scenario import Node, Scenario
@@ -102,8 +102,9 @@ class RunPlan:
 
     @property
     def monitor(self) -> str:
-        """The monitor channel: k = 0, or the one given (``can0`` for PyTrinamic)."""
-        return self.monitor_channel or derive_channel(self.base, 0)
+        """The monitor channel: k = 0 (an shm base: the udp slot it names), or the one
+        given (``can0`` for PyTrinamic)."""
+        return self.monitor_channel or monitor_of(self.base)
 
 
 def plan(
@@ -570,6 +571,19 @@ def _tick_now(run_dir: Path, scn: Scenario) -> int | None:
     return None if t is None else int(round(t / (scn.tick_us * 1e-6)))
 
 
+def _unlink_shm(parts: list[Child]) -> None:
+    """Remove the shm segments of the participants' ports: a plant that ends by
+    itself has unlinked them, one that was killed (SIGKILL, a crash) could not."""
+    chans = [c.argv[c.argv.index(flag) + 1] for c in parts
+             for flag in ("--bus", "--channel") if flag in c.argv]
+    shm = [ch for ch in chans if parse_channel(ch)[0] == "shm"]
+    if shm:
+        from hil_bridge import shm as shm_mod
+
+        for ch in shm:
+            shm_mod.unlink(ch)
+
+
 def run_processes(p: RunPlan, run_dir: Path | None = None) -> dict[str, Any]:
     """Run one plan to the end; return the run's summary dict.
 
@@ -645,6 +659,7 @@ def run_processes(p: RunPlan, run_dir: Path | None = None) -> dict[str, Any]:
         for c in [*parts, plant]:
             c.ended_early = c.ended_early or c.returncode is not None
         group.teardown()
+        _unlink_shm(parts)
         t_sim, end = _plant_end(run_dir, scn)
         prog.done(t_sim, end)
     wall = t_end - t_plant

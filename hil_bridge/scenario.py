@@ -23,7 +23,7 @@ from hil_bridge.paths import REPO
 
 EXAMPLES = REPO / "examples"
 
-TRANSPORTS = ("udp_multicast", "socketcan")
+TRANSPORTS = ("udp_multicast", "socketcan", "shm")
 TIME_MODES = ("lockstep", "realtime")
 BUS_LOG_FORMATS = ("asc", "blf", "none")
 #: a node's program when the scenario names none (older youBot scenario files)

@@ -42,7 +42,8 @@ def common_parser(prog: str = "hil run SCENARIO", usage: str | None = None,
     p.add_argument("--out", type=Path, metavar="DIR", required=out_required,
                    help="output folder (required; created; one run at a time)")
     p.add_argument("--transport", choices=scenario_mod.TRANSPORTS,
-                   help="the bus: udp_multicast or socketcan (overrides bus.transport)")
+                   help="the participants' ports: udp_multicast, socketcan or shm (shared "
+                        "memory; the monitor stays on udp_multicast) (overrides bus.transport)")
     p.add_argument("--base", metavar="CHANNEL",
                    help="base channel of the run, e.g. udp_multicast:239.74.163.2?port=43120 "
                         "(default: a free one)")

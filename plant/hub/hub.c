@@ -34,6 +34,8 @@
 #define HUB_SENSE_MAX 32         /* sense frames of one participant per tick */
 #define HUB_HIST_BINS 100000     /* 1 us bins */
 #define HUB_SLICE_MS 50          /* longest blocking wait: signals are seen this fast */
+#define HUB_SHM_SLICE_MS 5       /* shm ports: longest futex wait before exits and the
+                                    monitor (epoll) are looked at again */
 #define HUB_MISS_LIST_MAX 32
 
 /* Simulation frames (SIM_* and the models' I/O frames) are the extended ids
@@ -124,6 +126,9 @@ static struct hub {
     hub_port_t ports[HUB_MAX_PORTS];
     int n_ports;
     int ep;
+    hcan_t *shm_bus[HUB_MAX_PORTS]; /* the shm ports (no fd: waited on by futex) */
+    int shm_port[HUB_MAX_PORTS];
+    int n_shm;
     uint64_t tick;
     uint64_t seq;
     hub_entry_t q[HUB_QUEUE_MAX];
@@ -506,9 +511,43 @@ static int drain_port(int i, int *bad)
     return r < 0 ? r : 0;
 }
 
+static int epoll_events(int timeout_ms, int *bad);
+
+/* shm ports: one futex_waitv over them all, in slices of HUB_SHM_SLICE_MS
+ * so that an exited participant (pidfd) and the monitor (a socket) are seen
+ * within a slice even while no shm port rings; they are also looked at
+ * (epoll, no wait) on every call. Ports are drained in port order. */
+static int wait_events_shm(int timeout_ms, int *bad)
+{
+    int dead = epoll_events(0, bad);
+    if (dead) {
+        return dead;
+    }
+    int woke = 0;
+    for (int j = 0; j < H.n_shm; j++) {
+        woke |= hcan_pending(H.shm_bus[j]);
+    }
+    if (!woke && timeout_ms != 0) {
+        int slice = timeout_ms < 0 || timeout_ms > HUB_SHM_SLICE_MS ? HUB_SHM_SLICE_MS : timeout_ms;
+        woke = hcan_wait_many(H.shm_bus, H.n_shm, (int64_t)slice * 1000) > 0;
+        if (!woke) {
+            dead = epoll_events(0, bad);
+        }
+    }
+    for (int j = 0; j < H.n_shm; j++) {
+        (void)drain_port(H.shm_port[j], bad);
+    }
+    return dead;
+}
+
 /* Wait up to timeout_ms for readable ports or exited processes. Returns the
  * port index of a dead participant (> 0), or 0. */
 static int wait_events(int timeout_ms, int *bad)
+{
+    return H.n_shm > 0 ? wait_events_shm(timeout_ms, bad) : epoll_events(timeout_ms, bad);
+}
+
+static int epoll_events(int timeout_ms, int *bad)
 {
     struct epoll_event ev[HUB_MAX_PORTS * 2];
     int n = epoll_wait(H.ep, ev, HUB_MAX_PORTS * 2, timeout_ms);
@@ -1045,15 +1084,24 @@ static int open_ports(void)
         p->pidfd = -1;
         p->period = i == 0 ? 0 : p->cfg->period_ticks;
         const char *err = NULL;
-        int r = hcan_open(&p->bus, ch, &err);
+        /* the plant makes (and on exit unlinks) the shm segments of its ports */
+        int r = hcan_open_ex(&p->bus, ch, i == 0 ? 0 : HCAN_OPEN_CREATE, &err);
         if (r < 0) {
             fprintf(stderr, "plant: error: %s %s: %s\n", i == 0 ? "monitor" : p->name, ch,
                     err ? err : strerror(-r));
             return HUB_EXIT_CONFIG;
         }
+        if (hcan_is_shm(p->bus) && i == 0) {
+            fprintf(stderr, "plant: error: monitor %s: the monitor is where third-party tools "
+                            "attach: use udp_multicast or socketcan\n", ch);
+            return HUB_EXIT_CONFIG;
+        }
         p->fd = hcan_fd(p->bus);
         struct epoll_event ev = {.events = EPOLLIN, .data.u32 = (uint32_t)i};
-        if (epoll_ctl(H.ep, EPOLL_CTL_ADD, p->fd, &ev) < 0) {
+        if (hcan_is_shm(p->bus)) {
+            H.shm_bus[H.n_shm] = p->bus;
+            H.shm_port[H.n_shm++] = i;
+        } else if (epoll_ctl(H.ep, EPOLL_CTL_ADD, p->fd, &ev) < 0) {
             fprintf(stderr, "plant: error: epoll_ctl: %s\n", strerror(errno));
             return HUB_EXIT_CONFIG;
         }
@@ -1073,6 +1121,7 @@ static int open_ports(void)
 
 static void close_ports(void)
 {
+    H.n_shm = 0;
     for (int i = 0; i < H.n_ports; i++) {
         if (H.ports[i].bus) {
             hcan_close(H.ports[i].bus);

@@ -207,9 +207,10 @@ static int hcan_shm_try_attach(hcan_t *b)
     struct hcan_shm_seg *s = m;
     if (s->magic != HCAN_SHM_MAGIC || s->version != HCAN_SHM_VERSION ||
         s->slots != HCAN_SHM_SLOTS || s->rec_size != sizeof(hcan_shm_rec_t)) {
+        bool unfinished = s->magic == 0; /* the plant is filling it in */
         munmap(m, sizeof *s);
         close(fd);
-        return s->magic == 0 ? 0 : -EPROTO;
+        return unfinished ? 0 : -EPROTO;
     }
     if (hcan_shm_lock(fd, HCAN_SHM_LOCK_NODE, false) < 0) {
         munmap(m, sizeof *s);
