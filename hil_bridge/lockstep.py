@@ -40,7 +40,7 @@ from can.interfaces.udp_multicast import UdpMulticastBus
 from hil_bridge import proto
 from hil_bridge.bus import UDP_DEFAULT_PORT, is_batched, open_bus, parse_channel
 from hil_bridge.errors import ConfigError, HilError, RunError
-from hil_bridge.shm import ShmBus
+from hil_bridge.shm import PlantGoneError, ShmBus
 
 # the lockstep frames' ids and layouts from the DBC (hil_bridge.proto)
 _TICK_L = proto.layout("SIM_TICK")
@@ -884,6 +884,9 @@ def main(argv: list[str] | None = None) -> int:
                 result = serve(client, script, host, a.realtime)
         finally:
             client.close()
+    except PlantGoneError as exc:  # not the script's failure: the run reports the plant's end
+        print(f"hil-host: {exc}, exiting", file=sys.stderr)
+        return exc.exit_code
     except HilError as exc:
         print(f"hil-host: error: {exc}", file=sys.stderr)
         (out / "host_error.txt").write_text(f"{exc}\n")

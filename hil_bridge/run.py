@@ -710,6 +710,10 @@ def _collect(
         elif rc == 130:
             raise KeyboardInterrupt
         else:
+            # a plant killed by a signal (SIGKILL, a crash) is the cause: participants
+            # that then end (an shm port's node sees its plant gone) only follow it
+            if rc is not None and rc < 0:
+                raise _child_failure(plant, run_dir, _tick_now(run_dir, scn))
             # a participant that ended by itself (a bad option, a crash) is the cause;
             # the plant only saw it gone (--watch-pid)
             for c in parts:

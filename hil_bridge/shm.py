@@ -29,6 +29,11 @@ SFF_MASK = 0x7FF
 SEND_CHUNK = 256
 
 
+class PlantGoneError(BusError):
+    """The plant that made the port is gone (it holds the segment's lock for its
+    lifetime): the run is over; the orchestrator reports why the plant ended."""
+
+
 class _Frame(ctypes.Structure):
     """``hal_can_frame_t``."""
 
@@ -132,7 +137,7 @@ class ShmBus(can.BusABC):
         if r == 0:
             return None
         if r == -errno.EPIPE:
-            raise BusError(f"{self.channel_info}: the plant is gone")
+            raise PlantGoneError(f"{self.channel_info}: the plant is gone")
         raise BusError(f"{self.channel_info}: receive failed: {os.strerror(-r)}")
 
     def send_raw_many(self, frames: list[tuple[int, bool, bytes]]) -> None:

@@ -1,0 +1,190 @@
+"""shm ports (docs/transport.md "shm"): a run over ``--transport shm`` is the run
+over udp_multicast byte for byte, the monitor stays on udp_multicast, a dead
+node or a killed plant is named and leaves no segment behind, a stale segment
+of a crashed run is replaced, bad names are one line.
+
+The C side (rings, doorbells, locks) is ctest ``hcan_shm``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import time
+from pathlib import Path
+
+import pytest
+from helpers import REPO, cmdline, descendants, kill_tree, sim_time, wait_for
+
+from hil_bridge import bus, shm
+from hil_bridge.errors import BusError, ConfigError
+
+pytestmark = [pytest.mark.hil, pytest.mark.timeout(300)]
+
+GOLDEN = json.loads((REPO / "tests" / "golden" / "run_hashes.json").read_text())
+CASES = {
+    "youbot-ptp": ["youbot-ptp"],
+    "heli-mission square": ["heli-mission", "--mission", str(REPO / "examples" / "square.fcl")],
+}
+
+
+@pytest.fixture
+def shm_base():
+    """An shm base (its monitor's udp slot held) unique among live runs."""
+    base = bus.run_base("shm")
+    yield base
+    bus.release_base(base)
+
+
+def _segments(base: str) -> list[str]:
+    name = base.split(":", 1)[1]
+    return sorted(f for f in os.listdir("/dev/shm") if f.startswith(name + "-"))
+
+
+def _sha256(p: Path) -> str:
+    return hashlib.sha256(p.read_bytes()).hexdigest()
+
+
+def _stale_segment(channel: str) -> None:
+    """Leave ``channel``'s segment as a plant killed with SIGKILL leaves it."""
+    pid = os.fork()
+    if pid == 0:
+        import ctypes
+
+        b = ctypes.c_void_p()
+        rc = shm.lib().hcan_open_ex(ctypes.byref(b), channel.encode(), 1, None)
+        os.kill(os.getpid(), signal.SIGKILL) if rc == 0 else os._exit(1)
+    _, st = os.waitpid(pid, 0)
+    assert os.WIFSIGNALED(st), st
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_shm_run_is_the_udp_run(case, hil_cli, shm_base, tmp_path):
+    """Over shm the bus logs and trajectories hash to the stored udp_multicast
+    values (tests/golden/run_hashes.json); a stale segment on the first port (a
+    crashed run's) is replaced; the monitor is on udp; nothing is left in /dev/shm."""
+    _stale_segment(bus.derive_channel(shm_base, 1))
+    assert len(_segments(shm_base)) == 1
+    out = tmp_path / "run"
+    r = hil_cli.run(*CASES[case], "--out", str(out), "--base", shm_base, "--transport", "shm",
+                    "--quiet", timeout=240)
+    assert r.returncode == 0, r.stderr
+    got = {rel: _sha256(out / rel) for rel in GOLDEN[case]}
+    diff = {rel: (GOLDEN[case][rel], h) for rel, h in got.items() if h != GOLDEN[case][rel]}
+    assert not diff, f"{case} over shm: changed files (udp, shm): {diff}"
+    mon = json.loads(next(out.rglob("monitor.json")).read_text())
+    assert mon["channel"] == bus.monitor_of(shm_base)
+    assert mon["channel"].startswith("udp_multicast:")
+    summary = json.loads(next(out.rglob("plant_summary.json")).read_text())
+    assert all(p["channel"].startswith("shm:") for p in summary["ports"][1:]), summary["ports"]
+    assert _segments(shm_base) == []
+
+
+def test_robot_move_same_over_both_transports(hil_cli, run_base, shm_base, tmp_path):
+    """robot-move slot to slot (11 processes): the same bus log and trajectory."""
+    outs = {}
+    for name, base, transport in (("udp", run_base, "udp_multicast"),
+                                  ("shm", shm_base, "shm")):
+        outs[name] = tmp_path / name
+        r = hil_cli.run("robot-move", "--out", str(outs[name]), "--base", base, "--transport",
+                        transport, "--quiet", timeout=240)
+        assert r.returncode == 0, r.stderr
+    for rel in ("bus.log", "trajectory.csv"):
+        assert _sha256(outs["udp"] / rel) == _sha256(outs["shm"] / rel), rel
+    assert _segments(shm_base) == []
+
+
+def _start_long(hil_cli, base: str, out: Path):
+    p = hil_cli.start("youbot-ptp", "--out", str(out), "--base", base, "--transport", "shm",
+                      "--set", "duration_s=600", "--set", "host.options.settle_hold_s=600",
+                      "--modes", "vramp", "--no-reference", "--quiet")
+    traj = out / "vramp" / "trajectory.csv"
+    try:
+        wait_for(lambda: sim_time(traj) > 0.3 or p.poll() is not None, 60, "the run to start")
+    except AssertionError:
+        kill_tree(p)
+        raise
+    assert p.poll() is None, p.stderr.read() if p.stderr else ""
+    return p, descendants(p.pid)
+
+
+def test_dead_node_on_shm_is_named(hil_cli, shm_base, tmp_path):
+    """A joint node killed mid-run: the plant sees it (pidfd beside the futex wait),
+    the run names it; the plant unlinks every segment."""
+    p, kids = _start_long(hil_cli, shm_base, tmp_path / "dead")
+    try:
+        j3 = [k for k in kids if "--joint\x003" in "\x00".join(cmdline(k))]
+        assert len(j3) == 1
+        t0 = time.monotonic()
+        os.kill(j3[0], signal.SIGKILL)
+        _, err = p.communicate(timeout=30)
+        elapsed = time.monotonic() - t0
+    finally:
+        kill_tree(p)
+    assert p.returncode not in (0, None)
+    line = [ln for ln in err.splitlines() if "error" in ln]
+    assert len(line) == 1 and "node joint3" in line[0] and "killed by SIGKILL" in line[0], err
+    assert elapsed < 10, elapsed
+    assert _segments(shm_base) == []
+
+
+def test_killed_plant_leaves_no_segment(hil_cli, shm_base, tmp_path):
+    """The plant SIGKILLed: its nodes see the plant gone (not a hang), the run ends
+    with one error line, and its teardown unlinks the segments the plant could not."""
+    p, kids = _start_long(hil_cli, shm_base, tmp_path / "plant")
+    try:
+        plant = [k for k in kids if cmdline(k)[:1] and cmdline(k)[0].endswith("/plant")]
+        assert len(plant) == 1
+        assert len(_segments(shm_base)) == 6  # five joints and the host
+        os.kill(plant[0], signal.SIGKILL)
+        _, err = p.communicate(timeout=30)
+    finally:
+        kill_tree(p)
+    assert p.returncode not in (0, None)
+    assert "plant killed by SIGKILL" in err, err
+    assert _segments(shm_base) == []
+
+
+def test_bad_and_busy_names(hil_cli, shm_base, tmp_path, bin_path):
+    for bad, why in (("shm:a/b", "bad name"), ("shm:x?port=1", "takes no options"),
+                     ("shm:", "missing segment name")):
+        with pytest.raises(ConfigError, match=why):
+            bus.parse_channel(bad)
+        r = hil_cli.run("youbot-ptp", "--out", str(tmp_path / "bad"), "--base", bad,
+                        "--transport", "shm", "--quiet")
+        assert r.returncode == 2, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1 and why in r.stderr, r.stderr
+    with pytest.raises(ConfigError, match="names no monitor slot"):
+        bus.monitor_of("shm:mine")
+    # a port held by a live plant: a second plant says so and exits 2
+    ch = bus.derive_channel(shm_base, 1)
+    import subprocess
+
+    first = subprocess.Popen([str(bin_path("plant")), "--model", "null", "--monitor",
+                              bus.monitor_of(shm_base), "--participant",
+                              f"joint1:joint:1:1:{ch}", "--duration-s", "60"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        wait_for(lambda: bool(_segments(shm_base)) or first.poll() is not None, 10,
+                 "the first plant's segment")
+        assert first.poll() is None, first.stderr.read() if first.stderr else ""
+        second = subprocess.run([str(bin_path("plant")), "--model", "null", "--monitor",
+                                 bus.monitor_of(shm_base), "--participant",
+                                 f"joint1:joint:1:1:{ch}", "--duration-s", "1"],
+                                capture_output=True, text=True, timeout=30)
+        assert second.returncode == 2, second.stderr
+        assert "in use by another live plant" in second.stderr, second.stderr
+        # and a second participant on a held port is refused, not mixed in
+        a = shm.ShmBus(ch)
+        try:
+            a.send_raw_many([(0x123, False, b"\x01")])  # attaches
+            with pytest.raises(BusError, match="another live participant"):
+                shm.ShmBus(ch)
+        finally:
+            a.shutdown()
+    finally:
+        first.terminate()
+        first.wait(timeout=10)
+    assert _segments(shm_base) == []
