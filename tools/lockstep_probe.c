@@ -10,8 +10,13 @@
  * the U frames SIM_ACK, the others are D-1 / U-1 I/O frames of L bytes;
  * SIM_STOP ends the children.
  *
- *   lockstep_probe [--nodes N] [--down D] [--up U] [--ticks T]
+ *   lockstep_probe [--nodes N] [--down D] [--up U] [--ticks T] [--transport T]
  *                  [--base CHANNEL] [--pin-cpu C] [--dlc L] [--warmup W] [--batch 0|1]
+ *
+ * --transport udp_multicast (the default: --base), shm (shm ports, hcan_shm.c;
+ * --base shm:NAME or a name of its own, unique per probe) or pipe: no hcan,
+ * one pipe each way per child and one small write per tick each way (what
+ * the kernel's cheapest process hand-off costs; D and U must be 1).
  *
  * Defaults: N 5, D 1, U 1, T 5000, base udp_multicast:239.74.163.2?port=43113,
  * L 8, W 200 warm-up ticks (not timed). --pin-cpu C puts every process on
@@ -23,6 +28,7 @@
  * for 2 s), 2 bad usage or channel.
  */
 #include <errno.h>
+#include <fcntl.h>
 #include <poll.h>
 #include <sched.h>
 #include <signal.h>
@@ -58,7 +64,10 @@ typedef struct opts {
     int nodes, down, up, dlc, pin_cpu, batch;
     long ticks, warmup;
     const char *base;
+    const char *transport;
 } opts_t;
+
+
 
 
 static void pin(int cpu)
@@ -172,10 +181,125 @@ static void kill_children(const pid_t *pids, int n)
     }
 }
 
+/* Wait for a readable port: poll on sockets, one futex_waitv on shm ports
+ * (there every port counts as readable afterwards). > 0 ready, 0 timeout. */
+static int probe_wait(hcan_t **bus, struct pollfd *pfd, int n, bool shm, int timeout_ms)
+{
+    if (!shm) {
+        return poll(pfd, (nfds_t)n, timeout_ms);
+    }
+    int r = hcan_wait_many(bus, n, (int64_t)timeout_ms * 1000);
+    for (int k = 0; k < n; k++) {
+        pfd[k].revents = r > 0 ? POLLIN : 0;
+    }
+    return r;
+}
+
+/* --transport pipe: a master and N children, one pipe each way per child;
+ * per tick the master writes the tick number (8 bytes) to every child, each
+ * child writes it back, the tick ends when every answer is read. */
+static int pipe_probe(const opts_t *o)
+{
+    int down[MAX_NODES][2], up[MAX_NODES][2];
+    pid_t pids[MAX_NODES] = {0};
+    for (int k = 0; k < o->nodes; k++) {
+        if (pipe2(down[k], O_CLOEXEC) < 0 || pipe2(up[k], O_CLOEXEC) < 0) {
+            fprintf(stderr, "%s: error: pipe: %s\n", PROG, strerror(errno));
+            return 1;
+        }
+    }
+    for (int k = 0; k < o->nodes; k++) {
+        pid_t p = fork();
+        if (p < 0) {
+            kill_children(pids, o->nodes);
+            fprintf(stderr, "%s: error: fork: %s\n", PROG, strerror(errno));
+            return 1;
+        }
+        if (p == 0) {
+            prctl(PR_SET_PDEATHSIG, SIGKILL);
+            uint64_t t;
+            while (read(down[k][0], &t, sizeof t) == (ssize_t)sizeof t && t != UINT64_MAX) {
+                if (write(up[k][1], &t, sizeof t) != (ssize_t)sizeof t) {
+                    _exit(1);
+                }
+            }
+            _exit(0);
+        }
+        pids[k] = p;
+    }
+    struct pollfd pfd[MAX_NODES];
+    for (int k = 0; k < o->nodes; k++) {
+        pfd[k] = (struct pollfd){.fd = up[k][0], .events = POLLIN};
+    }
+    long total = o->warmup + o->ticks;
+    int64_t *dt = calloc((size_t)o->ticks, sizeof *dt);
+    int64_t t_start = 0;
+    int rc = dt ? 0 : 1;
+    for (long t = 0; t < total && rc == 0; t++) {
+        int64_t t0 = cli_now_ns();
+        if (t == o->warmup) {
+            t_start = t0;
+        }
+        uint64_t v = (uint64_t)t;
+        bool got[MAX_NODES] = {false};
+        for (int k = 0; k < o->nodes && rc == 0; k++) {
+            rc = write(down[k][1], &v, sizeof v) == (ssize_t)sizeof v ? 0 : 1;
+        }
+        int done = 0;
+        while (done < o->nodes && rc == 0) {
+            if (poll(pfd, (nfds_t)o->nodes, STALL_US / 1000) <= 0) {
+                fprintf(stderr, "%s: error: tick %ld: a child stopped answering\n", PROG, t);
+                rc = 1;
+                break;
+            }
+            for (int k = 0; k < o->nodes; k++) {
+                uint64_t a;
+                if (!got[k] && (pfd[k].revents & POLLIN) &&
+                    read(up[k][0], &a, sizeof a) == (ssize_t)sizeof a && a == v) {
+                    got[k] = true;
+                    done++;
+                }
+            }
+        }
+        if (t >= o->warmup) {
+            dt[t - o->warmup] = cli_now_ns() - t0;
+        }
+    }
+    int64_t t_total = cli_now_ns() - t_start;
+    const uint64_t stop = UINT64_MAX;
+    for (int k = 0; k < o->nodes; k++) {
+        (void)!write(down[k][1], &stop, sizeof stop);
+    }
+    for (int k = 0; k < o->nodes; k++) {
+        int st = 0;
+        if (rc) {
+            kill(pids[k], SIGKILL);
+        }
+        waitpid(pids[k], &st, 0);
+    }
+    if (rc == 0) {
+        qsort(dt, (size_t)o->ticks, sizeof *dt, cmp_i64);
+        double secs = (double)t_total / 1e9;
+        long p99 = (long)((double)(o->ticks - 1) * 0.99 + 0.5);
+        printf("{\"nodes\": %d, \"down\": 1, \"up\": 1, \"ticks\": %ld, \"ticks_per_s\": %.1f, "
+               "\"us_per_tick\": %.2f, \"us_per_tick_p50\": %.2f, \"us_per_tick_p99\": %.2f, "
+               "\"frames_per_s\": %.1f, \"base\": \"pipe\", \"pin_cpu\": %d, \"batch\": 0, "
+               "\"transport\": \"pipe\"}\n",
+               o->nodes, o->ticks, (double)o->ticks / secs, secs * 1e6 / (double)o->ticks,
+               (double)dt[o->ticks / 2] / 1e3, (double)dt[p99] / 1e3,
+               (double)o->ticks * o->nodes * 2 / secs, o->pin_cpu);
+    }
+    free(dt);
+    return rc;
+}
+
+
 int main(int argc, char **argv)
 {
     cli_set_prog(PROG);
-    opts_t o = {5, 1, 1, 8, -1, 0, 5000, 200, "udp_multicast:239.74.163.2?port=43113"};
+    opts_t o = {5, 1, 1, 8, -1, 0, 5000, 200, "udp_multicast:239.74.163.2?port=43113",
+                "udp_multicast"};
+    bool base_given = false;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         const char *v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -201,11 +325,33 @@ int main(int argc, char **argv)
             o.batch = (int)cli_long_or_die(a, v, 0, 1);
         } else if (!strcmp(a, "--base")) {
             o.base = v;
+            base_given = true;
+        } else if (!strcmp(a, "--transport")) {
+            o.transport = v;
         } else {
             cli_usage_error("unknown option", a);
         }
     }
     pin(o.pin_cpu);
+    if (!strcmp(o.transport, "pipe")) {
+        if (o.down != 1 || o.up != 1) {
+            cli_usage_error("--transport pipe takes one frame each way (--down 1 --up 1)",
+                            o.transport);
+        }
+        return pipe_probe(&o);
+    }
+    bool shm = !strcmp(o.transport, "shm");
+    if (!shm && strcmp(o.transport, "udp_multicast")) {
+        cli_usage_error("--transport must be udp_multicast, shm or pipe", o.transport);
+    }
+    char shm_base[64];
+    if (shm && !base_given) {
+        unsigned rnd = (unsigned)(cli_now_ns() ^ ((int64_t)getpid() << 20));
+        snprintf(shm_base, sizeof shm_base, "shm:probe-%d-%08x", (int)getpid(), rnd);
+        o.base = shm_base;
+    } else if (shm != (strncmp(o.base, "shm:", 4) == 0)) {
+        cli_usage_error("--base does not match --transport", o.base);
+    }
 
     /* The master's end of every child's channel, opened before the fork so
      * that a bad base fails once, in the parent, with one line. */
@@ -217,7 +363,7 @@ int main(int argc, char **argv)
         if (probe_channel(&o, k, ch, sizeof ch) < 0) {
             cli_usage_error("cannot derive a channel from --base", o.base);
         }
-        int r = hcan_open(&bus[k - 1], ch, &msg);
+        int r = hcan_open_ex(&bus[k - 1], ch, HCAN_OPEN_CREATE, &msg);
         if (r < 0) {
             fprintf(stderr, "%s: error: %s\n", PROG, msg ? msg : strerror(-r));
             return 2;
@@ -236,7 +382,11 @@ int main(int argc, char **argv)
         }
         if (p == 0) {
             for (int j = 0; j < o.nodes; j++) {
-                hcan_close(bus[j]); /* the child's copies of the master's sockets */
+                /* the child's copies of the master's sockets; an shm port stays
+                 * mapped (closing the owner's copy would unlink the name) */
+                if (!shm) {
+                    hcan_close(bus[j]);
+                }
             }
             _exit(child_main(&o, k));
         }
@@ -253,7 +403,7 @@ int main(int argc, char **argv)
             fprintf(stderr, "%s: error: children did not say hello within 10 s\n", PROG);
             return 1;
         }
-        (void)poll(pfd, (nfds_t)o.nodes, 100);
+        (void)probe_wait(bus, pfd, o.nodes, shm, 100);
         for (int k = 0; k < o.nodes; k++) {
             hal_can_frame_t f;
             while (hcan_recv(bus[k], &f, 0) == 1) {
@@ -299,7 +449,7 @@ int main(int argc, char **argv)
             for (int k = 0; k < o.nodes; k++) {
                 buffered = buffered || (got[k] < o.up && hcan_pending(bus[k]));
             }
-            int pr = poll(pfd, (nfds_t)o.nodes, buffered ? 0 : STALL_US / 1000);
+            int pr = probe_wait(bus, pfd, o.nodes, shm, buffered ? 0 : STALL_US / 1000);
             if (pr < 0 || (pr == 0 && !buffered)) {
                 fprintf(stderr, "%s: error: tick %ld: a child stopped answering\n", PROG, t);
                 rc = 1;
@@ -353,11 +503,12 @@ int main(int argc, char **argv)
         long p99 = (long)((double)(o.ticks - 1) * 0.99 + 0.5);
         printf("{\"nodes\": %d, \"down\": %d, \"up\": %d, \"ticks\": %ld, \"ticks_per_s\": %.1f, "
                "\"us_per_tick\": %.2f, \"us_per_tick_p50\": %.2f, \"us_per_tick_p99\": %.2f, "
-               "\"frames_per_s\": %.1f, \"base\": \"%s\", \"pin_cpu\": %d, \"batch\": %d}\n",
+               "\"frames_per_s\": %.1f, \"base\": \"%s\", \"pin_cpu\": %d, \"batch\": %d, "
+               "\"transport\": \"%s\"}\n",
                o.nodes, o.down, o.up, o.ticks, (double)o.ticks / secs, secs * 1e6 / (double)o.ticks,
                (double)dt[o.ticks / 2] / 1e3, (double)dt[p99] / 1e3,
                (double)o.ticks * o.nodes * (o.down + o.up) / secs, o.base, o.pin_cpu,
-               o.batch);
+               o.batch, o.transport);
     }
     free(dt);
     for (int k = 0; k < o.nodes; k++) {
