@@ -17,9 +17,12 @@ of the same shape, measured in the same call (``hil bench robot --json``).
 each unpinned (keys ``*_unpinned``) and with every process on ``--cpu``
 (``*_one_cpu``), median of ``--repeat`` interleaved runs; the top-level
 ``real_time_factor``, ``limit_real_time_factor``, ``fraction_of_limit`` are the
-faster configuration's (``configuration``). Transport:
-udp_multicast on loopback (batched ports), inside a private network namespace
-(re-executes itself there).
+faster configuration's (``configuration``). Per transport (``--transport``,
+default both, interleaved): udp_multicast on loopback (batched ports) and shm
+(issue 17: shared-memory ports, the probe on shm too), each under
+``transports``; the top-level figures are the last transport's (shm), with
+``shm_over_udp`` per placement. Inside a private network namespace (re-executes
+itself there).
 """
 
 from __future__ import annotations
@@ -44,6 +47,7 @@ MISSION = REPO / "examples" / "robot" / "slot_to_slot.rcl"
 PARTICIPANTS = 10
 #: ... of which due every tick: the joints
 EVERY_TICK = 8
+TRANSPORTS = ("udp_multicast", "shm")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -55,14 +59,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--probe-ticks", type=int, default=3000, help="ticks of the transport probe")
     p.add_argument("--cpu", type=int, default=0,
                    help="the CPU of the one-CPU measurement (default 0)")
+    p.add_argument("--transport", choices=(*TRANSPORTS, "both"), default="both",
+                   help="the participants' ports (default both, interleaved)")
 
 
-def _mission(duration_s: float, cpu: int | None) -> dict[str, Any]:
+def _mission(duration_s: float, cpu: int | None, transport: str) -> dict[str, Any]:
     from hil_bridge.vehicles import RunOptions
     from hil_bridge.vehicles.robot.kind import RobotOptions, run_mission
 
     scn = scenario.load("robot-move", [f"duration_s={duration_s}", 'outputs.bus_log="none"',
-                                       "outputs.plots=false"])
+                                       "outputs.plots=false", f'bus.transport="{transport}"'])
     with tempfile.TemporaryDirectory(prefix="hil-bench-robot-") as tmp:
         s = run_mission(scn, RunOptions(out=Path(tmp), quiet=True, cpu=cpu),
                         RobotOptions(mission=MISSION, no_plots=True))
@@ -74,11 +80,15 @@ def _mission(duration_s: float, cpu: int | None) -> dict[str, Any]:
             "sim_time_s": s["sim_time_s"], "app_frames_per_port_per_tick": per_port}
 
 
-def _probe(ticks: int, cpu: int | None, down: int, nodes: int) -> dict[str, Any]:
-    base = run_base("udp_multicast")
+def _probe(ticks: int, cpu: int | None, down: int, nodes: int,
+           transport: str) -> dict[str, Any]:
+    base = run_base(transport)
     try:
         argv = [str(executable("lockstep_probe")), "--nodes", str(nodes), "--down",
-                str(down), "--up", "2", "--ticks", str(ticks), "--base", base, "--batch", "1"]
+                str(down), "--up", "2", "--ticks", str(ticks), "--batch", "1",
+                "--transport", transport]
+        # an shm probe names its own segments; its base here only holds the slot
+        argv += ["--base", base] if transport == "udp_multicast" else []
         if cpu is not None:
             argv += ["--pin-cpu", str(cpu)]
         r = subprocess.run(argv, capture_output=True, text=True, timeout=300)
@@ -89,43 +99,70 @@ def _probe(ticks: int, cpu: int | None, down: int, nodes: int) -> dict[str, Any]
         release_base(base)
 
 
+_TRANSPORT_LABEL = {"udp_multicast": "udp_multicast (loopback, batched)",
+                    "shm": "shm (shared-memory ports; monitor on udp_multicast)"}
+
+
 def _measure(args: argparse.Namespace) -> dict[str, Any]:
-    out: dict[str, Any] = {"mission": str(MISSION.relative_to(REPO)),
-                           "duration_s": args.duration_s, "repeat": args.repeat,
-                           "cpu": args.cpu, "transport": "udp_multicast (loopback, batched)",
-                           "participants": PARTICIPANTS, "every_tick": EVERY_TICK}
+    transports = TRANSPORTS if args.transport == "both" else (args.transport,)
+    res: dict[str, dict[str, Any]] = {}
+    for t in transports:
+        res[t] = {"mission": str(MISSION.relative_to(REPO)),
+                  "duration_s": args.duration_s, "repeat": args.repeat,
+                  "cpu": args.cpu, "transport": _TRANSPORT_LABEL[t],
+                  "participants": PARTICIPANTS, "every_tick": EVERY_TICK}
     for tag, cpu in (("_unpinned", None), ("_one_cpu", args.cpu)):
-        rtf: list[float] = []
-        lim: list[float] = []
-        lim_all: list[float] = []
-        last: dict[str, Any] = {}
-        down = 2
-        for _ in range(max(1, args.repeat)):  # interleaved: load changes hit all three
-            last = _mission(args.duration_s, cpu)
-            rtf.append(last["real_time_factor"])
-            down = 2 + int(round(last["app_frames_per_port_per_tick"]))
-            lim.append(float(_probe(args.probe_ticks, cpu, down, PARTICIPANTS)
-                             ["ticks_per_s"]) * 1e-3)
-            lim_all.append(float(_probe(args.probe_ticks, cpu, down, EVERY_TICK)
-                                 ["ticks_per_s"]) * 1e-3)
-        r, limit = statistics.median(rtf), statistics.median(lim)
-        out[f"limit_every_tick_real_time_factor{tag}"] = round(statistics.median(lim_all), 3)
-        out[f"real_time_factor{tag}"] = round(r, 3)
-        out[f"real_time_factor_runs{tag}"] = [round(x, 3) for x in rtf]
-        out[f"limit_real_time_factor{tag}"] = round(limit, 3)
-        out[f"limit_real_time_factor_runs{tag}"] = [round(x, 3) for x in lim]
-        out[f"fraction_of_limit{tag}"] = round(r / limit, 3) if limit > 0 else None
-        out[f"limit_shape{tag}"] = (f"lockstep_probe --nodes {PARTICIPANTS} --down {down} "
-                                    "--up 2 --batch 1")
-        out[f"outcome_last_run{tag}"] = last.get("outcome")
+        rtf: dict[str, list[float]] = {t: [] for t in transports}
+        lim: dict[str, list[float]] = {t: [] for t in transports}
+        lim_all: dict[str, list[float]] = {t: [] for t in transports}
+        last: dict[str, dict[str, Any]] = {}
+        down: dict[str, int] = {}
+        for _ in range(max(1, args.repeat)):  # interleaved: load changes hit all
+            for t in transports:
+                last[t] = _mission(args.duration_s, cpu, t)
+                rtf[t].append(last[t]["real_time_factor"])
+                down[t] = 2 + int(round(last[t]["app_frames_per_port_per_tick"]))
+                lim[t].append(float(_probe(args.probe_ticks, cpu, down[t], PARTICIPANTS, t)
+                                    ["ticks_per_s"]) * 1e-3)
+                lim_all[t].append(float(_probe(args.probe_ticks, cpu, down[t], EVERY_TICK, t)
+                                        ["ticks_per_s"]) * 1e-3)
+        for t in transports:
+            _figures(res[t], tag, rtf[t], lim[t], lim_all[t], down[t], last[t], t)
+    for out in res.values():
+        _best(out)
+    final = dict(res[transports[-1]])
+    final["transports"] = res
+    if len(transports) == 2:
+        for tag in ("_unpinned", "_one_cpu"):
+            u, m = (res[t][f"real_time_factor{tag}"] for t in transports)
+            final[f"shm_over_udp{tag}"] = round(m / u, 3) if u > 0 else None
+    final["target"] = {"fraction_of_limit": 0.5, "real_time_factor_shm": 10}
+    return final
+
+
+def _figures(out: dict[str, Any], tag: str, rtf: list[float], lim: list[float],
+             lim_all: list[float], down: int, last: dict[str, Any], transport: str) -> None:
+    """One transport in one placement: medians beside the limits."""
+    r, limit = statistics.median(rtf), statistics.median(lim)
+    out[f"limit_every_tick_real_time_factor{tag}"] = round(statistics.median(lim_all), 3)
+    out[f"real_time_factor{tag}"] = round(r, 3)
+    out[f"real_time_factor_runs{tag}"] = [round(x, 3) for x in rtf]
+    out[f"limit_real_time_factor{tag}"] = round(limit, 3)
+    out[f"limit_real_time_factor_runs{tag}"] = [round(x, 3) for x in lim]
+    out[f"fraction_of_limit{tag}"] = round(r / limit, 3) if limit > 0 else None
+    out[f"limit_shape{tag}"] = (f"lockstep_probe --transport {transport} --nodes "
+                                f"{PARTICIPANTS} --down {down} --up 2 --batch 1")
+    out[f"outcome_last_run{tag}"] = last.get("outcome")
+
+
+def _best(out: dict[str, Any]) -> None:
+    """The faster placement's figures at the top of one transport's entry."""
     best = max(("_unpinned", "_one_cpu"), key=lambda t: out[f"real_time_factor{t}"])
     out["configuration"] = best[1:]
     out["real_time_factor"], out["limit_real_time_factor"], out["fraction_of_limit"] = (
         out[f"real_time_factor{best}"], out[f"limit_real_time_factor{best}"],
         out[f"fraction_of_limit{best}"])
     out["limit_shape"] = out[f"limit_shape{best}"]
-    out["target"] = {"fraction_of_limit": 0.5}
-    return out
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
@@ -134,7 +171,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         return _measure(args)
     argv = [sys.executable, "-m", "hil_bridge.vehicles.robot.bench", "--duration-s",
             repr(args.duration_s), "--repeat", str(args.repeat), "--probe-ticks",
-            str(args.probe_ticks), "--cpu", str(args.cpu)]
+            str(args.probe_ticks), "--cpu", str(args.cpu), "--transport", args.transport]
     r = netns.run_in_netns(argv, capture_output=True, text=True, timeout=1800)
     if r.returncode != 0:
         raise RunError(f"hil bench robot failed in the netns: {r.stderr.strip()}")
@@ -142,7 +179,16 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def describe(r: dict[str, Any]) -> str:
-    """The mission's real-time factor beside the bare limit of the same shape."""
+    """The mission's real-time factor beside the bare limit of the same shape, per
+    transport."""
+    parts = [_describe_one(x) for x in r.get("transports", {"": r}).values()]
+    for tag, label in (("_unpinned", "unpinned"), ("_one_cpu", "one CPU")):
+        if f"shm_over_udp{tag}" in r:
+            parts.append(f"shm / udp_multicast run RTF, {label}: {r[f'shm_over_udp{tag}']}x")
+    return "\n".join(parts)
+
+
+def _describe_one(r: dict[str, Any]) -> str:
     rows = [("real_time_factor (plant + 8 joint_ctrl + robot_ctrl + host)", "real_time_factor"),
             (f"limit_real_time_factor ({r['limit_shape']})", "limit_real_time_factor"),
             ("fraction_of_limit", "fraction_of_limit"),
