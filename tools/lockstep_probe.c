@@ -449,7 +449,20 @@ int main(int argc, char **argv)
             for (int k = 0; k < o.nodes; k++) {
                 buffered = buffered || (got[k] < o.up && hcan_pending(bus[k]));
             }
-            int pr = probe_wait(bus, pfd, o.nodes, shm, buffered ? 0 : STALL_US / 1000);
+            /* shm: as the plant, sleep until the last child not done rings
+             * (the others have usually answered by then: one wake-up a tick) */
+            int last = o.nodes - 1;
+            while (shm && last > 0 && got[last] == o.up) {
+                last--;
+            }
+            int pr = shm ? probe_wait(&bus[last], &pfd[last], 1, true,
+                                      buffered ? 0 : STALL_US / 1000)
+                         : probe_wait(bus, pfd, o.nodes, shm, buffered ? 0 : STALL_US / 1000);
+            if (shm && pr > 0) {
+                for (int k = 0; k < o.nodes; k++) {
+                    pfd[k].revents = POLLIN;
+                }
+            }
             if (pr < 0 || (pr == 0 && !buffered)) {
                 fprintf(stderr, "%s: error: tick %ld: a child stopped answering\n", PROG, t);
                 rc = 1;

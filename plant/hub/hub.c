@@ -513,10 +513,13 @@ static int drain_port(int i, int *bad)
 
 static int epoll_events(int timeout_ms, int *bad);
 
-/* shm ports: one futex_waitv over them all, in slices of HUB_SHM_SLICE_MS
- * so that an exited participant (pidfd) and the monitor (a socket) are seen
- * within a slice even while no shm port rings; they are also looked at
- * (epoll, no wait) on every call. Ports are drained in port order. */
+/* shm ports: a futex wait in slices of HUB_SHM_SLICE_MS so that an exited
+ * participant (pidfd) and the monitor (a socket) are seen within a slice even
+ * while no shm port rings; they are also looked at (epoll, no wait) on every
+ * call. While ACKs are outstanding only the last port ticked that still owes
+ * one rings the plant awake (it drains every port then, in port order): the
+ * others have usually answered by then, so a tick costs one wake-up of the
+ * plant instead of one per participant. Otherwise every port rings. */
 static int wait_events_shm(int timeout_ms, int *bad)
 {
     int dead = epoll_events(0, bad);
@@ -529,7 +532,17 @@ static int wait_events_shm(int timeout_ms, int *bad)
     }
     if (!woke && timeout_ms != 0) {
         int slice = timeout_ms < 0 || timeout_ms > HUB_SHM_SLICE_MS ? HUB_SHM_SLICE_MS : timeout_ms;
-        woke = hcan_wait_many(H.shm_bus, H.n_shm, (int64_t)slice * 1000) > 0;
+        hcan_t *const *w = H.shm_bus;
+        int nw = H.n_shm;
+        for (int j = H.n_shm - 1; j >= 0; j--) {
+            const hub_port_t *p = &H.ports[H.shm_port[j]];
+            if (p->due && !p->acked) {
+                w = &H.shm_bus[j];
+                nw = 1;
+                break;
+            }
+        }
+        woke = hcan_wait_many(w, nw, (int64_t)slice * 1000) > 0;
         if (!woke) {
             dead = epoll_events(0, bad);
         }
