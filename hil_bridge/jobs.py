@@ -56,7 +56,8 @@ def _run(job: dict[str, Any], out: Path) -> dict[str, Any]:
     cpu = ["--cpu", str(job["cpu"])] if job.get("cpu") is not None else []
     args = _parse(p, ["--out", str(out), "--quiet", *cpu,
                       *(a.replace("{dir}", str(d)) for a in job.get("args", []))])
-    where = placement.choose(args.cpu, realtime=scn.time_mode == "realtime")
+    where = placement.choose(args.cpu, realtime=scn.time_mode == "realtime",
+                             transport=scn.transport)
     run = RunOptions(out=args.out, base=None, monitor=None, cpu=where.cpu, quiet=True,
                      placement=where)
     try:

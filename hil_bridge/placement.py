@@ -9,6 +9,9 @@ faster. The answer is cached per machine and build in
 was measured at: one taken on a busy machine is measured again once the machine
 is quiet; delete the file to measure again).
 
+An shm run (``--transport shm``) is measured with the shm probe and cached under its
+own key (shm hand-offs favour other placements than udp's).
+
 Overrides: ``--cpu N`` (one CPU, N), ``--cpu -1`` (unpinned), and the environment
 variable ``HIL_CPU_PLACEMENT`` = ``one-cpu`` | ``unpinned`` (tests and benches
 that need a fixed placement; no measurement). A realtime run is never pinned.
@@ -91,8 +94,9 @@ def machine_key() -> str:
 
 
 def _probe_us_per_tick(cpu: int | None, base: str) -> float:
-    argv = [str(executable("lockstep_probe")), *PROBE_ARGS, "--ticks", str(PROBE_TICKS),
-            "--base", base]
+    argv = [str(executable("lockstep_probe")), *PROBE_ARGS, "--ticks", str(PROBE_TICKS)]
+    # an shm probe names its own segments (the base only holds the monitor's slot)
+    argv += (["--transport", "shm"] if base.startswith("shm:") else ["--base", base])
     if cpu is not None:
         argv += ["--pin-cpu", str(cpu)]
     r = subprocess.run(argv, capture_output=True, text=True, timeout=60)
@@ -101,13 +105,15 @@ def _probe_us_per_tick(cpu: int | None, base: str) -> float:
     return float(json.loads(r.stdout)["us_per_tick"])
 
 
-def measure(cpu: int, rounds: int = PROBE_ROUNDS) -> dict[str, float]:
+def measure(cpu: int, rounds: int = PROBE_ROUNDS,
+            transport: str = "udp_multicast") -> dict[str, float]:
     """Median ``us_per_tick`` of the probe pinned to ``cpu`` and unpinned (interleaved,
-    so a burst of load elsewhere hits both). Must run in the run's namespace.
+    so a burst of load elsewhere hits both), on the run's transport (udp_multicast or
+    shm; socketcan is measured as udp_multicast). Must run in the run's namespace.
 
     :raises OSError: the probe could not run.
     """
-    base = bus.run_base("udp_multicast")
+    base = bus.run_base("shm" if transport == "shm" else "udp_multicast")
     try:
         got: dict[str, list[float]] = {ONE_CPU: [], UNPINNED: []}
         for _ in range(rounds):
@@ -159,11 +165,14 @@ def _usable(entry: Any) -> bool:
     return not (isinstance(was, (int, float)) and was >= ncpu and 0 <= _load() < ncpu / 2)
 
 
-def choose(cpu_option: int | None, realtime: bool = False) -> Placement:
+def choose(cpu_option: int | None, realtime: bool = False,
+           transport: str = "udp_multicast") -> Placement:
     """The placement of a run.
 
     :param cpu_option: ``--cpu`` as given: None (choose), -1 (unpinned), N (one CPU, N).
     :param realtime: a run paced to the wall clock (never pinned unless asked).
+    :param transport: the run's ports: shm is measured (and cached) on its own, the
+        others as udp_multicast.
     :raises ConfigError: ``HIL_CPU_PLACEMENT`` is neither mode.
     """
     if cpu_option is not None:
@@ -182,14 +191,14 @@ def choose(cpu_option: int | None, realtime: bool = False) -> Placement:
         return Placement(UNPINNED, None, "environment")
     if cpu is None:
         return Placement(UNPINNED, None, "single-cpu")
-    path, key = cache_path(), machine_key()
+    path, key = cache_path(), machine_key() + ("-shm" if transport == "shm" else "")
     entry = _read_cache(path).get(key)
     source = "cached"
     if not _usable(entry):
         if not netns.in_private_netns():  # the probe's multicast must not leave
             return Placement(ONE_CPU, cpu, "default")
         try:
-            us = measure(cpu)
+            us = measure(cpu, transport="shm") if transport == "shm" else measure(cpu)
         except (OSError, ValueError, KeyError, subprocess.SubprocessError, HilError):
             # no probe (not built, not in a namespace): the historical default
             return Placement(ONE_CPU, cpu, "default")

@@ -571,17 +571,15 @@ def _tick_now(run_dir: Path, scn: Scenario) -> int | None:
     return None if t is None else int(round(t / (scn.tick_us * 1e-6)))
 
 
-def _unlink_shm(parts: list[Child]) -> None:
-    """Remove the shm segments of the participants' ports: a plant that ends by
-    itself has unlinked them, one that was killed (SIGKILL, a crash) could not."""
-    chans = [c.argv[c.argv.index(flag) + 1] for c in parts
-             for flag in ("--bus", "--channel") if flag in c.argv]
-    shm = [ch for ch in chans if parse_channel(ch)[0] == "shm"]
-    if shm:
-        from hil_bridge import shm as shm_mod
+def _unlink_shm(p: RunPlan, n_parts: int) -> None:
+    """Remove the shm segments of the participants' ports (1..n, as
+    :func:`build_children` numbers them): a plant that ends by itself has unlinked
+    them, one that was killed (SIGKILL, a crash) could not."""
+    if parse_channel(p.base)[0] == "shm":
+        from hil_bridge import shm
 
-        for ch in shm:
-            shm_mod.unlink(ch)
+        for k in range(1, n_parts + 1):
+            shm.unlink(p.node_channel(k))
 
 
 def run_processes(p: RunPlan, run_dir: Path | None = None) -> dict[str, Any]:
@@ -659,7 +657,7 @@ def run_processes(p: RunPlan, run_dir: Path | None = None) -> dict[str, Any]:
         for c in [*parts, plant]:
             c.ended_early = c.ended_early or c.returncode is not None
         group.teardown()
-        _unlink_shm(parts)
+        _unlink_shm(p, len(parts))
         t_sim, end = _plant_end(run_dir, scn)
         prog.done(t_sim, end)
     wall = t_end - t_plant

@@ -125,7 +125,8 @@ def parse(scenario: str, rest: list[str]) -> tuple[scenario_mod.Scenario, RunOpt
     args = _parse(full, rest)
     check_out(args.out)  # before anything runs (the placement probe included)
     # one CPU or unpinned: whichever a cached probe measured faster here (placement.py)
-    where = placement.choose(args.cpu, realtime=scn.time_mode == "realtime")
+    where = placement.choose(args.cpu, realtime=scn.time_mode == "realtime",
+                             transport=scn.transport)
     run = RunOptions(out=args.out, base=args.base, monitor=args.monitor, cpu=where.cpu,
                      quiet=args.quiet, placement=where, view_port=args.view)
     return scn, run, kind.options(args)
