@@ -153,6 +153,7 @@ class ShmBus(can.BusABC):
                 f = tx[i]
                 f.id = arb_id | (EFF_FLAG if ext else 0)
                 f.dlc = len(data)
+                ctypes.memset(f.data, 0, 8)
                 ctypes.memmove(f.data, data, len(data))
             n = len(chunk)
             r = self._lib.hcan_send_many(self._bus, tx, n)
@@ -179,7 +180,8 @@ class ShmBus(can.BusABC):
                 | (RTR_FLAG if msg.is_remote_frame else 0)
                 | (ERR_FLAG if msg.is_error_frame else 0))
         f.dlc = msg.dlc
-        data = bytes(msg.data)
+        data = b"" if msg.is_remote_frame else bytes(msg.data)
+        ctypes.memset(f.data, 0, 8)
         ctypes.memmove(f.data, data, len(data))
         r = self._lib.hcan_send_many(self._bus, self._tx, 1)
         if r != 1:

@@ -10,6 +10,8 @@
  *   hcan_tool echo CHANNEL [--count N] [--idle-ms T] [--id-offset X]
  *   hcan_tool ping CHANNEL [--count N] [--timeout-ms T]
  *   hcan_tool derive BASE K        (prints hcan_derive_channel(BASE, K))
+ *   --create (any mode): open as the port's maker (HCAN_OPEN_CREATE: on shm,
+ *   the plant's side that creates the segment; the other end opens without)
  *
  * send: frame i has id id_min + i mod (id_max-id_min+1), dlc D (default
  * i mod 9), data bytes from a xorshift stream seeded with S; --mix cycles
@@ -40,7 +42,7 @@ typedef struct opts {
     long count;
     uint32_t id_min, id_max;
     int dlc; /* -1: cycle 0..8 */
-    bool ext, rtr, mix, print, quiet, json;
+    bool ext, rtr, mix, print, quiet, json, create;
     uint64_t seed;
     long gap_us;
     int batch;
@@ -196,6 +198,8 @@ static void parse_args(int argc, char **argv, opts_t *o)
             o->quiet = true;
         } else if (!strcmp(a, "--json")) {
             o->json = true;
+        } else if (!strcmp(a, "--create")) {
+            o->create = true;
         } else {
             cli_usage_error("unknown option", a);
         }
@@ -280,7 +284,8 @@ static int do_recv(hcan_t *bus, const opts_t *o, bool echo)
     /* Tests send 10,000-frame bursts at a receiver that a loaded machine
      * may deschedule: a deep queue (root: beyond rmem_max) keeps them. */
     const int rcvbuf = 64 << 20;
-    if (setsockopt(hcan_fd(bus), SOL_SOCKET, SO_RCVBUFFORCE, &rcvbuf, sizeof rcvbuf) < 0) {
+    if (!hcan_is_shm(bus) &&
+        setsockopt(hcan_fd(bus), SOL_SOCKET, SO_RCVBUFFORCE, &rcvbuf, sizeof rcvbuf) < 0) {
         (void)setsockopt(hcan_fd(bus), SOL_SOCKET, SO_RCVBUF, &rcvbuf, sizeof rcvbuf);
     }
     printf("# ready\n");
@@ -390,7 +395,7 @@ int main(int argc, char **argv)
     parse_args(argc, argv, &o);
     hcan_t *bus;
     const char *msg = NULL;
-    int rc = hcan_open(&bus, o.channel, &msg);
+    int rc = hcan_open_ex(&bus, o.channel, o.create ? HCAN_OPEN_CREATE : 0, &msg);
     if (rc < 0) {
         fprintf(stderr, "%s: error: %s\n", PROG, msg ? msg : strerror(-rc));
         return 2;

@@ -1,11 +1,14 @@
 """Transport limits per backend: round trip, frames/s one way, lockstep-shape ticks/s.
 
-Per backend available here (udp_multicast always; socketcan when a vcan/can
-interface exists, i.e. in ``hil vm``): frame round-trip latency (median, p99;
+Per backend available here (udp_multicast and shm always; socketcan when a
+vcan/can interface exists, i.e. in ``hil vm``): frame round-trip latency (median, p99;
 ``hcan_tool ping`` against ``hcan_tool echo``), frames/s one way (``hcan_tool
 send`` burst into ``hcan_tool recv``), and the lockstep-shaped limit (1 master +
 N processes, one frame each way per tick, no work; ``lockstep_probe``) for
-N = 1 and N = 5, unpinned and all on CPU 0. Must run in a loopback-only netns.
+N = 1 and N = 5, unpinned and all on CPU 0. On shm the echo and the receiver
+make the port (``--create``, the plant's side); the pipe probe
+(``lockstep_probe --transport pipe``) stands beside them as the kernel's cheapest
+hand-off. Must run in a loopback-only netns.
 """
 
 from __future__ import annotations
@@ -64,9 +67,12 @@ def measure(base: str, pings: int, frames: int, ticks: int) -> dict:
     """All figures for one backend, channels derived from ``base``."""
     tool, probe = _bin("hcan_tool"), _bin("lockstep_probe")
     res: dict = {"base": base}
+    shm = base.startswith("shm:")
+    make = ["--create"] if shm else []  # shm: the receiving end makes the segment
     # Round trip: ping on channel 1 against an echo process.
     ch = bus.derive_channel(base, 1)
-    echo = subprocess.Popen([tool, "echo", ch, "--count", str(pings), "--idle-ms", "10000"],
+    echo = subprocess.Popen([tool, "echo", ch, "--count", str(pings), "--idle-ms", "10000",
+                             *make],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         if echo.stdout.readline().strip() != "# ready":
@@ -81,7 +87,7 @@ def measure(base: str, pings: int, frames: int, ticks: int) -> dict:
     # One way: a burst of 8-byte frames in batches of 32 (sendmmsg on udp).
     ch = bus.derive_channel(base, 2)
     recv = subprocess.Popen([tool, "recv", ch, "--count", str(frames), "--idle-ms", "1000",
-                             "--quiet", "--json"], stdout=subprocess.PIPE,
+                             "--quiet", "--json", *make], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
         if recv.stdout.readline().strip() != "# ready":
@@ -101,7 +107,8 @@ def measure(base: str, pings: int, frames: int, ticks: int) -> dict:
     lbase = bus.derive_channel(base, 8)
     for n in (1, 5):
         for pin in (None, 0):
-            argv = [probe, "--nodes", str(n), "--ticks", str(ticks), "--base", lbase]
+            argv = [probe, "--nodes", str(n), "--ticks", str(ticks),
+                    *(["--transport", "shm", "--base", lbase] if shm else ["--base", lbase])]
             if pin is not None:
                 argv += ["--pin-cpu", str(pin)]
             r = _json_line(_run(argv))
@@ -124,6 +131,22 @@ def run(args: argparse.Namespace) -> dict:
         out["udp_multicast"] = measure(base, pings, frames, ticks)
     finally:
         bus.release_base(base)
+    base = bus.run_base("shm")
+    try:
+        out["shm"] = measure(base, pings, frames, ticks)
+    finally:
+        bus.release_base(base)
+    pipe: dict = {"base": "pipe"}
+    for n in (1, 5):
+        for pin in (None, 0):
+            argv = [_bin("lockstep_probe"), "--transport", "pipe", "--nodes", str(n),
+                    "--ticks", str(ticks), *(["--pin-cpu", str(pin)] if pin is not None else [])]
+            r = _json_line(_run(argv))
+            key = f"lockstep_n{n}" + ("_cpu0" if pin is not None else "")
+            pipe[f"{key}_ticks_per_s"] = r["ticks_per_s"]
+            pipe[f"{key}_us_per_tick"] = r["us_per_tick"]
+            pipe[f"{key}_us_per_tick_p99"] = r["us_per_tick_p99"]
+    out["pipe"] = pipe
     why = _socketcan_available()
     if why is None:
         base = bus.run_base("socketcan")
@@ -144,11 +167,12 @@ def describe(result: dict) -> str:
             lines.append(f"{backend}: {r}")
             continue
         lines.append(f"{backend} ({r['base']}):")
-        lines.append(f"  round trip           median {r['rtt_median_us']:.1f} us, "
-                     f"p99 {r['rtt_p99_us']:.1f} us")
-        lines.append(f"  one way              {r['one_way_recv_frames_per_s']:.0f} frames/s "
-                     f"received (sender {r['one_way_send_frames_per_s']:.0f}/s, lost "
-                     f"{r['one_way_lost']} of {r['one_way_frames']})")
+        if "rtt_median_us" in r:  # not the pipe probe: it has the lockstep shape only
+            lines.append(f"  round trip           median {r['rtt_median_us']:.1f} us, "
+                         f"p99 {r['rtt_p99_us']:.1f} us")
+            lines.append(f"  one way              {r['one_way_recv_frames_per_s']:.0f} "
+                         f"frames/s received (sender {r['one_way_send_frames_per_s']:.0f}/s, "
+                         f"lost {r['one_way_lost']} of {r['one_way_frames']})")
         for n in (1, 5):
             for sfx, label in (("", "unpinned"), ("_cpu0", "all on CPU 0")):
                 k = f"lockstep_n{n}{sfx}"

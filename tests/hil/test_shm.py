@@ -188,3 +188,80 @@ def test_bad_and_busy_names(hil_cli, shm_base, tmp_path, bin_path):
         first.terminate()
         first.wait(timeout=10)
     assert _segments(shm_base) == []
+
+
+def test_shm_bus_is_a_python_can_bus(shm_base):
+    """hil_bridge.shm.ShmBus against the plant's side of a port (the C library through
+    the same binding): python-can Message meaning both ways, raw calls, stats."""
+    import ctypes
+
+    import can
+
+    so = shm.lib()
+    ch = bus.derive_channel(shm_base, 3)
+    plant = ctypes.c_void_p()
+    assert so.hcan_open_ex(ctypes.byref(plant), ch.encode(), 1, None) == 0
+    b = None
+    try:
+        b = bus.open_bus(ch)
+        assert isinstance(b, shm.ShmBus)
+        assert b.recv(0) is None  # attaches; nothing yet
+        f = shm._Frame()
+        sent = [can.Message(arbitration_id=0x1ABCDEF0, is_extended_id=True, data=b"\x01\x02"),
+                can.Message(arbitration_id=0x123, is_extended_id=False, is_remote_frame=True,
+                            dlc=4),
+                can.Message(arbitration_id=0x7FF, is_extended_id=False, data=bytes(range(8)))]
+        for m in sent:
+            b.send(m)
+        got = []
+        while so.hcan_recv(plant, ctypes.byref(f), 0) == 1:
+            got.append((f.id, f.dlc, bytes(f.data[:f.dlc])))
+        assert got == [(shm.EFF_FLAG | 0x1ABCDEF0, 2, b"\x01\x02"),
+                       (shm.RTR_FLAG | 0x123, 4, bytes(4)),
+                       (0x7FF, 8, bytes(range(8)))]
+        # plant -> participant: timestamps are the sender's wall clock
+        t0 = time.time()
+        frames = (shm._Frame * 2)()
+        frames[0].id, frames[0].dlc = shm.ERR_FLAG | 0x4, 8
+        frames[1].id, frames[1].dlc = shm.EFF_FLAG | 0x100, 1
+        frames[1].data[0] = 0x5A
+        assert so.hcan_send_many(plant, frames, 2) == 2
+        e = b.recv(1.0)
+        assert e is not None and e.is_error_frame and e.arbitration_id == 4 and e.dlc == 8
+        assert t0 - 1 <= e.timestamp <= time.time() + 1
+        assert b.recv_raw(1.0) == (0x100, True, b"\x5a")
+        assert b.last_source() != 0
+        assert b.stats()["rx_frames"] == 2
+        b.send_raw_many([(0x200 + i, False, bytes([i & 0xFF])) for i in range(600)])  # > a chunk
+        n = 0
+        while so.hcan_recv(plant, ctypes.byref(f), 0) == 1:
+            assert f.id == 0x200 + n and f.data[0] == n & 0xFF
+            n += 1
+        assert n == 600
+    finally:
+        if b is not None:
+            b.shutdown()
+        so.hcan_close(plant)
+    assert _segments(shm_base) == []
+    with pytest.raises(ConfigError, match="bad name"):
+        shm.ShmBus("shm:a/b")
+
+
+def test_bench_transport_has_shm_and_pipe(build_dir):
+    """``hil bench transport --json``: shm loses nothing (a full ring holds the sender
+    back), and its lockstep figures and the pipe probe's are there."""
+    import subprocess
+    import sys
+
+    env = dict(os.environ, HIL_BUILD_DIR=str(build_dir))
+    r = subprocess.run([sys.executable, "-m", "hil_bridge.cli", "bench", "transport", "--json",
+                        "--pings", "100", "--frames", "5000", "--ticks", "200"],
+                       capture_output=True, text=True, timeout=120, env=env)
+    assert r.returncode == 0, r.stderr
+    res = json.loads(r.stdout)
+    s = res["shm"]
+    assert s["base"].startswith("shm:") and s["one_way_lost"] == 0
+    assert 0 < s["rtt_median_us"] <= s["rtt_p99_us"]
+    for k in ("lockstep_n1", "lockstep_n5", "lockstep_n1_cpu0", "lockstep_n5_cpu0"):
+        assert s[f"{k}_ticks_per_s"] > 0 and res["pipe"][f"{k}_ticks_per_s"] > 0
+    assert _segments(s["base"]) == []

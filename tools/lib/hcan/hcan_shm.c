@@ -391,7 +391,10 @@ int hcan_shm_send_many(hcan_t *b, const hal_can_frame_t *frames, int n)
         hcan_shm_rec_t *rec = &r->rec[(head + (uint32_t)i) & (HCAN_SHM_SLOTS - 1)];
         rec->id = frames[i].id;
         rec->dlc = frames[i].dlc;
-        memcpy(rec->data, frames[i].data, sizeof rec->data);
+        /* the data bytes the frame has, zeros after them (a remote frame has none) */
+        size_t len = (frames[i].id & HAL_CAN_RTR_FLAG) ? 0 : frames[i].dlc;
+        memset(rec->data, 0, sizeof rec->data);
+        memcpy(rec->data, frames[i].data, len);
         rec->src = b->src_token;
         rec->ts_s = ts;
     }
