@@ -16,8 +16,12 @@
 #include <time.h>
 #include <unistd.h>
 
+#include <fcntl.h>
+#include <sys/mman.h>
+
 #include "check.h"
 #include "hcan.h"
+#include "hcan_shm_layout.h"
 
 static char g_name[80];
 
@@ -274,11 +278,56 @@ static void test_stale_and_dead(void)
     close(ready[1]);
 }
 
+/* A participant that is not hcan writes nonsense into the segment: a head
+ * far past the tail is dropped in one step (no 2^31 skipped records), a bad
+ * record is counted, never a frame; a tail moved past the head stops the
+ * plant's sends (-ENOBUFS), never an overwrite of memory outside the ring. */
+static void test_hostile_writer(void)
+{
+    char name[80];
+    snprintf(name, sizeof name, "%s", chan("d"));
+    hcan_t *p = NULL, *n = NULL;
+    CHECK_EQ(hcan_open_ex(&p, name, HCAN_OPEN_CREATE, NULL), 0);
+    CHECK_EQ(hcan_open(&n, name, NULL), 0);
+    hal_can_frame_t g;
+    CHECK_EQ(hcan_recv(n, &g, 0), 0); /* attached */
+    char path[128];
+    snprintf(path, sizeof path, "/dev/shm/%s", name + strlen("shm:"));
+    int fd = open(path, O_RDWR);
+    CHECK(fd >= 0);
+    struct hcan_shm_seg *s = mmap(NULL, sizeof *s, PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
+    CHECK(s != MAP_FAILED);
+    if (fd < 0 || s == MAP_FAILED) {
+        return;
+    }
+    s->up.rec[0] = (hcan_shm_rec_t){.id = 0x123, .dlc = 12}; /* dlc > 8 */
+    s->up.rec[1] = (hcan_shm_rec_t){.id = 0x124, .dlc = 1, .data = {7}};
+    atomic_store(&s->up.head, atomic_load(&s->up.tail) + 2);
+    CHECK_EQ(hcan_recv(p, &g, 0), 1);
+    CHECK(g.id == 0x124 && g.data[0] == 7);
+    atomic_store(&s->up.head, atomic_load(&s->up.tail) + 0x80000000u);
+    int64_t t0 = now_us();
+    CHECK_EQ(hcan_recv(p, &g, 0), 0);
+    CHECK(now_us() - t0 < 100000, ": %lld us", (long long)(now_us() - t0));
+    hcan_stats_t st;
+    hcan_get_stats(p, &st);
+    CHECK_EQ(st.rx_invalid, 2u);
+    atomic_store(&s->down.tail, atomic_load(&s->down.head) + 5000);
+    hal_can_frame_t f = {0x55, 0, {0}};
+    CHECK_EQ(hcan_send(p, &f), -ENOBUFS);
+    munmap(s, sizeof *s);
+    close(fd);
+    hcan_close(n);
+    hcan_close(p);
+    CHECK(!seg_exists(name));
+}
+
 int main(void)
 {
     test_channels();
     test_one_process();
     test_two_processes();
     test_stale_and_dead();
+    test_hostile_writer();
     return check_summary("test_hcan_shm");
 }

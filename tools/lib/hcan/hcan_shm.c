@@ -17,6 +17,7 @@
  * node on a port is refused. No allocation after hcan_open.
  */
 #include "hcan_impl.h"
+#include "hcan_shm_layout.h"
 
 #include <errno.h>
 #include <fcntl.h>
@@ -31,45 +32,6 @@
 #include <sys/syscall.h>
 #include <time.h>
 #include <unistd.h>
-
-#define HCAN_SHM_MAGIC 0x314d5348u  /* "HSM1" */
-#define HCAN_SHM_VERSION 1u
-#define HCAN_SHM_SLOTS 2048u        /* records per ring; > HUB_IN_MAX frames in one tick */
-#define HCAN_SHM_DIR "/dev/shm"     /* where glibc's shm_open puts names */
-#define HCAN_SHM_LOCK_OWNER 0       /* byte held by the plant */
-#define HCAN_SHM_LOCK_NODE 1        /* byte held by the participant */
-#define HCAN_SHM_SLICE_US 200000    /* a node re-checks that the plant lives this often */
-#define HCAN_CACHELINE 64
-
-/* A frame as python-can's Message has it: id with HAL_CAN_*_FLAG, dlc,
- * data, and the sender's wall-clock timestamp (s). src: the sender's
- * token (hcan_last_source). */
-typedef struct hcan_shm_rec {
-    uint32_t id;
-    uint8_t dlc;
-    uint8_t pad[3];
-    uint8_t data[8];
-    uint32_t src;
-    uint32_t pad2;
-    double ts_s;
-} hcan_shm_rec_t;
-
-typedef struct hcan_shm_ring {
-    _Alignas(HCAN_CACHELINE) _Atomic uint32_t head; /* written by the producer */
-    _Alignas(HCAN_CACHELINE) _Atomic uint32_t tail; /* written by the consumer */
-    _Alignas(HCAN_CACHELINE) _Atomic uint32_t bell; /* futex: bumped on a wake */
-    _Atomic uint32_t waiting;                      /* consumer sleeps or is about to */
-    _Alignas(HCAN_CACHELINE) hcan_shm_rec_t rec[HCAN_SHM_SLOTS];
-} hcan_shm_ring_t;
-
-struct hcan_shm_seg {
-    uint32_t magic;
-    uint32_t version;
-    uint32_t slots;
-    uint32_t rec_size;
-    hcan_shm_ring_t down; /* plant -> node */
-    hcan_shm_ring_t up;   /* node -> plant */
-};
 
 /* ---- small helpers -------------------------------------------------------- */
 
@@ -381,6 +343,9 @@ int hcan_shm_send_many(hcan_t *b, const hal_can_frame_t *frames, int n)
     hcan_shm_ring_t *r = hcan_shm_tx_ring(b);
     uint32_t head = atomic_load_explicit(&r->head, memory_order_relaxed);
     uint32_t tail = atomic_load_explicit(&r->tail, memory_order_acquire);
+    if (head - tail > HCAN_SHM_SLOTS) {
+        return -ENOBUFS; /* a reader that is not hcan moved its tail past our head */
+    }
     uint32_t room = HCAN_SHM_SLOTS - (head - tail);
     int m = (uint32_t)n < room ? n : (int)room;
     if (m == 0) {
@@ -423,6 +388,14 @@ int hcan_shm_try_recv(hcan_t *b, hal_can_frame_t *f, bool *again)
     uint32_t tail = atomic_load_explicit(&r->tail, memory_order_relaxed);
     uint32_t head = atomic_load_explicit(&r->head, memory_order_acquire);
     if (tail == head) {
+        *again = true;
+        return 0;
+    }
+    if (head - tail > HCAN_SHM_SLOTS) {
+        /* a writer that is not hcan claims more than the ring holds: what is
+         * in it is dropped, counted once (bounded work, as a bad datagram) */
+        b->stats.rx_invalid++;
+        atomic_store_explicit(&r->tail, head, memory_order_release);
         *again = true;
         return 0;
     }
