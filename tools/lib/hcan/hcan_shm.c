@@ -6,8 +6,8 @@
  * single-consumer rings of fixed frame records: down (plant -> node) and up
  * (node -> plant). A futex word per ring is the doorbell: a consumer with
  * nothing to read sleeps on it; a producer wakes it only when it said it
- * sleeps (no syscall on a busy port). The plant waits on all its ports at
- * once (futex_waitv).
+ * sleeps (no syscall on a busy port). The plant waits on several ports at
+ * once (futex_waitv; plant/hub/hub.c picks which).
  *
  * Liveness without pids (a pid means nothing in another pid namespace): the
  * plant holds an open-file-description lock on byte 0 of the segment for its
@@ -51,10 +51,11 @@ static bool hcan_shm_name_ok(const char *name)
     return name[0] != '.';
 }
 
-static int hcan_shm_lock(int fd, off_t byte, bool wait)
+/* Take the byte without waiting: 0, or -EAGAIN when a live process holds it. */
+static int hcan_shm_lock(int fd, off_t byte)
 {
     struct flock fl = {.l_type = F_WRLCK, .l_whence = SEEK_SET, .l_start = byte, .l_len = 1};
-    return fcntl(fd, wait ? F_OFD_SETLKW : F_OFD_SETLK, &fl) < 0 ? -errno : 0;
+    return fcntl(fd, F_OFD_SETLK, &fl) < 0 ? -errno : 0;
 }
 
 /* 1 when some process holds the byte, 0 when not, negative errno. */
@@ -120,8 +121,9 @@ static int hcan_shm_create(hcan_t *b, const char **err_msg)
         }
         b->fd = fd;
         b->owner = true; /* from here hcan_close unlinks */
-        if (ftruncate(fd, (off_t)sizeof *b->shm) < 0 ||
-            hcan_shm_lock(fd, HCAN_SHM_LOCK_OWNER, false) < 0) {
+        /* locked first: another plant never takes a segment being made for stale */
+        if (hcan_shm_lock(fd, HCAN_SHM_LOCK_OWNER) < 0 ||
+            ftruncate(fd, (off_t)sizeof *b->shm) < 0) {
             return hcan_fail(err_msg, -errno, "shm:%.64s: cannot size or lock the segment",
                              b->shm_name + 1);
         }
@@ -174,7 +176,7 @@ static int hcan_shm_try_attach(hcan_t *b)
         close(fd);
         return unfinished ? 0 : -EPROTO;
     }
-    if (hcan_shm_lock(fd, HCAN_SHM_LOCK_NODE, false) < 0) {
+    if (hcan_shm_lock(fd, HCAN_SHM_LOCK_NODE) < 0) {
         munmap(m, sizeof *s);
         close(fd);
         return -EBUSY; /* another live participant has this port */
@@ -255,7 +257,7 @@ int hcan_shm_open(hcan_t *b, const hcan_channel_t *ch, bool create, const char *
     b->inotify_fd = -1;
     if (!hcan_shm_name_ok(ch->name)) {
         return hcan_fail(err_msg, -EINVAL,
-                         "shm:%.64s: bad name (want 1..64 of A-Z a-z 0-9 . _ -, not starting "
+                         "shm:%.64s: bad name (want 1..60 of A-Z a-z 0-9 . _ -, not starting "
                          "with '.')",
                          ch->name);
     }
