@@ -342,6 +342,7 @@ class LockstepClient:
         # an shm port (hcan's C code through ctypes): raw frames, a tick's output in
         # one call, the sender of each frame known (docs/transport.md "shm")
         self._shm = isinstance(self.bus, ShmBus)
+        self._shmq: collections.deque[tuple[int, bool, bytes, int]] = collections.deque()
         self._sent: collections.deque[tuple[int, bytes]] = collections.deque()
         #: datagrams sent and not yet seen back: (bytes, frames in it); an own echo
         #: equal to the oldest is dropped whole, without decoding it
@@ -581,13 +582,17 @@ class LockstepClient:
         if self._udp:
             return self._recv_udp(timeout)
         if self._shm:
-            got = self.bus.recv_raw(timeout)
-            if got is not None:
-                self._src = src = self.bus.last_source()
-                if self._plant_src is not None and src != self._plant_src:
-                    self._foreign("a frame from another sender than the plant")
-                    return (-1, False, b"")
-            return got
+            q = self._shmq
+            if not q:
+                q.extend(self.bus.recv_raw_many(timeout))  # a tick's frames, one call
+                if not q:
+                    return None
+            arb_id, ext, data, src = q.popleft()
+            self._src = src
+            if self._plant_src is not None and src != self._plant_src:
+                self._foreign("a frame from another sender than the plant")
+                return (-1, False, b"")
+            return (arb_id, ext, data)
         m = self.bus.recv(timeout)
         if m is None:
             return None

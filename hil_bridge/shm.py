@@ -12,6 +12,7 @@ from __future__ import annotations
 import ctypes
 import errno
 import os
+import struct
 from functools import cache
 from typing import Any
 
@@ -27,6 +28,10 @@ EFF_MASK = 0x1FFFFFFF
 SFF_MASK = 0x7FF
 #: frames one :meth:`ShmBus.send_raw_many` call hands to C at a time
 SEND_CHUNK = 256
+#: frames one :meth:`ShmBus.recv_raw_many` call takes at most
+RECV_CHUNK = 256
+#: ``hal_can_frame_t`` as bytes: id, dlc, data[8], padding to 16
+_FRAME = struct.Struct("<IB8s3x")
 
 
 class PlantGoneError(BusError):
@@ -70,6 +75,8 @@ def lib() -> ctypes.CDLL:
         "hcan_close": (None, [vp]),
         "hcan_send_many": (c_int, [vp, ctypes.POINTER(_Frame), c_int]),
         "hcan_recv": (c_int, [vp, ctypes.POINTER(_Frame), i64]),
+        "hcan_recv_many": (c_int, [vp, ctypes.POINTER(_Frame), ctypes.POINTER(ctypes.c_uint64),
+                                   c_int, i64]),
         "hcan_set_filters": (c_int, [vp, ctypes.POINTER(_Filter), c_int]),
         "hcan_get_stats": (None, [vp, ctypes.POINTER(_Stats)]),
         "hcan_last_source": (ctypes.c_uint64, [vp]),
@@ -115,7 +122,10 @@ class ShmBus(can.BusABC):
             raise (ConfigError if r == -errno.EINVAL else BusError)(msg)
         self.channel_info = ch
         self._rx = _Frame()
+        self._rxa = (_Frame * RECV_CHUNK)()
+        self._srcs = (ctypes.c_uint64 * RECV_CHUNK)()
         self._tx = (_Frame * SEND_CHUNK)()
+        self._txb = bytearray(_FRAME.size * SEND_CHUNK)
         self._closed = False
         super().__init__(channel=ch, **kwargs)
 
@@ -140,21 +150,45 @@ class ShmBus(can.BusABC):
             raise PlantGoneError(f"{self.channel_info}: the plant is gone")
         raise BusError(f"{self.channel_info}: receive failed: {os.strerror(-r)}")
 
+    def recv_raw_many(self, timeout: float | None) -> list[tuple[int, bool, bytes, int]]:
+        """What the port has, up to :data:`RECV_CHUNK` frames, as ``(arbitration_id,
+        is_extended_id, data, source)``, waiting up to ``timeout`` s (None: forever) for
+        the first: one C call for a tick's frames. ``[]`` after the timeout.
+
+        :raises BusError: the plant that made the port is gone, or another error.
+        """
+        us = -1 if timeout is None else max(0, int(timeout * 1e6))
+        r = self._lib.hcan_recv_many(self._bus, self._rxa, self._srcs, RECV_CHUNK, us)
+        if r <= 0:
+            if r == 0:
+                return []
+            if r == -errno.EPIPE:
+                raise PlantGoneError(f"{self.channel_info}: the plant is gone")
+            raise BusError(f"{self.channel_info}: receive failed: {os.strerror(-r)}")
+        raw = ctypes.string_at(self._rxa, r * _FRAME.size)
+        out = []
+        for (fid, dlc, data), src in zip(_FRAME.iter_unpack(raw), self._srcs[:r], strict=True):
+            if fid & EFF_FLAG:
+                out.append((fid & EFF_MASK, True, data[:dlc], src))
+            else:
+                out.append((fid & SFF_MASK, False, data[:dlc], src))
+        return out
+
     def send_raw_many(self, frames: list[tuple[int, bool, bytes]]) -> None:
         """Send ``(arbitration_id, is_extended_id, data)`` frames in order, one C call
         (one doorbell) per :data:`SEND_CHUNK`.
 
         :raises BusError: the ring is full (the plant is that far behind) or bad frame.
         """
-        tx = self._tx
+        tx, buf, pack = self._tx, self._txb, _FRAME.pack_into
+        size = _FRAME.size
         for start in range(0, len(frames), SEND_CHUNK):
             chunk = frames[start:start + SEND_CHUNK]
-            for i, (arb_id, ext, data) in enumerate(chunk):
-                f = tx[i]
-                f.id = arb_id | (EFF_FLAG if ext else 0)
-                f.dlc = len(data)
-                ctypes.memset(f.data, 0, 8)
-                ctypes.memmove(f.data, data, len(data))
+            off = 0
+            for arb_id, ext, data in chunk:  # data shorter than 8: packed with zeros
+                pack(buf, off, arb_id | EFF_FLAG if ext else arb_id, len(data), data)
+                off += size
+            ctypes.memmove(tx, bytes(buf[:off]), off)
             n = len(chunk)
             r = self._lib.hcan_send_many(self._bus, tx, n)
             if r != n:

@@ -230,8 +230,14 @@ def test_shm_bus_is_a_python_can_bus(shm_base):
         assert e is not None and e.is_error_frame and e.arbitration_id == 4 and e.dlc == 8
         assert t0 - 1 <= e.timestamp <= time.time() + 1
         assert b.recv_raw(1.0) == (0x100, True, b"\x5a")
-        assert b.last_source() != 0
-        assert b.stats()["rx_frames"] == 2
+        src = b.last_source()
+        assert src != 0
+        assert so.hcan_send_many(plant, frames, 2) == 2
+        # the raw calls give what the host's udp path gives: id, extended, data
+        assert b.recv_raw_many(1.0) == [(0x4, False, bytes(8), src),
+                                        (0x100, True, b"\x5a", src)]
+        assert b.recv_raw_many(0.01) == []
+        assert b.stats()["rx_frames"] == 4
         b.send_raw_many([(0x200 + i, False, bytes([i & 0xFF])) for i in range(600)])  # > a chunk
         n = 0
         while so.hcan_recv(plant, ctypes.byref(f), 0) == 1:

@@ -378,6 +378,28 @@ int hcan_recv(hcan_t *bus, hal_can_frame_t *frame, int64_t timeout_us)
     }
 }
 
+int hcan_recv_many(hcan_t *bus, hal_can_frame_t *frames, uint64_t *srcs, int max,
+                   int64_t timeout_us)
+{
+    if (bus == NULL || frames == NULL || max <= 0) {
+        return -EINVAL;
+    }
+    int n = 0;
+    for (; n < max; n++) {
+        int r = hcan_recv(bus, &frames[n], n == 0 ? timeout_us : 0);
+        if (r < 0) {
+            return n > 0 ? n : r;
+        }
+        if (r == 0) {
+            break;
+        }
+        if (srcs != NULL) {
+            srcs[n] = hcan_last_source(bus);
+        }
+    }
+    return n;
+}
+
 int hcan_set_filters(hcan_t *bus, const hcan_filter_t *filters, int n)
 {
     if (bus == NULL || n < 0 || n > HCAN_FILTERS_MAX || (n > 0 && filters == NULL)) {

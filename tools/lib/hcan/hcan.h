@@ -52,6 +52,14 @@ int hcan_send_many(hcan_t *bus, const hal_can_frame_t *frames, int n);
  *  Returns 1 with a frame, 0 on timeout, negative errno on error. Invalid
  *  datagrams are counted in stats.rx_invalid and skipped. */
 int hcan_recv(hcan_t *bus, hal_can_frame_t *frame, int64_t timeout_us);
+/** Receive up to max frames: wait up to timeout_us for the first (as
+ *  hcan_recv), then take what is ready without waiting. srcs (if non-NULL)
+ *  gets each frame's hcan_last_source. Returns the number of frames, 0 on
+ *  timeout, negative errno on error (frames already taken are returned
+ *  first; the error comes with the next call). One call per tick for a
+ *  caller that pays per call (the Python host's ctypes binding). */
+int hcan_recv_many(hcan_t *bus, hal_can_frame_t *frames, uint64_t *srcs, int max,
+                   int64_t timeout_us);
 /** Set acceptance filters (kernel filters on socketcan, software on
  *  udp_multicast). n = 0 accepts everything. */
 int hcan_set_filters(hcan_t *bus, const hcan_filter_t *filters, int n);
