@@ -271,3 +271,35 @@ def test_bench_transport_has_shm_and_pipe(build_dir):
     for k in ("lockstep_n1", "lockstep_n5", "lockstep_n1_cpu0", "lockstep_n5_cpu0"):
         assert s[f"{k}_ticks_per_s"] > 0 and res["pipe"][f"{k}_ticks_per_s"] > 0
     assert _segments(s["base"]) == []
+
+
+def test_shm_run_as_ordinary_user():
+    """A non-root user's run over shm (the user made the way test_nonroot.py makes
+    one): it runs, its ports were shm, its segments are gone at the end."""
+    import shutil
+    import subprocess
+    import tempfile
+
+    from test_nonroot import IN_NETNS, NOBODY, _as_user, _env, _python
+
+    from hil_bridge import netns
+
+    home = Path(tempfile.mkdtemp(prefix="hil-nonroot-shm-"))
+    try:
+        if netns.is_root():
+            os.chown(home, NOBODY, NOBODY)
+        prefix = _as_user()
+        py, env = _python(prefix, _env(home))
+        out = home / "out"
+        r = subprocess.run(
+            [*prefix, str(IN_NETNS), *py, "-m", "hil_bridge.cli", "run", "youbot-ptp",
+             "--out", str(out), "--quiet", "--set", "duration_s=0.5", "--transport", "shm",
+             "--modes", "vramp", "--no-reference"],
+            env=env, cwd=home, capture_output=True, text=True, timeout=240)
+        assert r.returncode == 0, r.stdout + r.stderr
+        ps = json.loads((out / "vramp" / "plant_summary.json").read_text())
+        chans = [p["channel"] for p in ps["ports"][1:]]
+        assert chans and all(c.startswith("shm:") for c in chans)
+        assert not [c for c in chans if os.path.exists("/dev/shm/" + c[4:])]
+    finally:
+        shutil.rmtree(home, ignore_errors=True)
