@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from hil_bridge import vehicles
-from hil_bridge.bus import batched, derive_channel, run_base
+from hil_bridge.bus import batched, derive_channel, monitor_of, parse_channel, run_base
 from hil_bridge.errors import ConfigError, DeadlineMissError, HilError, IntegrityError, RunError
 from hil_bridge.paths import build_dir, executable  # noqa: F401  (re-exported)
 from hil_bridge.scenario import Node, Scenario
@@ -105,8 +105,9 @@ class RunPlan:
 
     @property
     def monitor(self) -> str:
-        """The monitor channel: k = 0, or the one given (``can0`` for PyTrinamic)."""
-        return self.monitor_channel or derive_channel(self.base, 0)
+        """The monitor channel: k = 0 (an shm base: the udp slot it names), or the one
+        given (``can0`` for PyTrinamic)."""
+        return self.monitor_channel or monitor_of(self.base)
 
 
 def plan(
@@ -573,6 +574,17 @@ def _tick_now(run_dir: Path, scn: Scenario) -> int | None:
     return None if t is None else int(round(t / (scn.tick_us * 1e-6)))
 
 
+def _unlink_shm(p: RunPlan, n_parts: int) -> None:
+    """Remove the shm segments of the participants' ports (1..n, as
+    :func:`build_children` numbers them): a plant that ends by itself has unlinked
+    them, one that was killed (SIGKILL, a crash) could not."""
+    if parse_channel(p.base)[0] == "shm":
+        from hil_bridge import shm
+
+        for k in range(1, n_parts + 1):
+            shm.unlink(p.node_channel(k))
+
+
 def run_processes(p: RunPlan, run_dir: Path | None = None) -> dict[str, Any]:
     """Run one plan to the end; return the run's summary dict.
 
@@ -649,6 +661,7 @@ def run_processes(p: RunPlan, run_dir: Path | None = None) -> dict[str, Any]:
         for c in [*parts, plant]:
             c.ended_early = c.ended_early or c.returncode is not None
         group.teardown()
+        _unlink_shm(p, len(parts))
         t_sim, end = _plant_end(run_dir, scn)
         prog.done(t_sim, end)
     wall = t_end - t_plant
@@ -705,6 +718,10 @@ def _collect(
         elif rc == 130:
             raise KeyboardInterrupt
         else:
+            # a plant killed by a signal (SIGKILL, a crash) is the cause: participants
+            # that then end (an shm port's node sees its plant gone) only follow it
+            if rc is not None and rc < 0:
+                raise _child_failure(plant, run_dir, _tick_now(run_dir, scn))
             # a participant that ended by itself (a bad option, a crash) is the cause;
             # the plant only saw it gone (--watch-pid)
             for c in parts:

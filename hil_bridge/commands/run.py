@@ -42,7 +42,8 @@ def common_parser(prog: str = "hil run SCENARIO", usage: str | None = None,
     p.add_argument("--out", type=Path, metavar="DIR", required=out_required,
                    help="output folder (required; created; one run at a time)")
     p.add_argument("--transport", choices=scenario_mod.TRANSPORTS,
-                   help="the bus: udp_multicast or socketcan (overrides bus.transport)")
+                   help="the participants' ports: udp_multicast, socketcan or shm (shared "
+                        "memory; the monitor stays on udp_multicast) (overrides bus.transport)")
     p.add_argument("--base", metavar="CHANNEL",
                    help="base channel of the run, e.g. udp_multicast:239.74.163.2?port=43120 "
                         "(default: a free one)")
@@ -124,7 +125,8 @@ def parse(scenario: str, rest: list[str]) -> tuple[scenario_mod.Scenario, RunOpt
     args = _parse(full, rest)
     check_out(args.out)  # before anything runs (the placement probe included)
     # one CPU or unpinned: whichever a cached probe measured faster here (placement.py)
-    where = placement.choose(args.cpu, realtime=scn.time_mode == "realtime")
+    where = placement.choose(args.cpu, realtime=scn.time_mode == "realtime",
+                             transport=scn.transport)
     run = RunOptions(out=args.out, base=args.base, monitor=args.monitor, cpu=where.cpu,
                      quiet=args.quiet, placement=where, view_port=args.view)
     return scn, run, kind.options(args)
