@@ -1,14 +1,19 @@
 /*
  * arm_mcu.c - the STM32F407 model around Unicorn (see arm_mcu.h).
  *
- * Time: m->cyc counts 168 MHz cycles since power-on, one per instruction
- * (a code hook), and the CPU stops before the first instruction at or after
- * the next event (a SysTick wrap, a CAN frame's last bit, a flash
- * operation's end, the watchdog's expiry) or when an interrupt can be taken.
- * Between runs the loop delivers the events, enters exceptions (the frame of
- * PM0214 2.3.7, FP frame when CONTROL.FPCA) and skips WFI sleep and flash
- * stalls to the next event. Exception return arrives as Unicorn's
- * EXCP_EXCEPTION_EXIT (intno 8) and is unstacked in the interrupt hook.
+ * Time: m->cyc counts 168 MHz cycles since power-on, one per instruction.
+ * A block hook adds a translation block's instruction count (decoded once
+ * per block address and cached) when the block is entered, and stops the
+ * CPU before the first block entered at or after the next event (a SysTick
+ * wrap, a CAN frame's last bit, a flash operation's end, the watchdog's
+ * expiry) or when an interrupt can be taken; in the block that crosses the
+ * event, the clock the peripherals read stops at the event (m->over holds
+ * the rest until the block ends), so no register shows time past an event
+ * not yet delivered. Between runs the loop delivers the events, enters
+ * exceptions (the frame of PM0214 2.3.7, FP frame when CONTROL.FPCA) and
+ * skips WFI sleep and flash stalls to the next event. Exception return
+ * arrives as Unicorn's EXCP_EXCEPTION_EXIT (intno 8) and is unstacked in the
+ * interrupt hook.
  */
 #include "arm_mcu.h"
 
@@ -246,7 +251,19 @@
 #define EXCP_EXCEPTION_EXIT 8
 #define EXCP_PREFETCH_ABORT 3
 #define EXC_RETURN_MIN 0xFFFFFF00u
+#define INSN_IT_MASK 0xFF00u /* IT: 0xBFxy, mask y != 0 (y == 0: the hints) */
+#define INSN_IT 0xBF00u
+#define T32_FIRST_MIN 0x1Du /* top 5 bits of a 32-bit instruction's first halfword */
+#define BLK_CACHE 4096u /* direct-mapped by address (power of two) */
 
+/* A translation block (Unicorn's, from its start address): its instruction
+ * count and the IT state it leaves when entered outside an IT block. */
+typedef struct {
+    uint32_t addr, size; /* size in bytes; 0: empty slot */
+    uint16_t n;
+    uint8_t it_out;
+    bool marks; /* holds a step marker (then walked at every entry) */
+} blk_t;
 
 typedef struct {
     uint32_t tir, tdtr, tdlr, tdhr;
@@ -283,8 +300,12 @@ struct am_mcu {
     uint8_t *flash, *sram, *ccm;
     uint32_t periph[PERIPH_SIZE / 4u]; /* plain registers of unmodelled blocks */
     uint64_t cyc, budget;
+    uint64_t over; /* cycles of the running block past the budget (see Time) */
     bool stop_req;
+    bool stop_at_code; /* --count-check: the code hook stops (exact PC) */
+    uint32_t chk_pc, chk_end, chk_it; /* --count-check: next instruction of the block */
     uint32_t it_left; /* instructions left in the current IT block */
+    blk_t blk[BLK_CACHE]; /* instruction counts per translation block */
     uint32_t reset_pending; /* RCC_CSR flag of a reset the run loop does */
     bool sleeping, frozen;
     uint64_t stall_until; /* flash busy: the core waits on its fetches */
@@ -474,6 +495,8 @@ static void exc_return(am_mcu_t *m, uint32_t exc_return)
 {
     uc_engine *uc = m->uc;
     uint32_t sp = 0, control = 0;
+    m->cyc += m->over; /* the returning block is over */
+    m->over = 0;
     bool psp = (exc_return & 4u) != 0u;
     bool fp = (exc_return & 0x10u) == 0u;
     uc_reg_read(uc, psp ? UC_ARM_REG_PSP : UC_ARM_REG_MSP, &sp);
@@ -790,7 +813,7 @@ static void flash_start(am_mcu_t *m, uint32_t us)
     m->fl_sr |= FL_SR_BSY;
     m->fl_done = m->cyc + (uint64_t)us * AM_CYCLES_PER_US;
     m->stall_until = m->fl_done; /* code runs from the same bank */
-    sched(m, m->cyc); /* the code hook stops before the next instruction (a
+    sched(m, m->cyc); /* the block hook stops before the next block (a
                        * uc_emu_stop here would run this store again) */
 }
 
@@ -1478,66 +1501,194 @@ static void power_on(am_mcu_t *m) { request_reset(m, RCC_CSR_PORRSTF); }
 /* ---- hooks and run loop ----------------------------------------------------- */
 
 /* Step markers: cycles of the 1 ms control step (its entry to the first
- * current step) and of each 50 us current step (to the board model). */
-static void hook_mark(uc_engine *uc, uint64_t address, uint32_t size, void *ud)
+ * current step) and of each 50 us current step (to the board model); now:
+ * the cycle the instruction at a starts. */
+static void hook_mark(am_mcu_t *m, uint32_t a, uint64_t now)
 {
-    (void)uc;
-    (void)size;
-    am_mcu_t *m = ud;
-    uint32_t a = (uint32_t)address;
     if (m->mark_state == 1 && (a == m->mark_cur || a == m->mark_model)) {
-        uint64_t d = m->cyc - m->mark_ctrl_at;
+        uint64_t d = now - m->mark_ctrl_at;
         if (d > m->st.ctrl_cycles_max) m->st.ctrl_cycles_max = d;
         m->st.ctrl_steps++;
         m->mark_state = 0;
     }
     if (m->mark_state == 2 && (a == m->mark_model || a == m->mark_cur || a == m->mark_ctrl)) {
-        uint64_t d = m->cyc - m->mark_cur_at;
+        uint64_t d = now - m->mark_cur_at;
         if (d > m->st.cur_cycles_max) m->st.cur_cycles_max = d;
         m->st.cur_steps++;
         m->mark_state = 0;
     }
     if (a == m->mark_ctrl) {
-        if (m->st.ctrl_steps == 0u && m->st.first_ctrl_cycle == 0u) m->st.first_ctrl_cycle = m->cyc;
+        if (m->st.ctrl_steps == 0u && m->st.first_ctrl_cycle == 0u) m->st.first_ctrl_cycle = now;
         m->mark_state = 1;
-        m->mark_ctrl_at = m->cyc;
+        m->mark_ctrl_at = now;
     } else if (a == m->mark_cur) {
         m->mark_state = 2;
-        m->mark_cur_at = m->cyc;
+        m->mark_cur_at = now;
     }
 }
 
-/* Every instruction: one cycle. A stop at a block boundary would be cheaper
- * but Unicorn 2.0 then reports the PC of the last synchronised block, not
- * the next instruction; from a code hook the PC is exact and the
- * instruction not yet executed. Never inside an IT block: Unicorn does not
- * keep ITSTATE in the xPSR it reports, so an exception taken there would
- * return with the block's conditions lost (a real M4 stacks them). */
-static void hook_code(uc_engine *uc, uint64_t address, uint32_t size, void *ud)
+static bool is_mark(const am_mcu_t *m, uint32_t a)
+{
+    return m->mark_ctrl != 0u && (a == m->mark_ctrl || a == m->mark_cur || a == m->mark_model);
+}
+
+/* The code halfword at a (flash, its boot alias, SRAM: host memory; else
+ * through Unicorn). */
+static uint16_t code_hw(am_mcu_t *m, uint32_t a)
+{
+    const uint8_t *p = NULL;
+    if (a >= FLASH_BASE && a - FLASH_BASE + 2u <= FLASH_SIZE) p = m->flash + (a - FLASH_BASE);
+    else if (a + 2u <= SECTOR0_SIZE) p = m->flash + a;
+    else if (a >= SRAM_BASE && a - SRAM_BASE + 2u <= SRAM_SIZE) p = m->sram + (a - SRAM_BASE);
+    uint16_t hw = 0;
+    if (p) hw = (uint16_t)(p[0] | p[1] << 8);
+    else (void)uc_mem_read(m->uc, a, &hw, 2);
+    return hw;
+}
+
+/* Walk the instructions of [a, a + size) with it IT-covered instructions
+ * pending at a: their count, and the IT state after them (*it). Thumb-2: a
+ * first halfword whose top five bits are 0b11101, 0b11110 or 0b11111 starts
+ * a 32-bit instruction. IT covers 4 - ctz(mask) instructions. With now !=
+ * NULL the step markers in the block are seen, at *now + their index. */
+static uint32_t insn_bytes(uint16_t hw) { return (uint32_t)(hw >> 11) >= T32_FIRST_MIN ? 4u : 2u; }
+
+/* The IT state after the instruction hw (*left: covered instructions to go). */
+static void it_step(uint32_t *left, uint16_t hw)
+{
+    if (*left > 0u) (*left)--;
+    if ((hw & INSN_IT_MASK) == INSN_IT && (hw & 0xFu) != 0u) *left = 4u - (uint32_t)__builtin_ctz(hw & 0xFu);
+}
+
+static uint32_t blk_walk(am_mcu_t *m, uint32_t a, uint32_t size, uint32_t *it, const uint64_t *now)
+{
+    uint32_t n = 0, left = *it;
+    for (uint32_t p = a; p < a + size; n++) {
+        uint16_t hw = code_hw(m, p);
+        if (now && is_mark(m, p)) hook_mark(m, p, *now + n);
+        it_step(&left, hw);
+        p += insn_bytes(hw);
+    }
+    *it = left;
+    return n;
+}
+
+/* The cached count of the block at a (code in flash: it never changes
+ * under a running image; SRAM code is walked each time). */
+static const blk_t *blk_get(am_mcu_t *m, uint32_t a, uint32_t size)
+{
+    static blk_t tmp;
+    bool cache = a >= FLASH_BASE ? a - FLASH_BASE < FLASH_SIZE : a < SECTOR0_SIZE;
+    blk_t *b = cache ? &m->blk[(a >> 1) & (BLK_CACHE - 1u)] : &tmp;
+    if (cache && b->addr == a && b->size == size) return b;
+    uint32_t it = 0;
+    b->addr = a;
+    b->size = size;
+    b->n = (uint16_t)blk_walk(m, a, size, &it, NULL);
+    b->it_out = (uint8_t)it;
+    b->marks = false;
+    for (uint32_t p = a; p < a + size; p += insn_bytes(code_hw(m, p)))
+        if (is_mark(m, p)) b->marks = true;
+    return b;
+}
+
+static void chk_skip(am_mcu_t *m, uint32_t to);
+
+/* Stop before this block. Without a code hook Unicorn sets the PC to the
+ * block's start (the exit request is checked before its first
+ * instruction); with --count-check's code hook it would not, so that hook
+ * stops at the block's first instruction, where the PC is exact. */
+static void stop_here(am_mcu_t *m)
+{
+    m->stop_req = true;
+    if (m->cfg.count_check) m->stop_at_code = true;
+    else uc_emu_stop(m->uc);
+}
+
+/* Every translation block, when entered: one cycle per instruction, counted
+ * for the whole block at once. The CPU stops only here, at block entries:
+ * before the first one at or after the budget, or when an interrupt can be
+ * taken. Never inside an IT block: Unicorn does not keep ITSTATE in the
+ * xPSR it reports, so an exception taken there would return with the
+ * block's conditions lost (a real M4 stacks them); a block starts inside
+ * one only when the previous block ended in it (a 1 KiB page boundary). */
+static void hook_block(uc_engine *uc, uint64_t address, uint32_t size, void *ud)
+{
+    (void)uc;
+    am_mcu_t *m = ud;
+    uint32_t a = (uint32_t)address;
+    m->cyc += m->over; /* the previous block is over */
+    m->over = 0;
+    if (m->cfg.count_check) chk_skip(m, UINT32_MAX);
+    if (m->it_left == 0u && (m->cyc >= m->budget || (m->irq_poll && exc_pick(m, true) != 0u))) {
+        stop_here(m);
+        return;
+    }
+    const blk_t *b = blk_get(m, a, size);
+    uint32_t n = b->n;
+    if (m->cfg.count_check) {
+        m->chk_pc = a;
+        m->chk_end = a + size;
+        m->chk_it = m->it_left;
+    }
+    if (m->it_left > 0u || b->marks) {
+        uint32_t it = m->it_left;
+        n = blk_walk(m, a, size, &it, &m->cyc);
+        m->it_left = it;
+    } else {
+        m->it_left = b->it_out;
+    }
+    /* the peripherals' clock stops at the budget until the block ends */
+    uint64_t end = m->cyc + n, lim = m->budget > m->cyc ? m->budget : m->cyc;
+    if (end > lim) {
+        m->over = end - lim;
+        m->cyc = lim;
+    } else {
+        m->cyc = end;
+    }
+    m->st.instructions += n;
+    m->st.busy_cycles += n;
+    m->st.blocks++;
+
+}
+
+/* --count-check: the instructions of the current block up to (not
+ * including) `to` the code hook was not called for: Unicorn skips it for an
+ * instruction in an IT block whose condition fails (the block hook counts
+ * it: the M4 spends its cycle on it too). Any other gap is a mismatch. */
+static void chk_skip(am_mcu_t *m, uint32_t to)
+{
+    while (m->chk_pc < to && m->chk_pc < m->chk_end) {
+        uint16_t hw = code_hw(m, m->chk_pc);
+        if (m->chk_it > 0u) m->st.instructions_it_skipped++;
+        else m->st.count_mismatches++;
+        it_step(&m->chk_it, hw);
+        m->chk_pc += insn_bytes(hw);
+    }
+}
+
+/* --count-check: every executed instruction once more, as the
+ * per-instruction hook of the first version counted them (am_stats:
+ * instructions_hooked); and the stops the block hook asked for. */
+static void hook_count(uc_engine *uc, uint64_t address, uint32_t size, void *ud)
 {
     (void)size;
     am_mcu_t *m = ud;
-    uint32_t a = (uint32_t)address;
-    bool in_it = m->it_left > 0u;
-    if (!in_it && (m->cyc >= m->budget || (m->irq_poll && exc_pick(m, true) != 0u))) {
-        m->stop_req = true;
+    if (m->stop_at_code) {
+        m->stop_at_code = false;
         uc_emu_stop(uc);
         return;
     }
-    if (in_it) m->it_left--;
-    if (a == m->mark_ctrl || a == m->mark_cur || a == m->mark_model) hook_mark(uc, address, size, m);
-    uint16_t hw = 0;
-    if (a >= CODE_BASE && a + 2u <= FLASH_BASE + FLASH_SIZE) {
-        const uint8_t *p = m->flash + (a - FLASH_BASE);
-        hw = (uint16_t)(p[0] | p[1] << 8);
+    uint32_t a = (uint32_t)address;
+    if (a < m->chk_pc || a >= m->chk_end) {
+        m->st.count_mismatches++; /* outside the block the block hook saw */
     } else {
-        (void)uc_mem_read(uc, a, &hw, 2);
+        chk_skip(m, a);
+        uint16_t hw = code_hw(m, a);
+        it_step(&m->chk_it, hw);
+        m->chk_pc = a + insn_bytes(hw);
     }
-    if ((hw & 0xFF00u) == 0xBF00u && (hw & 0xFu) != 0u) /* IT: covers 4 - ctz(mask) instructions */
-        m->it_left = 4u - (uint32_t)__builtin_ctz(hw & 0xFu);
-    m->cyc++;
-    m->st.instructions++;
-    m->st.busy_cycles++;
+    m->st.instructions_hooked++;
 }
 
 static void hook_intr(uc_engine *uc, uint32_t intno, void *ud)
@@ -1642,6 +1793,17 @@ int am_run_until(am_mcu_t *m, uint64_t until)
         uint32_t pc = 0;
         uc_reg_read(m->uc, UC_ARM_REG_PC, &pc);
         uc_err err = uc_emu_start(m->uc, pc | 1u, NEVER_PC, 0, 0);
+        m->cyc += m->over;
+        m->over = 0;
+        m->stop_at_code = false;
+        m->st.slices++;
+        if (m->cfg.count_check) {
+            chk_skip(m, UINT32_MAX);
+            if (m->st.instructions_hooked + m->st.instructions_it_skipped != m->st.instructions) {
+                m->st.count_mismatches++;
+                m->st.instructions_hooked = m->st.instructions - m->st.instructions_it_skipped;
+            }
+        }
         if (err != UC_ERR_OK) {
             static char why[128];
             uc_reg_read(m->uc, UC_ARM_REG_PC, &pc);
@@ -1818,7 +1980,8 @@ int am_open(am_mcu_t **out, const am_config_t *cfg)
     if (e == UC_ERR_OK) e = uc_mmio_map(m->uc, DWT_BASE, 0x1000, dwt_read, m, dwt_write, m);
     if (e == UC_ERR_OK) e = uc_mmio_map(m->uc, DBGMCU_BASE, 0x400, dbg_read, m, dbg_write, m);
     uc_hook h;
-    if (e == UC_ERR_OK) e = uc_hook_add(m->uc, &h, UC_HOOK_CODE, (void *)hook_code, m, 1, 0);
+    if (e == UC_ERR_OK) e = uc_hook_add(m->uc, &h, UC_HOOK_BLOCK, (void *)hook_block, m, 1, 0);
+    if (e == UC_ERR_OK && cfg->count_check) e = uc_hook_add(m->uc, &h, UC_HOOK_CODE, (void *)hook_count, m, 1, 0);
     if (e == UC_ERR_OK) e = uc_hook_add(m->uc, &h, UC_HOOK_INTR, (void *)hook_intr, m, 1, 0);
     if (e != UC_ERR_OK) {
         fprintf(stderr, "arm_node: error: unicorn: %s\n", uc_strerror(e));

@@ -5,7 +5,8 @@
  * register level (RM0090): RCC, FLASH (wait states, sector erase, program,
  * the parameter sectors backed by a file), IWDG, GPIO, bxCAN1, DBGMCU.
  * Everything runs on emulated time: a cycle counter at 168 MHz (one cycle per
- * instruction, interrupt entry/exit 12 cycles); WFI jumps to the next event,
+ * instruction, counted per translation block; interrupt entry/exit 12
+ * cycles); WFI jumps to the next event,
  * so only the instructions the image executes cost host time.
  * docs/board.md "The image in the loop" says what the models cover.
  */
@@ -36,11 +37,19 @@ typedef struct am_config {
     /* fault hooks (docs/faults.md "ARM image"): the Nth flash operation
      * (program or erase, from 1) is cut by a power loss half way; 0 never */
     uint32_t power_cut_at_op;
+    /* a per-instruction code hook counts beside the block hook (slow; the
+     * test that the block counts are the instructions executed) */
+    bool count_check;
 } am_config_t;
 
 /** What the run measured (cycles of 168 MHz). */
 typedef struct am_stats {
     uint64_t instructions;     /* executed */
+    uint64_t instructions_hooked; /* --count-check: counted per instruction */
+    uint64_t instructions_it_skipped; /* --count-check: IT condition failed (no code hook) */
+    uint64_t count_mismatches; /* --count-check: instructions/runs where the counts differ */
+    uint64_t blocks;           /* translation blocks entered */
+    uint64_t slices;           /* uc_emu_start calls */
     uint64_t cycles;           /* emulated time */
     uint64_t busy_cycles;      /* not asleep in WFI, not stalled */
     uint64_t resets_iwdg, resets_power, resets_sys;

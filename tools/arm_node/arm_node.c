@@ -33,6 +33,7 @@ enum {
     OPT_POWER_CUT,
     OPT_BOOT_MS,
     OPT_PERIOD,
+    OPT_COUNT_CHECK,
 };
 
 typedef struct arm {
@@ -155,6 +156,12 @@ static void write_stats(arm_t *a)
             (unsigned long long)s->can_rx_filtered);
     fprintf(f, " \"flash_erases\": %llu,\n \"flash_programs\": %llu,\n", (unsigned long long)s->flash_erases,
             (unsigned long long)s->flash_programs);
+    fprintf(f, " \"blocks\": %llu,\n \"slices\": %llu,\n", (unsigned long long)s->blocks,
+            (unsigned long long)s->slices);
+    if (a->cfg.count_check)
+        fprintf(f, " \"instructions_hooked\": %llu,\n \"instructions_it_skipped\": %llu,\n \"count_mismatches\": %llu,\n",
+                (unsigned long long)s->instructions_hooked, (unsigned long long)s->instructions_it_skipped,
+                (unsigned long long)s->count_mismatches);
     fprintf(f, " \"pc_at_exit\": \"0x%08x\",\n", am_pc(a->mcu));
     struct timespec cpu;
     (void)clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &cpu);
@@ -193,6 +200,7 @@ static int app_parse_option(void *ctx, int val, const char *arg)
     case OPT_FREEZE_MS: return cli_opt_double("--freeze-at-ms", arg, 0, 1e9, &a->freeze_ms);
     case OPT_BOOT_MS: return cli_opt_double("--boot-ms", arg, 0, 10000, &a->boot_ms);
     case OPT_PERIOD: return cli_opt_long("--period-ticks", arg, 1, 1000, &a->period_ticks);
+    case OPT_COUNT_CHECK: a->cfg.count_check = true; return 0;
     case OPT_POWER_CUT:
         e = cli_opt_long("--power-cut-at-op", arg, 0, 1000000000L, &v);
         a->cfg.power_cut_at_op = (uint32_t)v;
@@ -242,6 +250,7 @@ static const struct option arm_options[] = {
     {"power-cut-at-op", required_argument, 0, OPT_POWER_CUT},
     {"boot-ms", required_argument, 0, OPT_BOOT_MS},
     {"period-ticks", required_argument, 0, OPT_PERIOD},
+    {"count-check", no_argument, 0, OPT_COUNT_CHECK},
     {0, 0, 0, 0},
 };
 
@@ -249,7 +258,8 @@ static const sn_app_t arm_app = {
     .prog = PROG,
     .synopsis = "--elf IMAGE [--flash FILE] [--joint N] [--node-id N] [--node-kind joint|flight]\n"
                 "                [--period-ticks N]\n"
-                "                [--boot-ms MS] [--stats FILE] [--freeze-at-ms MS] [--power-cut-at-op N]",
+                "                [--boot-ms MS] [--stats FILE] [--freeze-at-ms MS] [--power-cut-at-op N]\n"
+                "                [--count-check]",
     .help = "A board image on an emulated STM32F407 (Cortex-M4F, 168 MHz; Unicorn) as a\n"
             "participant of the plant (docs/board.md \"The image in the loop\").\n"
             "\n"
@@ -270,7 +280,10 @@ static const sn_app_t arm_app = {
             "  --freeze-at-ms MS    fault: the core stops executing MS after power-on (the\n"
             "                       watchdog then resets it)\n"
             "  --power-cut-at-op N  fault: power lost half way through the Nth flash program\n"
-            "                       or erase (from 1), then a power-on reset\n",
+            "                       or erase (from 1), then a power-on reset\n"
+            "  --count-check        count every instruction once more with a per-instruction\n"
+            "                       hook beside the per-block count (slow; --stats then has\n"
+            "                       instructions_hooked and count_mismatches, which must be 0)\n",
     .options = arm_options,
     .parse_option = app_parse_option,
     .default_channel = "udp_multicast:239.74.163.2?port=43114",
