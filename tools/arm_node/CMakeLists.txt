@@ -1,16 +1,37 @@
 # arm_node: a board image (build/arm/*.elf) on an emulated STM32F407 as a
-# participant of the run (docs/board.md "The image in the loop"). Links
-# Debian's libunicorn-dev (tools/debian-packages.txt).
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(UNICORN IMPORTED_TARGET unicorn)
-if(NOT UNICORN_FOUND)
-  message(WARNING "libunicorn-dev not found: arm_node is not built (tools/bootstrap.sh installs it)")
-  return()
+# participant of the run (docs/board.md "The image in the loop").
+#
+# Unicorn: the C library of PyPI's `unicorn` wheel (requirements.lock, in
+# .venv: headers and libunicorn.a), linked statically; else Debian's
+# libunicorn-dev 2.0.1 (tools/debian-packages.txt), on which every store to
+# RAM takes Unicorn's slow path (its issue #1970): about 20 % slower
+# (docs/board.md "Speed").
+file(GLOB _hil_unicorn_a "${CMAKE_SOURCE_DIR}/.venv/lib/python3*/site-packages/unicorn/lib/libunicorn.a")
+if(_hil_unicorn_a)
+  list(GET _hil_unicorn_a 0 _hil_unicorn_a)
+  get_filename_component(_hil_unicorn_dir "${_hil_unicorn_a}" DIRECTORY)
+  get_filename_component(_hil_unicorn_dir "${_hil_unicorn_dir}" DIRECTORY)
+  find_package(Threads REQUIRED)
+  add_library(hil_unicorn STATIC IMPORTED)
+  set_target_properties(hil_unicorn PROPERTIES IMPORTED_LOCATION "${_hil_unicorn_a}"
+    INTERFACE_INCLUDE_DIRECTORIES "${_hil_unicorn_dir}/include"
+    INTERFACE_LINK_LIBRARIES "Threads::Threads;m")
+  message(STATUS "arm_node: Unicorn from ${_hil_unicorn_dir} (PyPI wheel, static)")
+else()
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(UNICORN IMPORTED_TARGET unicorn)
+  if(NOT UNICORN_FOUND)
+    message(WARNING "Unicorn not found (.venv's unicorn wheel or libunicorn-dev): arm_node is not built (tools/bootstrap.sh installs them)")
+    return()
+  endif()
+  add_library(hil_unicorn INTERFACE)
+  target_link_libraries(hil_unicorn INTERFACE PkgConfig::UNICORN)
+  message(STATUS "arm_node: Unicorn ${UNICORN_VERSION} from libunicorn-dev (slower, see docs/board.md \"Speed\")")
 endif()
 add_executable(arm_node arm_node.c arm_mcu.c)
 target_compile_options(arm_node PRIVATE ${HIL_C_WARNINGS})
 target_compile_definitions(arm_node PRIVATE _GNU_SOURCE)
-target_link_libraries(arm_node PRIVATE sim_node hil_cli hil_proto PkgConfig::UNICORN)
+target_link_libraries(arm_node PRIVATE sim_node hil_cli hil_proto hil_unicorn)
 # The same program under the name the heli kind's Program runs (the kinds
 # name their executable by program name).
 add_custom_command(TARGET arm_node POST_BUILD

@@ -1973,7 +1973,7 @@ int am_open(am_mcu_t **out, const am_config_t *cfg)
     if (e == UC_ERR_OK) e = uc_mmio_map(m->uc, NVM_BASE, NVM_SIZE, nvm_read, m, nvm_write, m);
     if (e == UC_ERR_OK)
         e = uc_mem_map_ptr(m->uc, CODE_BASE, FLASH_SIZE - (CODE_BASE - FLASH_BASE), rx, m->flash + (CODE_BASE - FLASH_BASE));
-    if (e == UC_ERR_OK) e = uc_mem_map_ptr(m->uc, SRAM_BASE, SRAM_SIZE, rw | UC_PROT_EXEC, m->sram);
+    if (e == UC_ERR_OK) e = uc_mem_map_ptr(m->uc, SRAM_BASE, SRAM_SIZE, rw, m->sram);
     if (e == UC_ERR_OK) e = uc_mem_map_ptr(m->uc, CCM_BASE, CCM_SIZE, rw, m->ccm);
     if (e == UC_ERR_OK) e = uc_mmio_map(m->uc, PERIPH_BASE, PERIPH_SIZE, periph_read, m, periph_write, m);
     if (e == UC_ERR_OK) e = uc_mmio_map(m->uc, SCS_BASE, SCS_SIZE, scs_read, m, scs_write, m);
