@@ -1691,6 +1691,26 @@ static void hook_count(uc_engine *uc, uint64_t address, uint32_t size, void *ud)
     m->st.instructions_hooked++;
 }
 
+#if UC_API_MAJOR > 2 || (UC_API_MAJOR == 2 && UC_API_MINOR >= 1)
+#define AM_VTLB 1
+/* Unicorn >= 2.1, virtual TLB: the page permissions its TLB gets. With its
+ * CPU TLB the M4's default memory map makes SRAM and CCM executable, and a
+ * store to an executable page never loses Unicorn's slow path (a lookup of
+ * the region on every store); here they are not (the images run from
+ * flash). Unicorn's own region permissions (flash read-only) still apply. */
+static bool hook_tlb(uc_engine *uc, uint64_t vaddr, uc_mem_type type, uc_tlb_entry *e, void *ud)
+{
+    (void)uc;
+    (void)type;
+    (void)ud;
+    uint32_t a = (uint32_t)vaddr;
+    bool ram = (a >= SRAM_BASE && a - SRAM_BASE < SRAM_SIZE) || (a >= CCM_BASE && a - CCM_BASE < CCM_SIZE);
+    e->paddr = vaddr;
+    e->perms = ram ? (uc_prot)(UC_PROT_READ | UC_PROT_WRITE) : UC_PROT_ALL;
+    return true;
+}
+#endif
+
 static void hook_intr(uc_engine *uc, uint32_t intno, void *ud)
 {
     am_mcu_t *m = ud;
@@ -1967,6 +1987,9 @@ int am_open(am_mcu_t **out, const am_config_t *cfg)
     if (load_elf(m, cfg->elf_path) != 0 || nvm_open(m, cfg->flash_path) != 0) goto fail;
     uc_err e = uc_open(UC_ARCH_ARM, UC_MODE_THUMB, &m->uc);
     if (e == UC_ERR_OK) e = uc_ctl_set_cpu_model(m->uc, UC_CPU_ARM_CORTEX_M4);
+#ifdef AM_VTLB
+    if (e == UC_ERR_OK) e = uc_ctl_tlb_mode(m->uc, UC_TLB_VIRTUAL);
+#endif
     const uint32_t rx = UC_PROT_READ | UC_PROT_EXEC, rw = UC_PROT_READ | UC_PROT_WRITE;
     if (e == UC_ERR_OK) e = uc_mem_map_ptr(m->uc, 0, SECTOR0_SIZE, rx, m->flash); /* boot alias */
     if (e == UC_ERR_OK) e = uc_mem_map_ptr(m->uc, FLASH_BASE, SECTOR0_SIZE, rx, m->flash);
@@ -1981,6 +2004,9 @@ int am_open(am_mcu_t **out, const am_config_t *cfg)
     if (e == UC_ERR_OK) e = uc_mmio_map(m->uc, DBGMCU_BASE, 0x400, dbg_read, m, dbg_write, m);
     uc_hook h;
     if (e == UC_ERR_OK) e = uc_hook_add(m->uc, &h, UC_HOOK_BLOCK, (void *)hook_block, m, 1, 0);
+#ifdef AM_VTLB
+    if (e == UC_ERR_OK) e = uc_hook_add(m->uc, &h, UC_HOOK_TLB_FILL, (void *)hook_tlb, m, 1, 0);
+#endif
     if (e == UC_ERR_OK && cfg->count_check) e = uc_hook_add(m->uc, &h, UC_HOOK_CODE, (void *)hook_count, m, 1, 0);
     if (e == UC_ERR_OK) e = uc_hook_add(m->uc, &h, UC_HOOK_INTR, (void *)hook_intr, m, 1, 0);
     if (e != UC_ERR_OK) {
