@@ -245,6 +245,33 @@ def _arm_run_with(build_dir: Path, out: Path, joint1_opts: str, duration_s: floa
     return {"rc": r.returncode, "stderr": r.stderr, "stats": json.loads(stats.read_text())}
 
 
+def test_block_counts_are_the_instructions_executed(build_dir, arm_elf, tmp_path):
+    """The cycle count per translation block (docs/board.md "Time") counts what
+    a per-instruction hook counts: with ``--count-check`` (node option
+    ``count_check``) joint 1 recounts every instruction with a code hook beside
+    the block hook; every instruction the block hook counted was hooked or
+    skipped by a failed IT condition (no hook call; the M4 spends its cycle on
+    it too), none else. And the recount changes nothing: the run, its bus and
+    joint 1's counters are those of the same run without it (so the inline fast
+    path of the block hook counts as its general path does)."""
+    check = _arm_run_with(build_dir, tmp_path / "check", "count_check = true", 0.4)
+    plain = _arm_run_with(build_dir, tmp_path / "plain", "count_check = false", 0.4)
+    assert check["rc"] == plain["rc"] == 0, check["stderr"] + plain["stderr"]
+    c, p = check["stats"], plain["stats"]
+    assert c["count_mismatches"] == 0
+    assert c["instructions_it_skipped"] > 0
+    assert c["instructions"] == c["instructions_hooked"] + c["instructions_it_skipped"]
+    assert c["instructions"] > 10_000_000 and c["control_steps"] > 300
+    for k in ("instructions", "cycles", "busy_cycles", "irqs", "slices", "control_steps",
+              "current_steps", "control_step_cycles_max", "current_step_cycles_max",
+              "cpu_load_per_tick", "can_tx", "can_rx"):
+        assert c[k] == p[k], k
+    assert "instructions_hooked" not in p
+    for f in ("trajectory.csv", "bus.log"):
+        assert ((tmp_path / "check" / "pid" / f).read_bytes()
+                == (tmp_path / "plain" / "pid" / f).read_bytes()), f
+
+
 def test_frozen_core_is_reset_by_its_watchdog(build_dir, arm_elf, tmp_path):
     """--freeze-at-ms: the core stops at 200 ms; the IWDG (1 s, emulated LSI)
     resets the chip once, which boots again (RCC_CSR.IWDGRSTF)."""

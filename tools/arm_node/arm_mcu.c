@@ -1612,11 +1612,8 @@ static void stop_here(am_mcu_t *m)
  * xPSR it reports, so an exception taken there would return with the
  * block's conditions lost (a real M4 stacks them); a block starts inside
  * one only when the previous block ended in it (a 1 KiB page boundary). */
-static void hook_block(uc_engine *uc, uint64_t address, uint32_t size, void *ud)
+static __attribute__((noinline)) void block_slow(am_mcu_t *m, uint32_t a, uint32_t size)
 {
-    (void)uc;
-    am_mcu_t *m = ud;
-    uint32_t a = (uint32_t)address;
     m->cyc += m->over; /* the previous block is over */
     m->over = 0;
     if (m->cfg.count_check) chk_skip(m, UINT32_MAX);
@@ -1649,7 +1646,29 @@ static void hook_block(uc_engine *uc, uint64_t address, uint32_t size, void *ud)
     m->st.instructions += n;
     m->st.busy_cycles += n;
     m->st.blocks++;
+}
 
+/* The common case inline (a cached block without markers ending before the
+ * budget, no interrupt waiting, outside IT blocks, no --count-check): the
+ * same as block_slow then, without its call. */
+static void hook_block(uc_engine *uc, uint64_t address, uint32_t size, void *ud)
+{
+    (void)uc;
+    am_mcu_t *m = ud;
+    uint32_t a = (uint32_t)address;
+    const blk_t *b = &m->blk[(a >> 1) & (BLK_CACHE - 1u)];
+    uint64_t end = m->cyc + b->n;
+    if (__builtin_expect((m->over | m->it_left | m->irq_poll | m->cfg.count_check | b->marks) != 0u ||
+                             b->addr != a || b->size != size || end >= m->budget,
+                         0)) {
+        block_slow(m, a, size);
+        return;
+    }
+    m->cyc = end; /* what block_slow does in this case */
+    m->it_left = b->it_out;
+    m->st.instructions += b->n;
+    m->st.busy_cycles += b->n;
+    m->st.blocks++;
 }
 
 /* --count-check: the instructions of the current block up to (not

@@ -74,6 +74,8 @@ def arm_joint_argv(n: Node, run_dir: Path) -> list[str]:
     for k in ("freeze_at_ms", "power_cut_at_op"):
         if k in opts:
             argv += [f"--{k.replace('_', '-')}", opt_str(opts.pop(k))]
+    if opts.pop("count_check", False):  # per-instruction recount (docs/board.md "Speed")
+        argv.append("--count-check")
     return argv
 
 
