@@ -1893,6 +1893,15 @@ void am_freeze(am_mcu_t *m)
 }
 
 uint64_t am_cycles(const am_mcu_t *m) { return m->cyc; }
+
+const char *am_emulator(void)
+{
+    static char v[32];
+    unsigned major = 0, minor = 0;
+    unsigned ver = uc_version(&major, &minor);
+    snprintf(v, sizeof v, "unicorn %u.%u.%u", major, minor, (ver >> 8) & 0xFFu);
+    return v;
+}
 const am_stats_t *am_stats(const am_mcu_t *m) { return &m->st; }
 bool am_has_step_marks(const am_mcu_t *m) { return m->mark_ctrl != 0u; }
 

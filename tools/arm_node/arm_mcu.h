@@ -78,6 +78,8 @@ void am_can_deliver(am_mcu_t *m, const hal_can_frame_t *f);
 /** Freeze the core (a hung image): it executes nothing until a reset. */
 void am_freeze(am_mcu_t *m);
 
+/** The CPU emulator and its version ("unicorn 2.1.4"). */
+const char *am_emulator(void);
 /** Emulated time, cycles since power-on. */
 uint64_t am_cycles(const am_mcu_t *m);
 const am_stats_t *am_stats(const am_mcu_t *m);

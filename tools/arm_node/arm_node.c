@@ -133,8 +133,8 @@ static void write_stats(arm_t *a)
     }
     const am_stats_t *s = am_stats(a->mcu);
     const double cyc_ms = AM_SYSCLK_HZ / 1000.0, cyc_50us = AM_SYSCLK_HZ / 20000.0;
-    fprintf(f, "{\n \"elf\": \"%s\",\n \"cpu_hz\": %u,\n \"ticks\": %llu,\n", a->cfg.elf_path, AM_SYSCLK_HZ,
-            (unsigned long long)a->ticks);
+    fprintf(f, "{\n \"elf\": \"%s\",\n \"emulator\": \"%s\",\n \"cpu_hz\": %u,\n \"ticks\": %llu,\n", a->cfg.elf_path,
+            am_emulator(), AM_SYSCLK_HZ, (unsigned long long)a->ticks);
     fprintf(f, " \"cpu_load_max_tick\": %llu,\n", (unsigned long long)a->load_max_tick);
     fprintf(f, " \"cpu_load_max\": %.6f,\n \"cpu_load_mean\": %.6f,\n", a->load_max,
             a->load_ticks ? a->load_sum / (double)a->load_ticks : 0.0);

@@ -10,7 +10,10 @@ CPU time (median of the five, ``arm_node --stats``); what one real-time
 second of the arm needs is the nodes' busy cycles per simulated second (one
 cycle per instruction at 168 MHz), so ``bound_real_time_factor`` = CPUs x
 instructions per CPU second / instructions per simulated second is what this
-machine could reach with the emulator alone (no plant, no bus).
+machine could reach with the emulator alone (no plant, no bus). Also: the
+emulator and its version, the instructions per translation block (the block
+hook's calls: its cost per instruction) and the ``uc_emu_start`` calls per
+simulated second (each node, summed).
 """
 
 from __future__ import annotations
@@ -62,6 +65,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         release_base(base)
     ips = statistics.median(v["instructions_per_cpu_s"] for v in loads.values())
     instr = sum(v["instructions"] for v in loads.values())
+    blocks = sum(v["blocks"] for v in loads.values())
+    slices = sum(v["slices"] for v in loads.values())
     per_sim_s = instr / arm["sim_time_s"]
     cpus = len(os.sched_getaffinity(0))
     return {
@@ -71,6 +76,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "emulated_instructions_per_cpu_s": round(ips),
         "emulated_instructions_per_wall_s": round(instr / arm["wall_time_s"]),
         "instructions_per_sim_s": round(per_sim_s),
+        "instructions_per_block": round(instr / blocks, 2),
+        "emu_starts_per_sim_s": round(slices / arm["sim_time_s"]),
+        "emulator": sorted({v["emulator"] for v in loads.values()}),
         "cpu_load_mean": {k: round(v["cpu_load_mean"], 3) for k, v in sorted(loads.items())},
         "cpu_load_max": {k: round(v["cpu_load_max"], 3) for k, v in sorted(loads.items())},
         "cpus": cpus,
@@ -90,4 +98,5 @@ def describe(r: dict[str, Any]) -> str:
             f"emulator: {r['emulated_instructions_per_cpu_s'] / 1e6:.1f} M instructions per CPU s "
             f"(median node); the arm needs {r['instructions_per_sim_s'] / 1e6:.1f} M per sim s "
             f"-> bound RTF {r['bound_real_time_factor']} on {r['cpus']} CPUs "
-            f"(target {r['target']['arm_real_time_factor']})")
+            f"(target {r['target']['arm_real_time_factor']}); {', '.join(r['emulator'])}, "
+            f"{r['instructions_per_block']} instructions per block")
