@@ -1479,7 +1479,7 @@ static void do_reset(am_mcu_t *m, uint32_t why)
 }
 
 /* From a register write (SYSRESETREQ, a power cut): done by the run loop
- * before the next instruction. */
+ * at the next block entry. */
 static void request_reset(am_mcu_t *m, uint32_t why)
 {
     m->reset_pending = why;
