@@ -1546,20 +1546,21 @@ static uint16_t code_hw(am_mcu_t *m, uint32_t a)
     return hw;
 }
 
-/* Walk the instructions of [a, a + size) with it IT-covered instructions
- * pending at a: their count, and the IT state after them (*it). Thumb-2: a
- * first halfword whose top five bits are 0b11101, 0b11110 or 0b11111 starts
- * a 32-bit instruction. IT covers 4 - ctz(mask) instructions. With now !=
- * NULL the step markers in the block are seen, at *now + their index. */
+/* Thumb-2: a first halfword whose top five bits are 0b11101, 0b11110 or
+ * 0b11111 starts a 32-bit instruction. */
 static uint32_t insn_bytes(uint16_t hw) { return (uint32_t)(hw >> 11) >= T32_FIRST_MIN ? 4u : 2u; }
 
-/* The IT state after the instruction hw (*left: covered instructions to go). */
+/* The IT state after the instruction hw (*left: covered instructions to go;
+ * IT covers 4 - ctz(mask) instructions). */
 static void it_step(uint32_t *left, uint16_t hw)
 {
     if (*left > 0u) (*left)--;
     if ((hw & INSN_IT_MASK) == INSN_IT && (hw & 0xFu) != 0u) *left = 4u - (uint32_t)__builtin_ctz(hw & 0xFu);
 }
 
+/* Walk the instructions of [a, a + size) with *it IT-covered instructions
+ * pending at a: their count, and the IT state after them (*it). With now !=
+ * NULL the step markers in the block are seen, at *now + their index. */
 static uint32_t blk_walk(am_mcu_t *m, uint32_t a, uint32_t size, uint32_t *it, const uint64_t *now)
 {
     uint32_t n = 0, left = *it;
@@ -1574,7 +1575,8 @@ static uint32_t blk_walk(am_mcu_t *m, uint32_t a, uint32_t size, uint32_t *it, c
 }
 
 /* The cached count of the block at a (code in flash: it never changes
- * under a running image; SRAM code is walked each time). */
+ * under a running image; SRAM and CCM are not executable, see am_open;
+ * code elsewhere would be walked each time). */
 static const blk_t *blk_get(am_mcu_t *m, uint32_t a, uint32_t size)
 {
     static blk_t tmp;
@@ -2024,6 +2026,7 @@ int am_open(am_mcu_t **out, const am_config_t *cfg)
     if (e == UC_ERR_OK) e = uc_mmio_map(m->uc, NVM_BASE, NVM_SIZE, nvm_read, m, nvm_write, m);
     if (e == UC_ERR_OK)
         e = uc_mem_map_ptr(m->uc, CODE_BASE, FLASH_SIZE - (CODE_BASE - FLASH_BASE), rx, m->flash + (CODE_BASE - FLASH_BASE));
+    /* SRAM not executable (the images run from flash): see hook_tlb */
     if (e == UC_ERR_OK) e = uc_mem_map_ptr(m->uc, SRAM_BASE, SRAM_SIZE, rw, m->sram);
     if (e == UC_ERR_OK) e = uc_mem_map_ptr(m->uc, CCM_BASE, CCM_SIZE, rw, m->ccm);
     if (e == UC_ERR_OK) e = uc_mmio_map(m->uc, PERIPH_BASE, PERIPH_SIZE, periph_read, m, periph_write, m);
