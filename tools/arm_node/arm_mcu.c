@@ -1613,7 +1613,7 @@ static void stop_here(am_mcu_t *m)
  * taken. Never inside an IT block: Unicorn does not keep ITSTATE in the
  * xPSR it reports, so an exception taken there would return with the
  * block's conditions lost (a real M4 stacks them); a block starts inside
- * one only when the previous block ended in it (a 1 KiB page boundary). */
+ * one only when the previous block ended in it (at a page boundary). */
 static __attribute__((noinline)) void block_slow(am_mcu_t *m, uint32_t a, uint32_t size)
 {
     m->cyc += m->over; /* the previous block is over */
@@ -2017,6 +2017,7 @@ int am_open(am_mcu_t **out, const am_config_t *cfg)
     if (load_elf(m, cfg->elf_path) != 0 || nvm_open(m, cfg->flash_path) != 0) goto fail;
     uc_err e = uc_open(UC_ARCH_ARM, UC_MODE_THUMB, &m->uc);
     if (e == UC_ERR_OK) e = uc_ctl_set_cpu_model(m->uc, UC_CPU_ARM_CORTEX_M4);
+    if (e == UC_ERR_OK) e = uc_ctl_set_page_size(m->uc, 4096);
 #ifdef AM_VTLB
     if (e == UC_ERR_OK) e = uc_ctl_tlb_mode(m->uc, UC_TLB_VIRTUAL);
 #endif
@@ -2032,7 +2033,7 @@ int am_open(am_mcu_t **out, const am_config_t *cfg)
     if (e == UC_ERR_OK) e = uc_mmio_map(m->uc, PERIPH_BASE, PERIPH_SIZE, periph_read, m, periph_write, m);
     if (e == UC_ERR_OK) e = uc_mmio_map(m->uc, SCS_BASE, SCS_SIZE, scs_read, m, scs_write, m);
     if (e == UC_ERR_OK) e = uc_mmio_map(m->uc, DWT_BASE, 0x1000, dwt_read, m, dwt_write, m);
-    if (e == UC_ERR_OK) e = uc_mmio_map(m->uc, DBGMCU_BASE, 0x400, dbg_read, m, dbg_write, m);
+    if (e == UC_ERR_OK) e = uc_mmio_map(m->uc, DBGMCU_BASE, 0x1000, dbg_read, m, dbg_write, m);
     uc_hook h;
     if (e == UC_ERR_OK) e = uc_hook_add(m->uc, &h, UC_HOOK_BLOCK, (void *)hook_block, m, 1, 0);
 #ifdef AM_VTLB
