@@ -301,6 +301,7 @@ struct am_mcu {
     uint32_t periph[PERIPH_SIZE / 4u]; /* plain registers of unmodelled blocks */
     uint64_t cyc, budget;
     uint64_t over; /* cycles of the running block past the budget (see Time) */
+    uint64_t until; /* am_run_until's end */
     bool stop_req;
     bool stop_at_code; /* --count-check: the code hook stops (exact PC) */
     uint32_t chk_pc, chk_end, chk_it; /* --count-check: next instruction of the block */
@@ -431,13 +432,17 @@ static void fix_hflags(am_mcu_t *m)
     uc_reg_write(m->uc, UC_ARM_REG_APSR_NZCV, &nzcv);
 }
 
-static int exc_enter(am_mcu_t *m, uint32_t exc)
+static int exc_enter(am_mcu_t *m, uint32_t exc, uint32_t pc)
 {
     uc_engine *uc = m->uc;
     uint32_t r[8], control = 0, ipsr = 0, sp = 0;
+    /* pc: the return address (from the block hook, Unicorn's PC register
+     * may still hold an earlier block's) */
     static const int regs[8] = {UC_ARM_REG_R0, UC_ARM_REG_R1, UC_ARM_REG_R2, UC_ARM_REG_R3,
                                 UC_ARM_REG_R12, UC_ARM_REG_LR, UC_ARM_REG_PC, UC_ARM_REG_XPSR};
-    for (int i = 0; i < 8; i++) uc_reg_read(uc, regs[i], &r[i]);
+    for (int i = 0; i < 8; i++)
+        if (i != 6) uc_reg_read(uc, regs[i], &r[i]);
+    r[6] = pc & ~1u;
     uc_reg_read(uc, UC_ARM_REG_CONTROL, &control);
     uc_reg_read(uc, UC_ARM_REG_IPSR, &ipsr);
     if ((ipsr & 0x1FFu) == 0u && (control & CONTROL_SPSEL)) {
@@ -1595,6 +1600,8 @@ static const blk_t *blk_get(am_mcu_t *m, uint32_t a, uint32_t size)
 }
 
 static void chk_skip(am_mcu_t *m, uint32_t to);
+static uint64_t next_event(const am_mcu_t *m);
+static void do_events(am_mcu_t *m);
 
 /* Stop before this block. Without a code hook Unicorn sets the PC to the
  * block's start (the exit request is checked before its first
@@ -1605,6 +1612,34 @@ static void stop_here(am_mcu_t *m)
     m->stop_req = true;
     if (m->cfg.count_check) m->stop_at_code = true;
     else uc_emu_stop(m->uc);
+}
+
+/* At a block entry where the CPU is to stop: the run loop's work done here
+ * instead when the CPU can go on in this uc_emu_start (the events due, an
+ * exception entry: the same steps in the same order as am_run_until), which
+ * saves the stop and the restart. True: run this block; false: the CPU
+ * stops, or goes on at a handler (its PC written: Unicorn leaves this block
+ * before its first instruction and continues there). */
+static bool serve_here(am_mcu_t *m, uint32_t a)
+{
+    if (m->reset_pending || m->frozen || m->cyc >= m->until || (m->iw_running && m->iw_expire <= m->cyc)) {
+        stop_here(m); /* resets and the end of the run: the run loop's */
+        return false;
+    }
+    do_events(m);
+    uint64_t ev = next_event(m), stop = ev < m->until ? ev : m->until;
+    if (m->frozen || m->cyc < m->stall_until || m->reset_pending || stop <= m->cyc) {
+        stop_here(m);
+        return false;
+    }
+    m->budget = stop;
+    uint32_t exc = exc_pick(m, true);
+    if (exc == 0u) return true;
+    if (exc_enter(m, exc, a) != 0) {
+        m->frozen = true;
+        stop_here(m);
+    }
+    return false;
 }
 
 /* Every translation block, when entered: one cycle per instruction, counted
@@ -1619,10 +1654,9 @@ static __attribute__((noinline)) void block_slow(am_mcu_t *m, uint32_t a, uint32
     m->cyc += m->over; /* the previous block is over */
     m->over = 0;
     if (m->cfg.count_check) chk_skip(m, UINT32_MAX);
-    if (m->it_left == 0u && (m->cyc >= m->budget || (m->irq_poll && exc_pick(m, true) != 0u))) {
-        stop_here(m);
+    if (m->it_left == 0u && (m->cyc >= m->budget || (m->irq_poll && exc_pick(m, true) != 0u)) &&
+        !serve_here(m, a))
         return;
-    }
     const blk_t *b = blk_get(m, a, size);
     uint32_t n = b->n;
     if (m->cfg.count_check) {
@@ -1807,6 +1841,7 @@ static bool at_wfi(am_mcu_t *m)
 
 int am_run_until(am_mcu_t *m, uint64_t until)
 {
+    m->until = until;
     while (m->cyc < until) {
         do_events(m);
         uint64_t ev = next_event(m);
@@ -1823,7 +1858,9 @@ int am_run_until(am_mcu_t *m, uint64_t until)
         }
         uint32_t exc = exc_pick(m, true);
         if (exc != 0u) {
-            if (exc_enter(m, exc) != 0) {
+            uint32_t pc = 0;
+            uc_reg_read(m->uc, UC_ARM_REG_PC, &pc);
+            if (exc_enter(m, exc, pc) != 0) {
                 m->frozen = true;
                 continue;
             }
@@ -2016,8 +2053,13 @@ int am_open(am_mcu_t **out, const am_config_t *cfg)
     memset(m->ccm, 0, CCM_SIZE);
     if (load_elf(m, cfg->elf_path) != 0 || nvm_open(m, cfg->flash_path) != 0) goto fail;
     uc_err e = uc_open(UC_ARCH_ARM, UC_MODE_THUMB, &m->uc);
-    if (e == UC_ERR_OK) e = uc_ctl_set_cpu_model(m->uc, UC_CPU_ARM_CORTEX_M4);
+#ifdef AM_VTLB
+    /* 4 KiB pages (Unicorn's ARM default: 1 KiB): blocks chain directly only
+     * within a page (docs/board.md "Speed"); the map below is 4 KiB aligned.
+     * (2.0's page size setting fails after the CPU model and is off by one.) */
     if (e == UC_ERR_OK) e = uc_ctl_set_page_size(m->uc, 4096);
+#endif
+    if (e == UC_ERR_OK) e = uc_ctl_set_cpu_model(m->uc, UC_CPU_ARM_CORTEX_M4);
 #ifdef AM_VTLB
     if (e == UC_ERR_OK) e = uc_ctl_tlb_mode(m->uc, UC_TLB_VIRTUAL);
 #endif
