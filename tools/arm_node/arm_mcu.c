@@ -11,7 +11,8 @@
  * the rest until the block ends), so no register shows time past an event
  * not yet delivered. Between runs the loop delivers the events, enters
  * exceptions (the frame of PM0214 2.3.7, FP frame when CONTROL.FPCA) and
- * skips WFI sleep and flash stalls to the next event. Exception return
+ * skips WFI sleep and flash stalls to the next event; the block hook does
+ * the same itself where the CPU can go on (serve_here). Exception return
  * arrives as Unicorn's EXCP_EXCEPTION_EXIT (intno 8) and is unstacked in the
  * interrupt hook.
  */
