@@ -36,7 +36,8 @@ TARGET_RTF = 1.0
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Options of ``hil bench arm``."""
-    p.add_argument("--duration-s", type=float, default=1.0, help="simulated time per run")
+    p.add_argument("--duration-s", type=float, default=1.0,
+                   help="simulated time per run at most (it ends when the job is done)")
 
 
 def _run(base: str, duration: float, firmware: str, out: Path) -> dict[str, Any]:
@@ -85,14 +86,16 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "bound_real_time_factor": round(cpus * ips / per_sim_s, 3),
         "placement": "unpinned",
         "transport": "udp_multicast",
-        "sim_time_s": args.duration_s,
+        "duration_s": args.duration_s,
+        "sim_time_s": round(arm["sim_time_s"], 3),
         "target": {"arm_real_time_factor": TARGET_RTF},
     }
 
 
 def describe(r: dict[str, Any]) -> str:
     """Human-readable summary."""
-    return (f"youbot-ptp vramp {r['sim_time_s']} s, {r['placement']}, {r['transport']}: "
+    return (f"youbot-ptp vramp {r['sim_time_s']} s (of {r['duration_s']}), {r['placement']}, "
+            f"{r['transport']}: "
             f"ARM RTF {r['arm_real_time_factor']} beside native RTF "
             f"{r['native_real_time_factor']} (ratio {r['arm_over_native']})\n"
             f"emulator: {r['emulated_instructions_per_cpu_s'] / 1e6:.1f} M instructions per CPU s "
