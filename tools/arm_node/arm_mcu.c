@@ -255,7 +255,7 @@
 #define INSN_IT_MASK 0xFF00u /* IT: 0xBFxy, mask y != 0 (y == 0: the hints) */
 #define INSN_IT 0xBF00u
 #define T32_FIRST_MIN 0x1Du /* top 5 bits of a 32-bit instruction's first halfword */
-#define BLK_CACHE 4096u /* direct-mapped by address (power of two) */
+#define BLK_CACHE 16384u /* direct-mapped by halfword address (power of two): 32 KiB of code without a clash */
 
 /* A translation block (Unicorn's, from its start address): its instruction
  * count and the IT state it leaves when entered outside an IT block. */
