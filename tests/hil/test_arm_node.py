@@ -327,19 +327,51 @@ def test_pytrinamic_stores_a_parameter_that_survives_a_restart(bin_path, arm_elf
         bus.shutdown()
 
 
-def _arm_run_with(build_dir: Path, out: Path, joint1_opts: str, duration_s: float) -> dict:
-    """youbot-ptp (PID) on the ARM images, joint 1 with extra node options."""
+def _arm_run_with(build_dir: Path, out: Path, joint1_opts: str, duration_s: float,
+                  fw: str = "arm") -> dict:
+    """youbot-ptp (PID) on the ARM images (``--firmware fw``), joint 1 with extra
+    node options."""
     text = (REPO / SCENARIO).read_text()
     text = text.replace("options = { joint = 1 }", f"options = {{ joint = 1, {joint1_opts} }}", 1)
     out.mkdir(parents=True)
     scn = out / "youbot-ptp.toml"
     scn.write_text(text)
     r = hil_run(build_dir, str(scn), "--modes", "pid", "--no-reference", "--quiet",
-                "--firmware", "arm", "--out", str(out), "--set", DEADLINE,
+                "--firmware", fw, "--out", str(out), "--set", DEADLINE,
                 "--set", f"duration_s={duration_s}", timeout=540)
     stats = out / "pid" / "joint1.arm.json"
     assert stats.is_file(), r.stderr
     return {"rc": r.returncode, "stderr": r.stderr, "stats": json.loads(stats.read_text())}
+
+
+@pytest.mark.parametrize("fw", ["arm", "arm-pil"])
+def test_block_counts_are_the_instructions_executed(build_dir, arm_elf, tmp_path, fw):
+    """The cycle count per translation block (docs/board.md "Time") counts what
+    a per-instruction hook counts: with ``--count-check`` (node option
+    ``count_check``) joint 1 recounts every instruction with a code hook beside
+    the block hook; every instruction the block hook counted was hooked or
+    skipped by a failed IT condition (no hook call; the M4 spends its cycle on
+    it too), none else. And the recount changes nothing: the run, its bus and
+    joint 1's counters are those of the same run without it (so the inline fast
+    path of the block hook counts as its general path does). On both images:
+    the real board enters its ADC interrupt inside the block hook 20 times per
+    ms."""
+    check = _arm_run_with(build_dir, tmp_path / "check", "count_check = true", 0.4, fw)
+    plain = _arm_run_with(build_dir, tmp_path / "plain", "count_check = false", 0.4, fw)
+    assert check["rc"] == plain["rc"] == 0, check["stderr"] + plain["stderr"]
+    c, p = check["stats"], plain["stats"]
+    assert c["count_mismatches"] == 0
+    assert c["instructions_it_skipped"] > 0
+    assert c["instructions"] == c["instructions_hooked"] + c["instructions_it_skipped"]
+    assert c["instructions"] > 10_000_000 and c["control_steps"] > 300
+    for k in ("instructions", "cycles", "busy_cycles", "irqs", "slices", "control_steps",
+              "current_steps", "control_step_cycles_max", "current_step_cycles_max",
+              "cpu_load_per_tick", "can_tx", "can_rx"):
+        assert c[k] == p[k], k
+    assert "instructions_hooked" not in p
+    for f in ("trajectory.csv", "bus.log"):
+        assert ((tmp_path / "check" / "pid" / f).read_bytes()
+                == (tmp_path / "plain" / "pid" / f).read_bytes()), f
 
 
 def test_frozen_core_is_reset_by_its_watchdog(build_dir, arm_elf, tmp_path):

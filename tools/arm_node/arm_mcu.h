@@ -6,7 +6,8 @@
  * the parameter sectors backed by a file), IWDG, GPIO, bxCAN1, DBGMCU, and
  * TIM1, TIM2, ADC1 with the joint board behind them (arm_jointio.c).
  * Everything runs on emulated time: a cycle counter at 168 MHz (one cycle per
- * instruction, interrupt entry/exit 12 cycles); WFI jumps to the next event,
+ * instruction, counted per translation block; interrupt entry/exit 12
+ * cycles); WFI jumps to the next event,
  * so only the instructions the image executes cost host time.
  * docs/board.md "The image in the loop" says what the models cover.
  */
@@ -38,11 +39,20 @@ typedef struct am_config {
     /* fault hooks (docs/faults.md "ARM image"): the Nth flash operation
      * (program or erase, from 1) is cut by a power loss half way; 0 never */
     uint32_t power_cut_at_op;
+    /* a per-instruction code hook counts beside the block hook (slow; the
+     * test that the block counts are the instructions executed) */
+    bool count_check;
 } am_config_t;
 
 /** What the run measured (cycles of 168 MHz). */
 typedef struct am_stats {
     uint64_t instructions;     /* executed */
+    uint64_t instructions_hooked; /* --count-check: counted per instruction */
+    uint64_t instructions_it_skipped; /* --count-check: IT condition failed (no code hook) */
+    uint64_t count_mismatches; /* --count-check: instructions/runs where the counts differ */
+    uint64_t blocks;           /* translation blocks entered */
+    uint64_t slices;           /* uc_emu_start calls */
+    uint64_t tlb_it_fixes;     /* TLB fills inside an IT block (Unicorn >= 2.1: see hook_tlb) */
     uint64_t cycles;           /* emulated time */
     uint64_t busy_cycles;      /* not asleep in WFI, not stalled */
     uint64_t resets_iwdg, resets_power, resets_sys;
@@ -73,6 +83,8 @@ void am_freeze(am_mcu_t *m);
 
 /** TIM1/TIM2/ADC1 and the joint board behind them (arm_jointio.h). */
 aj_t *am_jointio(am_mcu_t *m);
+/** The CPU emulator and its version ("unicorn 2.1.4"). */
+const char *am_emulator(void);
 /** Emulated time, cycles since power-on. */
 uint64_t am_cycles(const am_mcu_t *m);
 const am_stats_t *am_stats(const am_mcu_t *m);
