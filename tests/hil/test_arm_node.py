@@ -369,6 +369,10 @@ def test_block_counts_are_the_instructions_executed(build_dir, arm_elf, tmp_path
               "cpu_load_per_tick", "can_tx", "can_rx"):
         assert c[k] == p[k], k
     assert "instructions_hooked" not in p
+    # the sleeps an interrupt ends (the real board's 20 per ms) are served in
+    # the block hook: about one uc_emu_start per tick (its end), not one per
+    # wake-up
+    assert c["slices"] < 2 * c["ticks"], (c["slices"], c["ticks"])
     for f in ("trajectory.csv", "bus.log"):
         assert ((tmp_path / "check" / "pid" / f).read_bytes()
                 == (tmp_path / "plain" / "pid" / f).read_bytes()), f

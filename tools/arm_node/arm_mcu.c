@@ -265,6 +265,7 @@ typedef struct {
     uint16_t n;
     uint8_t it_out;
     bool marks; /* holds a step marker (then walked at every entry) */
+    bool wfi;   /* starts with WFI (the block hook sleeps there: sleep_here) */
 } blk_t;
 
 typedef struct {
@@ -1607,6 +1608,7 @@ static const blk_t *blk_get(am_mcu_t *m, uint32_t a, uint32_t size)
     b->marks = false;
     for (uint32_t p = a; p < a + size; p += insn_bytes(code_hw(m, p)))
         if (is_mark(m, p)) b->marks = true;
+    b->wfi = code_hw(m, a) == INSN_WFI;
     return b;
 }
 
@@ -1660,6 +1662,54 @@ static bool serve_here(am_mcu_t *m, uint32_t a)
  * xPSR it reports, so an exception taken there would return with the
  * block's conditions lost (a real M4 stacks them); a block starts inside
  * one only when the previous block ended in it (at a page boundary). */
+/* The WFI at a, entered (its cycle counted): the run loop's sleep done
+ * here, in its steps and order (am_run_until after a slice that ended at a
+ * WFI), so that a sleep which an interrupt ends goes on in this
+ * uc_emu_start (the real board sleeps after each of its 20 current steps per
+ * ms). The WFI itself is not left to Unicorn: the PC written (the handler's,
+ * or the instruction after the WFI) leaves this block before it. Resets,
+ * the watchdog, a frozen or stalled core and the end of the run go to the
+ * run loop, asleep, at the instruction after the WFI. */
+static void sleep_here(am_mcu_t *m, uint32_t a)
+{
+    uint32_t next = a + 2u;
+    m->cyc += m->over; /* the WFI's block is over */
+    m->over = 0;
+    if (m->cfg.count_check) { /* executed here: Unicorn's code hook never sees it */
+        m->st.instructions_hooked++;
+        m->chk_pc = m->chk_end;
+    }
+    m->sleeping = true;
+    for (;;) {
+        if (m->reset_pending || m->frozen || m->cyc >= m->until || m->cyc < m->stall_until ||
+            (m->iw_running && m->iw_expire <= m->cyc))
+            break;
+        do_events(m);
+        uint64_t ev = next_event(m), stop = ev < m->until ? ev : m->until;
+        if (m->reset_pending || m->frozen || m->cyc < m->stall_until) break;
+        if (exc_pick(m, false) == 0u) { /* nothing pending: sleep to the next event */
+            if (stop > m->cyc) m->cyc = stop;
+            continue;
+        }
+        m->sleeping = false; /* WFI wakes on a pending enabled interrupt */
+        uint32_t exc = exc_pick(m, true);
+        if (exc != 0u && exc_enter(m, exc, next) != 0) {
+            m->frozen = true;
+            break;
+        }
+        m->budget = stop;
+        if (m->cyc >= m->budget) m->budget = m->cyc + 1u;
+        if (exc == 0u) {
+            uint32_t pc = next | 1u;
+            uc_reg_write(m->uc, UC_ARM_REG_PC, &pc);
+        }
+        return;
+    }
+    uint32_t pc = next | 1u;
+    uc_reg_write(m->uc, UC_ARM_REG_PC, &pc);
+    stop_here(m);
+}
+
 static __attribute__((noinline)) void block_slow(am_mcu_t *m, uint32_t a, uint32_t size)
 {
     m->cyc += m->over; /* the previous block is over */
@@ -1693,6 +1743,7 @@ static __attribute__((noinline)) void block_slow(am_mcu_t *m, uint32_t a, uint32
     m->st.instructions += n;
     m->st.busy_cycles += n;
     m->st.blocks++;
+    if (b->wfi && m->it_left == 0u && !m->stop_req) sleep_here(m, a);
 }
 
 /* The common case inline (a cached block without markers ending before the
@@ -1705,7 +1756,7 @@ static void hook_block(uc_engine *uc, uint64_t address, uint32_t size, void *ud)
     uint32_t a = (uint32_t)address;
     const blk_t *b = &m->blk[(a >> 1) & (BLK_CACHE - 1u)];
     uint64_t end = m->cyc + b->n;
-    if (__builtin_expect((m->over | m->it_left | m->irq_poll | m->cfg.count_check | b->marks) != 0u ||
+    if (__builtin_expect((m->over | m->it_left | m->irq_poll | m->cfg.count_check | b->marks | b->wfi) != 0u ||
                              b->addr != a || b->size != size || end >= m->budget,
                          0)) {
         block_slow(m, a, size);
