@@ -1707,6 +1707,8 @@ static void sleep_here(am_mcu_t *m, uint32_t a)
     }
     uint32_t pc = next | 1u;
     uc_reg_write(m->uc, UC_ARM_REG_PC, &pc);
+    m->budget = m->cyc; /* with --count-check's stop at the next block's first
+                           instruction, that block is not counted (serve_here) */
     stop_here(m);
 }
 
