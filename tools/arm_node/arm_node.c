@@ -35,6 +35,7 @@ enum {
     OPT_BOOT_MS,
     OPT_PERIOD,
     OPT_JOINT_IO,
+    OPT_COUNT_CHECK,
 };
 
 typedef struct arm {
@@ -200,8 +201,8 @@ static void write_stats(arm_t *a)
     }
     const am_stats_t *s = am_stats(a->mcu);
     const double cyc_ms = AM_SYSCLK_HZ / 1000.0, cyc_50us = AM_SYSCLK_HZ / 20000.0;
-    fprintf(f, "{\n \"elf\": \"%s\",\n \"cpu_hz\": %u,\n \"ticks\": %llu,\n", a->cfg.elf_path, AM_SYSCLK_HZ,
-            (unsigned long long)a->ticks);
+    fprintf(f, "{\n \"elf\": \"%s\",\n \"emulator\": \"%s\",\n \"cpu_hz\": %u,\n \"ticks\": %llu,\n", a->cfg.elf_path,
+            am_emulator(), AM_SYSCLK_HZ, (unsigned long long)a->ticks);
     fprintf(f, " \"cpu_load_max_tick\": %llu,\n", (unsigned long long)a->load_max_tick);
     fprintf(f, " \"cpu_load_max\": %.6f,\n \"cpu_load_mean\": %.6f,\n", a->load_max,
             a->load_ticks ? a->load_sum / (double)a->load_ticks : 0.0);
@@ -227,6 +228,12 @@ static void write_stats(arm_t *a)
     fprintf(f, " \"tim1_updates\": %llu,\n \"adc_conversions\": %llu,\n \"overcurrent_trips\": %llu,\n",
             (unsigned long long)jio->updates, (unsigned long long)jio->conversions,
             (unsigned long long)jio->breaks);
+    fprintf(f, " \"blocks\": %llu,\n \"slices\": %llu,\n \"tlb_it_fixes\": %llu,\n", (unsigned long long)s->blocks,
+            (unsigned long long)s->slices, (unsigned long long)s->tlb_it_fixes);
+    if (a->cfg.count_check)
+        fprintf(f, " \"instructions_hooked\": %llu,\n \"instructions_it_skipped\": %llu,\n \"count_mismatches\": %llu,\n",
+                (unsigned long long)s->instructions_hooked, (unsigned long long)s->instructions_it_skipped,
+                (unsigned long long)s->count_mismatches);
     fprintf(f, " \"pc_at_exit\": \"0x%08x\",\n", am_pc(a->mcu));
     struct timespec cpu;
     (void)clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &cpu);
@@ -266,6 +273,7 @@ static int app_parse_option(void *ctx, int val, const char *arg)
     case OPT_BOOT_MS: return cli_opt_double("--boot-ms", arg, 0, 10000, &a->boot_ms);
     case OPT_PERIOD: return cli_opt_long("--period-ticks", arg, 1, 1000, &a->period_ticks);
     case OPT_JOINT_IO: a->joint_io = true; return 0;
+    case OPT_COUNT_CHECK: a->cfg.count_check = true; return 0;
     case OPT_POWER_CUT:
         e = cli_opt_long("--power-cut-at-op", arg, 0, 1000000000L, &v);
         a->cfg.power_cut_at_op = (uint32_t)v;
@@ -325,6 +333,7 @@ static const struct option arm_options[] = {
     {"boot-ms", required_argument, 0, OPT_BOOT_MS},
     {"period-ticks", required_argument, 0, OPT_PERIOD},
     {"joint-io", no_argument, 0, OPT_JOINT_IO},
+    {"count-check", no_argument, 0, OPT_COUNT_CHECK},
     {0, 0, 0, 0},
 };
 
@@ -332,7 +341,8 @@ static const sn_app_t arm_app = {
     .prog = PROG,
     .synopsis = "--elf IMAGE [--flash FILE] [--joint N] [--node-id N] [--node-kind joint|flight]\n"
                 "                [--period-ticks N] [--joint-io]\n"
-                "                [--boot-ms MS] [--stats FILE] [--freeze-at-ms MS] [--power-cut-at-op N]",
+                "                [--boot-ms MS] [--stats FILE] [--freeze-at-ms MS] [--power-cut-at-op N]\n"
+                "                [--count-check]",
     .help = "A board image on an emulated STM32F407 (Cortex-M4F, 168 MHz; Unicorn) as a\n"
             "participant of the plant (docs/board.md \"The image in the loop\").\n"
             "\n"
@@ -357,7 +367,10 @@ static const sn_app_t arm_app = {
             "  --freeze-at-ms MS    fault: the core stops executing MS after power-on (the\n"
             "                       watchdog then resets it)\n"
             "  --power-cut-at-op N  fault: power lost half way through the Nth flash program\n"
-            "                       or erase (from 1), then a power-on reset\n",
+            "                       or erase (from 1), then a power-on reset\n"
+            "  --count-check        count every instruction once more with a per-instruction\n"
+            "                       hook beside the per-block count (slow; --stats then has\n"
+            "                       instructions_hooked and count_mismatches, which must be 0)\n",
     .options = arm_options,
     .parse_option = app_parse_option,
     .default_channel = "udp_multicast:239.74.163.2?port=43114",
