@@ -12,6 +12,7 @@
  *
  *   lockstep_probe [--nodes N] [--down D] [--up U] [--ticks T] [--transport T]
  *                  [--base CHANNEL] [--pin-cpu C] [--dlc L] [--warmup W] [--batch 0|1]
+ *                  [--tick-bell 0|1]
  *
  * --transport udp_multicast (the default: --base), shm (shm ports, hcan_shm.c;
  * --base shm:NAME or a name of its own, unique per probe) or pipe: no hcan,
@@ -22,9 +23,12 @@
  * L 8, W 200 warm-up ticks (not timed). --pin-cpu C puts every process on
  * CPU C. --batch 1 makes every child's channel a batched port (?batch=1 on
  * udp_multicast: the D and U frames of a tick go as one datagram each way, as
- * in a lockstep run whose node channels are batched). Prints one JSON object: nodes, down, up, ticks, ticks_per_s,
+ * in a lockstep run whose node channels are batched). --tick-bell 1 (the
+ * default; shm only) uses the plant's run doorbells (hcan_shm.h: one wake-up
+ * for every child's TICK, an ACK countdown whose last ACK wakes the master),
+ * 0 a futex per port each way, as without a group. Prints one JSON object: nodes, down, up, ticks, ticks_per_s,
  * us_per_tick (mean), us_per_tick_p50, us_per_tick_p99, frames_per_s, base,
- * pin_cpu, batch. Exit 0 ok, 1 runtime failure (e.g. a child stopped answering
+ * pin_cpu, batch, transport, tick_bell (1 when the doorbells were used). Exit 0 ok, 1 runtime failure (e.g. a child stopped answering
  * for 2 s), 2 bad usage or channel.
  */
 #include <errno.h>
@@ -43,6 +47,7 @@
 #include <unistd.h>
 
 #include "hcan.h"
+#include "hcan_shm.h"
 #include "hil_cli.h"
 #include "hil_dbc.h"
 
@@ -61,7 +66,7 @@
 #define PROG "lockstep_probe"
 
 typedef struct opts {
-    int nodes, down, up, dlc, pin_cpu, batch;
+    int nodes, down, up, dlc, pin_cpu, batch, tick_bell;
     long ticks, warmup;
     const char *base;
     const char *transport;
@@ -297,7 +302,7 @@ static int pipe_probe(const opts_t *o)
 int main(int argc, char **argv)
 {
     cli_set_prog(PROG);
-    opts_t o = {5, 1, 1, 8, -1, 0, 5000, 200, "udp_multicast:239.74.163.2?port=43113",
+    opts_t o = {5, 1, 1, 8, -1, 0, 1, 5000, 200, "udp_multicast:239.74.163.2?port=43113",
                 "udp_multicast"};
     bool base_given = false;
     for (int i = 1; i < argc; i++) {
@@ -323,6 +328,8 @@ int main(int argc, char **argv)
             o.pin_cpu = (int)cli_long_or_die(a, v, 0, 1023);
         } else if (!strcmp(a, "--batch")) {
             o.batch = (int)cli_long_or_die(a, v, 0, 1);
+        } else if (!strcmp(a, "--tick-bell")) {
+            o.tick_bell = (int)cli_long_or_die(a, v, 0, 1);
         } else if (!strcmp(a, "--base")) {
             o.base = v;
             base_given = true;
@@ -370,6 +377,15 @@ int main(int argc, char **argv)
         }
         pfd[k - 1].fd = hcan_fd(bus[k - 1]);
         pfd[k - 1].events = POLLIN;
+    }
+    /* shm: the plant's run doorbells (hcan_shm.h), unless --tick-bell 0 */
+    hcan_shm_group_t *grp = NULL;
+    if (shm && o.tick_bell) {
+        int r = hcan_shm_group_open(&grp, bus, o.nodes, ID_ACK);
+        if (r < 0) {
+            fprintf(stderr, "%s: error: shm doorbells: %s\n", PROG, strerror(-r));
+            return 1;
+        }
     }
     fflush(stdout);
     pid_t pids[MAX_NODES] = {0};
@@ -435,12 +451,20 @@ int main(int argc, char **argv)
         }
         const struct hil_dbc_sim_tick_t tm = {.tick = (uint32_t)t, .tick_us = PROBE_TICK_US};
         (void)hil_dbc_sim_tick_pack(tick_f->data, &tm, sizeof tick_f->data);
+        if (grp) {
+            /* as the plant: every child owes its ACK, one wake-up for all */
+            hcan_shm_group_expect(grp, o.nodes);
+            hcan_shm_group_defer(grp);
+        }
         for (int k = 0; k < o.nodes; k++) {
             if (hcan_send_many(bus[k], down, o.down) != o.down) {
                 fprintf(stderr, "%s: error: send to child %d failed\n", PROG, k + 1);
                 rc = 1;
             }
             got[k] = 0;
+        }
+        if (grp) {
+            hcan_shm_group_wake(grp);
         }
         int done = 0;
         while (done < o.nodes && rc == 0) {
@@ -455,9 +479,11 @@ int main(int argc, char **argv)
             while (shm && last > 0 && got[last] == o.up) {
                 last--;
             }
-            int pr = shm ? probe_wait(&bus[last], &pfd[last], 1, true,
-                                      buffered ? 0 : STALL_US / 1000)
-                         : probe_wait(bus, pfd, o.nodes, shm, buffered ? 0 : STALL_US / 1000);
+            int pr = shm && grp && hcan_shm_group_left(grp) > 0
+                         ? hcan_shm_group_wait(grp, buffered ? 0 : STALL_US)
+                     : shm ? probe_wait(&bus[last], &pfd[last], 1, true,
+                                        buffered ? 0 : STALL_US / 1000)
+                           : probe_wait(bus, pfd, o.nodes, shm, buffered ? 0 : STALL_US / 1000);
             if (shm && pr > 0) {
                 for (int k = 0; k < o.nodes; k++) {
                     pfd[k].revents = POLLIN;
@@ -517,13 +543,14 @@ int main(int argc, char **argv)
         printf("{\"nodes\": %d, \"down\": %d, \"up\": %d, \"ticks\": %ld, \"ticks_per_s\": %.1f, "
                "\"us_per_tick\": %.2f, \"us_per_tick_p50\": %.2f, \"us_per_tick_p99\": %.2f, "
                "\"frames_per_s\": %.1f, \"base\": \"%s\", \"pin_cpu\": %d, \"batch\": %d, "
-               "\"transport\": \"%s\"}\n",
+               "\"transport\": \"%s\", \"tick_bell\": %d}\n",
                o.nodes, o.down, o.up, o.ticks, (double)o.ticks / secs, secs * 1e6 / (double)o.ticks,
                (double)dt[o.ticks / 2] / 1e3, (double)dt[p99] / 1e3,
                (double)o.ticks * o.nodes * (o.down + o.up) / secs, o.base, o.pin_cpu,
-               o.batch, o.transport);
+               o.batch, o.transport, grp != NULL);
     }
     free(dt);
+    hcan_shm_group_close(grp);
     for (int k = 0; k < o.nodes; k++) {
         hcan_close(bus[k]);
     }

@@ -23,6 +23,7 @@
 #include <unistd.h>
 
 #include "hcan.h"
+#include "hcan_shm.h"
 #include "hil_dbc.h"
 
 #define HUB_QUEUE_MAX 16384      /* frames waiting for the bus (all ports) */
@@ -130,6 +131,7 @@ static struct hub {
     hcan_t *shm_bus[HUB_MAX_PORTS]; /* the shm ports (no fd: waited on by futex) */
     int shm_port[HUB_MAX_PORTS];
     int n_shm;
+    hcan_shm_group_t *shm_group; /* the shm ports' run doorbells (hcan_shm.h), or NULL */
     uint64_t tick;
     uint64_t idle_poll_k; /* the last tick whose ports were polled (collect_acks) */
     uint64_t seq;
@@ -518,10 +520,12 @@ static int epoll_events(int timeout_ms, int *bad);
 /* shm ports: a futex wait in slices of HUB_SHM_SLICE_MS so that an exited
  * participant (pidfd) and the monitor (a socket) are seen within a slice even
  * while no shm port rings; they are also looked at (epoll, no wait) on every
- * call. While ACKs are outstanding only the last port ticked that still owes
- * one rings the plant awake (it drains every port then, in port order): the
- * others have usually answered by then, so a tick costs one wake-up of the
- * plant instead of one per participant. Otherwise every port rings. */
+ * call. While ACKs are outstanding the plant sleeps on the run's ACK
+ * countdown (hcan_shm.h): the participant whose SIM_ACK takes it to 0 wakes
+ * it, and it drains every port then, in port order, so a tick costs one
+ * wake-up of the plant instead of one per participant. Should the countdown
+ * be spent while ACKs are still owed (a stray SIM_ACK), only the last port
+ * ticked that still owes one rings; with nothing owed every port rings. */
 static int wait_events_shm(int timeout_ms, int *bad)
 {
     int dead = epoll_events(0, bad);
@@ -536,15 +540,21 @@ static int wait_events_shm(int timeout_ms, int *bad)
         int slice = timeout_ms < 0 || timeout_ms > HUB_SHM_SLICE_MS ? HUB_SHM_SLICE_MS : timeout_ms;
         hcan_t *const *w = H.shm_bus;
         int nw = H.n_shm;
+        bool owed = false;
         for (int j = H.n_shm - 1; j >= 0; j--) {
             const hub_port_t *p = &H.ports[H.shm_port[j]];
             if (p->due && !p->acked) {
                 w = &H.shm_bus[j];
                 nw = 1;
+                owed = true;
                 break;
             }
         }
-        woke = hcan_wait_many(w, nw, (int64_t)slice * 1000) > 0;
+        if (owed && H.shm_group != NULL && hcan_shm_group_left(H.shm_group) > 0) {
+            woke = hcan_shm_group_wait(H.shm_group, (int64_t)slice * 1000) > 0;
+        } else {
+            woke = hcan_wait_many(w, nw, (int64_t)slice * 1000) > 0;
+        }
         if (!woke) {
             dead = epoll_events(0, bad);
         }
@@ -812,6 +822,13 @@ static int send_ticks(uint64_t k, bool lockstep)
     flt_t *fl = H.cfg->flt;
     double t_s = (double)k * (double)H.cfg->tick_us * 1e-6;
     int n_due = 0;
+    /* shm: the tick's wake-ups go out as one, after every port's frames; the
+     * countdown owes one SIM_ACK per shm port ticked (added before its TICK
+     * can be sent) */
+    if (H.shm_group != NULL) {
+        hcan_shm_group_expect(H.shm_group, 0);
+        hcan_shm_group_defer(H.shm_group);
+    }
     /* Sense frames a fault held back that are due now. */
     for (int d = 0; d < H.ndly; d++) {
         hub_delayed_io_t *x = &H.dly[d];
@@ -857,6 +874,9 @@ static int send_ticks(uint64_t k, bool lockstep)
             const struct hil_dbc_sim_tick_t m = {.tick = (uint32_t)k,
                                                  .tick_us = H.cfg->tick_us ^ H.run_id};
             (void)hil_dbc_sim_tick_pack(t.data, &m, sizeof t.data);
+            if (H.shm_group != NULL && hcan_is_shm(p->bus)) {
+                hcan_shm_group_add(H.shm_group, 1);
+            }
             port_put(p, &t);
             mirror_sim(&t);
             p->due = true;
@@ -879,6 +899,9 @@ static int send_ticks(uint64_t k, bool lockstep)
             continue;
         }
         port_flush(p);
+    }
+    if (H.shm_group != NULL) {
+        hcan_shm_group_wake(H.shm_group);
     }
     return n_due;
 }
@@ -1131,11 +1154,21 @@ static int open_ports(void)
             (void)epoll_ctl(H.ep, EPOLL_CTL_ADD, p->pidfd, &pe);
         }
     }
+    if (H.n_shm > 0) {
+        int r = hcan_shm_group_open(&H.shm_group, H.shm_bus, H.n_shm, SIM_ACK_ID);
+        if (r < 0) {
+            fprintf(stderr, "plant: error: shm ports: cannot join their doorbells: %s\n",
+                    strerror(-r));
+            return HUB_EXIT_CONFIG;
+        }
+    }
     return 0;
 }
 
 static void close_ports(void)
 {
+    hcan_shm_group_close(H.shm_group);
+    H.shm_group = NULL;
     H.n_shm = 0;
     for (int i = 0; i < H.n_ports; i++) {
         if (H.ports[i].bus) {

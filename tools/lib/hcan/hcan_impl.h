@@ -31,6 +31,7 @@
 enum hcan_kind { HCAN_UDP = 1, HCAN_SOCKETCAN = 2, HCAN_SHM = 3 };
 
 struct hcan_shm_seg;
+struct hcan_shm_group;
 
 struct hcan {
     enum hcan_kind kind;
@@ -57,6 +58,12 @@ struct hcan {
     uint32_t src_token;  /* stamped in our records: the receiver's hcan_last_source */
     double last_ts_s;    /* timestamp of the last record read */
     char shm_name[HCAN_SHM_NAME_MAX + 2]; /* "/NAME" */
+    /* shm run doorbells (hcan_shm_group_open) */
+    struct hcan_shm_group *group; /* the plant's side: the group of this port, or NULL */
+    struct hcan_shm_seg *grp;     /* a participant: the leader segment, or NULL */
+    bool grp_mapped;              /* grp is a mapping of its own (unmapped on close) */
+    bool grp_failed;              /* no leader to map: the ring's own bell only */
+    uint32_t grp_bit, done_id;
 };
 
 typedef struct hcan_channel {

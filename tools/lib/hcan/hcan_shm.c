@@ -15,9 +15,19 @@
  * dies, so a segment whose byte 0 is unlocked is stale (a crashed earlier
  * run): the plant replaces it, a node waits for the new one. A second live
  * node on a port is refused. No allocation after hcan_open.
+ *
+ * The plant may group its ports (hcan_shm_group_open, hcan_shm.h): then an
+ * idle participant sleeps on the leader segment's tick bell with its port's
+ * bit instead of on its ring, so one FUTEX_WAKE_BITSET wakes every port a
+ * tick's sends reached, and its done frames (SIM_ACK) count down the
+ * leader's acks_left, whose last one wakes the plant.
  */
 #include "hcan_impl.h"
+#include "hcan_shm.h"
 #include "hcan_shm_layout.h"
+
+#include <limits.h>
+#include <stdlib.h>
 
 #include <errno.h>
 #include <fcntl.h>
@@ -73,6 +83,8 @@ static long hcan_futex(_Atomic uint32_t *addr, int op, uint32_t val, const struc
     return syscall(SYS_futex, (uint32_t *)addr, op, val, ts, NULL, 0);
 }
 
+static struct timespec hcan_abs_ts(int64_t deadline_us);
+
 static double hcan_wall_s(void)
 {
     struct timespec ts;
@@ -80,8 +92,23 @@ static double hcan_wall_s(void)
     return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
 }
 
+struct hcan_shm_group {
+    struct hcan_shm_seg *leader; /* buses[0]'s mapping */
+    uint32_t pending;            /* bits of the wake-ups collected while deferred */
+    bool defer;
+    int n;
+    hcan_t *bus[];
+};
+
+_Static_assert(HCAN_SHM_GROUP_NAME >= HCAN_SHM_NAME_MAX + 2, "a leader name fits");
+
 static void hcan_shm_unmap(hcan_t *b)
 {
+    if (b->grp_mapped && b->grp != NULL) {
+        munmap(b->grp, sizeof *b->grp);
+    }
+    b->grp = NULL;
+    b->grp_mapped = false;
     if (b->shm != NULL) {
         munmap(b->shm, sizeof *b->shm);
         b->shm = NULL;
@@ -308,6 +335,203 @@ int hcan_shm_unlink(const char *channel)
     return shm_unlink(path) < 0 ? -errno : 0;
 }
 
+/* ---- the run's doorbells (hcan_shm.h) -------------------------------------- */
+
+static void hcan_shm_group_wake_bits(hcan_shm_group_t *g, uint32_t bits)
+{
+    atomic_fetch_add_explicit(&g->leader->tick_bell, 1, memory_order_seq_cst);
+    (void)syscall(SYS_futex, (uint32_t *)&g->leader->tick_bell, FUTEX_WAKE_BITSET, INT_MAX, NULL,
+                  NULL, bits);
+}
+
+/* A send reached a port whose participant sleeps on the tick bell. */
+static void hcan_shm_group_ring(hcan_shm_group_t *g, uint32_t bit)
+{
+    if (g->defer) {
+        g->pending |= bit;
+    } else {
+        hcan_shm_group_wake_bits(g, bit);
+    }
+}
+
+/* A participant: the leader segment its plant named, mapped once; NULL while
+ * the plant has named none (or no more, or it cannot be mapped: then the
+ * ring's own bell serves, as without a group). */
+static struct hcan_shm_seg *hcan_shm_grp(hcan_t *b)
+{
+    if (!b->attached || b->owner ||
+        !atomic_load_explicit(&b->shm->group_set, memory_order_acquire)) {
+        return NULL;
+    }
+    if (b->grp != NULL || b->grp_failed) {
+        return b->grp;
+    }
+    char name[HCAN_SHM_GROUP_NAME];
+    memcpy(name, b->shm->group_name, sizeof name);
+    name[sizeof name - 1] = '\0';
+    b->grp_bit = b->shm->group_bit;
+    b->done_id = b->shm->done_id;
+    b->grp_failed = true; /* until mapped */
+    if (b->grp_bit == 0 || name[0] != '/' || !hcan_shm_name_ok(name + 1)) {
+        return NULL;
+    }
+    if (strcmp(name, b->shm_name) == 0) {
+        b->grp = b->shm;
+        b->grp_failed = false;
+        return b->grp;
+    }
+    int fd = shm_open(name, O_RDWR | O_CLOEXEC, 0);
+    if (fd < 0) {
+        return NULL;
+    }
+    struct stat st;
+    void *m = MAP_FAILED;
+    if (fstat(fd, &st) == 0 && (size_t)st.st_size == sizeof *b->grp) {
+        m = mmap(NULL, sizeof *b->grp, PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
+    }
+    close(fd); /* the mapping stays; no lock of ours is on the leader */
+    if (m == MAP_FAILED) {
+        return NULL;
+    }
+    struct hcan_shm_seg *s = m;
+    if (s->magic != HCAN_SHM_MAGIC || s->version != HCAN_SHM_VERSION) {
+        munmap(m, sizeof *s);
+        return NULL;
+    }
+    b->grp = s;
+    b->grp_mapped = true;
+    b->grp_failed = false;
+    return s;
+}
+
+/* A participant sent m frames: its done frames count down the plant's
+ * acks_left (after their records are published); the one that reaches 0
+ * wakes the plant if it sleeps. */
+static void hcan_shm_count_done(hcan_t *b, const hal_can_frame_t *frames, int m)
+{
+    struct hcan_shm_seg *g = hcan_shm_grp(b);
+    if (g == NULL || b->done_id == 0) {
+        return;
+    }
+    int32_t done = 0;
+    for (int i = 0; i < m; i++) {
+        done += frames[i].id == b->done_id;
+    }
+    if (done == 0) {
+        return;
+    }
+    int32_t old = atomic_fetch_sub_explicit(&g->acks_left, done, memory_order_seq_cst);
+    if (old > 0 && old <= done && atomic_load_explicit(&g->plant_waiting, memory_order_seq_cst)) {
+        (void)hcan_futex((_Atomic uint32_t *)&g->acks_left, FUTEX_WAKE, 1, NULL);
+    }
+}
+
+int hcan_shm_group_open(hcan_shm_group_t **out, hcan_t *const *buses, int n, uint32_t done_id)
+{
+    if (out == NULL || buses == NULL || n < 1 || n > HCAN_SHM_GROUP_MAX) {
+        return -EINVAL;
+    }
+    *out = NULL;
+    for (int i = 0; i < n; i++) {
+        const hcan_t *b = buses[i];
+        if (b == NULL || b->kind != HCAN_SHM || !b->owner || !b->attached || b->group != NULL) {
+            return -EINVAL;
+        }
+    }
+    hcan_shm_group_t *g = calloc(1, sizeof *g + (size_t)n * sizeof g->bus[0]);
+    if (g == NULL) {
+        return -ENOMEM;
+    }
+    g->leader = buses[0]->shm;
+    g->n = n;
+    atomic_store(&g->leader->tick_bell, 0);
+    atomic_store(&g->leader->acks_left, 0);
+    atomic_store(&g->leader->plant_waiting, 0);
+    for (int i = 0; i < n; i++) {
+        hcan_t *b = buses[i];
+        struct hcan_shm_seg *s = b->shm;
+        g->bus[i] = b;
+        b->group = g;
+        /* 32 bits: ports i and i+32 share one (a spurious wake-up, never a lost one) */
+        s->group_bit = 1u << (i % 32);
+        s->done_id = done_id;
+        memset(s->group_name, 0, sizeof s->group_name);
+        memcpy(s->group_name, buses[0]->shm_name, strlen(buses[0]->shm_name));
+        atomic_store_explicit(&s->group_set, 1, memory_order_release);
+    }
+    *out = g;
+    return 0;
+}
+
+void hcan_shm_group_defer(hcan_shm_group_t *g)
+{
+    g->defer = true;
+}
+
+void hcan_shm_group_wake(hcan_shm_group_t *g)
+{
+    g->defer = false;
+    if (g->pending != 0) {
+        hcan_shm_group_wake_bits(g, g->pending);
+        g->pending = 0;
+    }
+}
+
+void hcan_shm_group_expect(hcan_shm_group_t *g, int n)
+{
+    atomic_store_explicit(&g->leader->acks_left, (int32_t)n, memory_order_seq_cst);
+}
+
+void hcan_shm_group_add(hcan_shm_group_t *g, int n)
+{
+    atomic_fetch_add_explicit(&g->leader->acks_left, (int32_t)n, memory_order_seq_cst);
+}
+
+int hcan_shm_group_left(const hcan_shm_group_t *g)
+{
+    return (int)atomic_load_explicit(&g->leader->acks_left, memory_order_seq_cst);
+}
+
+int hcan_shm_group_wait(hcan_shm_group_t *g, int64_t timeout_us)
+{
+    struct hcan_shm_seg *l = g->leader;
+    int64_t deadline = timeout_us < 0 ? -1 : hcan_now_us() + timeout_us;
+    for (;;) {
+        atomic_store_explicit(&l->plant_waiting, 1, memory_order_seq_cst);
+        int32_t v = atomic_load_explicit(&l->acks_left, memory_order_seq_cst);
+        if (v <= 0) {
+            atomic_store_explicit(&l->plant_waiting, 0, memory_order_relaxed);
+            return 1;
+        }
+        struct timespec ts = hcan_abs_ts(deadline);
+        long rc = syscall(SYS_futex, (uint32_t *)&l->acks_left, FUTEX_WAIT_BITSET, (uint32_t)v,
+                          deadline < 0 ? NULL : &ts, NULL, FUTEX_BITSET_MATCH_ANY);
+        int e = rc < 0 ? errno : 0;
+        atomic_store_explicit(&l->plant_waiting, 0, memory_order_relaxed);
+        if (rc == 0 || e == EAGAIN) {
+            continue; /* woken, or it moved meanwhile: look again */
+        }
+        if (e == ETIMEDOUT || e == EINTR) {
+            return 0;
+        }
+        return -e;
+    }
+}
+
+void hcan_shm_group_close(hcan_shm_group_t *g)
+{
+    if (g == NULL) {
+        return;
+    }
+    for (int i = 0; i < g->n; i++) {
+        atomic_store_explicit(&g->bus[i]->shm->group_set, 0, memory_order_release);
+        g->bus[i]->group = NULL;
+    }
+    /* whoever sleeps on the tick bell looks again, now at its ring's own bell */
+    hcan_shm_group_wake_bits(g, FUTEX_BITSET_MATCH_ANY);
+    free(g);
+}
+
 /* ---- rings ---------------------------------------------------------------- */
 
 static hcan_shm_ring_t *hcan_shm_tx_ring(hcan_t *b)
@@ -368,9 +592,15 @@ int hcan_shm_send_many(hcan_t *b, const hal_can_frame_t *frames, int n)
     /* Publish, then look whether the reader sleeps (seq_cst on both sides:
      * it sets waiting before it looks at head). */
     atomic_store_explicit(&r->head, head + (uint32_t)m, memory_order_seq_cst);
-    if (atomic_load_explicit(&r->waiting, memory_order_seq_cst)) {
+    uint32_t waiting = atomic_load_explicit(&r->waiting, memory_order_seq_cst);
+    if (waiting == HCAN_SHM_WAIT_GROUP && b->group != NULL) {
+        hcan_shm_group_ring(b->group, b->shm->group_bit);
+    } else if (waiting) {
         atomic_fetch_add_explicit(&r->bell, 1, memory_order_seq_cst);
         (void)hcan_futex(&r->bell, FUTEX_WAKE, 1, NULL);
+    }
+    if (!b->owner) {
+        hcan_shm_count_done(b, frames, m);
     }
     b->stats.tx_frames += (uint64_t)m;
     return m;
@@ -468,7 +698,7 @@ int hcan_wait_many(hcan_t *const *buses, int n, int64_t timeout_us)
                 }
             }
             hcan_shm_ring_t *r = hcan_shm_rx_ring(b);
-            atomic_store_explicit(&r->waiting, 1, memory_order_seq_cst);
+            atomic_store_explicit(&r->waiting, HCAN_SHM_WAIT_RING, memory_order_seq_cst);
             uint32_t bell = atomic_load_explicit(&r->bell, memory_order_seq_cst);
             if (atomic_load_explicit(&r->head, memory_order_seq_cst) !=
                 atomic_load_explicit(&r->tail, memory_order_relaxed)) {
@@ -514,6 +744,30 @@ int hcan_wait_many(hcan_t *const *buses, int n, int64_t timeout_us)
     }
 }
 
+/* A participant of a group: sleep on the tick bell with its port's bit
+ * (the plant's send sees waiting == HCAN_SHM_WAIT_GROUP and rings it).
+ * 1 ready or rung, 0 timeout or signal, negative errno. */
+static int hcan_shm_group_wait1(hcan_t *b, struct hcan_shm_seg *g, int64_t timeout_us)
+{
+    hcan_shm_ring_t *r = &b->shm->down;
+    atomic_store_explicit(&r->waiting, HCAN_SHM_WAIT_GROUP, memory_order_seq_cst);
+    uint32_t bell = atomic_load_explicit(&g->tick_bell, memory_order_seq_cst);
+    long rc = 0;
+    int e = 0;
+    if (atomic_load_explicit(&r->head, memory_order_seq_cst) ==
+        atomic_load_explicit(&r->tail, memory_order_relaxed)) {
+        struct timespec ts = hcan_abs_ts(hcan_now_us() + timeout_us);
+        rc = syscall(SYS_futex, (uint32_t *)&g->tick_bell, FUTEX_WAIT_BITSET, bell, &ts, NULL,
+                     b->grp_bit);
+        e = rc < 0 ? errno : 0;
+    }
+    atomic_store_explicit(&r->waiting, 0, memory_order_relaxed);
+    if (rc == 0 || e == EAGAIN) {
+        return 1;
+    }
+    return e == ETIMEDOUT || e == EINTR ? 0 : -e;
+}
+
 /* One bus: the node's wait in hcan_recv. Slices of HCAN_SHM_SLICE_US check
  * that the plant still holds its lock: a plant that died is -EPIPE, not a
  * hang. 1 ready, 0 timeout, negative errno. */
@@ -534,7 +788,8 @@ int hcan_shm_wait(hcan_t *b, int64_t timeout_us)
         }
         int64_t slice = deadline < 0 || deadline - now > HCAN_SHM_SLICE_US ? HCAN_SHM_SLICE_US
                                                                            : deadline - now;
-        int r = hcan_wait_many(&b, 1, slice);
+        struct hcan_shm_seg *g = hcan_shm_grp(b);
+        int r = g != NULL ? hcan_shm_group_wait1(b, g, slice) : hcan_wait_many(&b, 1, slice);
         if (r != 0) {
             return r;
         }
