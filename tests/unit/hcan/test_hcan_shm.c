@@ -2,8 +2,9 @@
  * test_hcan_shm - the shm transport (tools/lib/hcan/hcan_shm.c): channel
  * strings, a port's two rings and doorbells between processes, filters,
  * a full ring, a second participant refused, stale segments of a killed
- * plant replaced, a plant that dies seen by its node (-EPIPE, no hang), and
- * the names unlinked on close. Needs /dev/shm, no network.
+ * plant replaced, a plant that dies seen by its node (-EPIPE, no hang), the
+ * names unlinked on close, and the run's doorbells (hcan_shm.h: one tick
+ * bell, the ACK countdown). Needs /dev/shm, no network.
  */
 #include <errno.h>
 #include <signal.h>
@@ -21,6 +22,7 @@
 
 #include "check.h"
 #include "hcan.h"
+#include "hcan_shm.h"
 #include "hcan_shm_layout.h"
 
 static char g_name[80];
@@ -322,6 +324,201 @@ static void test_hostile_writer(void)
     CHECK(!seg_exists(name));
 }
 
+#define T_DONE_ID (HAL_CAN_EFF_FLAG | 0x1abc00u) /* the tests' "SIM_ACK" */
+#define T_TICK_ID 0x100u
+#define T_STOP_ID 0x101u
+#define T_PORTS 3
+
+static struct hcan_shm_seg *map_seg(const char *channel)
+{
+    char path[128];
+    snprintf(path, sizeof path, "/dev/shm/%s", channel + strlen("shm:"));
+    int fd = open(path, O_RDWR);
+    if (fd < 0) {
+        return NULL;
+    }
+    void *m = mmap(NULL, sizeof(struct hcan_shm_seg), PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
+    close(fd);
+    return m == MAP_FAILED ? NULL : m;
+}
+
+/* One process: a group names its leader in every port, refuses what is not
+ * the plant's side; the countdown counts done frames only, reaches 0 early
+ * on a stray one (the caller still reads its ports), and its wait times out. */
+static void test_group_one_process(void)
+{
+    char names[2][80];
+    hcan_t *p[2] = {NULL, NULL}, *n[2] = {NULL, NULL};
+    for (int i = 0; i < 2; i++) {
+        snprintf(names[i], sizeof names[i], "%s", chan(i ? "g1" : "g0"));
+        CHECK_EQ(hcan_open_ex(&p[i], names[i], HCAN_OPEN_CREATE, NULL), 0);
+        CHECK_EQ(hcan_open(&n[i], names[i], NULL), 0);
+    }
+    hcan_shm_group_t *g = NULL, *g2 = NULL;
+    CHECK_EQ(hcan_shm_group_open(&g2, n, 2, T_DONE_ID), -EINVAL); /* a participant's side */
+    CHECK_EQ(hcan_shm_group_open(&g, p, 2, T_DONE_ID), 0);
+    CHECK_EQ(hcan_shm_group_open(&g2, p, 2, T_DONE_ID), -EINVAL); /* already in one */
+    for (int i = 0; i < 2; i++) {
+        struct hcan_shm_seg *s = map_seg(names[i]);
+        CHECK(s != NULL);
+        if (s != NULL) {
+            CHECK_EQ(atomic_load(&s->group_set), 1u);
+            CHECK_EQ(s->group_bit, 1u << i);
+            CHECK_EQ(s->done_id, T_DONE_ID);
+            CHECK(strcmp(s->group_name + 1, names[0] + strlen("shm:")) == 0, ": %s",
+                  s->group_name);
+            munmap(s, sizeof *s);
+        }
+    }
+    hal_can_frame_t done = {T_DONE_ID, 8, {0}}, other = {0x200, 1, {1}}, g_f;
+    hcan_shm_group_expect(g, 2);
+    CHECK_EQ(hcan_shm_group_left(g), 2);
+    CHECK_EQ(hcan_send(n[1], &other), 0); /* not a done frame */
+    CHECK_EQ(hcan_shm_group_left(g), 2);
+    CHECK_EQ(hcan_send(n[1], &done), 0); /* port 1 maps the leader, port 0's segment */
+    CHECK_EQ(hcan_shm_group_left(g), 1);
+    int64_t t0 = now_us();
+    CHECK_EQ(hcan_shm_group_wait(g, 20000), 0);
+    int64_t dt = now_us() - t0;
+    CHECK(dt >= 19000 && dt < 500000, ": %lld us", (long long)dt);
+    hal_can_frame_t two[2] = {done, done};
+    CHECK_EQ(hcan_send_many(n[1], two, 2), 2); /* a stray one: spent early */
+    CHECK_EQ(hcan_shm_group_left(g), -1);
+    CHECK_EQ(hcan_shm_group_wait(g, 20000), 1); /* at once */
+    CHECK_EQ(hcan_recv(p[0], &g_f, 0), 0);      /* ... yet port 0 owes its frame */
+    hcan_shm_group_add(g, 2);
+    CHECK_EQ(hcan_send(n[0], &done), 0);
+    CHECK_EQ(hcan_shm_group_left(g), 0);
+    CHECK_EQ(hcan_shm_group_wait(g, 20000), 1);
+    CHECK_EQ(hcan_recv(p[0], &g_f, 0), 1);
+    CHECK_EQ(g_f.id, T_DONE_ID);
+    /* frames pass unchanged, nothing is swallowed */
+    int got = 0;
+    while (hcan_recv(p[1], &g_f, 0) == 1) {
+        got++;
+    }
+    CHECK_EQ(got, 4);
+    hcan_shm_group_close(g);
+    struct hcan_shm_seg *s = map_seg(names[1]);
+    CHECK(s != NULL && atomic_load(&s->group_set) == 0u);
+    if (s != NULL) {
+        munmap(s, sizeof *s);
+    }
+    for (int i = 0; i < 2; i++) {
+        hcan_close(n[i]);
+        hcan_close(p[i]);
+        CHECK(!seg_exists(names[i]));
+    }
+}
+
+/* T_PORTS participant processes sleep on the tick bell: a round's sends are
+ * deferred and rung as one; the countdown wakes the plant when every
+ * participant's done frame is in its ring; after the group closes they wake
+ * on their own bells (T_STOP_ID arrives). A port not sent to is not due. */
+static void test_group_processes(void)
+{
+    const int rounds = 500;
+    char names[T_PORTS][80];
+    hcan_t *p[T_PORTS];
+    pid_t pid[T_PORTS];
+    for (int i = 0; i < T_PORTS; i++) {
+        char suf[8];
+        snprintf(suf, sizeof suf, "h%d", i);
+        snprintf(names[i], sizeof names[i], "%s", chan(suf));
+        CHECK_EQ(hcan_open_ex(&p[i], names[i], HCAN_OPEN_CREATE, NULL), 0);
+    }
+    hcan_shm_group_t *g = NULL;
+    CHECK_EQ(hcan_shm_group_open(&g, p, T_PORTS, T_DONE_ID), 0);
+    if (g == NULL) {
+        return;
+    }
+    for (int i = 0; i < T_PORTS; i++) {
+        pid[i] = fork();
+        if (pid[i] == 0) {
+            hcan_t *n = NULL;
+            hal_can_frame_t f = {0x700, 0, {0}};
+            if (hcan_open(&n, names[i], NULL) < 0 || hcan_send(n, &f) != 0) {
+                _exit(10);
+            }
+            for (;;) {
+                if (hcan_recv(n, &f, 5000000) != 1) {
+                    _exit(11);
+                }
+                if (f.id == T_STOP_ID) {
+                    break;
+                }
+                hal_can_frame_t ack = {T_DONE_ID, 8, {f.data[0], f.data[1]}};
+                if (f.id != T_TICK_ID || hcan_send(n, &ack) != 0) {
+                    _exit(12);
+                }
+            }
+            hcan_close(n);
+            _exit(0);
+        }
+    }
+    int hello = 0;
+    while (hello < T_PORTS && hcan_wait_many(p, T_PORTS, 5000000) == 1) {
+        hal_can_frame_t f;
+        for (int i = 0; i < T_PORTS; i++) {
+            while (hcan_recv(p[i], &f, 0) == 1) {
+                hello += f.id == 0x700;
+            }
+        }
+    }
+    CHECK_EQ(hello, T_PORTS);
+    /* an idle participant sleeps on the tick bell, not on its ring */
+    struct hcan_shm_seg *s0 = map_seg(names[T_PORTS - 1]);
+    CHECK(s0 != NULL);
+    int64_t until = now_us() + 5000000;
+    while (s0 != NULL && atomic_load(&s0->down.waiting) != HCAN_SHM_WAIT_GROUP &&
+           now_us() < until) {
+        nanosleep(&(struct timespec){0, 1000000}, NULL);
+    }
+    CHECK(s0 != NULL && atomic_load(&s0->down.waiting) == HCAN_SHM_WAIT_GROUP);
+    int ok = 0;
+    for (int r = 0; r < rounds; r++) {
+        int due = r % 7 == 6 ? T_PORTS - 1 : T_PORTS; /* now and then the last port is not due */
+        hcan_shm_group_expect(g, due);
+        hcan_shm_group_defer(g);
+        for (int i = 0; i < due; i++) {
+            hal_can_frame_t t = {T_TICK_ID, 2, {(uint8_t)r, (uint8_t)(r >> 8)}};
+            CHECK_EQ(hcan_send(p[i], &t), 0);
+        }
+        hcan_shm_group_wake(g);
+        if (hcan_shm_group_wait(g, 5000000) != 1) {
+            break;
+        }
+        /* the countdown reached 0: every due port's done frame is there */
+        int acks = 0;
+        for (int i = 0; i < T_PORTS; i++) {
+            hal_can_frame_t f;
+            while (hcan_recv(p[i], &f, 0) == 1) {
+                acks += i < due && f.id == T_DONE_ID && f.data[0] == (uint8_t)r;
+            }
+        }
+        if (acks != due) {
+            break;
+        }
+        ok++;
+    }
+    CHECK_EQ(ok, rounds);
+    if (s0 != NULL) {
+        munmap(s0, sizeof *s0);
+    }
+    hcan_shm_group_close(g); /* from here each rings its own bell again */
+    for (int i = 0; i < T_PORTS; i++) {
+        hal_can_frame_t stop = {T_STOP_ID, 0, {0}};
+        CHECK_EQ(hcan_send(p[i], &stop), 0);
+    }
+    for (int i = 0; i < T_PORTS; i++) {
+        int st = 0;
+        waitpid(pid[i], &st, 0);
+        CHECK(WIFEXITED(st) && WEXITSTATUS(st) == 0, ": port %d status %d", i, st);
+        hcan_close(p[i]);
+        CHECK(!seg_exists(names[i]));
+    }
+}
+
 int main(void)
 {
     test_channels();
@@ -329,5 +526,7 @@ int main(void)
     test_two_processes();
     test_stale_and_dead();
     test_hostile_writer();
+    test_group_one_process();
+    test_group_processes();
     return check_summary("test_hcan_shm");
 }
