@@ -9,6 +9,7 @@
 
 #include <arpa/inet.h>
 #include <errno.h>
+#include <linux/filter.h>
 #include <netinet/in.h>
 #include <string.h>
 #include <unistd.h>
@@ -32,6 +33,26 @@ static int hcan_bind_tx_port(int fd, struct sockaddr_in *la)
     }
     errno = EADDRINUSE;
     return -EADDRINUSE;
+}
+
+/* Our own datagrams, looped back to our receive socket, dropped by the
+ * kernel (a classic BPF socket filter: UDP source port == our send port
+ * and IPv4 source 127.0.0.1, the same test as hcan_udp_try_recv's): a
+ * plant's monitor and every port would otherwise read back each frame it
+ * sent, one recvfrom per frame per tick. Best effort: without the filter
+ * the receive path still skips them. */
+static void hcan_udp_drop_own(int fd, uint16_t port_be)
+{
+    struct sock_filter code[] = {
+        BPF_STMT(BPF_LD | BPF_H | BPF_ABS, 0), /* a UDP socket's filter starts at the UDP header */
+        BPF_JUMP(BPF_JMP | BPF_JEQ | BPF_K, ntohs(port_be), 0, 3),
+        BPF_STMT(BPF_LD | BPF_W | BPF_ABS, (uint32_t)(SKF_NET_OFF + 12)), /* IPv4 source */
+        BPF_JUMP(BPF_JMP | BPF_JEQ | BPF_K, INADDR_LOOPBACK, 0, 1),
+        BPF_STMT(BPF_RET | BPF_K, 0),           /* ours: dropped */
+        BPF_STMT(BPF_RET | BPF_K, 0xFFFFFFFFu), /* anyone else's: whole */
+    };
+    struct sock_fprog prog = {.len = (unsigned short)(sizeof code / sizeof code[0]), .filter = code};
+    (void)setsockopt(fd, SOL_SOCKET, SO_ATTACH_FILTER, &prog, sizeof prog);
 }
 
 int hcan_udp_open(hcan_t *b, const hcan_channel_t *ch, const char **err_msg)
@@ -120,6 +141,7 @@ int hcan_udp_open(hcan_t *b, const hcan_channel_t *ch, const char **err_msg)
                          "udp_multicast: cannot bind a send socket on 127.0.0.1 (is lo up?)%s", "");
     }
     b->tx_port_be = la.sin_port;
+    hcan_udp_drop_own(b->fd, la.sin_port);
     /* Connected: the route is looked up once here (an unreachable group
      * fails now, not on the first send) and sendmmsg needs no address. */
     if (connect(b->tx_fd, (const struct sockaddr *)&ga, sizeof ga) < 0) {
