@@ -1,6 +1,7 @@
 """shm ports (docs/transport.md "shm"): a run over ``--transport shm`` is the run
 over udp_multicast byte for byte, the monitor stays on udp_multicast, a dead
-node or a killed plant is named and leaves no segment behind, a stale segment
+node, a frozen node (deadline miss) or a killed plant is named and leaves no
+segment behind, a stale segment
 of a crashed run is replaced, bad names are one line.
 
 The C side (rings, doorbells, locks) is ctest ``hcan_shm``.
@@ -96,10 +97,10 @@ def test_robot_move_same_over_both_transports(hil_cli, run_base, shm_base, tmp_p
     assert _segments(shm_base) == []
 
 
-def _start_long(hil_cli, base: str, out: Path):
+def _start_long(hil_cli, base: str, out: Path, *extra: str):
     p = hil_cli.start("youbot-ptp", "--out", str(out), "--base", base, "--transport", "shm",
                       "--set", "duration_s=600", "--set", "host.options.settle_hold_s=600",
-                      "--modes", "vramp", "--no-reference", "--quiet")
+                      *extra, "--modes", "vramp", "--no-reference", "--quiet")
     traj = out / "vramp" / "trajectory.csv"
     try:
         wait_for(lambda: sim_time(traj) > 0.3 or p.poll() is not None, 60, "the run to start")
@@ -127,6 +128,23 @@ def test_dead_node_on_shm_is_named(hil_cli, shm_base, tmp_path):
     line = [ln for ln in err.splitlines() if "error" in ln]
     assert len(line) == 1 and "node joint3" in line[0] and "killed by SIGKILL" in line[0], err
     assert elapsed < 10, elapsed
+    assert _segments(shm_base) == []
+
+
+def test_frozen_node_on_shm_is_a_deadline_miss(hil_cli, shm_base, tmp_path):
+    """A joint node stopped (SIGSTOP) mid-run: its SIM_ACK never takes the run's
+    ACK countdown to 0, and the plant's deadline still names it and the tick."""
+    p, kids = _start_long(hil_cli, shm_base, tmp_path / "stop", "--set", "time.deadline_ms=300")
+    try:
+        j2 = [k for k in kids if "--joint\x002" in "\x00".join(cmdline(k))]
+        assert len(j2) == 1
+        os.kill(j2[0], signal.SIGSTOP)
+        _, err = p.communicate(timeout=30)
+    finally:
+        kill_tree(p)
+    assert p.returncode not in (0, None)
+    line = [ln for ln in err.splitlines() if "error" in ln]
+    assert len(line) == 1 and "deadline miss: node joint2 tick " in line[0], err
     assert _segments(shm_base) == []
 
 
