@@ -422,7 +422,7 @@ static void test_group_processes(void)
     hcan_t *p[T_PORTS];
     pid_t pid[T_PORTS];
     for (int i = 0; i < T_PORTS; i++) {
-        char suf[8];
+        char suf[16];
         snprintf(suf, sizeof suf, "h%d", i);
         snprintf(names[i], sizeof names[i], "%s", chan(suf));
         CHECK_EQ(hcan_open_ex(&p[i], names[i], HCAN_OPEN_CREATE, NULL), 0);
