@@ -26,15 +26,14 @@
 #include "hcan_shm.h"
 #include "hcan_shm_layout.h"
 
-#include <limits.h>
-#include <stdlib.h>
-
 #include <errno.h>
 #include <fcntl.h>
+#include <limits.h>
 #include <linux/futex.h>
 #include <poll.h>
 #include <stdatomic.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <sys/inotify.h>
 #include <sys/mman.h>
