@@ -287,7 +287,8 @@ int hcan_shm_open(hcan_t *b, const hcan_channel_t *ch, bool create, const char *
                          "with '.')",
                          ch->name);
     }
-    snprintf(b->shm_name, sizeof b->shm_name, "/%s", ch->name);
+    /* the name is checked (<= HCAN_SHM_NAME_MAX): the precision only tells the compiler */
+    snprintf(b->shm_name, sizeof b->shm_name, "/%.*s", HCAN_SHM_NAME_MAX, ch->name);
     b->src_token = (uint32_t)getpid() | 1u; /* never 0 */
     if (create) {
         return hcan_shm_create(b, err_msg);
@@ -330,7 +331,7 @@ int hcan_shm_unlink(const char *channel)
         return -EINVAL;
     }
     char path[HCAN_SHM_NAME_MAX + 2];
-    snprintf(path, sizeof path, "/%s", ch.name);
+    snprintf(path, sizeof path, "/%.*s", HCAN_SHM_NAME_MAX, ch.name);
     return shm_unlink(path) < 0 ? -errno : 0;
 }
 
