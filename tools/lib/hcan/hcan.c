@@ -408,7 +408,9 @@ int hcan_set_filters(hcan_t *bus, const hcan_filter_t *filters, int n)
     if (bus->kind == HCAN_SOCKETCAN) {
         return hcan_socketcan_set_filters(bus, filters, n);
     }
-    memcpy(bus->filters, filters, (size_t)n * sizeof *filters);
+    if (n > 0) { /* memcpy from NULL (no filters) is undefined even for 0 bytes */
+        memcpy(bus->filters, filters, (size_t)n * sizeof *filters);
+    }
     bus->n_filters = n;
     return 0;
 }
