@@ -27,9 +27,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import re
-import shutil
 import statistics
 import subprocess
 import sys
@@ -38,9 +35,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from hil_bridge import netns, scenario
+from hil_bridge import callgrind, netns, scenario
 from hil_bridge.bus import release_base, run_base
-from hil_bridge.errors import ConfigError, MissingDependencyError, RunError
+from hil_bridge.errors import RunError
 from hil_bridge.run import executable
 from hil_bridge.scenario import REPO
 
@@ -55,12 +52,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="runs of each measurement, interleaved; the median is reported")
     p.add_argument("--cpu", type=int, default=0,
                    help="the CPU of the one-CPU measurement (default 0)")
-    p.add_argument("--callgrind", action="store_true",
-                   help="count instructions per tick of the plant, flight_ctrl and the host "
-                        "(valgrind) instead of timing")
-    p.add_argument("--callgrind-keep", type=Path, default=None, metavar="DIR",
-                   help="with --callgrind: keep the long run's callgrind files (plant.cg, fc.cg, "
-                        "host.cg) in DIR for callgrind_annotate")
+    callgrind.add_arguments(p)
 
 
 def _mission_rtf(duration_s: float, cpu: int | None) -> dict[str, Any]:
@@ -77,78 +69,15 @@ def _mission_rtf(duration_s: float, cpu: int | None) -> dict[str, Any]:
             "wall_time_s": s["wall_time_s"]}
 
 
-#: the processes counted by ``--callgrind``: Child.name -> report key
-CG_ROLES = {"plant": "plant", "fc": "flight_ctrl", "host": "host"}
-#: wall time the lockstep waits for a participant under valgrind (it runs ~50x slower)
-CG_WAIT_S = 600
-#: exec valgrind on the child's argv without its ``--watch-pid`` options: valgrind 3.19
-#: does not know pidfd_open (syscall 434), and the watch only guards a dead parent
-CG_EXEC = ('vg=$1; shift; n=$#; i=0; skip=0; for a; do i=$((i+1)); '
-           'if [ $skip = 1 ]; then skip=0; elif [ "$a" = --watch-pid ]; then skip=1; '
-           'else set -- "$@" "$a"; fi; done; shift $n; exec "$vg" "$@"')
-
-
-def _callgrind_run(duration_s: float, cg_dir: Path) -> dict[str, Any]:
-    """One mission with every process under callgrind: Ir per process, plant ticks."""
-    from hil_bridge import run as run_mod
-
-    vg = shutil.which("valgrind")
-    if vg is None:
-        raise MissingDependencyError("valgrind not found (apt-get install valgrind)")
-    orig = run_mod.build_children
-
-    def wrapped(p: Any, run_dir: Path) -> tuple[list[Any], Any]:
-        parts, plant = orig(p, run_dir)
-        for c in [*parts, plant]:
-            c.argv = ["/bin/sh", "-c", CG_EXEC, "sh", vg, "--tool=callgrind",
-                      f"--callgrind-out-file={cg_dir / c.name}.cg", *c.argv]
-        plant.argv += ["--hello-timeout-s", str(CG_WAIT_S), "--deadline-ms",
-                       str(CG_WAIT_S * 1000)]
-        return parts, plant
-
-    old_exec = os.environ.get("HIL_HOST_EXEC")
-    os.environ["HIL_HOST_EXEC"] = "1"  # the host in its own (counted) interpreter, not forked
-    run_mod.build_children = wrapped
-    exit_s = run_mod.PARTICIPANT_EXIT_S
-    run_mod.PARTICIPANT_EXIT_S = CG_WAIT_S  # valgrind writes its counts as a process ends
-    try:
-        s = _mission_rtf(duration_s, None)
-    finally:
-        run_mod.build_children = orig
-        run_mod.PARTICIPANT_EXIT_S = exit_s
-        if old_exec is None:
-            os.environ.pop("HIL_HOST_EXEC", None)
-        else:
-            os.environ["HIL_HOST_EXEC"] = old_exec
-    ir: dict[str, int] = {}
-    for name, key in CG_ROLES.items():
-        f = cg_dir / f"{name}.cg"
-        m = re.search(r"^(?:summary|totals):\s*(\d+)", f.read_text(), re.M) if f.exists() else None
-        if m is None:
-            raise RunError(f"callgrind wrote no count for {name} ({f})")
-        ir[key] = int(m.group(1))
-    return {"ir": ir, "ticks": int(round(float(s["sim_time_s"]) / 0.001)),
-            "outcome": s["outcome"]}
+#: the report's order of the processes counted by ``--callgrind``
+CG_ORDER = ("plant", "flight_ctrl", "host")
 
 
 def _callgrind(args: argparse.Namespace) -> dict[str, Any]:
     """Instructions per plant tick of each process: a long and a 1 s run, differenced."""
-    with tempfile.TemporaryDirectory(prefix="hil-bench-heli-cg-") as tmp:
-        runs = []
-        for i, d in enumerate((args.duration_s, 1.0)):
-            cg = args.callgrind_keep if i == 0 and args.callgrind_keep else Path(tmp) / str(i)
-            cg.mkdir(parents=True, exist_ok=True)
-            runs.append(_callgrind_run(d, cg))
-    long, short = runs
-    dt = long["ticks"] - short["ticks"]
-    if dt <= 0:
-        raise RunError(f"--callgrind: the {args.duration_s} s run is not longer than 1 s")
-    per = {k: round((long["ir"][k] - short["ir"][k]) / dt) for k in CG_ROLES.values()}
-    return {"mission": str(MISSION.relative_to(REPO)), "duration_s": args.duration_s,
-            "ticks": long["ticks"], "ticks_short_run": short["ticks"],
-            "outcome": long["outcome"], "ir_per_tick": per,
-            "ir_per_tick_total": sum(per.values()),
-            "ir_long_run": long["ir"], "ir_short_run": short["ir"]}
+    r = callgrind.measure(lambda d, _cg: _mission_rtf(d, None), args.duration_s,
+                          args.callgrind_keep, order=CG_ORDER)
+    return {"mission": str(MISSION.relative_to(REPO)), "duration_s": args.duration_s, **r}
 
 
 def _probe(ticks: int, cpu: int | None) -> dict[str, Any]:
@@ -184,8 +113,7 @@ def _in_process(duration_s: float) -> float | None:
 
 
 def _check(args: argparse.Namespace) -> None:
-    if args.callgrind_keep and not args.callgrind:
-        raise ConfigError("--callgrind-keep needs --callgrind")
+    callgrind.check(args)
 
 
 def _measure(args: argparse.Namespace) -> dict[str, Any]:
@@ -250,12 +178,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 def describe(r: dict[str, Any]) -> str:
     """The mission's real-time factor beside the bare limit of the same shape."""
     if "ir_per_tick" in r:
-        per = r["ir_per_tick"]
-        lines = [f"helicopter mission {r['mission']}: instructions per 1 ms plant tick "
-                 f"(callgrind, {r['ticks']} - {r['ticks_short_run']} ticks)"]
-        lines += [f"{k:12s} {v:12,d}" for k, v in per.items()]
-        lines.append(f"{'total':12s} {r['ir_per_tick_total']:12,d}")
-        return "\n".join(lines)
+        return callgrind.describe(f"helicopter mission {r['mission']}", r)
     rows = [("real_time_factor (lockstep: plant + flight_ctrl + host)", "real_time_factor"),
             ("limit_real_time_factor (lockstep_probe 1 node, 6 down 2 up)",
              "limit_real_time_factor"),

@@ -23,6 +23,11 @@ default both, interleaved): udp_multicast on loopback (batched ports) and shm
 ``transports``; the top-level figures are the last transport's (shm), with
 ``shm_over_udp`` per placement. Inside a private network namespace (re-executes
 itself there).
+
+``--callgrind`` instead counts instructions per tick of each process (the plant, each
+``joint_ctrl``, ``robot_ctrl``, the host): the mission for ``--duration-s`` and 1 s,
+every process under callgrind (:mod:`hil_bridge.callgrind`), on udp_multicast (batched
+ports): valgrind 3.19 does not know the futex_waitv the shm ports wait with.
 """
 
 from __future__ import annotations
@@ -36,7 +41,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from hil_bridge import netns, scenario
+from hil_bridge import callgrind, netns, scenario
 from hil_bridge.bus import release_base, run_base
 from hil_bridge.errors import RunError
 from hil_bridge.run import executable
@@ -61,6 +66,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the CPU of the one-CPU measurement (default 0)")
     p.add_argument("--transport", choices=(*TRANSPORTS, "both"), default="both",
                    help="the participants' ports (default both, interleaved)")
+    callgrind.add_arguments(p)
 
 
 def _mission(duration_s: float, cpu: int | None, transport: str) -> dict[str, Any]:
@@ -77,6 +83,7 @@ def _mission(duration_s: float, cpu: int | None, transport: str) -> dict[str, An
     per_port = (sum(float(q["app_out"]) for q in joints) / len(joints) / max(1, s["ticks"])
                 if joints else 0.0)
     return {"real_time_factor": float(s["real_time_factor"]), "outcome": s["outcome"],
+            "ticks": s["ticks"],
             "sim_time_s": s["sim_time_s"], "app_frames_per_port_per_tick": per_port}
 
 
@@ -103,7 +110,24 @@ _TRANSPORT_LABEL = {"udp_multicast": "udp_multicast (loopback, batched)",
                     "shm": "shm (shared-memory ports; monitor on udp_multicast)"}
 
 
+#: the report's order of the processes counted by ``--callgrind``
+CG_ORDER = ("plant", "joint_ctrl", "robot_ctrl", "host")
+#: the transport of the ``--callgrind`` runs (see the module's doc)
+CG_TRANSPORT = "udp_multicast"
+
+
+def _callgrind(args: argparse.Namespace) -> dict[str, Any]:
+    """Instructions per plant tick of each process (a long and a 1 s run, differenced)."""
+    r = callgrind.measure(lambda d, _cg: _mission(d, None, CG_TRANSPORT), args.duration_s,
+                          args.callgrind_keep, order=CG_ORDER)
+    return {"mission": str(MISSION.relative_to(REPO)), "duration_s": args.duration_s,
+            "transport": CG_TRANSPORT, **r}
+
+
 def _measure(args: argparse.Namespace) -> dict[str, Any]:
+    callgrind.check(args)
+    if args.callgrind:
+        return _callgrind(args)
     transports = TRANSPORTS if args.transport == "both" else (args.transport,)
     res: dict[str, dict[str, Any]] = {}
     for t in transports:
@@ -167,12 +191,18 @@ def _best(out: dict[str, Any]) -> None:
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Measure (inside a private netns: re-executes itself there when not in one)."""
+    callgrind.check(args)
     if netns.in_private_netns():
         return _measure(args)
     argv = [sys.executable, "-m", "hil_bridge.vehicles.robot.bench", "--duration-s",
             repr(args.duration_s), "--repeat", str(args.repeat), "--probe-ticks",
             str(args.probe_ticks), "--cpu", str(args.cpu), "--transport", args.transport]
-    r = netns.run_in_netns(argv, capture_output=True, text=True, timeout=1800)
+    if args.callgrind:
+        argv.append("--callgrind")
+    if args.callgrind_keep:
+        argv += ["--callgrind-keep", str(args.callgrind_keep.resolve())]
+    r = netns.run_in_netns(argv, capture_output=True, text=True,
+                           timeout=7200 if args.callgrind else 1800)
     if r.returncode != 0:
         raise RunError(f"hil bench robot failed in the netns: {r.stderr.strip()}")
     return json.loads(r.stdout.strip().splitlines()[-1])
@@ -181,6 +211,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 def describe(r: dict[str, Any]) -> str:
     """The mission's real-time factor beside the bare limit of the same shape, per
     transport."""
+    if "ir_per_tick" in r:
+        return callgrind.describe(f"service robot mission {r['mission']} over {r['transport']}",
+                                  r)
     parts = [_describe_one(x) for x in r.get("transports", {"": r}).values()]
     for tag, label in (("_unpinned", "unpinned"), ("_one_cpu", "one CPU")):
         if f"shm_over_udp{tag}" in r:

@@ -20,6 +20,11 @@ interleaved in one call (a burst of load elsewhere hits all), measured unpinned
 and with every process on one CPU; the top-level figures are the faster
 placement on shm, with ``shm_over_udp`` the ratio of the two transports' run RTF
 in the same placement.
+
+``--callgrind`` instead counts instructions per tick of each process (the plant,
+each ``joint_ctrl``, the host): the same run, ``--duration-s`` and 1 s, every
+process under callgrind (:mod:`hil_bridge.callgrind`), on udp_multicast (batched
+ports): valgrind 3.19 does not know the futex_waitv the shm ports wait with.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from hil_bridge import callgrind
 from hil_bridge import scenario as scenario_mod
 from hil_bridge.bus import release_base, run_base
 from hil_bridge.errors import RunError
@@ -49,6 +55,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cpu", type=int, default=0, help="the CPU for the one-CPU placement")
     p.add_argument("--repeat", type=int, default=3,
                    help="runs and probes per transport and placement (medians are reported)")
+    callgrind.add_arguments(p)
 
 
 def _probe(transport: str, ticks: int, cpu: int | None, down: int,
@@ -126,8 +133,30 @@ def _config(runs: list[dict[str, Any]], lims: list[dict[str, Any]], down: int,
     }
 
 
+#: the report's order of the processes counted by ``--callgrind``
+CG_ORDER = ("plant", "joint_ctrl", "host")
+#: the transport of the ``--callgrind`` runs: valgrind 3.19 does not know futex_waitv
+#: (syscall 449), which the shm ports wait with
+CG_TRANSPORT = "udp_multicast"
+
+
+def _callgrind(args: argparse.Namespace) -> dict[str, Any]:
+    """Instructions per plant tick of each process (a long and a 1 s run, differenced)."""
+    base = run_base(CG_TRANSPORT)
+    try:
+        r = callgrind.measure(lambda d, cg: _youbot(base, d, None, cg / "run"), args.duration_s,
+                              args.callgrind_keep, order=CG_ORDER)
+    finally:
+        release_base(base)
+    return {"scenario": "youbot-ptp (v-ramp)", "duration_s": args.duration_s,
+            "transport": CG_TRANSPORT, **r}
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Both transports in both placements, interleaved; medians beside their limits."""
+    callgrind.check(args)
+    if args.callgrind:
+        return _callgrind(args)
     bases = {t: run_base(t) for t in TRANSPORTS}
     runs: dict[tuple[str, str], list[dict[str, Any]]] = {}
     lims: dict[tuple[str, str], list[dict[str, Any]]] = {}
@@ -191,6 +220,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
 def describe(r: dict[str, Any]) -> str:
     """Human-readable table."""
+    if "ir_per_tick" in r:
+        return callgrind.describe(f"{r['scenario']} over {r['transport']}", r)
     lines = [f"{'placement':10s} {'transport':14s} {'RTF':>7s} {'us/tick':>8s} "
              f"{'limit RTF':>10s} {'limit us/tick':>14s} {'fraction':>9s}"]
     for pl, c in r["configurations"].items():

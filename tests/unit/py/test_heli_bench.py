@@ -6,12 +6,13 @@ from __future__ import annotations
 import subprocess
 import sys
 
+from hil_bridge import callgrind
 from hil_bridge.vehicles.heli import bench
 
 
 def test_exec_wrapper_drops_watch_pid_and_keeps_the_rest():
-    argv = ["/bin/sh", "-c", bench.CG_EXEC, "sh", "echo", "--tool=callgrind", "prog", "--watch-pid",
-            "123", "a b", "--watch-pid", "fc=456", "--log", "x"]
+    argv = ["/bin/sh", "-c", callgrind.CG_EXEC, "sh", "echo", "--tool=callgrind", "prog",
+            "--watch-pid", "123", "a b", "--watch-pid", "fc=456", "--log", "x"]
     r = subprocess.run(argv, capture_output=True, text=True, check=True)
     assert r.stdout.split("\n")[0] == "--tool=callgrind prog a b --log x"
 
