@@ -347,7 +347,9 @@ class LockstepClient:
         #: datagrams sent and not yet seen back: (bytes, frames in it); an own echo
         #: equal to the oldest is dropped whole, without decoding it
         self._sent_dg: collections.deque[tuple[bytes, int]] = collections.deque()
-        self._out: list[can.Message] = []
+        #: this tick's frames: a :class:`can.Message` (:meth:`send`) or ``(id, extended,
+        #: data)`` (:meth:`send_raw`: no Message made)
+        self._out: list[can.Message | RawFrame] = []
         self.tick = -1
         self.tick_us = 0
         self.stopped = False
@@ -381,8 +383,23 @@ class LockstepClient:
         """Queue an application frame for the current tick (sent before the ACK)."""
         self._out.append(msg)
 
-    def _send_now(self, msg: can.Message) -> None:
-        if self._udp:
+    def send_raw(self, arb_id: int, ext: bool, data: bytes) -> None:
+        """:meth:`send` of a data frame given as id, format and bytes (no Message)."""
+        self._out.append((arb_id, ext, data))
+
+    def _out_raw(self) -> list[RawFrame]:
+        """The queued frames as ``(id, extended, data)``."""
+        return [m if type(m) is tuple else (m.arbitration_id, m.is_extended_id, bytes(m.data))
+                for m in self._out]
+
+    def _send_now(self, msg: can.Message | RawFrame) -> None:
+        if isinstance(msg, tuple):
+            if self._udp:
+                self._send_raw(*msg)
+            else:
+                self.bus.send(can.Message(arbitration_id=msg[0], is_extended_id=msg[1],
+                                          data=msg[2]))
+        elif self._udp:
             self._send_raw(msg.arbitration_id, msg.is_extended_id, bytes(msg.data))
         else:
             self.bus.send(msg)
@@ -450,7 +467,7 @@ class LockstepClient:
         ack = _ACK.pack((self.tick & 0xFFFFFFFF) ^ self.run_id, min(n, 0xFFFF), delta)
         end = self._take_end_req()
         if self._shm:
-            out = [(m.arbitration_id, m.is_extended_id, bytes(m.data)) for m in self._out]
+            out = self._out_raw()
             if end is not None:
                 out.append((SIM_END_REQ_ID, True, end))
             out.append((SIM_ACK_ID, True, ack))
@@ -459,8 +476,8 @@ class LockstepClient:
             self._out.clear()
             return
         if self._batch:
-            for m in self._out:
-                self._send_raw(m.arbitration_id, m.is_extended_id, bytes(m.data), hold=True)
+            for aid, ext, data in self._out_raw():
+                self._send_raw(aid, ext, data, hold=True)
             if end is not None:
                 self._send_raw(SIM_END_REQ_ID, True, end, hold=True)
             self._send_raw(SIM_ACK_ID, True, ack, hold=True)
@@ -740,6 +757,9 @@ class Host:
         tick_s: float = 0.001,
     ) -> None:
         self.send = send
+        #: queue ``(id, extended, data)`` without a Message (:meth:`LockstepClient.send_raw`;
+        #: set by :func:`serve`; outside a run: a Message through :attr:`send`)
+        self.send_raw: Callable[[int, bool, bytes], None] = self._send_raw_as_message
         self.options = options
         self.out_dir = out_dir
         self.period_ticks = period_ticks
@@ -755,6 +775,12 @@ class Host:
         #: the job is done: the plant ends the run after this tick
         #: (:meth:`LockstepClient.end_run`, set by :func:`serve`)
         self.end_run: Callable[[], None] = _not_in_a_run
+        #: called once when the run has stopped, before :attr:`result` is read: a
+        #: script fills in results from its last state there instead of every wake
+        self.finalizers: list[Callable[[], None]] = []
+
+    def _send_raw_as_message(self, arb_id: int, ext: bool, data: bytes) -> None:
+        self.send(can.Message(arbitration_id=arb_id, is_extended_id=ext, data=data))
 
     @property
     def t_s(self) -> float:
@@ -795,6 +821,7 @@ def serve(
     delta (it sleeps until the end of the run).
     """
     host.send = client.send
+    host.send_raw = client.send_raw
     host.end_run = client.end_run
     gen = script(host)
     result: dict[str, Any] = {}
@@ -838,6 +865,8 @@ def serve(
 
     ticks = client.run_realtime(step, host.tick_s) if realtime else client.run(step)
     t = os.times()
+    for fin in host.finalizers:
+        fin()
     result = {**host.result, **result}
     result["host_cpu_loop_s"] = round(t.user + t.system - (cpu0[0] if cpu0 else 0.0), 4)
     result.setdefault("script_finished", done)

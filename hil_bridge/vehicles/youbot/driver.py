@@ -494,6 +494,9 @@ class YouBotArm:
     timeout_clears: list[tuple[int, int]] = field(default_factory=list)
     #: soft limits (AP 60-62) last set on the firmware: joint -> (min, max) raw ticks
     soft_limits: dict[int, tuple[int, int]] = field(default_factory=dict)
+    #: queue ``(id, extended, data)`` without a Message (the lockstep host's
+    #: ``send_raw``): the cyclic frames go through it when set
+    send_raw: Callable[[int, bool, bytes], None] | None = None
 
     def __post_init__(self) -> None:
         self._by_number = {j.number: j for j in self.joints}
@@ -504,7 +507,8 @@ class YouBotArm:
     @classmethod
     def attach(cls, host: Any, **kw: Any) -> YouBotArm:
         """An arm on a :class:`hil_bridge.lockstep.Host`: frames fed, tick kept."""
-        arm = cls(send=host.send, period_ticks=host.period_ticks, tick_s=host.tick_s, **kw)
+        arm = cls(send=host.send, period_ticks=host.period_ticks, tick_s=host.tick_s,
+                  send_raw=getattr(host, "send_raw", None), **kw)
         host.raw_handlers.append(arm.feed_raw)
         host.tick_hooks.append(arm._set_tick)
         return arm
@@ -687,8 +691,15 @@ class YouBotArm:
         (``ClearMotorControllerTimeoutFlag``): the flag is sticky and, while set,
         the firmware would not stop the joint on a second command loss.
         """
-        for j, sp in zip(self.joints, setpoints, strict=True):
-            self.send(encode_pd_in(j.number, sp, mode))
+        raw = self.send_raw
+        if raw is None:
+            for j, sp in zip(self.joints, setpoints, strict=True):
+                self.send(encode_pd_in(j.number, sp, mode))
+        else:  # encode_pd_in's bytes, no Message
+            m = int(mode)
+            pack = _PD_IN.pack
+            for j, sp in zip(self.joints, setpoints, strict=True):
+                raw(PD_IN_BASE + j.number, False, pack(int(sp), m))
         if self.clear_timeouts:
             self._clear_seen_timeouts()
 

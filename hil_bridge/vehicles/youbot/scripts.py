@@ -228,27 +228,44 @@ def ptp(host: Any, heartbeat_ms: int = 0) -> Generator[int, None, dict]:
     hold = int(round(float(o.get("settle_hold_s", SETTLE["settle_hold_s"])) / arm.tick_s))
     still_since: int | None = None
     result["job_done"] = False
+    move_tick = result["move_tick"]
+    feedback = [arm.feedback[j.number] for j in arm.joints]
+    numbers = [j.number for j in arm.joints]
+    # the state of the last wake: the results are made from it once, when the run
+    # has stopped (the limit may end it before the job is done), not every wake
+    last: dict[str, Any] = {}
+
+    def results() -> None:
+        result["reached_tick"] = {str(k): v for k, v in sorted(reached.items())}
+        result["peak_motor_rpm"] = list(peak_rpm)
+        result["end_measured_deg"] = [math.degrees(q) for q in last["q"]]
+        result["status"] = {str(k): decode_status(st)
+                            for k, st in zip(numbers, last["status"], strict=True)}
+
+    host.finalizers.append(results)
     while True:
         yield arm.period_ticks
         arm.command_model_positions(goal)
-        for i, j in enumerate(arm.joints):
-            fb = arm.feedback[j.number]
-            peak_rpm[i] = max(peak_rpm[i], abs(fb.vel_rpm))
-            if j.number not in reached and fb.status & _STATUS_POSITION_REACHED and \
-                    fb.tick_b > result["move_tick"] + 2:
-                reached[j.number] = arm.tick
-        # results so far (the limit may end the run before the job is done)
-        result["reached_tick"] = {str(k): v for k, v in sorted(reached.items())}
-        result["peak_motor_rpm"] = list(peak_rpm)
-        result["end_measured_deg"] = [math.degrees(q) for q in arm.model_positions()]
-        result["status"] = {str(j.number): decode_status(arm.status(j.number))
-                            for j in arm.joints}
-        if settled(arm.model_positions(), arm.velocities(), goal, tol, speed):
+        for i, fb in enumerate(feedback):
+            v = abs(fb.vel_rpm)
+            if v > peak_rpm[i]:
+                peak_rpm[i] = v
+            if fb.status & _STATUS_POSITION_REACHED and fb.tick_b > move_tick + 2 and \
+                    numbers[i] not in reached:
+                reached[numbers[i]] = arm.tick
+        q = arm.model_positions()
+        if not last:  # the keys in the order the results had when made every wake
+            for k in ("reached_tick", "peak_motor_rpm", "end_measured_deg", "status"):
+                result[k] = None
+        last["q"] = q
+        last["status"] = [fb.status for fb in feedback]
+        if settled(q, arm.velocities(), goal, tol, speed):
             still_since = arm.tick if still_since is None else still_since
         else:
             still_since = None
         if len(reached) == n and still_since is not None and arm.tick - still_since >= hold:
             break
+    results()
     result["settled_since_tick"] = still_since
     result["job_done_tick"] = arm.tick
     result["job_done"] = True
