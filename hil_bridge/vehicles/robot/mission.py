@@ -143,22 +143,31 @@ def script_mission(host: Any) -> Generator[int, None, dict[str, Any]]:
     events: list[dict[str, Any]] = []
     state: dict[str, Any] = {"status": None, "waiting_since": None, "over_t_s": None,
                              "operator_sent": 0, "sent": False, "end_t_s": None}
+    # the last RC_STATUS payload: decoded when read (once a wake), not per frame
+    status_raw: list[bytes] = []
 
-    def on_frame(msg: can.Message) -> None:
-        if msg.is_extended_id:
+    def status() -> dict[str, Any] | None:
+        if status_raw:
+            state["status"] = decode_status(status_raw.pop())
+            status_raw.clear()
+        return state["status"]
+
+    def on_frame(aid: int, ext: bool, data: bytes) -> None:
+        if ext:
             return
-        if msg.arbitration_id == ISOTP_RSP_ID:
-            tx.on_frame(msg)
-        elif msg.arbitration_id == EVENT_ID:
-            e = decode_event(msg.data)
+        if aid == ISOTP_RSP_ID:
+            tx.on_frame(can.Message(arbitration_id=aid, is_extended_id=False, data=data))
+        elif aid == EVENT_ID:
+            e = decode_event(data)
             e["t_s"] = round(host.t_s, 3)
             events.append(e)
             if e["event"] == "wait_operator" and state["waiting_since"] is None:
                 state["waiting_since"] = host.t_s
-        elif msg.arbitration_id == STATUS_ID and len(msg.data) >= _STATUS_L.length:
-            state["status"] = decode_status(msg.data)
+        elif aid == STATUS_ID and len(data) >= _STATUS_L.length:
+            status_raw.append(data)
 
-    host.handlers.append(on_frame)
+    # raw frames: no Message for each of the joints' frames the port also carries
+    host.raw_handlers.append(on_frame)
     period = max(1, int(round(wake_s / host.tick_s / host.period_ticks))) * host.period_ticks
     while True:
         t = host.t_s
@@ -173,7 +182,7 @@ def script_mission(host: Any) -> Generator[int, None, dict[str, Any]]:
                 state["waiting_since"] = None
             elif operator == "stdin":
                 time.sleep(period * host.tick_s)  # the person's time: pace to the wall clock
-                st = state["status"] or {}
+                st = status() or {}
                 if st.get("state") != "waiting_operator" and t - state["waiting_since"] > 0.5:
                     state["waiting_since"] = None
         over = job_over(events)
@@ -186,7 +195,7 @@ def script_mission(host: Any) -> Generator[int, None, dict[str, Any]]:
             host.end_run()
         host.result.update({"events": events, "over": over, "over_t_s": state["over_t_s"],
                             "job_done_t_s": state["end_t_s"],
-                            "last_status": state["status"], "isotp_aborted": tx.aborted,
+                            "last_status": status(), "isotp_aborted": tx.aborted,
                             "isotp_timed_out": len(tx.timed_out),
                             "operator_sent": state["operator_sent"], "step_mode":
                             "manual" if manual else "auto"})

@@ -54,6 +54,8 @@ def _drive(tmp_path: Path, events: list[tuple[int, can.Message]], ticks: int
         for m in out:
             for h in host.handlers:
                 h(m)
+            for rh in host.raw_handlers:
+                rh(m.arbitration_id, m.is_extended_id, bytes(m.data))
         tick += next(gen)
     return host, sent, ended["at"]
 

@@ -50,6 +50,8 @@ class _Fw:
         for m in out:
             for h in self.host.handlers:
                 h(m)
+            for rh in self.host.raw_handlers:
+                rh(m.arbitration_id, m.is_extended_id, bytes(m.data))
 
 
 def _drive(host: Host, fw: _Fw, ticks: int) -> tuple[bool, int]:
