@@ -18,6 +18,7 @@
  */
 #include "service_robot.h"
 #include "joint_io.h"
+#include "fmt_fixed.h"
 #include "m3.h"
 
 #include <errno.h>
@@ -1164,16 +1165,24 @@ static void sr_op_log_row(void *self, FILE *f, double t_s)
     sr_get_state(r, q, qd, p, pd);
     sr_load_pose(r, lp, lq);
     sr_grip_pose(r, gp, gq);
-    fprintf(f, "%.6f", t_s);
+    /* fprintf's bytes without its multi-precision path (fmt_fixed.h) */
+    fmt_row_t row;
+    fmt_row_begin(&row);
+    fmt_row_f(&row, f, t_s, 6);
     for (int i = 0; i < SR_NQ; i++)
-        fprintf(f, ",%.9g", q[i]);
+        fmt_row_g(&row, f, q[i], 9);
     for (int i = 0; i < SR_NQ; i++)
-        fprintf(f, ",%.9g", qd[i]);
-    fprintf(f, ",%.9g,%.9g", p[0], p[1]);
+        fmt_row_g(&row, f, qd[i], 9);
+    fmt_row_g(&row, f, p[0], 9);
+    fmt_row_g(&row, f, p[1], 9);
     for (int i = 0; i < SR_NJ; i++)
-        fprintf(f, ",%.4f", r->i_eff_A[i]);
-    fprintf(f, ",%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%d,%.4f\n", lp[0], lp[1], lp[2],
-            lq[0], lq[1], lq[2], lq[3], gp[0], gp[1], gp[2], sr_grabbed(r), sr_gap(r) * 1e3);
+        fmt_row_f(&row, f, r->i_eff_A[i], 4);
+    const double pose[10] = {lp[0], lp[1], lp[2], lq[0], lq[1], lq[2], lq[3], gp[0], gp[1], gp[2]};
+    for (int k = 0; k < 10; k++)
+        fmt_row_f(&row, f, pose[k], 6);
+    fmt_row_d(&row, f, sr_grabbed(r));
+    fmt_row_f(&row, f, sr_gap(r) * 1e3, 4);
+    fmt_row_end(&row, f);
 }
 
 const pm_model_ops_t pm_service_robot_ops = {

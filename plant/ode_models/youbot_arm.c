@@ -11,6 +11,7 @@
  */
 #include "youbot_arm.h"
 #include "joint_io.h"
+#include "fmt_fixed.h"
 #include "m3.h"
 
 #include <errno.h>
@@ -991,17 +992,24 @@ static void ya_op_log_row(void *self, FILE *f, double t_s)
     double q[YA_N], qd[YA_N], p[3], quat[4];
     ya_get_state(a, q, qd);
     ya_gripper_pose(a, p, quat);
-    fprintf(f, "%.6f", t_s);
+    /* the bytes of fprintf "%.6f" t, "%.9g" q qd, "%.0f" mA, "%.6g" tau, "%.6f" pose,
+     * without printf's multi-precision path (fmt_fixed.h; a row every tick) */
+    fmt_row_t row;
+    fmt_row_begin(&row);
+    fmt_row_f(&row, f, t_s, 6);
     for (int i = 0; i < YA_N; i++)
-        fprintf(f, ",%.9g", q[i]);
+        fmt_row_g(&row, f, q[i], 9);
     for (int i = 0; i < YA_N; i++)
-        fprintf(f, ",%.9g", qd[i]);
+        fmt_row_g(&row, f, qd[i], 9);
     for (int i = 0; i < YA_N; i++)
-        fprintf(f, ",%.0f", a->i_eff_A[i] * 1000.0);
+        fmt_row_f(&row, f, a->i_eff_A[i] * 1000.0, 0);
     for (int i = 0; i < YA_N; i++)
-        fprintf(f, ",%.6g", a->tau_motor_Nm[i]);
-    fprintf(f, ",%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f\n", p[0], p[1], p[2], quat[0], quat[1],
-            quat[2], quat[3]);
+        fmt_row_g(&row, f, a->tau_motor_Nm[i], 6);
+    for (int k = 0; k < 3; k++)
+        fmt_row_f(&row, f, p[k], 6);
+    for (int k = 0; k < 4; k++)
+        fmt_row_f(&row, f, quat[k], 6);
+    fmt_row_end(&row, f);
 }
 
 const pm_model_ops_t pm_youbot_arm_ops = {
