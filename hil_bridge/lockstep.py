@@ -832,9 +832,8 @@ def serve(
 
     def step(tick: int, frames: list[RawFrame]) -> int:
         nonlocal done, sleep_until, result
-        if not cpu0:
-            t = os.times()
-            cpu0.append(t.user + t.system)
+        if not cpu0:  # the process's CPU clock (ns; os.times counts 10 ms ticks)
+            cpu0.append(time.process_time())
         host.tick = tick
         for hook in host.tick_hooks:
             hook(tick)
@@ -864,11 +863,11 @@ def serve(
         return n
 
     ticks = client.run_realtime(step, host.tick_s) if realtime else client.run(step)
-    t = os.times()
+    cpu1 = time.process_time()
     for fin in host.finalizers:
         fin()
     result = {**host.result, **result}
-    result["host_cpu_loop_s"] = round(t.user + t.system - (cpu0[0] if cpu0 else 0.0), 4)
+    result["host_cpu_loop_s"] = round(cpu1 - (cpu0[0] if cpu0 else cpu1), 6)
     result.setdefault("script_finished", done)
     result["ticks_served"] = ticks
     result["frames_in"] = client.frames_in
@@ -911,7 +910,9 @@ def main(argv: list[str] | None = None) -> int:
             if os.environ.get("HIL_HOST_PROFILE"):  # cProfile of the host loop -> host.prof
                 import cProfile
 
-                prof = cProfile.Profile()
+                # =cpu: CPU time per function (the wall clock counts the waits for the plant)
+                prof = (cProfile.Profile(time.process_time)
+                        if os.environ["HIL_HOST_PROFILE"] == "cpu" else cProfile.Profile())
                 result = prof.runcall(serve, client, script, host, a.realtime)
                 prof.dump_stats(str(out / "host.prof"))
             else:

@@ -503,6 +503,10 @@ class YouBotArm:
         for j in self.joints:
             self.feedback.setdefault(j.number, JointFeedback())
             self.tick_offset.setdefault(j.number, 0)
+        #: per joint what the conversions read (the host's per-wake path, the same
+        #: arithmetic in the same order as rad_to_ticks, ticks_to_rad, model_to_driver)
+        self._conv = [(j, j.number, j.stop_model_rad, *j.limits_rad, j.sign, j.ticks_per_rad)
+                      for j in self.joints]
 
     @classmethod
     def attach(cls, host: Any, **kw: Any) -> YouBotArm:
@@ -740,14 +744,24 @@ class YouBotArm:
         )
 
     def command_model_positions(self, model_rad: Sequence[float]) -> None:
-        """Position set-points in the model frame (Table 2), limit-checked."""
-        self.command_positions(
-            [model_to_driver(j, q) for j, q in zip(self.joints, model_rad, strict=True)]
-        )
+        """Position set-points in the model frame (Table 2), limit-checked (what
+        :meth:`command_positions` of :func:`model_to_driver` does, inlined)."""
+        conv = self._conv
+        if len(model_rad) != len(conv):
+            raise ValueError("one set-point per joint")
+        driver = [q - c[2] for c, q in zip(conv, model_rad, strict=True)]
+        if self.enforce_limits:
+            for c, q in zip(conv, driver, strict=True):
+                if not (c[3] <= q <= c[4]) or q != q:  # NaN
+                    check_limit(c[0], q)
+        off = self.tick_offset
+        self.cyclic(PdMode.POSITION, [int(round(c[5] * q * c[6])) + off[c[1]]
+                                      for c, q in zip(conv, driver, strict=True)])
 
     def model_positions(self) -> list[float]:
         """Last reported angles in the model frame."""
-        return [driver_to_model(j, q) for j, q in zip(self.joints, self.positions(), strict=True)]
+        off, fb = self.tick_offset, self.feedback
+        return [c[5] * (fb[c[1]].pos_ticks - off[c[1]]) / c[6] + c[2] for c in self._conv]
 
     def command_velocities(self, rad_s: Sequence[float]) -> None:
         """Velocity set-points (rad/s) for all joints; a joint at a limit moving out is stopped."""
