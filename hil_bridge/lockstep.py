@@ -630,6 +630,14 @@ class LockstepClient:
                     self.hello()
                     next_hello = now + HELLO_INTERVAL_S
             timeout = HELLO_INTERVAL_S if first else idle_timeout_s
+            if self._shm:
+                r = self._shm_take(frames, timeout)
+                if r is None:
+                    if self.watch_pid is not None and not _alive(self.watch_pid):
+                        raise RunError(f"watched process {self.watch_pid} is gone")
+                elif r:
+                    return r == 1
+                continue
             rxq = self._rxq
             got = rxq.popleft() if rxq else self._recv_any(timeout)
             if got is None:
@@ -655,6 +663,44 @@ class LockstepClient:
                 continue
             self.frames_in += 1
             frames.append((arb_id, ext, data))
+
+    def _shm_take(self, frames: list[RawFrame], timeout: float) -> int | None:
+        """:meth:`wait_tick` on shm, a port call's frames in one loop: application
+        frames into ``frames`` up to the next SIM_TICK (1) or SIM_STOP (2); 0 when
+        the call's frames held neither, None when none came within ``timeout``."""
+        q = self._shmq
+        if not q:
+            q.extend(self.bus.recv_raw_many(timeout))  # a tick's frames, one call
+            if not q:
+                return None
+        plant = self._plant_src
+        n = 0
+        try:
+            while q:
+                arb_id, ext, data, src = q.popleft()
+                if plant is not None and src != plant:
+                    self._src = src
+                    self._foreign("a frame from another sender than the plant")
+                    continue
+                if ext and arb_id >= SIM_ID_MIN:
+                    self._src = src
+                    if arb_id == SIM_TICK_ID:
+                        if self._tick_ok(data):
+                            return 1
+                    elif arb_id == SIM_STOP_ID:
+                        if self._stop_ok(data):
+                            return 2
+                    elif arb_id == SIM_WELCOME_ID:
+                        self._welcome(data)
+                        plant = self._plant_src
+                    elif arb_id in _NODE_SIM_IDS:
+                        self._foreign("a node's lockstep frame on this node's port")
+                    continue
+                n += 1
+                frames.append((arb_id, ext, data))
+        finally:
+            self.frames_in += n
+        return 0
 
     def collect_until(self, deadline: float, frames: list[RawFrame]) -> bool:
         """Real-time mode: collect application frames until the monotonic
