@@ -507,6 +507,9 @@ class YouBotArm:
         #: arithmetic in the same order as rad_to_ticks, ticks_to_rad, model_to_driver)
         self._conv = [(j, j.number, j.stop_model_rad, *j.limits_rad, j.sign, j.ticks_per_rad)
                       for j in self.joints]
+        #: the cyclic feedback ids -> (joint number, 0 = PD_OUT_A / 1 = PD_OUT_B)
+        self._pd_ids = {**{PD_OUT_A_BASE + n: (n, 0) for n in self.feedback},
+                        **{PD_OUT_B_BASE + n: (n, 1) for n in self.feedback}}
 
     @classmethod
     def attach(cls, host: Any, **kw: Any) -> YouBotArm:
@@ -551,6 +554,18 @@ class YouBotArm:
         """:meth:`feed` without a :class:`can.Message`."""
         if ext:
             return
+        pd = self._pd_ids.get(aid)  # the cyclic feedback first, by one dict lookup
+        if pd is not None:
+            fb = self.feedback.get(pd[0])
+            if fb is not None:
+                if pd[1] == 0 and len(data) >= _PD_OUT_A.size:
+                    fb.pos_ticks, fb.vel_rpm = _PD_OUT_A.unpack_from(data, 0)
+                    fb.tick_a = self.tick
+                    return
+                if pd[1] == 1 and len(data) >= _PD_OUT_B.size:
+                    fb.current_ma, fb.status, fb.pwm = _PD_OUT_B.unpack_from(data, 0)
+                    fb.tick_b = self.tick
+                    return
         n = aid - PD_OUT_A_BASE
         if n in self.feedback and len(data) >= _PD_OUT_A.size:
             fb = self.feedback[n]
