@@ -347,7 +347,9 @@ class LockstepClient:
         #: datagrams sent and not yet seen back: (bytes, frames in it); an own echo
         #: equal to the oldest is dropped whole, without decoding it
         self._sent_dg: collections.deque[tuple[bytes, int]] = collections.deque()
-        self._out: list[can.Message] = []
+        #: this tick's frames: a :class:`can.Message` (:meth:`send`) or ``(id, extended,
+        #: data)`` (:meth:`send_raw`: no Message made)
+        self._out: list[can.Message | RawFrame] = []
         self.tick = -1
         self.tick_us = 0
         self.stopped = False
@@ -381,8 +383,23 @@ class LockstepClient:
         """Queue an application frame for the current tick (sent before the ACK)."""
         self._out.append(msg)
 
-    def _send_now(self, msg: can.Message) -> None:
-        if self._udp:
+    def send_raw(self, arb_id: int, ext: bool, data: bytes) -> None:
+        """:meth:`send` of a data frame given as id, format and bytes (no Message)."""
+        self._out.append((arb_id, ext, data))
+
+    def _out_raw(self) -> list[RawFrame]:
+        """The queued frames as ``(id, extended, data)``."""
+        return [m if type(m) is tuple else (m.arbitration_id, m.is_extended_id, bytes(m.data))
+                for m in self._out]
+
+    def _send_now(self, msg: can.Message | RawFrame) -> None:
+        if isinstance(msg, tuple):
+            if self._udp:
+                self._send_raw(*msg)
+            else:
+                self.bus.send(can.Message(arbitration_id=msg[0], is_extended_id=msg[1],
+                                          data=msg[2]))
+        elif self._udp:
             self._send_raw(msg.arbitration_id, msg.is_extended_id, bytes(msg.data))
         else:
             self.bus.send(msg)
@@ -450,7 +467,7 @@ class LockstepClient:
         ack = _ACK.pack((self.tick & 0xFFFFFFFF) ^ self.run_id, min(n, 0xFFFF), delta)
         end = self._take_end_req()
         if self._shm:
-            out = [(m.arbitration_id, m.is_extended_id, bytes(m.data)) for m in self._out]
+            out = self._out_raw()
             if end is not None:
                 out.append((SIM_END_REQ_ID, True, end))
             out.append((SIM_ACK_ID, True, ack))
@@ -459,8 +476,8 @@ class LockstepClient:
             self._out.clear()
             return
         if self._batch:
-            for m in self._out:
-                self._send_raw(m.arbitration_id, m.is_extended_id, bytes(m.data), hold=True)
+            for aid, ext, data in self._out_raw():
+                self._send_raw(aid, ext, data, hold=True)
             if end is not None:
                 self._send_raw(SIM_END_REQ_ID, True, end, hold=True)
             self._send_raw(SIM_ACK_ID, True, ack, hold=True)
@@ -613,6 +630,14 @@ class LockstepClient:
                     self.hello()
                     next_hello = now + HELLO_INTERVAL_S
             timeout = HELLO_INTERVAL_S if first else idle_timeout_s
+            if self._shm:
+                r = self._shm_take(frames, timeout)
+                if r is None:
+                    if self.watch_pid is not None and not _alive(self.watch_pid):
+                        raise RunError(f"watched process {self.watch_pid} is gone")
+                elif r:
+                    return r == 1
+                continue
             rxq = self._rxq
             got = rxq.popleft() if rxq else self._recv_any(timeout)
             if got is None:
@@ -638,6 +663,44 @@ class LockstepClient:
                 continue
             self.frames_in += 1
             frames.append((arb_id, ext, data))
+
+    def _shm_take(self, frames: list[RawFrame], timeout: float) -> int | None:
+        """:meth:`wait_tick` on shm, a port call's frames in one loop: application
+        frames into ``frames`` up to the next SIM_TICK (1) or SIM_STOP (2); 0 when
+        the call's frames held neither, None when none came within ``timeout``."""
+        q = self._shmq
+        if not q:
+            q.extend(self.bus.recv_raw_many(timeout))  # a tick's frames, one call
+            if not q:
+                return None
+        plant = self._plant_src
+        n = 0
+        try:
+            while q:
+                arb_id, ext, data, src = q.popleft()
+                if plant is not None and src != plant:
+                    self._src = src
+                    self._foreign("a frame from another sender than the plant")
+                    continue
+                if ext and arb_id >= SIM_ID_MIN:
+                    self._src = src
+                    if arb_id == SIM_TICK_ID:
+                        if self._tick_ok(data):
+                            return 1
+                    elif arb_id == SIM_STOP_ID:
+                        if self._stop_ok(data):
+                            return 2
+                    elif arb_id == SIM_WELCOME_ID:
+                        self._welcome(data)
+                        plant = self._plant_src
+                    elif arb_id in _NODE_SIM_IDS:
+                        self._foreign("a node's lockstep frame on this node's port")
+                    continue
+                n += 1
+                frames.append((arb_id, ext, data))
+        finally:
+            self.frames_in += n
+        return 0
 
     def collect_until(self, deadline: float, frames: list[RawFrame]) -> bool:
         """Real-time mode: collect application frames until the monotonic
@@ -740,6 +803,9 @@ class Host:
         tick_s: float = 0.001,
     ) -> None:
         self.send = send
+        #: queue ``(id, extended, data)`` without a Message (:meth:`LockstepClient.send_raw`;
+        #: set by :func:`serve`; outside a run: a Message through :attr:`send`)
+        self.send_raw: Callable[[int, bool, bytes], None] = self._send_raw_as_message
         self.options = options
         self.out_dir = out_dir
         self.period_ticks = period_ticks
@@ -755,6 +821,12 @@ class Host:
         #: the job is done: the plant ends the run after this tick
         #: (:meth:`LockstepClient.end_run`, set by :func:`serve`)
         self.end_run: Callable[[], None] = _not_in_a_run
+        #: called once when the run has stopped, before :attr:`result` is read: a
+        #: script fills in results from its last state there instead of every wake
+        self.finalizers: list[Callable[[], None]] = []
+
+    def _send_raw_as_message(self, arb_id: int, ext: bool, data: bytes) -> None:
+        self.send(can.Message(arbitration_id=arb_id, is_extended_id=ext, data=data))
 
     @property
     def t_s(self) -> float:
@@ -795,6 +867,7 @@ def serve(
     delta (it sleeps until the end of the run).
     """
     host.send = client.send
+    host.send_raw = client.send_raw
     host.end_run = client.end_run
     gen = script(host)
     result: dict[str, Any] = {}
@@ -805,9 +878,8 @@ def serve(
 
     def step(tick: int, frames: list[RawFrame]) -> int:
         nonlocal done, sleep_until, result
-        if not cpu0:
-            t = os.times()
-            cpu0.append(t.user + t.system)
+        if not cpu0:  # the process's CPU clock (ns; os.times counts 10 ms ticks)
+            cpu0.append(time.process_time())
         host.tick = tick
         for hook in host.tick_hooks:
             hook(tick)
@@ -837,9 +909,11 @@ def serve(
         return n
 
     ticks = client.run_realtime(step, host.tick_s) if realtime else client.run(step)
-    t = os.times()
+    cpu1 = time.process_time()
+    for fin in host.finalizers:
+        fin()
     result = {**host.result, **result}
-    result["host_cpu_loop_s"] = round(t.user + t.system - (cpu0[0] if cpu0 else 0.0), 4)
+    result["host_cpu_loop_s"] = round(cpu1 - (cpu0[0] if cpu0 else cpu1), 6)
     result.setdefault("script_finished", done)
     result["ticks_served"] = ticks
     result["frames_in"] = client.frames_in
@@ -882,7 +956,9 @@ def main(argv: list[str] | None = None) -> int:
             if os.environ.get("HIL_HOST_PROFILE"):  # cProfile of the host loop -> host.prof
                 import cProfile
 
-                prof = cProfile.Profile()
+                # =cpu: CPU time per function (the wall clock counts the waits for the plant)
+                prof = (cProfile.Profile(time.process_time)
+                        if os.environ["HIL_HOST_PROFILE"] == "cpu" else cProfile.Profile())
                 result = prof.runcall(serve, client, script, host, a.realtime)
                 prof.dump_stats(str(out / "host.prof"))
             else:

@@ -494,17 +494,28 @@ class YouBotArm:
     timeout_clears: list[tuple[int, int]] = field(default_factory=list)
     #: soft limits (AP 60-62) last set on the firmware: joint -> (min, max) raw ticks
     soft_limits: dict[int, tuple[int, int]] = field(default_factory=dict)
+    #: queue ``(id, extended, data)`` without a Message (the lockstep host's
+    #: ``send_raw``): the cyclic frames go through it when set
+    send_raw: Callable[[int, bool, bytes], None] | None = None
 
     def __post_init__(self) -> None:
         self._by_number = {j.number: j for j in self.joints}
         for j in self.joints:
             self.feedback.setdefault(j.number, JointFeedback())
             self.tick_offset.setdefault(j.number, 0)
+        #: per joint what the conversions read (the host's per-wake path, the same
+        #: arithmetic in the same order as rad_to_ticks, ticks_to_rad, model_to_driver)
+        self._conv = [(j, j.number, j.stop_model_rad, *j.limits_rad, j.sign, j.ticks_per_rad)
+                      for j in self.joints]
+        #: the cyclic feedback ids -> (joint number, 0 = PD_OUT_A / 1 = PD_OUT_B)
+        self._pd_ids = {**{PD_OUT_A_BASE + n: (n, 0) for n in self.feedback},
+                        **{PD_OUT_B_BASE + n: (n, 1) for n in self.feedback}}
 
     @classmethod
     def attach(cls, host: Any, **kw: Any) -> YouBotArm:
         """An arm on a :class:`hil_bridge.lockstep.Host`: frames fed, tick kept."""
-        arm = cls(send=host.send, period_ticks=host.period_ticks, tick_s=host.tick_s, **kw)
+        arm = cls(send=host.send, period_ticks=host.period_ticks, tick_s=host.tick_s,
+                  send_raw=getattr(host, "send_raw", None), **kw)
         host.raw_handlers.append(arm.feed_raw)
         host.tick_hooks.append(arm._set_tick)
         return arm
@@ -543,6 +554,18 @@ class YouBotArm:
         """:meth:`feed` without a :class:`can.Message`."""
         if ext:
             return
+        pd = self._pd_ids.get(aid)  # the cyclic feedback first, by one dict lookup
+        if pd is not None:
+            fb = self.feedback.get(pd[0])
+            if fb is not None:
+                if pd[1] == 0 and len(data) >= _PD_OUT_A.size:
+                    fb.pos_ticks, fb.vel_rpm = _PD_OUT_A.unpack_from(data, 0)
+                    fb.tick_a = self.tick
+                    return
+                if pd[1] == 1 and len(data) >= _PD_OUT_B.size:
+                    fb.current_ma, fb.status, fb.pwm = _PD_OUT_B.unpack_from(data, 0)
+                    fb.tick_b = self.tick
+                    return
         n = aid - PD_OUT_A_BASE
         if n in self.feedback and len(data) >= _PD_OUT_A.size:
             fb = self.feedback[n]
@@ -687,8 +710,15 @@ class YouBotArm:
         (``ClearMotorControllerTimeoutFlag``): the flag is sticky and, while set,
         the firmware would not stop the joint on a second command loss.
         """
-        for j, sp in zip(self.joints, setpoints, strict=True):
-            self.send(encode_pd_in(j.number, sp, mode))
+        raw = self.send_raw
+        if raw is None:
+            for j, sp in zip(self.joints, setpoints, strict=True):
+                self.send(encode_pd_in(j.number, sp, mode))
+        else:  # encode_pd_in's bytes, no Message
+            m = int(mode)
+            pack = _PD_IN.pack
+            for j, sp in zip(self.joints, setpoints, strict=True):
+                raw(PD_IN_BASE + j.number, False, pack(int(sp), m))
         if self.clear_timeouts:
             self._clear_seen_timeouts()
 
@@ -729,14 +759,24 @@ class YouBotArm:
         )
 
     def command_model_positions(self, model_rad: Sequence[float]) -> None:
-        """Position set-points in the model frame (Table 2), limit-checked."""
-        self.command_positions(
-            [model_to_driver(j, q) for j, q in zip(self.joints, model_rad, strict=True)]
-        )
+        """Position set-points in the model frame (Table 2), limit-checked (what
+        :meth:`command_positions` of :func:`model_to_driver` does, inlined)."""
+        conv = self._conv
+        if len(model_rad) != len(conv):
+            raise ValueError("one set-point per joint")
+        driver = [q - c[2] for c, q in zip(conv, model_rad, strict=True)]
+        if self.enforce_limits:
+            for c, q in zip(conv, driver, strict=True):
+                if not (c[3] <= q <= c[4]) or q != q:  # NaN
+                    check_limit(c[0], q)
+        off = self.tick_offset
+        self.cyclic(PdMode.POSITION, [int(round(c[5] * q * c[6])) + off[c[1]]
+                                      for c, q in zip(conv, driver, strict=True)])
 
     def model_positions(self) -> list[float]:
         """Last reported angles in the model frame."""
-        return [driver_to_model(j, q) for j, q in zip(self.joints, self.positions(), strict=True)]
+        off, fb = self.tick_offset, self.feedback
+        return [c[5] * (fb[c[1]].pos_ticks - off[c[1]]) / c[6] + c[2] for c in self._conv]
 
     def command_velocities(self, rad_s: Sequence[float]) -> None:
         """Velocity set-points (rad/s) for all joints; a joint at a limit moving out is stopped."""
