@@ -61,6 +61,19 @@ def _stale_segment(channel: str) -> None:
     assert os.WIFSIGNALED(st), st
 
 
+def test_shm_without_futex_waitv_is_the_same_run(hil_cli, shm_base, tmp_path, monkeypatch):
+    """Where futex_waitv (Linux 5.16) is missing (Ubuntu 22.04's 5.15, valgrind) the
+    ports wait with FUTEX_WAIT (``HCAN_SHM_NO_WAITV=1`` forces it): the same bytes."""
+    monkeypatch.setenv("HCAN_SHM_NO_WAITV", "1")
+    out = tmp_path / "run"
+    r = hil_cli.run(*CASES["youbot-ptp"], "--out", str(out), "--base", shm_base,
+                    "--transport", "shm", "--quiet", timeout=240)
+    assert r.returncode == 0, r.stderr
+    got = {rel: _sha256(out / rel) for rel in GOLDEN["youbot-ptp"]}
+    assert got == GOLDEN["youbot-ptp"]
+    assert _segments(shm_base) == []
+
+
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_shm_run_is_the_udp_run(case, hil_cli, shm_base, tmp_path):
     """Over shm the bus logs and trajectories hash to the stored udp_multicast

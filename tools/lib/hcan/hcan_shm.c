@@ -669,6 +669,39 @@ static struct timespec hcan_abs_ts(int64_t deadline_us)
     return ts;
 }
 
+/* futex_waitv (Linux 5.16) is absent on older kernels (Ubuntu 22.04's 5.15)
+ * and under valgrind: then one ring is the same FUTEX_WAIT, and several are a
+ * FUTEX_WAIT on the first in slices of HCAN_SHM_NOWAITV_SLICE_US, all looked
+ * at again after each (slower, the same frames). HCAN_SHM_NO_WAITV=1 forces
+ * it (tests). */
+#define HCAN_SHM_NOWAITV_SLICE_US 1000
+static int g_no_waitv = -1; /* -1: not yet known */
+
+static long hcan_shm_waitv(struct futex_waitv *w, int nw, int64_t limit_us)
+{
+    if (g_no_waitv < 0) {
+        const char *env = getenv("HCAN_SHM_NO_WAITV");
+        g_no_waitv = env != NULL && env[0] == '1';
+    }
+    if (!g_no_waitv) {
+        struct timespec ts = hcan_abs_ts(limit_us);
+        long rc = syscall(SYS_futex_waitv, w, (unsigned)nw, 0u, limit_us < 0 ? NULL : &ts,
+                          CLOCK_MONOTONIC);
+        if (rc >= 0 || errno != ENOSYS) {
+            return rc;
+        }
+        g_no_waitv = 1;
+    }
+    int64_t until = limit_us;
+    if (nw > 1) {
+        int64_t slice = hcan_now_us() + HCAN_SHM_NOWAITV_SLICE_US;
+        until = until < 0 || slice < until ? slice : until;
+    }
+    struct timespec ts = hcan_abs_ts(until);
+    return syscall(SYS_futex, (uint32_t *)(uintptr_t)w[0].uaddr, FUTEX_WAIT_BITSET, (uint32_t)w[0].val,
+                   until < 0 ? NULL : &ts, NULL, FUTEX_BITSET_MATCH_ANY);
+}
+
 int hcan_wait_many(hcan_t *const *buses, int n, int64_t timeout_us)
 {
     if (buses == NULL || n < 0 || n > FUTEX_WAITV_MAX) {
@@ -720,9 +753,7 @@ int hcan_wait_many(hcan_t *const *buses, int n, int64_t timeout_us)
                 rc = -1;
                 errno = ETIMEDOUT;
             } else {
-                struct timespec ts = hcan_abs_ts(limit);
-                rc = syscall(SYS_futex_waitv, w, (unsigned)nw, 0u, limit < 0 ? NULL : &ts,
-                             CLOCK_MONOTONIC);
+                rc = hcan_shm_waitv(w, nw, limit);
             }
         }
         int e = errno;
