@@ -176,6 +176,10 @@ def test_killed_plant_leaves_no_segment(hil_cli, shm_base, tmp_path):
     assert p.returncode not in (0, None)
     assert "plant killed by SIGKILL" in err, err
     assert _segments(shm_base) == []
+    gone = [(f.name, f.read_text().strip().splitlines()[-1:])
+            for f in (tmp_path / "plant").rglob("joint*.log")]
+    assert gone and all(last == ["joint_ctrl: error: bus receive: the plant is gone (its port "
+                                 "closed)"] for _, last in gone), gone
 
 
 def test_bad_and_busy_names(hil_cli, shm_base, tmp_path, bin_path):

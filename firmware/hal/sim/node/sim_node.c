@@ -140,6 +140,10 @@ static bool sn_is_sim(const hal_can_frame_t *f, uint32_t id)
 
 static int sn_bus_error(const sn_node_t *n, const char *what, int rc)
 {
+    if (rc == -EPIPE) { /* hcan's shm port: the plant that made it is gone */
+        fprintf(stderr, "%s: error: bus %s: the plant is gone (its port closed)\n", n->app->prog, what);
+        return SN_EXIT_GONE;
+    }
     fprintf(stderr, "%s: error: bus %s: %s\n", n->app->prog, what, strerror(-rc));
     return SN_EXIT_GONE;
 }
