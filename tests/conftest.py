@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -22,6 +23,13 @@ import pytest
 from hil_bridge import bus, netns
 
 REPO = Path(__file__).resolve().parent.parent
+
+# A suite started in the background by a non-interactive shell (``make test &``, a CI
+# runner's job) inherits SIGINT ignored, and exec passes SIG_IGN on: the tests that
+# press Ctrl-C on a ``hil run`` (test_cli, test_youbot_hil) would see it ignored.
+# A handler here is reset to the default in every child the tests start.
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @pytest.fixture(scope="session")
