@@ -14,3 +14,29 @@ void joint_apply_stored_bitrate(board_t *b, jc_t *jc)
         (void)board_can_set_bitrate(b, gp69_bps[gp69]);
     }
 }
+
+int joint_op_can_send(void *ctx, const hal_can_frame_t *f)
+{
+    return bxcan_send(&((board_t *)ctx)->can, f);
+}
+
+int joint_op_nvm_read(void *ctx, uint32_t off, void *buf, uint32_t len)
+{
+    return flash_nvm_read(&((board_t *)ctx)->nvm, off, buf, len);
+}
+
+int joint_op_nvm_write(void *ctx, uint32_t off, const void *buf, uint32_t len)
+{
+    return flash_nvm_write(&((board_t *)ctx)->nvm, off, buf, len);
+}
+
+uint32_t joint_op_nvm_size(void *ctx)
+{
+    return flash_nvm_size(&((board_t *)ctx)->nvm);
+}
+
+void joint_op_watchdog_kick(void *ctx)
+{
+    (void)ctx;
+    board_watchdog_kick();
+}

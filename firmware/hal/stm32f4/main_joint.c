@@ -20,6 +20,7 @@
  *
  * Joint number: the board id straps PE2..PE0 (1..5), else -DJOINT_NODE_ID.
  */
+#include <stddef.h>
 #include <stdint.h>
 
 #include "adc_inj.h"
@@ -81,6 +82,7 @@ typedef struct jb {
     volatile uint32_t ctrl_req;   /* control steps requested by it */
     uint32_t break_hold;          /* current steps the bridge stays off after a trip */
 } jb_t;
+_Static_assert(offsetof(jb_t, board) == 0, "the joint_op_ HAL ops take ctx as its board_t");
 
 static jb_t g_jb;
 static jc_t g_jc;
@@ -144,32 +146,6 @@ __attribute__((noinline)) void board_step_end(void)
 }
 
 /* ---- HAL ops ---- */
-
-static int op_can_send(void *ctx, const hal_can_frame_t *f)
-{
-    return bxcan_send(&((jb_t *)ctx)->board.can, f);
-}
-
-static int op_nvm_read(void *ctx, uint32_t off, void *buf, uint32_t len)
-{
-    return flash_nvm_read(&((jb_t *)ctx)->board.nvm, off, buf, len);
-}
-
-static int op_nvm_write(void *ctx, uint32_t off, const void *buf, uint32_t len)
-{
-    return flash_nvm_write(&((jb_t *)ctx)->board.nvm, off, buf, len);
-}
-
-static uint32_t op_nvm_size(void *ctx)
-{
-    return flash_nvm_size(&((jb_t *)ctx)->board.nvm);
-}
-
-static void op_watchdog_kick(void *ctx)
-{
-    (void)ctx;
-    board_watchdog_kick();
-}
 
 static int op_enc_read(void *ctx, int32_t *pos, uint8_t *hall)
 {
@@ -240,11 +216,11 @@ static int op_pwm_write(void *ctx, int32_t pwm, bool enable)
 }
 
 static const hal_ops_t g_ops = {
-    .can_send = op_can_send,
-    .nvm_read = op_nvm_read,
-    .nvm_write = op_nvm_write,
-    .nvm_size = op_nvm_size,
-    .watchdog_kick = op_watchdog_kick,
+    .can_send = joint_op_can_send,
+    .nvm_read = joint_op_nvm_read,
+    .nvm_write = joint_op_nvm_write,
+    .nvm_size = joint_op_nvm_size,
+    .watchdog_kick = joint_op_watchdog_kick,
     .joint_encoder_read = op_enc_read,
     .joint_current_read = op_cur_read,
     .joint_pwm_write = op_pwm_write,

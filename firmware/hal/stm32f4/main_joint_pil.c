@@ -13,6 +13,7 @@
  * build-time -DJOINT_NODE_ID=n (CMake HIL_BOARD_JOINT), so one image serves
  * every joint of the arm.
  */
+#include <stddef.h>
 #include <stdint.h>
 
 #include "board.h"
@@ -47,36 +48,11 @@ typedef struct pil {
     int32_t pwm;
     bool enable;
 } pil_t;
+_Static_assert(offsetof(pil_t, board) == 0, "the joint_op_ HAL ops take ctx as its board_t");
 
 static pil_t g_pil;
 static jc_t g_jc;
 static uint8_t g_joint = JOINT_NODE_ID;
-
-static int op_can_send(void *ctx, const hal_can_frame_t *f)
-{
-    return bxcan_send(&((pil_t *)ctx)->board.can, f);
-}
-
-static int op_nvm_read(void *ctx, uint32_t off, void *buf, uint32_t len)
-{
-    return flash_nvm_read(&((pil_t *)ctx)->board.nvm, off, buf, len);
-}
-
-static int op_nvm_write(void *ctx, uint32_t off, const void *buf, uint32_t len)
-{
-    return flash_nvm_write(&((pil_t *)ctx)->board.nvm, off, buf, len);
-}
-
-static uint32_t op_nvm_size(void *ctx)
-{
-    return flash_nvm_size(&((pil_t *)ctx)->board.nvm);
-}
-
-static void op_watchdog_kick(void *ctx)
-{
-    (void)ctx;
-    board_watchdog_kick();
-}
 
 static int op_enc_read(void *ctx, int32_t *pos, uint8_t *hall)
 {
@@ -116,11 +92,11 @@ static int op_supply_read(void *ctx, int32_t *cV, int32_t *dC)
 }
 
 static const hal_ops_t g_ops = {
-    .can_send = op_can_send,
-    .nvm_read = op_nvm_read,
-    .nvm_write = op_nvm_write,
-    .nvm_size = op_nvm_size,
-    .watchdog_kick = op_watchdog_kick,
+    .can_send = joint_op_can_send,
+    .nvm_read = joint_op_nvm_read,
+    .nvm_write = joint_op_nvm_write,
+    .nvm_size = joint_op_nvm_size,
+    .watchdog_kick = joint_op_watchdog_kick,
     .joint_encoder_read = op_enc_read,
     .joint_current_read = op_cur_read,
     .joint_pwm_write = op_pwm_write,
