@@ -107,7 +107,7 @@ class RobotKind(Kind):
         ppath = Path(params) if isinstance(params, str) and params else cell_mod.PARAMS
         if not ppath.is_absolute():
             ppath = REPO / ppath
-        return mission_limit_s(rcl.load_mission(_resolve(m), cell_mod.load(ppath)))
+        return mission_limit_s(rcl.load_mission(resolve_path(m), cell_mod.load(ppath)))
 
     def fault_plan(self, scn: Scenario, p: Any, mode: str) -> None:
         """The scenario's mission (``options.mission``), checked, as the host's text."""
@@ -203,7 +203,9 @@ def mission_limit_s(m: rcl.Mission) -> float:
         + LIMIT_MARGIN_S
 
 
-def _resolve(m: str, flag: str = "--mission") -> Path:
+def resolve_path(m: str, flag: str = "--mission") -> Path:
+    """A mission or path file as given, else below the repository; ``FLAG FILE: no such
+    file`` (exit 2) when neither is."""
     path = Path(m)
     if not path.is_absolute() and not path.is_file():
         path = REPO / path
@@ -217,7 +219,7 @@ def _mission_path(scn: Scenario, opts: RobotOptions) -> Path:
     if not m:
         raise ConfigError(f"scenario {scn.path}: no mission (give --mission FILE or set "
                           "options.mission)")
-    return _resolve(str(m))
+    return resolve_path(str(m))
 
 
 def _cell(scn: Scenario) -> cell_mod.Cell:
@@ -299,10 +301,10 @@ def run_mission(scn: Scenario, run: Any, opts: RobotOptions) -> dict[str, Any]:
     if len(given) > 1:
         raise ConfigError(f"give one of --mission, --path, --replay, not {' and '.join(given)}")
     if opts.path is not None:
-        path = _resolve(str(opts.path), "--path")
+        path = resolve_path(str(opts.path), "--path")
         m, poses = cpath.to_mission(path, cell)
     elif opts.replay is not None:
-        path = _resolve(str(opts.replay), "--replay")
+        path = resolve_path(str(opts.replay), "--replay")
         m, poses = cpath.replay_mission(path, cell)
     elif opts.mission is not None and str(opts.mission) == "-":
         path = _typed_in(out_dir)

@@ -57,22 +57,14 @@ class RobotHeliOptions:
     no_plots: bool = False
 
 
-def _resolve(m: str, flag: str) -> Path:
-    path = Path(m)
-    if not path.is_absolute() and not path.is_file():
-        path = REPO / path
-    if not path.is_file():
-        raise ConfigError(f"{flag} {m}: no such file")
-    return path
-
-
 def _paths(raw_opts: dict[str, Any], opts: RobotHeliOptions) -> tuple[Path, Path]:
     r = opts.rcl or raw_opts.get("rcl")
     f = opts.fcl or raw_opts.get("fcl")
     if not r or not f:
         raise ConfigError("robot-heli: give both missions (--rcl FILE, --fcl FILE or the "
                           "scenario's options.rcl, options.fcl)")
-    return _resolve(str(r), "--rcl"), _resolve(str(f), "--fcl")
+    return (robot_kind.resolve_path(str(r), "--rcl"),
+            robot_kind.resolve_path(str(f), "--fcl"))
 
 
 def _cell(params: Path | None) -> cell_mod.Cell:
