@@ -142,8 +142,11 @@ def plot_flight(tr: dict[str, np.ndarray], cmds: Sequence[FclCommand], out: Path
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     polys = shadow_polygons(tr, terrain or Terrain())
+    # autolim off: the limits are set below from the data; matplotlib's own
+    # autoscale of the collection once raised "Axis limits cannot be NaN or Inf"
+    # (short_legs.fcl in make test, not reproduced on the same trajectory)
     ax.add_collection3d(Poly3DCollection(polys, facecolors="0.15", edgecolors="none",
-                                         alpha=0.45))
+                                         alpha=0.45), autolim=False)
     ax.plot([], [], color="0.15", lw=6, alpha=0.45,
             label=f"shadow (parts projected down, {SHADOW_SAMPLES} times)")
     ax.set_xlim(lo[0], hi[0])
