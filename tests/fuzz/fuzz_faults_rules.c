@@ -11,11 +11,20 @@
 #include "faults.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
+
+static char path[64]; /* this process's rule file, removed at exit */
+
+static void remove_rule_file(void)
+{
+    (void)unlink(path);
+}
+
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
-    static char path[64];
-    if (!path[0])
+    if (!path[0]) {
         snprintf(path, sizeof path, "/dev/shm/fuzz_flt_%d.flt", (int)getpid());
+        atexit(remove_rule_file);
+    }
     FILE *f = fopen(path, "w");
     if (!f)
         return 0;
