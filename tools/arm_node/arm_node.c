@@ -373,7 +373,7 @@ static const sn_app_t arm_app = {
             "                       instructions_hooked and count_mismatches, which must be 0)\n",
     .options = arm_options,
     .parse_option = app_parse_option,
-    .default_channel = "udp_multicast:239.74.163.2?port=43114",
+    .default_channel = SN_JOINT_DEFAULT_CHANNEL,
     .default_idle_timeout_s = 30,
     .init = app_init,
     .on_frame = app_on_frame,

@@ -286,7 +286,7 @@ static const sn_app_t joint_app = {
             "  --supply-v V         supply voltage until JOINT_SUPPLY arrives (default 24)\n",
     .options = joint_options,
     .parse_option = app_parse_option,
-    .default_channel = "udp_multicast:239.74.163.2?port=43114",
+    .default_channel = SN_JOINT_DEFAULT_CHANNEL,
     .default_idle_timeout_s = 30,
     .init = app_init,
     .on_frame = app_on_frame,

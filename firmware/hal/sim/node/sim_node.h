@@ -64,6 +64,9 @@
 #define SN_OPT_APP 256            /* application option values start here */
 #define SN_MAX_OUT 64             /* frames per tick before an early flush */
 
+/** The joint nodes' default port (a run gives every node its own --bus). */
+#define SN_JOINT_DEFAULT_CHANNEL "udp_multicast:239.74.163.2?port=43114"
+
 typedef struct sn_node sn_node_t;
 
 /** The common options, as parsed (read-only for the application). */
